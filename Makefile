@@ -1,0 +1,30 @@
+# The two commands a newcomer needs (see README):
+#   make demo   sets everything up and runs the main job
+#   make test   sets everything up and runs the test suite and the linter
+PYTHON ?= python3
+VENV := .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.installed
+# Headless rendering: pygame draws into an off-screen surface.
+export SDL_VIDEODRIVER ?= dummy
+
+.PHONY: setup demo test lint
+
+setup: $(STAMP)
+
+$(STAMP): pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install -q --upgrade pip
+	$(BIN)/python -m pip install -q -e ".[train,render,dev]"
+	touch $(STAMP)
+
+demo: $(STAMP)
+	$(BIN)/python -m training.demo
+
+test: $(STAMP)
+	$(BIN)/ruff check .
+	$(BIN)/python -m pytest -q -n 2
+
+lint: $(STAMP)
+	$(BIN)/ruff check .
+	$(BIN)/ruff format --check .

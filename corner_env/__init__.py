@@ -1,0 +1,1 @@
+"""corner_env package."""
