@@ -1,1 +1,19 @@
-"""policies package."""
+"""The analytic dominant-strategy pursuer (Zou & Bhattacharya, T-RO 2019), the game's value, and
+scripted players.
+
+    >>> from policies import plan_pursuit
+    >>> plan = plan_pursuit((3.0, -1.0), (-2.0, 2.0))
+    >>> plan.word, round(plan.tracking_time, 3), plan.pursuer_wins  # doctest: +SKIP
+"""
+
+from policies.paths import PursuitPlan, SpiralSegment, StraightSegment
+from policies.planner import GameValue, plan_pursuit, tracking_time
+
+__all__ = [
+    "GameValue",
+    "PursuitPlan",
+    "SpiralSegment",
+    "StraightSegment",
+    "plan_pursuit",
+    "tracking_time",
+]

@@ -1,0 +1,719 @@
+"""The dominant pursuer of Zou & Bhattacharya (T-RO 2019) for every start, and the game's value.
+
+How a start is solved
+---------------------
+1. *Reduce to one bar* (PAPER-NOTES: "a simplification that holds for every start"). A pursuer in
+   the lower component of free space (polar angle in (alpha - pi, 0)) keeps the evader's whole
+   reachable set in view exactly while its polar angle stays ahead of the bar,
+   phi_p(t) >= phi_e - pi + asin(v_e t / R_e), and until t = R_e / v_e, when the evader reaches the
+   corner. A pursuer in the upper component is reflected across the bisector of S*, which maps the
+   obstacle and S* onto themselves. This covers the paper's Algorithms 1 and 2 (evader in the second
+   or first quadrant), the evader in S* and in the pursuer's own component, any corner angle.
+2. *Normalise* (see `policies.spirals`): lengths in k = v_p R_e / v_e, time tau = v_e t / R_e, and
+   angles measured from the initial bar. The pursuer sits at (rho0, psi0), the bar is at asin(tau),
+   the boundary of S* at the angle `goal` = pi - phi_e. Speeds, R_e and the corner angle are gone.
+3. *Solve the universal problem*: the longest time tau* a unit-speed point can stay ahead of the bar
+   (capped at 1, the corner escape). Its optimal paths are ST, C-ST, ST-C-ST (section V): go
+   straight to the innermost spiral reachable (or straight to termination, Prop. 1), ride it (C),
+   leave on the
+   terminal straight leg (eq. (18), Prop. 2). We search the first contact with the bar over a grid
+   of bar angles (every contact is the nearest point of the pursuer's reachable disc on that bar,
+   so Property 4 picks the innermost spiral), refine the best by golden section, and read what
+   follows the contact from the tabulated spiral family.
+4. *Decide the winner*. If the bar reaches the boundary of S* (goal <= pi/2, the evader starts at
+   or beyond the bisector-side of the corner, Algorithm 1), staying ahead of the bar past
+   tau = sin(goal) means being inside S*: the pursuer wins iff tau* >= sin(goal). Otherwise
+   (Algorithm 2's l_T, or the evader in S*) the bar never sweeps S*'s boundary and the pursuer wins
+   iff some straight leg, from the start or from the spiral it rides, reaches S* in time while
+   staying ahead of the bar. Reaching the corner itself always wins (every bar passes through it).
+
+Where the paper is silent or wrong, and what is done here (each is tested):
+  * eq. (14)'s typo and eq. (19)'s sign are avoided by integrating the corrected ODE;
+  * eq. (39) is used only in tests, inside its validity regime (PAPER-NOTES); the planner finds the
+    terminal time of a direct ST as the last bar the pursuer's disc reaches (eq. (38), unsquared);
+  * the C-to-ST switch is the *best* feasible leave point (the first one, per Prop. 2, in practice);
+  * the corner escape: nothing outside S* is safe after R_e / v_e, so the pursuer's guarantee is
+    capped there (terminal "corner"), also for pursuers above the x-axis that Algorithm 1 sends
+    straight to S*;
+  * the evader at the corner (R_e = 0): t_f* = 0 unless the pursuer is in S*; the pursuer at the
+    corner counts as in S* (one step takes it there);
+  * an evader that the pursuer does not see at the start: t_f* = 0, terminal "hidden".
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from policies.paths import PursuitPlan, Segment, SpiralSegment, StraightSegment
+from policies.spirals import (
+    FEASIBILITY_TOL,
+    HALF_PI,
+    integrate_spiral,
+    leave_leg,
+    line_margin,
+    spiral_family,
+)
+
+# Bar angles at which the first contact with the bar is tried before refinement.
+N_CONTACTS = 65
+N_LOCAL = 17  # points of the local refinement grid around the best contact
+# Radii (fractions of the leg's start radius) of targets on S*'s boundary tried by straight legs.
+STAR_TARGETS = np.array([1e-3, 0.05, 0.15, 0.3, 0.5, 0.7, 0.85, 1.0, 1.2])
+# Every N-th stored spiral point is tried as the start of a straight leg into S*.
+STAR_LEG_STRIDE = 8
+# Winning plans run on this long (seconds) past S*'s boundary so that the pursuer ends inside.
+STAR_ENTRY_TIME = 0.1
+# A pursuer this close to the corner (world units) is treated as already in S*.
+CORNER_RADIUS = 1e-9
+CHUNK = 1024  # pursuer starts processed together by `tracking_time`
+
+
+def wrap_free(angle: np.ndarray, corner_angle: float) -> np.ndarray:
+    """Wrap polar angles into the free-space range (corner_angle - pi, pi]."""
+    lo = corner_angle - math.pi
+    return lo + np.mod(np.asarray(angle) - lo, 2.0 * math.pi)
+
+
+def _validate(corner_angle: float, pursuer_speed: float, evader_speed: float) -> None:
+    if not (math.isfinite(corner_angle) and 0.0 < corner_angle < math.pi):
+        raise ValueError(f"corner_angle must be in (0, pi) radians, got {corner_angle}")
+    for name, value in (("pursuer_speed", pursuer_speed), ("evader_speed", evader_speed)):
+        if not (math.isfinite(value) and value > 0.0):
+            raise ValueError(f"{name} must be a positive finite speed, got {value}")
+
+
+def _check_free(name: str, x: np.ndarray, y: np.ndarray, corner_angle: float) -> None:
+    finite = np.isfinite(x) & np.isfinite(y)
+    if not finite.all():
+        raise ValueError(f"{name} position must be finite, got non-finite values")
+    phi = np.arctan2(y, x)
+    rel = np.mod(phi - math.pi, 2.0 * math.pi)  # 0 on E1, corner_angle on E2
+    inside = (rel > 0.0) & (rel < corner_angle) & (np.hypot(x, y) > 0.0)
+    if inside.any():
+        i = int(np.flatnonzero(inside.ravel())[0])
+        raise ValueError(
+            f"{name} position ({x.ravel()[i]:.6g}, {y.ravel()[i]:.6g}) is inside the obstacle "
+            f"(polar angles [pi, pi + corner_angle])"
+        )
+
+
+@dataclass(frozen=True)
+class _Reduced:
+    """A batch of starts in the canonical, normalised frame (step 1 and 2 of the module doc)."""
+
+    rho0: np.ndarray
+    psi0: np.ndarray
+    goal: np.ndarray
+    mirrored: np.ndarray
+    in_star: np.ndarray
+    hidden: np.ndarray
+    bar0: np.ndarray  # canonical polar angle of the bar at t = 0 (= phi_e - pi there)
+    length_unit: float  # k = v_p R_e / v_e
+    time_unit: float  # R_e / v_e
+
+
+def _reduce(
+    px: np.ndarray,
+    py: np.ndarray,
+    evader: tuple[float, float],
+    corner_angle: float,
+    pursuer_speed: float,
+    evader_speed: float,
+) -> _Reduced:
+    ex, ey = float(evader[0]), float(evader[1])
+    r_e = math.hypot(ex, ey)
+    phi_p = wrap_free(np.arctan2(py, px), corner_angle)
+    phi_e = float(wrap_free(math.atan2(ey, ex), corner_angle))
+    r_p = np.hypot(px, py)
+    in_star = ((phi_p >= 0.0) & (phi_p <= corner_angle)) | (r_p <= CORNER_RADIUS)
+    mirrored = phi_p > corner_angle
+    phi_p = np.where(mirrored, corner_angle - phi_p, phi_p)
+    phi_e_c = np.where(mirrored, corner_angle - phi_e, phi_e)
+    bar0 = phi_e_c - math.pi
+    psi0 = phi_p - bar0
+    hidden = (psi0 < 0.0) & ~in_star
+    k = pursuer_speed * r_e / evader_speed
+    with np.errstate(divide="ignore", invalid="ignore"):
+        rho0 = r_p / k if k > 0 else np.full_like(r_p, np.inf)
+    return _Reduced(
+        rho0=rho0,
+        psi0=psi0,
+        goal=-bar0,
+        mirrored=mirrored,
+        in_star=in_star,
+        hidden=hidden,
+        bar0=bar0,
+        length_unit=k,
+        time_unit=r_e / evader_speed,
+    )
+
+
+@dataclass(frozen=True)
+class _Contacts:
+    """First contacts with the bar at angles theta (broadcast against the starts)."""
+
+    theta: np.ndarray
+    rho: np.ndarray  # contact radius; 0 where the pursuer's disc swallows the corner
+    feasible: np.ndarray  # reachable, and the straight leg there stays ahead of the bar
+    usable: np.ndarray  # inside the usable part: the pursuer can ride on from there
+    sigma: np.ndarray  # label of the spiral through the contact (where usable)
+    value: np.ndarray  # normalised tracking time that follows this contact
+    wins: np.ndarray  # the contact leads to the corner
+
+
+def _contacts(rho0: np.ndarray, psi0: np.ndarray, theta: np.ndarray) -> _Contacts:
+    """The nearest point of bar(theta) that the pursuer's disc reaches at tau = sin(theta)."""
+    fam = spiral_family()
+    tau = np.sin(theta)
+    d = theta - psi0
+    h = rho0 * np.sin(d)
+    foot = rho0 * np.cos(d)
+    disc = tau * tau - h * h
+    root = np.sqrt(np.maximum(disc, 0.0))
+    reach = (disc >= -1e-12) & (foot + root >= 0.0)
+    rho = np.maximum(foot - root, 0.0)
+    x0, y0 = rho0 * np.cos(psi0), rho0 * np.sin(psi0)
+    dx, dy = rho * np.cos(theta) - x0, rho * np.sin(theta) - y0
+    length = np.hypot(dx, dy)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ux, uy = np.where(length > 0, dx / length, 0.0), np.where(length > 0, dy / length, 0.0)
+    margin = line_margin(x0, y0, ux, uy, np.zeros_like(length), length, psi0 + 0.0 * length)
+    feasible = reach & (margin >= -FEASIBILITY_TOL)
+    usable = rho < np.cos(theta)
+    sigma = np.where(usable, fam.label(theta, np.where(usable, rho, 0.0)), np.inf)
+    ride = fam.value_at(theta, np.where(usable, sigma, 0.0))
+    value = np.where(usable, np.maximum(ride, tau), tau)
+    wins = feasible & ((rho <= 0.0) | (usable & np.isfinite(fam.origin_angle(sigma))))
+    value = np.where(feasible, value, -np.inf)
+    return _Contacts(theta, rho, feasible, usable, sigma, value, wins)
+
+
+def _terminal_contact_angle(rho0: np.ndarray, psi0: np.ndarray, grid: np.ndarray) -> np.ndarray:
+    """Last bar angle the pursuer's disc reaches: where a direct ST terminates (eq. (38)).
+
+    At tau = sin(theta) the disc of radius tau around the start just touches bar(theta): the
+    farthest-turned point the pursuer can be at, reached on the straight leg orthogonal to that bar
+    (Prop. 1). Found by bisection on sin(theta) - rho0 sin(theta - psi0) = 0 after the grid bracket;
+    pi/2 when the disc keeps reaching the bar until the corner escape.
+    """
+    gap = np.sin(grid) - rho0[:, None] * np.sin(grid - psi0[:, None])
+    after = grid[None, :] > psi0[:, None]
+    lost = after & (gap < 0.0)
+    any_lost = lost.any(axis=1)
+    first = np.argmax(lost, axis=1)
+    hi = np.where(any_lost, grid[first], HALF_PI)
+    lo = np.where(any_lost, np.maximum(grid[np.maximum(first - 1, 0)], psi0), HALF_PI)
+    for _ in range(30):
+        mid = 0.5 * (lo + hi)
+        ok = np.sin(mid) - rho0 * np.sin(mid - psi0) >= 0.0
+        lo, hi = np.where(ok, mid, lo), np.where(ok, hi, mid)
+    return lo
+
+
+@dataclass(frozen=True)
+class _Best:
+    value: np.ndarray  # tau*, normalised tracking time of the universal problem
+    wins_at_corner: np.ndarray
+    theta: np.ndarray  # contact of the best path
+    rho: np.ndarray
+    rides: np.ndarray  # the best path rides a spiral after the contact
+
+
+def _solve_universal(rho0: np.ndarray, psi0: np.ndarray) -> _Best:
+    """Step 3 of the module doc, for 1-D arrays of normalised starts."""
+    grid = np.linspace(0.0, HALF_PI, N_CONTACTS)
+    theta_up = _terminal_contact_angle(rho0, psi0, grid)
+    thetas = np.concatenate([np.broadcast_to(grid, (rho0.size, grid.size)), theta_up[:, None]], 1)
+    c = _contacts(rho0[:, None], psi0[:, None], thetas)
+    # Refine the innermost spiral reached: sigma is smooth with a single minimum at the tangency
+    # of the first leg with the spiral (the smooth "ST-C" junction). One vectorised local grid,
+    # then the vertex of the parabola through its three best points.
+    score = np.where(c.feasible & c.usable, c.sigma, np.inf)
+    m = np.argmin(score[:, : grid.size], axis=1)
+    step = grid[1] - grid[0]
+    local = np.clip(grid[m][:, None] + step * np.linspace(-1.0, 1.0, N_LOCAL)[None, :], 0, HALF_PI)
+    cl = _contacts(rho0[:, None], psi0[:, None], local)
+    s = np.where(cl.feasible & cl.usable, cl.sigma, np.inf)
+    i = np.clip(np.argmin(s, axis=1), 1, N_LOCAL - 2)
+    pick = np.arange(rho0.size)
+    s0, s1, s2 = s[pick, i - 1], s[pick, i], s[pick, i + 1]
+    h = local[pick, i + 1] - local[pick, i]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        curv = s0 - 2.0 * s1 + s2
+        shift = np.where(np.isfinite(curv) & (curv > 0), 0.5 * h * (s0 - s2) / curv, 0.0)
+    vertex = local[pick, i] + np.clip(shift, -h, h)
+    refined = _contacts(rho0, psi0, vertex)
+    # A pursuer already turned past the last bar is never reached before the corner escape.
+    out_of_reach = psi0 >= HALF_PI
+    refined = _Contacts(
+        refined.theta,
+        refined.rho,
+        refined.feasible | out_of_reach,
+        refined.usable & ~out_of_reach,
+        refined.sigma,
+        np.where(out_of_reach, 1.0, refined.value),
+        refined.wins & ~out_of_reach,
+    )
+    values = np.concatenate([c.value, refined.value[:, None]], axis=1)
+    wins = c.wins.any(axis=1) | refined.wins
+    best = np.argmax(values, axis=1)
+    all_theta = np.concatenate([c.theta, refined.theta[:, None]], axis=1)[pick, best]
+    all_rho = np.concatenate([c.rho, refined.rho[:, None]], axis=1)[pick, best]
+    all_usable = np.concatenate([c.usable, refined.usable[:, None]], axis=1)[pick, best]
+    return _Best(
+        value=np.clip(values[pick, best], 0.0, 1.0),
+        wins_at_corner=wins,
+        theta=all_theta,
+        rho=all_rho,
+        rides=all_usable,
+    )
+
+
+def _star_targets(r0: np.ndarray, angle: np.ndarray, goal: np.ndarray) -> np.ndarray:
+    """Radii on S*'s boundary aimed at by straight legs into S*: STAR_TARGETS and the nearest."""
+    foot = np.where(goal - angle < HALF_PI, r0 * np.cos(goal - angle), 0.0)
+    return np.concatenate([r0[..., None] * STAR_TARGETS, foot[..., None]], axis=-1)
+
+
+def _star_leg_feasible(
+    x0: np.ndarray, y0: np.ndarray, angle: np.ndarray, tau0: np.ndarray, goal: np.ndarray
+) -> np.ndarray:
+    """Whether a straight leg from (x0, y0) at tau0 reaches S*'s boundary by tau = 1, ahead of
+    the bar.
+
+    `angle` is the start's polar angle in the canonical frame (it may exceed pi, so it is passed
+    rather than recomputed). Used only when the bar never sweeps S*'s boundary (goal > pi/2).
+    Targets: `_star_targets`, the corner included.
+    """
+    q = _star_targets(np.hypot(x0, y0), angle, goal)
+    g = np.asarray(goal)[..., None]
+    dx, dy = q * np.cos(g) - x0[..., None], q * np.sin(g) - y0[..., None]
+    length = np.hypot(dx, dy)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ux, uy = dx / length, dy / length
+    in_time = (tau0[..., None] + length <= 1.0) & (length > 0)
+    like = 0.0 * length
+    margin = line_margin(
+        x0[..., None] + like,
+        y0[..., None] + like,
+        ux,
+        uy,
+        tau0[..., None] + like,
+        length,
+        angle[..., None] + like,
+    )
+    return (in_time & (margin >= -FEASIBILITY_TOL)).any(axis=-1)
+
+
+def _spiral_reaches_star(best: _Best, goal: np.ndarray) -> np.ndarray:
+    """Whether a straight leg into S* leaves the best spiral somewhere (goal > pi/2 only)."""
+    fam = spiral_family()
+    out = np.zeros(best.theta.shape, dtype=bool)
+    idx = np.flatnonzero(best.rides)
+    if idx.size == 0:
+        return out
+    sigma = fam.label(best.theta[idx], best.rho[idx])
+    j = np.clip(np.interp(sigma, fam.sigma, np.arange(fam.sigma.size)), 0, fam.sigma.size - 1)
+    j0 = np.floor(j).astype(int)
+    j1 = np.minimum(j0 + 1, fam.sigma.size - 1)
+    f = (j - j0)[:, None]
+    theta = fam.theta[::STAR_LEG_STRIDE]
+    rho = (1 - f) * fam.rho[j0, ::STAR_LEG_STRIDE] + f * fam.rho[j1, ::STAR_LEG_STRIDE]
+    valid = ~np.isnan(rho) & (theta[None, :] >= best.theta[idx, None]) & (rho > 0)
+    r = np.where(valid, rho, 1.0)
+    th = np.broadcast_to(theta, r.shape)
+    ok = _star_leg_feasible(r * np.cos(th), r * np.sin(th), th, np.sin(th), goal[idx, None] + 0 * r)
+    out[idx] = (ok & valid).any(axis=1)
+    return out
+
+
+@dataclass(frozen=True)
+class GameValue:
+    """Value of the game for a batch of pursuer starts (arrays of the starts' shape)."""
+
+    tracking_time: np.ndarray  # t_f* in seconds; inf where the pursuer wins
+    pursuer_wins: np.ndarray
+    terminal: np.ndarray  # "bar", "corner", "star" or "hidden" (see policies.paths.Terminal)
+
+
+def tracking_time(
+    pursuer: np.ndarray | tuple[float, float],
+    evader: tuple[float, float],
+    *,
+    corner_angle: float = math.pi / 2,
+    pursuer_speed: float = 1.0,
+    evader_speed: float = 0.6,
+) -> GameValue:
+    """The value of the game, t_f*, for one evader start and many pursuer starts at once.
+
+    `pursuer` is an array of shape (..., 2) of world positions (or one (x, y)). Raises ValueError
+    for
+    positions inside the obstacle or non-finite, and for parameters out of range.
+    """
+    _validate(corner_angle, pursuer_speed, evader_speed)
+    p = np.asarray(pursuer, dtype=float)
+    if p.shape[-1:] != (2,):
+        raise ValueError(f"pursuer must have shape (..., 2), got {p.shape}")
+    e = np.asarray(evader, dtype=float)
+    if e.shape != (2,):
+        raise ValueError(f"evader must be one (x, y) position, got shape {e.shape}")
+    _check_free("pursuer", p[..., 0], p[..., 1], corner_angle)
+    _check_free("evader", e[0:1], e[1:2], corner_angle)
+    shape = p.shape[:-1]
+    flat = p.reshape(-1, 2)
+    times = np.empty(flat.shape[0])
+    terminal = np.empty(flat.shape[0], dtype=object)
+    for start in range(0, flat.shape[0], CHUNK):
+        sl = slice(start, start + CHUNK)
+        t, term = _value_batch(
+            flat[sl, 0], flat[sl, 1], (e[0], e[1]), corner_angle, pursuer_speed, evader_speed
+        )
+        times[sl], terminal[sl] = t, term
+    terminal = terminal.reshape(shape)
+    return GameValue(times.reshape(shape), terminal == "star", terminal)
+
+
+@dataclass(frozen=True)
+class _Decision:
+    """The universal solution of a batch of active starts and who wins."""
+
+    best: _Best
+    wins: np.ndarray
+
+
+def _decide(rho0: np.ndarray, psi0: np.ndarray, goal: np.ndarray) -> _Decision:
+    """Steps 3 and 4 of the module doc for 1-D arrays of active (visible, outside S*) starts."""
+    best = _solve_universal(rho0, psi0)
+    sweeps = goal <= HALF_PI
+    wins = best.wins_at_corner | (sweeps & (best.value >= np.sin(np.minimum(goal, HALF_PI))))
+    late = ~sweeps & ~wins
+    if late.any():
+        x0, y0 = rho0[late] * np.cos(psi0[late]), rho0[late] * np.sin(psi0[late])
+        direct = _star_leg_feasible(x0, y0, psi0[late], np.zeros(x0.shape), goal[late])
+        sub = _Best(
+            best.value[late],
+            best.wins_at_corner[late],
+            best.theta[late],
+            best.rho[late],
+            best.rides[late],
+        )
+        wins[late] = direct | _spiral_reaches_star(sub, goal[late])
+    return _Decision(best, wins)
+
+
+def _value_batch(
+    px: np.ndarray,
+    py: np.ndarray,
+    evader: tuple[float, float],
+    corner_angle: float,
+    pursuer_speed: float,
+    evader_speed: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    red = _reduce(px, py, evader, corner_angle, pursuer_speed, evader_speed)
+    times = np.zeros(px.shape)
+    terminal = np.full(px.shape, "hidden", dtype=object)
+    if red.length_unit == 0.0:  # the evader starts at the corner: it slips behind at once
+        terminal[:] = "bar"
+    else:
+        idx = np.flatnonzero(~red.in_star & ~red.hidden)
+        if idx.size:
+            dec = _decide(red.rho0[idx], red.psi0[idx], red.goal[idx])
+            value = dec.best.value
+            times[idx] = np.where(dec.wins, np.inf, value * red.time_unit)
+            terminal[idx] = np.where(dec.wins, "star", np.where(value >= 1.0, "corner", "bar"))
+    times[red.in_star] = np.inf
+    terminal[red.in_star] = "star"
+    return times, terminal
+
+
+# ---------------------------------------------------------------------------------------------
+# Plans: the path behind the value, in world coordinates.
+
+SPIRAL_STEPS = 256  # RK4 steps when integrating the one spiral a plan rides
+MIN_LEG = 1e-9  # normalised length under which a first leg is dropped (the start is on the bar)
+
+
+@dataclass(frozen=True)
+class _Frame:
+    """Maps the canonical normalised frame (relative to the initial bar) back to the world."""
+
+    bar0: float
+    mirrored: bool
+    corner_angle: float
+    length_unit: float
+    time_unit: float
+    pursuer_speed: float
+    turn_rate: float
+
+    def point(self, x: float, y: float) -> tuple[float, float]:
+        r, phi = math.hypot(x, y) * self.length_unit, math.atan2(y, x) + self.bar0
+        if self.mirrored:
+            phi = self.corner_angle - phi
+        return (r * math.cos(phi), r * math.sin(phi))
+
+    def velocity(self, heading: float) -> tuple[float, float]:
+        phi = heading + self.bar0
+        if self.mirrored:
+            phi = self.corner_angle - phi
+        return (self.pursuer_speed * math.cos(phi), self.pursuer_speed * math.sin(phi))
+
+    def leg(
+        self, x: float, y: float, heading: float, tau0: float, length: float
+    ) -> StraightSegment:
+        return StraightSegment(
+            t0=tau0 * self.time_unit,
+            duration=length * self.time_unit,
+            start=self.point(x, y),
+            velocity=self.velocity(heading),
+        )
+
+    def spiral(self, theta: np.ndarray, rho: np.ndarray) -> SpiralSegment:
+        times = np.sin(theta) * self.time_unit
+        return SpiralSegment(
+            t0=float(times[0]),
+            duration=float(times[-1] - times[0]),
+            times=tuple(times.tolist()),
+            radii=tuple((rho * self.length_unit).tolist()),
+            bar0=self.bar0,
+            turn_rate=self.turn_rate,
+            mirrored=self.mirrored,
+            corner_angle=self.corner_angle,
+            pursuer_speed=self.pursuer_speed,
+        )
+
+
+@dataclass(frozen=True)
+class _Leg:
+    """A straight leg in the canonical normalised frame."""
+
+    x: float
+    y: float
+    heading: float
+    tau0: float
+    length: float
+
+
+def _crossing(leg: _Leg, goal: float) -> float | None:
+    """Length along `leg` at which its polar angle reaches `goal`, if it does."""
+    ux, uy = math.cos(leg.heading), math.sin(leg.heading)
+    gx, gy = math.cos(goal), math.sin(goal)
+    # Solve cross((x, y) + s u, g) = 0 for s >= 0 (the leg meets the line of S*'s boundary).
+    denom = ux * gy - uy * gx
+    if abs(denom) < 1e-15:
+        return None
+    s = -(leg.x * gy - leg.y * gx) / denom
+    px, py = leg.x + s * ux, leg.y + s * uy
+    if 0.0 <= s <= leg.length and px * gx + py * gy >= 0.0:
+        return s
+    return None
+
+
+def _star_leg(x: float, y: float, angle: float, tau0: float, goal: float) -> _Leg | None:
+    """A feasible straight leg from (x, y) at tau0 onto S*'s boundary (see `_star_leg_feasible`)."""
+    targets = _star_targets(np.array(math.hypot(x, y)), np.array(angle), np.array(goal))
+    for q in targets:
+        dx, dy = q * math.cos(goal) - x, q * math.sin(goal) - y
+        length = math.hypot(dx, dy)
+        if length == 0.0 or tau0 + length > 1.0:
+            continue
+        ux, uy = dx / length, dy / length
+        margin = float(
+            line_margin(
+                np.float64(x),
+                np.float64(y),
+                np.float64(ux),
+                np.float64(uy),
+                np.float64(tau0),
+                np.float64(length),
+                np.float64(angle),
+            )
+        )
+        if margin >= -FEASIBILITY_TOL:
+            return _Leg(x, y, math.atan2(uy, ux), tau0, length)
+    return None
+
+
+def _ride(theta1: float, rho1: float) -> tuple[np.ndarray, np.ndarray]:
+    """The spiral through the bar point (theta1, rho1), up to the BUP or the corner."""
+    theta = np.linspace(theta1, HALF_PI, SPIRAL_STEPS + 1)
+    rho = integrate_spiral(theta1, rho1, HALF_PI, SPIRAL_STEPS)
+    inside = (rho < np.cos(theta)) & (rho >= 0.0)
+    inside[0] = True
+    stop = int(np.argmin(inside)) if not inside.all() else inside.size
+    return theta[:stop], rho[:stop]
+
+
+def plan_pursuit(
+    pursuer: tuple[float, float],
+    evader: tuple[float, float],
+    *,
+    corner_angle: float = math.pi / 2,
+    pursuer_speed: float = 1.0,
+    evader_speed: float = 0.6,
+) -> PursuitPlan:
+    """The dominant pursuer's plan from world positions `pursuer` and `evader` (x, y).
+
+    Returns a `PursuitPlan`: word, segments, tracking_time (t_f*, inf when the pursuer wins),
+    terminal ("bar", "corner", "star" or "hidden"). See the module docstring for the method.
+    """
+    _validate(corner_angle, pursuer_speed, evader_speed)
+    p = np.asarray(pursuer, dtype=float)
+    e = np.asarray(evader, dtype=float)
+    if p.shape != (2,) or e.shape != (2,):
+        raise ValueError(f"pursuer and evader must be (x, y) pairs, got {p.shape} and {e.shape}")
+    _check_free("pursuer", p[0:1], p[1:2], corner_angle)
+    _check_free("evader", e[0:1], e[1:2], corner_angle)
+    start = (float(p[0]), float(p[1]))
+    red = _reduce(p[0:1], p[1:2], (e[0], e[1]), corner_angle, pursuer_speed, evader_speed)
+    if red.in_star[0]:
+        return PursuitPlan("S*", (), math.inf, "star", start)
+    if red.length_unit == 0.0:
+        return PursuitPlan("", (), 0.0, "bar", start)
+    if red.hidden[0]:
+        return PursuitPlan("", (), 0.0, "hidden", start)
+    rho0, psi0, goal = red.rho0, red.psi0, red.goal
+    dec = _decide(rho0, psi0, goal)
+    frame = _Frame(
+        bar0=float(red.bar0[0]),
+        mirrored=bool(red.mirrored[0]),
+        corner_angle=corner_angle,
+        length_unit=red.length_unit,
+        time_unit=red.time_unit,
+        pursuer_speed=pursuer_speed,
+        turn_rate=evader_speed / math.hypot(e[0], e[1]),
+    )
+    r0, a0, g = float(rho0[0]), float(psi0[0]), float(goal[0])
+    x0, y0 = r0 * math.cos(a0), r0 * math.sin(a0)
+    best = dec.best
+    if dec.wins[0]:
+        return _winning_plan(frame, start, x0, y0, a0, best, g)
+    value = float(best.value[0])
+    terminal = "corner" if value >= 1.0 else "bar"
+    segments, word = _universal_path(frame, x0, y0, best, value)
+    return PursuitPlan(word, tuple(segments), value * frame.time_unit, terminal, start)
+
+
+def _first_leg(x0: float, y0: float, theta1: float, rho1: float) -> _Leg | None:
+    tx, ty = rho1 * math.cos(theta1), rho1 * math.sin(theta1)
+    length = math.hypot(tx - x0, ty - y0)
+    if length < MIN_LEG:
+        return None
+    return _Leg(x0, y0, math.atan2(ty - y0, tx - x0), 0.0, length)
+
+
+def _universal_path(
+    frame: _Frame, x0: float, y0: float, best: _Best, value: float
+) -> tuple[list[Segment], str]:
+    """Segments of the longest-tracking path (the start is not winning)."""
+    theta1, rho1 = float(best.theta[0]), float(best.rho[0])
+    first = _first_leg(x0, y0, theta1, rho1)
+    if not best.rides[0]:
+        if first is None:  # out of the bar's reach until the corner escape: hold still
+            hold = StraightSegment(0.0, value * frame.time_unit, frame.point(x0, y0), (0.0, 0.0))
+            return [hold], "ST"
+        length = min(first.length, value - first.tau0)
+        return [frame.leg(first.x, first.y, first.heading, 0.0, length)], "ST"
+    segments: list[Segment] = []
+    if first is not None:
+        segments.append(frame.leg(first.x, first.y, first.heading, 0.0, first.length))
+    theta, rho = _ride(theta1, rho1)
+    tau_end, heading, feasible = leave_leg(theta, rho)
+    word = "ST-C" if first is not None else "C"
+    if feasible.any():
+        i = int(np.argmax(np.where(feasible, tau_end, -np.inf)))
+        if i > 0:
+            segments.append(frame.spiral(theta[: i + 1], rho[: i + 1]))
+        ts = math.sin(theta[i])
+        segments.append(
+            frame.leg(
+                rho[i] * math.cos(theta[i]),
+                rho[i] * math.sin(theta[i]),
+                float(heading[i]),
+                ts,
+                float(tau_end[i]) - ts,
+            )
+        )
+        word += "-ST" if i > 0 else ""
+        if i == 0:
+            word = "ST" if first is None else "ST-ST"
+    else:
+        segments.append(frame.spiral(theta, rho))
+    return segments, word
+
+
+def _winning_plan(
+    frame: _Frame,
+    start: tuple[float, float],
+    x0: float,
+    y0: float,
+    a0: float,
+    best: _Best,
+    goal: float,
+) -> PursuitPlan:
+    """A path into S* (any feasible one: in the pursuer's winning region there is no optimum)."""
+    entry = STAR_ENTRY_TIME / frame.time_unit
+    direct = _star_leg(x0, y0, a0, 0.0, goal)
+    theta1, rho1 = float(best.theta[0]), float(best.rho[0])
+    first = _first_leg(x0, y0, theta1, rho1)
+    if direct is not None:
+        leg = _Leg(direct.x, direct.y, direct.heading, 0.0, direct.length + entry)
+        return PursuitPlan("ST", (frame.leg(*_fields(leg)),), math.inf, "star", start)
+    if not best.rides[0]:
+        # The universal optimum is a direct ST that outlasts the bar's sweep of S*'s boundary.
+        assert first is not None
+        s = _crossing(first, goal)
+        length = (s if s is not None else first.length) + entry
+        leg = _Leg(first.x, first.y, first.heading, 0.0, length)
+        return PursuitPlan("ST", (frame.leg(*_fields(leg)),), math.inf, "star", start)
+    segments: list[Segment] = []
+    word = "C"
+    if first is not None:
+        s = _crossing(first, goal)
+        if s is not None:
+            leg = _Leg(first.x, first.y, first.heading, 0.0, s + entry)
+            return PursuitPlan("ST", (frame.leg(*_fields(leg)),), math.inf, "star", start)
+        segments.append(frame.leg(*_fields(first)))
+        word = "ST-C"
+    theta, rho = _ride(theta1, rho1)
+    tau_end, heading, feasible = leave_leg(theta, rho)
+    leave = int(np.argmax(np.where(feasible, tau_end, -np.inf))) if feasible.any() else None
+    for i in range(theta.size):
+        if goal <= HALF_PI and theta[i] >= goal:  # the bar, and the pursuer on it, reach S*
+            stop = min(theta.size - 1, int(np.searchsorted(theta, goal + entry)))
+            segments.append(frame.spiral(theta[: stop + 1], rho[: stop + 1]))
+            return PursuitPlan(word, tuple(segments), math.inf, "star", start)
+        on_stride = i % STAR_LEG_STRIDE == 0 or i == theta.size - 1
+        leg = (
+            _star_leg(
+                rho[i] * math.cos(theta[i]),
+                rho[i] * math.sin(theta[i]),
+                float(theta[i]),
+                math.sin(theta[i]),
+                goal,
+            )
+            if on_stride and rho[i] > 0
+            else None
+        )
+        if leg is None and leave is not None and i == leave and goal <= HALF_PI:
+            x, y, ts = rho[i] * math.cos(theta[i]), rho[i] * math.sin(theta[i]), math.sin(theta[i])
+            out = _Leg(x, y, float(heading[i]), ts, float(tau_end[i]) - ts)
+            s = _crossing(out, goal)
+            leg = _Leg(out.x, out.y, out.heading, ts, s) if s is not None else None
+        if leg is not None:
+            if i > 0:
+                segments.append(frame.spiral(theta[: i + 1], rho[: i + 1]))
+            segments.append(
+                frame.leg(*_fields(_Leg(leg.x, leg.y, leg.heading, leg.tau0, leg.length + entry)))
+            )
+            word = word + "-ST" if i > 0 else ("ST-ST" if first is not None else "ST")
+            return PursuitPlan(word, tuple(segments), math.inf, "star", start)
+    # Reaching the corner on the spiral: the pursuer is there, one step from S*.
+    segments.append(frame.spiral(theta, rho))
+    return PursuitPlan(word, tuple(segments), math.inf, "star", start)
+
+
+def _fields(leg: _Leg) -> tuple[float, float, float, float, float]:
+    return (leg.x, leg.y, leg.heading, leg.tau0, leg.length)

@@ -1,0 +1,281 @@
+"""The bar-riding spirals (C) in the normalised frame, where they form one parameter-free family.
+
+The paper (Zou & Bhattacharya, T-RO 2019, section IV-B) writes the spiral in physical units:
+the pursuer rides the bar l_t, which turns with omega(t) = v_e / sqrt(R_e^2 - v_e^2 t^2), at full
+speed, so dphi_p/dt = omega and dr_p/dt = -sqrt(v_p^2 - omega^2 r_p^2) (eq. (14) with its typo
+corrected: the paper prints omega^2 t^2 under the root). It ends on the boundary of the usable part
+(BUP), where omega r_p = v_p (eq. (1)).
+
+Normalisation (derived here, not in the paper). Measure lengths in units of k = v_p R_e / v_e and
+time as tau = v_e t / R_e in [0, 1], and let theta = asin(tau) be how far the bar has turned. Then
+    * the pursuer's top speed is 1 (it covers k per unit of tau),
+    * the bar turns with d theta / d tau = 1 / cos(theta),
+    * the usable part of the bar is rho <= cos(theta)  (omega r <= v_p),
+    * eq. (14) becomes  d rho / d theta = -sqrt(cos^2 theta - rho^2).
+Nothing is left of the speeds, R_e or the corner angle: every spiral of every game is one member of
+a single family, labelled here by sigma = rho at theta = 0. The family is integrated once (lazily,
+on first use) and shared by every plan, which is what makes planning cheap.
+
+Also derived here: eq. (18) (the terminal ST leg from a point on the bar) in these units reads
+    tau_2 / tau_1 = (1 - rho^2) / (1 + rho^2 - 2 rho cos theta_1),
+so the value of leaving a spiral, and whether that straight leg stays ahead of the bar, are
+universal too and are tabulated with the spirals.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+HALF_PI = 0.5 * math.pi
+# Table resolution. Interpolation error on tracking times is O(1e-5) at these sizes (checked in
+# tests against a direct high-resolution integration of a single spiral).
+N_LABELS = 513  # spirals, sigma in [0, 1]
+N_THETA = 513  # stored bar angles in [0, pi/2]
+SUBSTEPS = 4  # RK4 substeps between stored bar angles
+N_LINE_SAMPLES = 24  # samples along a straight leg when checking that it stays ahead of the bar
+# A straight leg may touch the bar at its ends; in between it may dip behind it by no more than
+# this angle (radians) before it counts as crossing. Absorbs float noise at the tangent points.
+FEASIBILITY_TOL = 1e-9
+
+
+def spiral_slope(theta: np.ndarray | float, rho: np.ndarray | float) -> np.ndarray:
+    """d rho / d theta on a spiral: eq. (14) (corrected) in normalised units.
+
+    The root is clamped at zero: on the BUP the radial speed is exactly zero, and float noise must
+    not turn that into NaN. Negative rho continues the spiral smoothly through the corner, which
+    keeps the labels continuous near the origin (a pursuer that reaches the corner has won).
+    """
+    c = np.cos(theta)
+    return -np.sqrt(np.maximum(c * c - np.asarray(rho) ** 2, 0.0))
+
+
+def integrate_spiral(theta0: float, rho0: float, theta_stop: float, steps: int) -> np.ndarray:
+    """Integrate one spiral from (theta0, rho0) with RK4; returns rho at `steps + 1` even angles."""
+    thetas = np.linspace(theta0, theta_stop, steps + 1)
+    h = (theta_stop - theta0) / steps
+    rho = np.empty(steps + 1)
+    rho[0] = r = rho0
+    for i in range(steps):
+        t = thetas[i]
+        k1 = float(spiral_slope(t, r))
+        k2 = float(spiral_slope(t + 0.5 * h, r + 0.5 * h * k1))
+        k3 = float(spiral_slope(t + 0.5 * h, r + 0.5 * h * k2))
+        k4 = float(spiral_slope(t + h, r + h * k3))
+        r = r + h * (k1 + 2 * k2 + 2 * k3 + k4) / 6.0
+        rho[i + 1] = r
+    return rho
+
+
+def leave_time(theta: np.ndarray, rho: np.ndarray) -> np.ndarray:
+    """Normalised time tau_2 at which the straight leg leaving the bar at (theta, rho) is caught.
+
+    Eq. (18) in normalised units. Eq. (18) comes from squaring eq. (15), so the root is checked
+    against the unsquared relation rho sin(theta_2 - theta) = sin(theta_2) - sin(theta) by the
+    caller
+    (`leave_is_feasible`). Values above 1 mean the leg outlasts the bar: the pursuer is not caught
+    before the evader reaches the corner (tau = 1).
+    """
+    tau = np.sin(theta)
+    denom = 1.0 + rho * rho - 2.0 * rho * np.cos(theta)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        tau2 = tau * (1.0 - rho * rho) / denom
+    return np.where(denom > 0, tau2, np.inf)
+
+
+def relative_angle(base: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Polar angle of (x, y) measured from direction `base`, unwrapped around `base`.
+
+    Straight legs here never sweep more than pi around the corner, so measuring from the leg's start
+    direction avoids the branch cut of atan2 for games whose angles exceed pi.
+    """
+    cb, sb = np.cos(base), np.sin(base)
+    return base + np.arctan2(cb * y - sb * x, cb * x + sb * y)
+
+
+def line_margin(
+    x0: np.ndarray,
+    y0: np.ndarray,
+    ux: np.ndarray,
+    uy: np.ndarray,
+    tau0: np.ndarray,
+    duration: np.ndarray,
+    base: np.ndarray,
+) -> np.ndarray:
+    """Smallest lead (radians) of a unit-speed straight leg over the bar, at interior samples.
+
+    The leg starts at (x0, y0) at time tau0 and runs for `duration` along (ux, uy); the bar is at
+    angle asin(tau). All arguments broadcast; the sample axis is appended last and reduced.
+    """
+    f = (np.arange(1, N_LINE_SAMPLES + 1) / (N_LINE_SAMPLES + 1)).reshape(
+        (1,) * np.ndim(x0) + (-1,)
+    )
+    s = np.asarray(duration)[..., None] * f
+    px = np.asarray(x0)[..., None] + np.asarray(ux)[..., None] * s
+    py = np.asarray(y0)[..., None] + np.asarray(uy)[..., None] * s
+    tau = np.minimum(np.asarray(tau0)[..., None] + s, 1.0)
+    lead = relative_angle(np.asarray(base)[..., None], px, py) - np.arcsin(tau)
+    return lead.min(axis=-1)
+
+
+def leave_leg(theta: np.ndarray, rho: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The terminal straight leg from the bar point (theta, rho): (tau_end, direction, feasible).
+
+    Direction is the unit vector's angle: orthogonal to the bar at termination (Prop. 1), turning
+    counter-clockwise. When the leg would outlast the bar (tau_2 >= 1) it is aimed orthogonal to the
+    last bar (theta = pi/2) and ends at tau = 1, when the evader reaches the corner.
+    """
+    tau = np.sin(theta)
+    tau2 = leave_time(theta, rho)
+    outlasts = tau2 >= 1.0
+    theta2 = np.where(outlasts, HALF_PI, np.arcsin(np.clip(tau2, 0.0, 1.0)))
+    tau_end = np.where(outlasts, 1.0, tau2)
+    # Unsquared eq. (15): the leg's length equals the distance to the terminal bar's line.
+    residual = rho * np.sin(theta2 - theta) - (np.sin(theta2) - tau)
+    genuine = outlasts | ((tau2 > tau) & (theta2 - theta < HALF_PI) & (np.abs(residual) < 1e-7))
+    heading = theta2 + HALF_PI
+    x0, y0 = rho * np.cos(theta), rho * np.sin(theta)
+    margin = line_margin(
+        x0, y0, np.cos(heading), np.sin(heading), tau, tau_end - tau, np.asarray(theta)
+    )
+    usable = rho < np.cos(theta)
+    feasible = genuine & usable & (margin >= -FEASIBILITY_TOL) & (rho >= 0)
+    return tau_end, heading, feasible
+
+
+@dataclass(frozen=True)
+class SpiralFamily:
+    """The tabulated family. Arrays are indexed [label, bar angle]; NaN where a spiral has ended."""
+
+    sigma: np.ndarray  # (J,) labels: rho at theta = 0
+    theta: np.ndarray  # (I,) stored bar angles
+    rho: np.ndarray  # (J, I)
+    theta_end: np.ndarray  # (J,) where the spiral meets the BUP (rho = cos theta)
+    theta_origin: np.ndarray  # (J,) where it reaches the corner (rho = 0); inf if never before BUP
+    value: np.ndarray  # (J, I) best normalised tracking time from riding on from there
+    label_grid: np.ndarray  # (I, X) sigma on the regular grid (theta_i, x = rho / cos theta)
+
+    def label(self, theta: np.ndarray, rho: np.ndarray) -> np.ndarray:
+        """Label sigma of the spiral through the bar point(s) (theta, rho), rho <= cos theta."""
+        n_theta, n_x = self.label_grid.shape
+        ti = np.clip(np.asarray(theta) / HALF_PI * (n_theta - 1), 0.0, n_theta - 1 - 1e-9)
+        c = np.cos(theta)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            x = np.where(c > 0, np.asarray(rho) / c, 1.0)
+        xi = np.clip(x, 0.0, 1.0) * (n_x - 1 - 1e-9)
+        return _bilinear(self.label_grid, ti, xi)
+
+    def value_at(self, theta: np.ndarray, sigma: np.ndarray) -> np.ndarray:
+        """Normalised tracking time of a pursuer on the bar at angle theta on spiral sigma."""
+        j = np.interp(sigma, self.sigma, np.arange(self.sigma.size))
+        i = np.clip(np.asarray(theta) / HALF_PI * (self.theta.size - 1), 0, self.theta.size - 1)
+        return _bilinear(
+            self.value,
+            np.minimum(j, self.sigma.size - 1 - 1e-9),
+            np.minimum(i, self.theta.size - 1 - 1e-9),
+        )
+
+    def origin_angle(self, sigma: np.ndarray) -> np.ndarray:
+        """Bar angle at which spiral sigma reaches the corner (inf if it meets the BUP first)."""
+        finite = np.isfinite(self.theta_origin)
+        if not finite.any():
+            return np.full(np.shape(sigma), np.inf)
+        last = self.sigma[finite].max()
+        out = np.interp(sigma, self.sigma[finite], self.theta_origin[finite])
+        return np.where(np.asarray(sigma) <= last, out, np.inf)
+
+
+def _bilinear(table: np.ndarray, i: np.ndarray, j: np.ndarray) -> np.ndarray:
+    i0 = np.floor(i).astype(int)
+    j0 = np.floor(j).astype(int)
+    fi, fj = i - i0, j - j0
+    t00 = table[i0, j0]
+    t01 = table[i0, j0 + 1]
+    t10 = table[i0 + 1, j0]
+    t11 = table[i0 + 1, j0 + 1]
+    # NaN corners (ended spirals) fall back to their neighbours rather than poisoning the result.
+    top = _lerp(t00, t01, fj)
+    bottom = _lerp(t10, t11, fj)
+    return _lerp(top, bottom, fi)
+
+
+def _lerp(a: np.ndarray, b: np.ndarray, f: np.ndarray) -> np.ndarray:
+    out = a + (b - a) * f
+    out = np.where(np.isnan(a), b, out)
+    return np.where(np.isnan(b), a, out)
+
+
+@functools.lru_cache(maxsize=1)
+def spiral_family() -> SpiralFamily:
+    """Integrate and tabulate the universal spiral family (about a second, once per process)."""
+    u = np.linspace(0.0, 1.0, N_LABELS)
+    sigma = 1.0 - (1.0 - u) ** 2  # denser near 1, where spirals are short and change fastest
+    theta = np.linspace(0.0, HALF_PI, N_THETA)
+    h = (theta[1] - theta[0]) / SUBSTEPS
+    rho = np.full((N_LABELS, N_THETA), np.nan)
+    rho[:, 0] = sigma
+    r = sigma.copy()
+    alive = sigma < 1.0
+    theta_end = np.where(alive, HALF_PI, 0.0)
+    theta_origin = np.full(N_LABELS, np.inf)
+    t = 0.0
+    for i in range(1, N_THETA):
+        for _ in range(SUBSTEPS):
+            k1 = spiral_slope(t, r)
+            k2 = spiral_slope(t + 0.5 * h, r + 0.5 * h * k1)
+            k3 = spiral_slope(t + 0.5 * h, r + 0.5 * h * k2)
+            k4 = spiral_slope(t + h, r + h * k3)
+            r_new = r + h * (k1 + 2 * k2 + 2 * k3 + k4) / 6.0
+            g_old, g_new = math.cos(t) - r, math.cos(t + h) - r_new
+            ended = alive & (g_new <= 0.0)
+            # The BUP crossing, linearly interpolated inside the substep.
+            theta_end[ended] = t + h * g_old[ended] / (g_old[ended] - g_new[ended])
+            crossed = alive & (r > 0.0) & (r_new <= 0.0)
+            theta_origin[crossed] = t + h * r[crossed] / (r[crossed] - r_new[crossed])
+            alive &= ~ended
+            r = np.where(alive, r_new, r)
+            t += h
+        rho[alive, i] = r[alive]
+    value = _tabulate_values(theta, rho, theta_end)
+    label_grid = _tabulate_labels(sigma, theta, rho, theta_end)
+    return SpiralFamily(sigma, theta, rho, theta_end, theta_origin, value, label_grid)
+
+
+def _tabulate_values(theta: np.ndarray, rho: np.ndarray, theta_end: np.ndarray) -> np.ndarray:
+    """Best tracking time from each stored spiral point: ride on, leave on the best feasible leg.
+
+    Prop. 2 says the best leg leaves at the first feasible instant; the maximum over all later
+    feasible instants is the same where Prop. 2 holds and cannot be worse where it does not. Riding
+    to the BUP (tau = sin(theta_end)) is the fallback when no leg is feasible (Corollary 1 says some
+    leg always is before the BUP).
+    """
+    th = np.broadcast_to(theta, rho.shape)
+    ok = ~np.isnan(rho)
+    r = np.where(ok, rho, 0.0)
+    tau_end, _, feasible = leave_leg(th, r)
+    leg = np.where(ok & feasible, tau_end, -np.inf)
+    suffix = np.maximum.accumulate(leg[:, ::-1], axis=1)[:, ::-1]
+    value = np.maximum(suffix, np.sin(theta_end)[:, None])
+    return np.where(ok, value, np.nan)
+
+
+def _tabulate_labels(
+    sigma: np.ndarray, theta: np.ndarray, rho: np.ndarray, theta_end: np.ndarray
+) -> np.ndarray:
+    """sigma on a regular (theta, rho / cos theta) grid, for vectorised bilinear look-ups."""
+    n_x = 257
+    x = np.linspace(0.0, 1.0, n_x)
+    # The spiral that meets the BUP exactly at theta labels the BUP point there.
+    order = np.argsort(theta_end)
+    grid = np.empty((theta.size, n_x))
+    for i, th in enumerate(theta):
+        c = math.cos(th)
+        ok = ~np.isnan(rho[:, i])
+        rs = np.append(rho[ok, i], c)
+        ss = np.append(sigma[ok], np.interp(th, theta_end[order], sigma[order]))
+        idx = np.argsort(rs)
+        grid[i] = np.interp(x * c, rs[idx], ss[idx])
+    return grid
