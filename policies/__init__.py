@@ -8,11 +8,23 @@ scripted players.
 
 from policies.paths import PursuitPlan, SpiralSegment, StraightSegment
 from policies.planner import GameValue, plan_pursuit, tracking_time
+from policies.players import (
+    DominantPursuer,
+    PlanAwareEvader,
+    RandomEvader,
+    ShadowSeekingEvader,
+    StraightEvader,
+)
 
 __all__ = [
+    "DominantPursuer",
     "GameValue",
+    "PlanAwareEvader",
     "PursuitPlan",
+    "RandomEvader",
+    "ShadowSeekingEvader",
     "SpiralSegment",
+    "StraightEvader",
     "StraightSegment",
     "plan_pursuit",
     "tracking_time",

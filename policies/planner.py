@@ -47,6 +47,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from corner_env.geometry import in_obstacle, wrap_angle
 from policies.paths import PursuitPlan, Segment, SpiralSegment, StraightSegment
 from policies.spirals import (
     FEASIBILITY_TOL,
@@ -71,12 +72,6 @@ CORNER_RADIUS = 1e-9
 CHUNK = 1024  # pursuer starts processed together by `tracking_time`
 
 
-def wrap_free(angle: np.ndarray, corner_angle: float) -> np.ndarray:
-    """Wrap polar angles into the free-space range (corner_angle - pi, pi]."""
-    lo = corner_angle - math.pi
-    return lo + np.mod(np.asarray(angle) - lo, 2.0 * math.pi)
-
-
 def _validate(corner_angle: float, pursuer_speed: float, evader_speed: float) -> None:
     if not (math.isfinite(corner_angle) and 0.0 < corner_angle < math.pi):
         raise ValueError(f"corner_angle must be in (0, pi) radians, got {corner_angle}")
@@ -86,16 +81,14 @@ def _validate(corner_angle: float, pursuer_speed: float, evader_speed: float) ->
 
 
 def _check_free(name: str, x: np.ndarray, y: np.ndarray, corner_angle: float) -> None:
-    finite = np.isfinite(x) & np.isfinite(y)
-    if not finite.all():
+    if not (np.isfinite(x) & np.isfinite(y)).all():
         raise ValueError(f"{name} position must be finite, got non-finite values")
-    phi = np.arctan2(y, x)
-    rel = np.mod(phi - math.pi, 2.0 * math.pi)  # 0 on E1, corner_angle on E2
-    inside = (rel > 0.0) & (rel < corner_angle) & (np.hypot(x, y) > 0.0)
-    if inside.any():
-        i = int(np.flatnonzero(inside.ravel())[0])
+    # The corner itself belongs to the closed obstacle but is a legal (degenerate) position.
+    inside = in_obstacle(x, y, corner_angle) & (np.hypot(x, y) > 0.0)
+    if np.any(inside):
+        i = int(np.flatnonzero(np.ravel(inside))[0])
         raise ValueError(
-            f"{name} position ({x.ravel()[i]:.6g}, {y.ravel()[i]:.6g}) is inside the obstacle "
+            f"{name} position ({np.ravel(x)[i]:.6g}, {np.ravel(y)[i]:.6g}) is inside the obstacle "
             f"(polar angles [pi, pi + corner_angle])"
         )
 
@@ -125,8 +118,8 @@ def _reduce(
 ) -> _Reduced:
     ex, ey = float(evader[0]), float(evader[1])
     r_e = math.hypot(ex, ey)
-    phi_p = wrap_free(np.arctan2(py, px), corner_angle)
-    phi_e = float(wrap_free(math.atan2(ey, ex), corner_angle))
+    phi_p = wrap_angle(np.arctan2(py, px), corner_angle)
+    phi_e = float(wrap_angle(math.atan2(ey, ex), corner_angle))
     r_p = np.hypot(px, py)
     in_star = ((phi_p >= 0.0) & (phi_p <= corner_angle)) | (r_p <= CORNER_RADIUS)
     mirrored = phi_p > corner_angle
