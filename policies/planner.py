@@ -184,26 +184,20 @@ def _contacts(rho0: np.ndarray, psi0: np.ndarray, theta: np.ndarray) -> _Contact
     return _Contacts(theta, rho, feasible, usable, sigma, value, wins)
 
 
-def _terminal_contact_angle(rho0: np.ndarray, psi0: np.ndarray, grid: np.ndarray) -> np.ndarray:
-    """Last bar angle the pursuer's disc reaches: where a direct ST terminates (eq. (38)).
+def _terminal_contact_angle(rho0: np.ndarray, psi0: np.ndarray) -> np.ndarray:
+    """Last bar angle the pursuer's disc reaches: where a direct ST terminates (eqs. (38), (39)).
 
     At tau = sin(theta) the disc of radius tau around the start just touches bar(theta): the
     farthest-turned point the pursuer can be at, reached on the straight leg orthogonal to that bar
-    (Prop. 1). Found by bisection on sin(theta) - rho0 sin(theta - psi0) = 0 after the grid bracket;
-    pi/2 when the disc keeps reaching the bar until the corner escape.
+    (Prop. 1). Touching means sin(theta) = rho0 sin(theta - psi0) (eq. (38), unsquared), i.e.
+    A sin(theta) + B cos(theta) = 0 with A = 1 - rho0 cos(psi0), B = rho0 sin(psi0), whose first
+    root after psi0 is below; sin of it is eq. (39) in normalised units. Which root, and whether the
+    leg to it stays ahead of the bar, is what eq. (39) alone does not say (PAPER-NOTES): the caller
+    checks the leg. pi/2 when the disc keeps reaching the bar until the corner escape.
     """
-    gap = np.sin(grid) - rho0[:, None] * np.sin(grid - psi0[:, None])
-    after = grid[None, :] > psi0[:, None]
-    lost = after & (gap < 0.0)
-    any_lost = lost.any(axis=1)
-    first = np.argmax(lost, axis=1)
-    hi = np.where(any_lost, grid[first], HALF_PI)
-    lo = np.where(any_lost, np.maximum(grid[np.maximum(first - 1, 0)], psi0), HALF_PI)
-    for _ in range(30):
-        mid = 0.5 * (lo + hi)
-        ok = np.sin(mid) - rho0 * np.sin(mid - psi0) >= 0.0
-        lo, hi = np.where(ok, mid, lo), np.where(ok, hi, mid)
-    return lo
+    phase = np.arctan2(rho0 * np.sin(psi0), 1.0 - rho0 * np.cos(psi0))
+    theta = psi0 + np.mod(math.pi - phase - psi0, 2.0 * math.pi)
+    return np.minimum(theta, HALF_PI)
 
 
 @dataclass(frozen=True)
@@ -218,16 +212,56 @@ class _Best:
 def _solve_universal(rho0: np.ndarray, psi0: np.ndarray) -> _Best:
     """Step 3 of the module doc, for 1-D arrays of normalised starts."""
     grid = np.linspace(0.0, HALF_PI, N_CONTACTS)
-    theta_up = _terminal_contact_angle(rho0, psi0, grid)
-    thetas = np.concatenate([np.broadcast_to(grid, (rho0.size, grid.size)), theta_up[:, None]], 1)
+    theta_up = _terminal_contact_angle(rho0, psi0)
+    # Two contacts beside the grid: the direct ST's termination, and the bar reaching the pursuer
+    # while it runs straight at the corner (always feasible: its polar angle stays psi0).
+    own = np.minimum(psi0, HALF_PI)
+    thetas = np.concatenate(
+        [np.broadcast_to(grid, (rho0.size, grid.size)), theta_up[:, None], own[:, None]], 1
+    )
     c = _contacts(rho0[:, None], psi0[:, None], thetas)
-    # Refine the innermost spiral reached: sigma is smooth with a single minimum at the tangency
-    # of the first leg with the spiral (the smooth "ST-C" junction). One vectorised local grid,
-    # then the vertex of the parabola through its three best points.
-    score = np.where(c.feasible & c.usable, c.sigma, np.inf)
-    m = np.argmin(score[:, : grid.size], axis=1)
-    step = grid[1] - grid[0]
-    local = np.clip(grid[m][:, None] + step * np.linspace(-1.0, 1.0, N_LOCAL)[None, :], 0, HALF_PI)
+    theta, rho, value = c.theta, c.rho, c.value
+    usable, wins = c.usable & c.feasible, c.wins.any(axis=1)
+    rides = np.flatnonzero(usable.any(axis=1))
+    if rides.size:
+        r = _refine_spiral_contact(
+            rho0[rides], psi0[rides], thetas[rides], c.sigma[rides], usable[rides]
+        )
+        extra = np.full((rho0.size, 1), -np.inf)
+        extra[rides, 0] = r.value
+        theta = np.concatenate([theta, np.zeros_like(extra)], axis=1)
+        rho = np.concatenate([rho, np.zeros_like(extra)], axis=1)
+        usable = np.concatenate([usable, np.zeros(extra.shape, dtype=bool)], axis=1)
+        theta[rides, -1], rho[rides, -1], usable[rides, -1] = r.theta, r.rho, r.usable
+        value = np.concatenate([value, extra], axis=1)
+        wins[rides] |= r.wins
+    best = np.argmax(value, axis=1)
+    pick = np.arange(rho0.size)
+    # A pursuer already turned past the last bar is never reached before the corner escape.
+    out_of_reach = psi0 >= HALF_PI
+    return _Best(
+        value=np.where(out_of_reach, 1.0, np.clip(value[pick, best], 0.0, 1.0)),
+        wins_at_corner=wins & ~out_of_reach,
+        theta=theta[pick, best],
+        rho=rho[pick, best],
+        rides=usable[pick, best] & ~out_of_reach,
+    )
+
+
+def _refine_spiral_contact(
+    rho0: np.ndarray, psi0: np.ndarray, thetas: np.ndarray, sigma: np.ndarray, usable: np.ndarray
+) -> _Contacts:
+    """The contact on the innermost spiral reachable, refined between grid angles.
+
+    sigma is smooth along the contacts with a single minimum at the tangency of the first leg with
+    the spiral (the smooth "ST-C" junction): one vectorised local grid around the best grid angle,
+    then the vertex of the parabola through its three best points.
+    """
+    score = np.where(usable, sigma, np.inf)
+    m = np.argmin(score, axis=1)
+    step = HALF_PI / (N_CONTACTS - 1)
+    centre = thetas[np.arange(m.size), m]
+    local = np.clip(centre[:, None] + step * np.linspace(-1.0, 1.0, N_LOCAL)[None, :], 0, HALF_PI)
     cl = _contacts(rho0[:, None], psi0[:, None], local)
     s = np.where(cl.feasible & cl.usable, cl.sigma, np.inf)
     i = np.clip(np.argmin(s, axis=1), 1, N_LOCAL - 2)
@@ -237,32 +271,7 @@ def _solve_universal(rho0: np.ndarray, psi0: np.ndarray) -> _Best:
     with np.errstate(divide="ignore", invalid="ignore"):
         curv = s0 - 2.0 * s1 + s2
         shift = np.where(np.isfinite(curv) & (curv > 0), 0.5 * h * (s0 - s2) / curv, 0.0)
-    vertex = local[pick, i] + np.clip(shift, -h, h)
-    refined = _contacts(rho0, psi0, vertex)
-    # A pursuer already turned past the last bar is never reached before the corner escape.
-    out_of_reach = psi0 >= HALF_PI
-    refined = _Contacts(
-        refined.theta,
-        refined.rho,
-        refined.feasible | out_of_reach,
-        refined.usable & ~out_of_reach,
-        refined.sigma,
-        np.where(out_of_reach, 1.0, refined.value),
-        refined.wins & ~out_of_reach,
-    )
-    values = np.concatenate([c.value, refined.value[:, None]], axis=1)
-    wins = c.wins.any(axis=1) | refined.wins
-    best = np.argmax(values, axis=1)
-    all_theta = np.concatenate([c.theta, refined.theta[:, None]], axis=1)[pick, best]
-    all_rho = np.concatenate([c.rho, refined.rho[:, None]], axis=1)[pick, best]
-    all_usable = np.concatenate([c.usable, refined.usable[:, None]], axis=1)[pick, best]
-    return _Best(
-        value=np.clip(values[pick, best], 0.0, 1.0),
-        wins_at_corner=wins,
-        theta=all_theta,
-        rho=all_rho,
-        rides=all_usable,
-    )
+    return _contacts(rho0, psi0, local[pick, i] + np.clip(shift, -h, h))
 
 
 def _star_targets(r0: np.ndarray, angle: np.ndarray, goal: np.ndarray) -> np.ndarray:
@@ -426,7 +435,8 @@ def _value_batch(
 # Plans: the path behind the value, in world coordinates.
 
 SPIRAL_STEPS = 256  # RK4 steps when integrating the one spiral a plan rides
-MIN_LEG = 1e-9  # normalised length under which a first leg is dropped (the start is on the bar)
+# Normalised length under which a first leg is dropped: the start is on the bar up to float noise.
+MIN_LEG = 1e-6
 
 
 @dataclass(frozen=True)

@@ -173,8 +173,9 @@ class PlanAwareEvader(_Player):
     It plans the pursuer's open-loop path from the start positions, then runs straight at full speed
     to where the final bar l_{t_f*} touches its reachable disc (the foot of the perpendicular from
     its start on that bar), arriving at t_f*, and keeps going across. When the plan ends at the
-    corner escape it runs to the corner instead and then along the hidden edge. Against the open-loop
-    pursuer it should break sight right after t_f*; against a pursuer that wins, nothing can.
+    corner escape it runs to the corner instead and then along the hidden edge. Against the
+    open-loop pursuer it should break sight right after t_f*; against a pursuer that wins, nothing
+    can.
     """
 
     def __init__(self, config: GameConfig | None = None) -> None:

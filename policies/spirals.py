@@ -54,20 +54,28 @@ def spiral_slope(theta: np.ndarray | float, rho: np.ndarray | float) -> np.ndarr
 
 
 def integrate_spiral(theta0: float, rho0: float, theta_stop: float, steps: int) -> np.ndarray:
-    """Integrate one spiral from (theta0, rho0) with RK4; returns rho at `steps + 1` even angles."""
-    thetas = np.linspace(theta0, theta_stop, steps + 1)
+    """Integrate one spiral from (theta0, rho0) with RK4; returns rho at `steps + 1` even angles.
+
+    Scalar math rather than numpy: a plan integrates one spiral, where numpy's per-call cost would
+    dominate.
+    """
+
+    def slope(t: float, r: float) -> float:
+        c = math.cos(t)
+        return -math.sqrt(max(c * c - r * r, 0.0))
+
     h = (theta_stop - theta0) / steps
-    rho = np.empty(steps + 1)
-    rho[0] = r = rho0
-    for i in range(steps):
-        t = thetas[i]
-        k1 = float(spiral_slope(t, r))
-        k2 = float(spiral_slope(t + 0.5 * h, r + 0.5 * h * k1))
-        k3 = float(spiral_slope(t + 0.5 * h, r + 0.5 * h * k2))
-        k4 = float(spiral_slope(t + h, r + h * k3))
-        r = r + h * (k1 + 2 * k2 + 2 * k3 + k4) / 6.0
-        rho[i + 1] = r
-    return rho
+    out = [rho0]
+    r, t = rho0, theta0
+    for _ in range(steps):
+        k1 = slope(t, r)
+        k2 = slope(t + 0.5 * h, r + 0.5 * h * k1)
+        k3 = slope(t + 0.5 * h, r + 0.5 * h * k2)
+        k4 = slope(t + h, r + h * k3)
+        r += h * (k1 + 2 * k2 + 2 * k3 + k4) / 6.0
+        t += h
+        out.append(r)
+    return np.array(out)
 
 
 def leave_time(theta: np.ndarray, rho: np.ndarray) -> np.ndarray:

@@ -268,3 +268,22 @@ def test_segments_are_continuous_and_at_most_full_speed():
             assert math.isinf(float(value.tracking_time))
         else:
             assert float(value.tracking_time) == pytest.approx(plan.tracking_time, rel=1e-9)
+
+
+def test_regression_pursuer_just_ahead_of_the_initial_bar_is_not_given_up():
+    """A start a hair ahead of the bar once got t_f* = 0: no grid contact was feasible. Running
+    straight at the corner until the bar arrives always is, so the value must be positive."""
+    plan = plan_pursuit((2.577009881297508, -0.9628507902313314), (-3.3864095818462916, 1.26857247))
+    assert plan.tracking_time > 0.0
+
+
+def test_pursuer_on_the_bar_starts_by_riding_it():
+    """Prop. 2: from the transition region of the bar (between the capture region and the BUP,
+    r = v_p R_e / v_e = 3.33 here) the path starts on the spiral: C-ST, or C into S*."""
+    e = polar(2.0, 120)
+    for r in np.linspace(2.95, 3.3, 6):
+        plan = plan_pursuit(polar(r, -60 + 1e-9), e)
+        assert plan.word.startswith("C"), (r, plan.word)
+        assert plan.segments[0].kind == "C"
+    beyond = plan_pursuit(polar(3.4, -60 + 1e-9), e)  # past the BUP: caught at once
+    assert beyond.tracking_time == pytest.approx(0.0, abs=1e-6)
