@@ -60,7 +60,7 @@ from policies.spirals import (
 
 # Bar angles at which the first contact with the bar is tried before refinement.
 N_CONTACTS = 65
-N_LOCAL = 17  # points of the local refinement grid around the best contact
+N_LOCAL = 33  # points of the local refinement grid around the best contact
 # Radii (fractions of the leg's start radius) of targets on S*'s boundary tried by straight legs.
 STAR_TARGETS = np.array([1e-3, 0.05, 0.15, 0.3, 0.5, 0.7, 0.85, 1.0, 1.2])
 # Every N-th stored spiral point is tried as the start of a straight leg into S*.
@@ -254,8 +254,9 @@ def _refine_spiral_contact(
     """The contact on the innermost spiral reachable, refined between grid angles.
 
     sigma is smooth along the contacts with a single minimum at the tangency of the first leg with
-    the spiral (the smooth "ST-C" junction): one vectorised local grid around the best grid angle,
-    then the vertex of the parabola through its three best points.
+    the spiral (the smooth "ST-C" junction): one vectorised local grid of N_LOCAL angles spanning
+    the grid cells either side of the best contact. Being quadratic at the minimum, sigma (and the
+    tracking time that follows) is then off by O(step^2) ~ 1e-6.
     """
     score = np.where(usable, sigma, np.inf)
     m = np.argmin(score, axis=1)
@@ -264,14 +265,9 @@ def _refine_spiral_contact(
     local = np.clip(centre[:, None] + step * np.linspace(-1.0, 1.0, N_LOCAL)[None, :], 0, HALF_PI)
     cl = _contacts(rho0[:, None], psi0[:, None], local)
     s = np.where(cl.feasible & cl.usable, cl.sigma, np.inf)
-    i = np.clip(np.argmin(s, axis=1), 1, N_LOCAL - 2)
+    i = np.argmin(s, axis=1)
     pick = np.arange(rho0.size)
-    s0, s1, s2 = s[pick, i - 1], s[pick, i], s[pick, i + 1]
-    h = local[pick, i + 1] - local[pick, i]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        curv = s0 - 2.0 * s1 + s2
-        shift = np.where(np.isfinite(curv) & (curv > 0), 0.5 * h * (s0 - s2) / curv, 0.0)
-    return _contacts(rho0, psi0, local[pick, i] + np.clip(shift, -h, h))
+    return _Contacts(*(getattr(cl, f)[pick, i] for f in _Contacts.__dataclass_fields__))
 
 
 def _star_targets(r0: np.ndarray, angle: np.ndarray, goal: np.ndarray) -> np.ndarray:

@@ -163,7 +163,8 @@ class SpiralFamily:
     rho: np.ndarray  # (J, I)
     theta_end: np.ndarray  # (J,) where the spiral meets the BUP (rho = cos theta)
     theta_origin: np.ndarray  # (J,) where it reaches the corner (rho = 0); inf if never before BUP
-    value: np.ndarray  # (J, I) best normalised tracking time from riding on from there
+    value: np.ndarray  # (J, I) best normalised tracking time from riding on from there (held
+    # at the spiral's last value past its end)
     label_grid: np.ndarray  # (I, X) sigma on the regular grid (theta_i, x = rho / cos theta)
 
     def label(self, theta: np.ndarray, rho: np.ndarray) -> np.ndarray:
@@ -200,20 +201,9 @@ def _bilinear(table: np.ndarray, i: np.ndarray, j: np.ndarray) -> np.ndarray:
     i0 = np.floor(i).astype(int)
     j0 = np.floor(j).astype(int)
     fi, fj = i - i0, j - j0
-    t00 = table[i0, j0]
-    t01 = table[i0, j0 + 1]
-    t10 = table[i0 + 1, j0]
-    t11 = table[i0 + 1, j0 + 1]
-    # NaN corners (ended spirals) fall back to their neighbours rather than poisoning the result.
-    top = _lerp(t00, t01, fj)
-    bottom = _lerp(t10, t11, fj)
-    return _lerp(top, bottom, fi)
-
-
-def _lerp(a: np.ndarray, b: np.ndarray, f: np.ndarray) -> np.ndarray:
-    out = a + (b - a) * f
-    out = np.where(np.isnan(a), b, out)
-    return np.where(np.isnan(b), a, out)
+    top = table[i0, j0] * (1 - fj) + table[i0, j0 + 1] * fj
+    bottom = table[i0 + 1, j0] * (1 - fj) + table[i0 + 1, j0 + 1] * fj
+    return top * (1 - fi) + bottom * fi
 
 
 @functools.lru_cache(maxsize=1)
@@ -267,7 +257,9 @@ def _tabulate_values(theta: np.ndarray, rho: np.ndarray, theta_end: np.ndarray) 
     leg = np.where(ok & feasible, tau_end, -np.inf)
     suffix = np.maximum.accumulate(leg[:, ::-1], axis=1)[:, ::-1]
     value = np.maximum(suffix, np.sin(theta_end)[:, None])
-    return np.where(ok, value, np.nan)
+    # Past a spiral's end, hold its last value: bilinear look-ups near the end then need no NaN
+    # handling, and no contact is ever placed on a spiral past its end.
+    return np.where(ok, value, np.sin(theta_end)[:, None])
 
 
 def _tabulate_labels(

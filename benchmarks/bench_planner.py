@@ -1,0 +1,81 @@
+"""Planner speed: one plan, the vectorised value, a 200 x 200 map, side by side with env steps.
+
+    python benchmarks/bench_planner.py [--starts 400] [--seed 0]
+
+Absolute times drift on shared machines, so the same run also times one environment step with
+random actions: the ratio plan / step is what the feedback pursuer (one plan per step) adds.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import time
+
+import numpy as np
+
+from corner_env import parallel_env
+from policies import plan_pursuit, tracking_time
+from policies.spirals import spiral_family
+
+
+def random_starts(n: int, seed: int) -> list[tuple[tuple[float, float], tuple[float, float]]]:
+    """Visible starts of the default game outside S* (the ones that need planning)."""
+    rng = np.random.default_rng(seed)
+    out = []
+    while len(out) < n:
+        fp, fe = rng.uniform(-math.pi / 2, math.pi, 2)
+        p = (rng.uniform(1, 7) * math.cos(fp), rng.uniform(1, 7) * math.sin(fp))
+        e = (rng.uniform(1, 5) * math.cos(fe), rng.uniform(1, 5) * math.sin(fe))
+        if plan_pursuit(p, e).terminal not in ("hidden",) and not (0 <= fp <= math.pi / 2):
+            out.append((p, e))
+    return out
+
+
+def time_env_step(steps: int = 2000) -> float:
+    env = parallel_env()
+    env.reset(seed=0)
+    rng = np.random.default_rng(0)
+    done = 0
+    start = time.perf_counter()
+    while done < steps:
+        if not env.agents:
+            env.reset(seed=done)
+        env.step({a: rng.uniform(-1, 1, 2).astype(np.float32) for a in env.agents})
+        done += 1
+    return (time.perf_counter() - start) / steps
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--starts", type=int, default=400)
+    parser.add_argument("--seed", type=int, default=0)
+    args = parser.parse_args()
+    t0 = time.perf_counter()
+    spiral_family()
+    build = time.perf_counter() - t0
+    starts = random_starts(args.starts, args.seed)
+    t0 = time.perf_counter()
+    words: dict[str, int] = {}
+    for p, e in starts:
+        plan = plan_pursuit(p, e)
+        words[plan.word] = words.get(plan.word, 0) + 1
+    per_plan = (time.perf_counter() - t0) / len(starts)
+    xs = np.linspace(-8, 8, 200)
+    gx, gy = np.meshgrid(xs, xs)
+    grid = np.stack([gx, gy], -1)[~((gx < 0) & (gy < 0))]
+    t0 = time.perf_counter()
+    tracking_time(grid, (-1.0, math.sqrt(3.0)))
+    per_map = time.perf_counter() - t0
+    per_step = time_env_step()
+    print(f"spiral family built once in      {build * 1e3:8.1f} ms")
+    print(
+        f"plan_pursuit, mean over {len(starts)} starts {per_plan * 1e3:8.3f} ms  (words: {words})"
+    )
+    print(f"200 x 200 value map ({len(grid)} starts)  {per_map:8.2f} s")
+    print(f"env step (random actions)        {per_step * 1e3:8.3f} ms")
+    print(f"ratio plan / env step            {per_plan / per_step:8.1f}")
+
+
+if __name__ == "__main__":
+    main()
