@@ -1,1 +1,49 @@
-"""corner_env package."""
+"""corner_env: the corner tracking pursuit-evasion game (PettingZoo and Gymnasium).
+
+Importing the package registers the game with PettingZoo's registry as
+``corner_env/corner_tracking_v0`` (both ``"parallel"`` and ``"aec"``) and its single-agent views
+with Gymnasium's: ``corner_env/CornerTrackingPursuer-v0`` (the pursuer learns, against the
+scripted `CornerRushEvader`) and ``corner_env/CornerTrackingEvader-v0`` (the evader learns,
+against the scripted `StarSeekingPursuer`).
+"""
+
+import gymnasium
+import pettingzoo
+
+from corner_env.config import AGENT_RADIUS, GameConfig
+from corner_env.corner_tracking import (
+    LOS_TOLERANCE,
+    Observation,
+    decode_observation,
+    env,
+    parallel_env,
+    raw_env,
+)
+from corner_env.scripted import CornerRushEvader, StarSeekingPursuer
+from corner_env.single_agent import SingleAgentEnv
+
+__all__ = [
+    "AGENT_RADIUS",
+    "LOS_TOLERANCE",
+    "CornerRushEvader",
+    "GameConfig",
+    "Observation",
+    "SingleAgentEnv",
+    "StarSeekingPursuer",
+    "decode_observation",
+    "env",
+    "parallel_env",
+    "raw_env",
+]
+
+PETTINGZOO_ID = "corner_env/corner_tracking_v0"
+pettingzoo.register(
+    "parallel", PETTINGZOO_ID, entry_point="corner_env.corner_tracking:parallel_env"
+)
+pettingzoo.register("aec", PETTINGZOO_ID, entry_point="corner_env.corner_tracking:env")
+for _role in ("pursuer", "evader"):
+    gymnasium.register(
+        f"corner_env/CornerTracking{_role.capitalize()}-v0",
+        entry_point="corner_env.single_agent:SingleAgentEnv",
+        kwargs={"role": _role},
+    )

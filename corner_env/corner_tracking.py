@@ -1,0 +1,819 @@
+"""Corner tracking: a pursuer keeps an evader in sight around the corner of an obstacle.
+
+## Description
+
+The visibility-based pursuit-evasion game of Zou and Bhattacharya, "On Optimal Pursuit Trajectories
+for Visibility-Based Target-Tracking Game" (IEEE T-RO), section III. Two holonomic agents move in
+the plane around the single corner of a convex obstacle. The pursuer (the paper's observer) wants
+to keep the evader (the target) in its line of sight for as long as possible; the evader wants to
+break the line of sight as soon as possible, by slipping behind the corner. Once the pursuer reaches
+the star region S*, the wedge opposite the obstacle, it sees all of free space and has won.
+
+World frame: the corner is the origin; the obstacle is the wedge of polar angles
+[pi, pi + corner_angle] (edge E1 on the negative x-axis, edge E2 at polar angle
+pi + corner_angle), clipped to a square arena of half-width `arena_half_width` with walls; free
+space is polar angles (corner_angle - pi, pi); S* is the wedge [0, corner_angle].
+`corner_env.geometry` has the helpers (polar angle, obstacle and S* tests, the bisector reflection,
+the bar).
+
+pymunk moves the agents as small discs of radius `AGENT_RADIUS` that slide along the walls and the
+obstacle without friction and never enter it; the agents pass through each other. Line of sight is
+a pymunk segment query between the two centres against the obstacle alone. A sight line that only
+touches the corner, or passes into the obstacle by no more than `LOS_TOLERANCE`, counts as
+visible: the query runs against the obstacle shrunk by that much.
+
+## Action Space
+
+Each agent: `Box(-1, 1, (2,), float32)`, its velocity as a fraction of its top speed
+(`pursuer_speed`, `evader_speed`); the agent moves with that velocity for `dt` seconds. A command
+longer than 1 is scaled back to length 1, so any direction gets the full top speed. A non-finite
+value, a shape other than (2,), a missing or unknown agent raise `ValueError` naming the agent, and
+leave the game untouched.
+
+## Observation Space
+
+Both agents get the same observation, a `Box` of shape (10,), float32 (the game is fully
+observed). `state()` returns it too. `decode_observation` turns it back into world coordinates.
+
+| Index | Observation                                   | Min  | Max |
+|-------|-----------------------------------------------|------|-----|
+| 0, 1  | pursuer position x, y / arena_half_width      | -1   | 1   |
+| 2, 3  | evader position x, y / arena_half_width       | -1   | 1   |
+| 4, 5  | pursuer start position x, y / arena_half_width| -1   | 1   |
+| 6, 7  | evader start position x, y / arena_half_width | -1   | 1   |
+| 8     | elapsed time / horizon                        | 0    | 1   |
+| 9     | line of sight: 1.0 visible, 0.0 not           | 0    | 1   |
+
+The start positions are there because the evader's reachable set (a disc of radius
+evader_speed * t about its start) is what a guaranteed-tracking pursuer must keep in view.
+
+## Rewards
+
+Zero-sum; they measure the paper's objective, the tracking time. The pursuer gets `+dt` for each
+step after which it still sees the evader, and when it enters S* the rest of the horizon at once
+(`(max_cycles - steps before this one) * dt`: from S* it would see the evader forever); the evader
+gets the negative. A pursuer's episode return is therefore its tracking time within the horizon.
+
+## Starting State
+
+`reset(options={"pursuer": (x, y), "evader": (x, y)})` starts from the given world positions
+(either or both; other keys are ignored). Without them (or for the one left out) a seeded random
+start: distance from the corner uniform in `pursuer_distance` / `evader_distance`, polar angle
+uniform over free space (for the pursuer, over free space outside S*), redrawn until the agent's
+disc clears the obstacle and the two agents see each other. A given position inside the obstacle or
+within `AGENT_RADIUS` of it, outside the arena (the disc must fit inside the walls), or not in
+sight of the other agent raises `ValueError` saying which.
+
+## Episode End
+
+- Termination: the line of sight breaks (outcome `"escaped"`; that step's reward is 0).
+- Termination: the pursuer enters S* (outcome `"pursuer_in_star"`), when `terminate_in_star`.
+- Truncation: `max_cycles` steps have passed, i.e. the horizon `max_cycles * dt` seconds
+  (outcome `"timeout"`). A termination on the last step is reported as a termination.
+
+Both agents end together and `agents` becomes empty. `infos[agent]` holds `"los"` (bool), `"time"`
+(seconds elapsed), `"outcome"` (None while the game runs), `"pursuer_position"` and
+`"evader_position"` (world coordinates, tuples of floats).
+
+## Arguments
+
+`corner_angle` (radians, in (0, pi), default pi / 2), `pursuer_speed` (1.0), `evader_speed` (0.6),
+`dt` (seconds per step, 0.05), `max_cycles` (400 steps, i.e. 20 s), `arena_half_width` (10.0),
+`terminate_in_star` (True), `pursuer_distance` and `evader_distance` ((1.0, 6.0)), `render_mode`
+(None, "human" or "rgb_array"). They are validated by `GameConfig`, available as `env.config`.
+
+>>> from corner_env import parallel_env
+>>> env = parallel_env(corner_angle=2.0, max_cycles=100)
+>>> observations, infos = env.reset(seed=0, options={"pursuer": (3.0, -1.0), "evader": (-2.0, 2.0)})
+>>> observations["pursuer"].shape, infos["pursuer"]["los"]
+((10,), True)
+>>> actions = {"pursuer": [0.0, 1.0], "evader": [-1.0, 0.0]}
+>>> observations, rewards, terminations, truncations, infos = env.step(actions)
+>>> round(rewards["pursuer"], 3), round(rewards["evader"], 3), infos["pursuer"]["outcome"]
+(0.05, -0.05, None)
+
+## Version History
+
+- v0: initial release.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import replace
+from typing import Any, NamedTuple
+
+import numpy as np
+import pymunk
+from gymnasium import logger, spaces
+from gymnasium.error import DependencyNotInstalled
+from gymnasium.utils import EzPickle, seeding
+from numpy.typing import ArrayLike
+from pettingzoo import AECEnv, ParallelEnv
+from pettingzoo.utils import parallel_to_aec
+
+from corner_env.config import AGENT_RADIUS, GameConfig
+from corner_env.geometry import (
+    bar_angle,
+    distance_to_obstacle,
+    in_star_region,
+    polar_angle,
+    reflect_across_bisector,
+)
+
+__all__ = [
+    "AGENT_RADIUS",
+    "LOS_TOLERANCE",
+    "Observation",
+    "decode_observation",
+    "env",
+    "parallel_env",
+    "raw_env",
+]
+
+PURSUER = "pursuer"
+EVADER = "evader"
+OBSERVATION_SIZE = 10  # entries, laid out as in the module docstring's table
+
+LOS_TOLERANCE = 1e-6  # length units a sight line may cut into the obstacle and still count as clear
+# Collision detection is discrete: a disc is pushed back only once it overlaps. Moving at most half
+# a radius per physics substep keeps the centre at least half a radius outside the obstacle.
+MAX_SUBSTEP_TRAVEL = 0.5 * AGENT_RADIUS  # length units per physics substep
+CONTACT_CORRECTION = 0.8  # fraction of an overlap pymunk removes per substep (its default: ~15 %)
+COLLISION_SLOP = 1e-3  # length units of overlap pymunk leaves uncorrected
+WALL_THICKNESS = 1.0  # length units; thick walls cannot be tunnelled through
+MAX_START_DRAWS = 10_000  # random start candidates tried before giving up
+
+WINDOW_SIZE = 640  # pixels, square render
+DRAWN_AGENT_RADIUS = 6  # pixels; agents are drawn larger than AGENT_RADIUS to stay visible
+
+OUTCOME_ESCAPED = "escaped"
+OUTCOME_PURSUER_IN_STAR = "pursuer_in_star"
+OUTCOME_TIMEOUT = "timeout"
+
+
+def env(**kwargs: Any) -> AECEnv:
+    """The AEC form: `raw_env` through PettingZoo's standard conversion.
+
+    `parallel_to_aec` adds the OrderEnforcingWrapper. No out-of-bounds wrapper: clipping or
+    rejecting actions outside the box would contradict the documented scaling of long commands.
+    """
+    return parallel_to_aec(raw_env(**kwargs))
+
+
+def parallel_env(**kwargs: Any) -> raw_env:
+    """The parallel form (both agents act at once), the game's native one."""
+    return raw_env(**kwargs)
+
+
+class raw_env(ParallelEnv, EzPickle):
+    """The corner tracking game as a PettingZoo ParallelEnv; see the module docstring."""
+
+    metadata = {  # noqa: RUF012 (PettingZoo's convention: a plain class-level dict)
+        "name": "corner_tracking_v0",
+        "render_modes": ["human", "rgb_array"],
+        "render_fps": 20,
+        "is_parallelizable": True,
+    }
+
+    def __init__(
+        self,
+        corner_angle: float = math.pi / 2,
+        pursuer_speed: float = 1.0,
+        evader_speed: float = 0.6,
+        dt: float = 0.05,
+        max_cycles: int = 400,
+        arena_half_width: float = 10.0,
+        terminate_in_star: bool = True,
+        pursuer_distance: tuple[float, float] = (1.0, 6.0),
+        evader_distance: tuple[float, float] = (1.0, 6.0),
+        render_mode: str | None = None,
+    ) -> None:
+        EzPickle.__init__(
+            self,
+            corner_angle=corner_angle,
+            pursuer_speed=pursuer_speed,
+            evader_speed=evader_speed,
+            dt=dt,
+            max_cycles=max_cycles,
+            arena_half_width=arena_half_width,
+            terminate_in_star=terminate_in_star,
+            pursuer_distance=pursuer_distance,
+            evader_distance=evader_distance,
+            render_mode=render_mode,
+        )
+        self._config = GameConfig(
+            corner_angle=corner_angle,
+            pursuer_speed=pursuer_speed,
+            evader_speed=evader_speed,
+            dt=dt,
+            max_cycles=max_cycles,
+            arena_half_width=arena_half_width,
+            terminate_in_star=terminate_in_star,
+            pursuer_distance=pursuer_distance,
+            evader_distance=evader_distance,
+        )
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(
+                f"render_mode must be None or one of {self.metadata['render_modes']}, "
+                f"got {render_mode!r}"
+            )
+        self.render_mode = render_mode
+        # Real-time playback at this env's dt; a per-instance copy, the class dict stays as is.
+        self.metadata = {**self.metadata, "render_fps": max(1, round(1.0 / dt))}
+
+        self.possible_agents = [PURSUER, EVADER]
+        self.agents: list[str] = []
+        bounds_low = np.array([-1.0] * 8 + [0.0, 0.0], dtype=np.float32)
+        bounds_high = np.ones(OBSERVATION_SIZE, dtype=np.float32)
+        # One space object per agent, so that seeding one agent's space leaves the other's alone.
+        self._observation_spaces = {
+            agent: spaces.Box(bounds_low, bounds_high, dtype=np.float32)
+            for agent in self.possible_agents
+        }
+        self._action_spaces = {
+            agent: spaces.Box(-1.0, 1.0, (2,), dtype=np.float32) for agent in self.possible_agents
+        }
+        self.state_space = spaces.Box(bounds_low, bounds_high, dtype=np.float32)
+        self._top_speed = {PURSUER: self._config.pursuer_speed, EVADER: self._config.evader_speed}
+
+        fastest_travel = max(self._config.pursuer_speed, self._config.evader_speed) * dt
+        self._substeps = max(1, math.ceil(fastest_travel / MAX_SUBSTEP_TRAVEL - 1e-9))
+        self._substep_dt = dt / self._substeps
+        self._sight_blocker = _sight_blocker(self._config)
+
+        self.np_random, _ = seeding.np_random()
+        self._space: pymunk.Space | None = None
+        self._window: Any = None
+        self._clock: Any = None
+        self._font: Any = None
+
+    @property
+    def config(self) -> GameConfig:
+        """The game's parameters."""
+        return self._config
+
+    @property
+    def max_cycles(self) -> int:
+        """Steps until truncation; settable (PettingZoo's test utilities set it)."""
+        return self._config.max_cycles
+
+    @max_cycles.setter
+    def max_cycles(self, value: int) -> None:
+        self._config = replace(self._config, max_cycles=value)
+        # Keep pickles faithful: EzPickle rebuilds the env from these arguments.
+        self._ezpickle_kwargs["max_cycles"] = self._config.max_cycles
+
+    def observation_space(self, agent: str) -> spaces.Box:
+        """The (cached) observation space of `agent`; the same layout for both agents."""
+        return self._observation_spaces[self._check_agent(agent)]
+
+    def action_space(self, agent: str) -> spaces.Box:
+        """The (cached) action space of `agent`: a velocity as a fraction of top speed."""
+        return self._action_spaces[self._check_agent(agent)]
+
+    def reset(
+        self, seed: int | None = None, options: Mapping[str, Any] | None = None
+    ) -> tuple[dict[str, np.ndarray], dict[str, dict[str, Any]]]:
+        """Start an episode; `options` may fix the start positions (see the module docstring)."""
+        given = self._given_starts(options)  # validated before anything changes
+        if seed is not None:
+            self.np_random, _ = seeding.np_random(seed)
+        pursuer_start, evader_start = self._draw_starts(*given)
+
+        self._space, self._pursuer_body, self._evader_body = _build_space(
+            self._config, self._substep_dt, pursuer_start, evader_start
+        )
+        self.agents = self.possible_agents[:]
+        self._steps = 0
+        self._outcome: str | None = None
+        self._los = True
+        self._pursuer = self._pursuer_start = pursuer_start
+        self._evader = self._evader_start = evader_start
+        scale = 1.0 / self._config.arena_half_width
+        self._start_entries = (
+            pursuer_start[0] * scale,
+            pursuer_start[1] * scale,
+            evader_start[0] * scale,
+            evader_start[1] * scale,
+        )
+        self._trails: tuple[list[tuple[float, float]], list[tuple[float, float]]] = (
+            [pursuer_start],
+            [evader_start],
+        )
+
+        observation = self._observation()
+        info = self._info()
+        if self.render_mode == "human":
+            self.render()
+        return (
+            {PURSUER: observation, EVADER: observation.copy()},
+            {PURSUER: info, EVADER: dict(info)},
+        )
+
+    def step(
+        self, actions: Mapping[str, ArrayLike]
+    ) -> tuple[
+        dict[str, np.ndarray],
+        dict[str, float],
+        dict[str, bool],
+        dict[str, bool],
+        dict[str, dict[str, Any]],
+    ]:
+        """Move both agents for dt seconds with the commanded velocities and score the step."""
+        if self._space is None:
+            raise ValueError("call reset() before step()")
+        if not self.agents:
+            raise ValueError(f"the episode is over ({self._outcome}); call reset() first")
+        if not isinstance(actions, Mapping):
+            raise ValueError(
+                f"actions must be a dict {{agent: action}} for {self.agents}, got {actions!r}"
+            )
+        if len(actions) != 2 or PURSUER not in actions or EVADER not in actions:
+            self._reject_agent_set(actions)
+        # Both commands are checked before either is applied, so a bad one leaves no trace.
+        pvx, pvy = _velocity(PURSUER, actions[PURSUER], self._top_speed[PURSUER])
+        evx, evy = _velocity(EVADER, actions[EVADER], self._top_speed[EVADER])
+
+        self._pursuer_body.velocity = (pvx, pvy)
+        self._evader_body.velocity = (evx, evy)
+        for _ in range(self._substeps):
+            self._space.step(self._substep_dt)
+        self._steps += 1
+        px, py = self._pursuer = tuple(self._pursuer_body.position)
+        self._evader = tuple(self._evader_body.position)
+        config = self._config
+
+        self._los = los = self._sees(self._pursuer, self._evader)
+        terminated = truncated = False
+        if not los:
+            reward = 0.0
+            terminated = True
+            self._outcome = OUTCOME_ESCAPED
+        elif config.terminate_in_star and in_star_region(px, py, config.corner_angle):
+            # This step's dt plus the rest of the horizon: from S* the evader is seen forever.
+            reward = (config.max_cycles - self._steps + 1) * config.dt
+            terminated = True
+            self._outcome = OUTCOME_PURSUER_IN_STAR
+        else:
+            reward = config.dt
+            if self._steps >= config.max_cycles:
+                truncated = True
+                self._outcome = OUTCOME_TIMEOUT
+        if terminated or truncated:
+            self.agents = []
+        if self.render_mode is not None:
+            self._trails[0].append(self._pursuer)
+            self._trails[1].append(self._evader)
+
+        observation = self._observation()
+        info = self._info()
+        if self.render_mode == "human":
+            self.render()
+        return (
+            {PURSUER: observation, EVADER: observation.copy()},
+            {PURSUER: reward, EVADER: 0.0 - reward},  # 0.0 - 0.0 is 0.0, not -0.0
+            {PURSUER: terminated, EVADER: terminated},
+            {PURSUER: truncated, EVADER: truncated},
+            {PURSUER: info, EVADER: dict(info)},
+        )
+
+    def render(self) -> np.ndarray | None:
+        """Draw the game: an RGB array (H, W, 3) of uint8, or a window frame in "human" mode."""
+        if self.render_mode is None:
+            logger.warn("render() was called without a render_mode; pass render_mode to the env")
+            return None
+        if self._space is None:
+            raise ValueError("call reset() before render()")
+        try:
+            import pygame
+        except ImportError as exc:
+            raise DependencyNotInstalled(
+                'pygame-ce is not installed; run `pip install "corner-tracking[render]"`'
+            ) from exc
+
+        if self._font is None:
+            pygame.font.init()
+            self._font = pygame.font.Font(None, 22)
+        canvas = pygame.Surface((WINDOW_SIZE, WINDOW_SIZE))
+        _draw_game(pygame, canvas, self._font, self._frame())
+        if self.render_mode == "rgb_array":
+            return np.ascontiguousarray(np.transpose(pygame.surfarray.array3d(canvas), (1, 0, 2)))
+        if self._window is None:
+            pygame.display.init()
+            pygame.display.set_caption("corner tracking")
+            self._window = pygame.display.set_mode((WINDOW_SIZE, WINDOW_SIZE))
+            self._clock = pygame.time.Clock()
+        self._window.blit(canvas, (0, 0))
+        pygame.event.pump()
+        pygame.display.flip()
+        self._clock.tick(self.metadata["render_fps"])
+        return None
+
+    def close(self) -> None:
+        """Close the render window, if one is open."""
+        if self._window is not None:
+            import pygame
+
+            pygame.display.quit()
+            self._window = None
+            self._clock = None
+
+    def state(self) -> np.ndarray:
+        """The global state; the game is fully observed, so it is the observation vector."""
+        if self._space is None:
+            raise ValueError("call reset() before state()")
+        return self._observation()
+
+    def _observation(self) -> np.ndarray:
+        scale = 1.0 / self._config.arena_half_width
+        return np.array(
+            (
+                self._pursuer[0] * scale,
+                self._pursuer[1] * scale,
+                self._evader[0] * scale,
+                self._evader[1] * scale,
+                *self._start_entries,
+                self._steps / self._config.max_cycles,
+                1.0 if self._los else 0.0,
+            ),
+            dtype=np.float32,
+        )
+
+    def _info(self) -> dict[str, Any]:
+        return {
+            "los": self._los,
+            "time": self._steps * self._config.dt,
+            "outcome": self._outcome,
+            "pursuer_position": self._pursuer,
+            "evader_position": self._evader,
+        }
+
+    def _check_agent(self, agent: str) -> str:
+        if agent not in self._top_speed:
+            raise ValueError(f"agent must be one of {self.possible_agents}, got {agent!r}")
+        return agent
+
+    def _reject_agent_set(self, actions: Mapping[str, Any]) -> None:
+        for agent in self.possible_agents:
+            if agent not in actions:
+                raise ValueError(f"actions has no action for agent {agent!r}")
+        unknown = sorted(str(key) for key in actions if key not in self._top_speed)
+        raise ValueError(f"actions names unknown agents {unknown}; agents are {self.agents}")
+
+    def _given_starts(
+        self, options: Mapping[str, Any] | None
+    ) -> tuple[tuple[float, float] | None, tuple[float, float] | None]:
+        if options is None:
+            return None, None
+        if not isinstance(options, Mapping):
+            raise ValueError(f"options must be a dict or None, got {options!r}")
+        pursuer = self._given_position(PURSUER, options.get(PURSUER))
+        evader = self._given_position(EVADER, options.get(EVADER))
+        if pursuer is not None and evader is not None and not self._sees(pursuer, evader):
+            raise ValueError(
+                f"options: pursuer {pursuer} and evader {evader} do not see each other "
+                "(the obstacle blocks the line between them)"
+            )
+        return pursuer, evader
+
+    def _given_position(self, agent: str, value: Any) -> tuple[float, float] | None:
+        if value is None:
+            return None
+        try:
+            x, y = (float(entry) for entry in np.asarray(value, dtype=float).reshape(2))
+        except (TypeError, ValueError):
+            raise ValueError(
+                f"options[{agent!r}] must be a pair of numbers (x, y), got {value!r}"
+            ) from None
+        if not (math.isfinite(x) and math.isfinite(y)):
+            raise ValueError(f"options[{agent!r}] must be finite, got {value!r}")
+        fits = self._config.arena_half_width - AGENT_RADIUS
+        if abs(x) > fits or abs(y) > fits:
+            raise ValueError(
+                f"options[{agent!r}] = ({x}, {y}) is outside the arena: the agent's disc needs "
+                f"|x| and |y| <= arena_half_width - AGENT_RADIUS = {fits}"
+            )
+        if distance_to_obstacle(x, y, self._config.corner_angle) < AGENT_RADIUS:
+            raise ValueError(
+                f"options[{agent!r}] = ({x}, {y}) is inside the obstacle (polar angles "
+                f"[pi, pi + corner_angle]) or within AGENT_RADIUS = {AGENT_RADIUS} of it"
+            )
+        return (x, y)
+
+    def _draw_starts(
+        self, pursuer: tuple[float, float] | None, evader: tuple[float, float] | None
+    ) -> tuple[tuple[float, float], tuple[float, float]]:
+        if pursuer is not None and evader is not None:
+            return pursuer, evader
+        config = self._config
+        for _ in range(MAX_START_DRAWS):
+            candidate_pursuer = (
+                pursuer
+                if pursuer is not None
+                else self._draw_position(config.pursuer_distance, True)
+            )
+            candidate_evader = (
+                evader if evader is not None else self._draw_position(config.evader_distance, False)
+            )
+            if candidate_pursuer is None or candidate_evader is None:
+                continue
+            if self._sees(candidate_pursuer, candidate_evader):
+                return candidate_pursuer, candidate_evader
+        raise ValueError(
+            f"no random start found in {MAX_START_DRAWS} draws: with corner_angle = "
+            f"{config.corner_angle} the free space outside S* may be too thin for an agent of "
+            f"radius {AGENT_RADIUS}; widen pursuer_distance or give starts in reset options"
+        )
+
+    def _draw_position(
+        self, distance: tuple[float, float], outside_star: bool
+    ) -> tuple[float, float] | None:
+        """One candidate start, or None where the agent's disc would touch the obstacle."""
+        alpha = self._config.corner_angle
+        radius = self.np_random.uniform(*distance)
+        if outside_star:
+            # Free space outside S*: the wedges (alpha - pi, 0) and (alpha, pi), both pi - alpha
+            # wide, laid end to end.
+            width = math.pi - alpha
+            offset = self.np_random.uniform(0.0, 2.0 * width)
+            angle = alpha - math.pi + offset if offset < width else alpha + (offset - width)
+        else:
+            angle = self.np_random.uniform(alpha - math.pi, math.pi)
+        x, y = radius * math.cos(angle), radius * math.sin(angle)
+        if distance_to_obstacle(x, y, alpha) < AGENT_RADIUS:
+            return None
+        if outside_star and in_star_region(x, y, alpha):
+            return None
+        return (x, y)
+
+    def _sees(self, pursuer: tuple[float, float], evader: tuple[float, float]) -> bool:
+        return self._sight_blocker.segment_query(pursuer, evader) is None
+
+    def _frame(self) -> _Frame:
+        return _Frame(
+            config=self._config,
+            pursuer=self._pursuer,
+            evader=self._evader,
+            pursuer_trail=self._trails[0],
+            evader_trail=self._trails[1],
+            evader_start=self._evader_start,
+            time=self._steps * self._config.dt,
+            los=self._los,
+            outcome=self._outcome,
+        )
+
+
+class Observation(NamedTuple):
+    """An observation in world coordinates (see `decode_observation`)."""
+
+    pursuer: np.ndarray
+    """Pursuer position (x, y)."""
+    evader: np.ndarray
+    """Evader position (x, y)."""
+    pursuer_start: np.ndarray
+    """Pursuer position at the start of the episode."""
+    evader_start: np.ndarray
+    """Evader position at the start of the episode; centre of its reachable disc."""
+    time: float
+    """Seconds elapsed since the start of the episode."""
+    los: bool
+    """Whether the two agents saw each other after the last step."""
+
+
+def decode_observation(observation: ArrayLike, config: GameConfig) -> Observation:
+    """Undo the observation's normalisation, with the parameters the game was built with.
+
+    Positions come back as float64 arrays in world coordinates; the float32 observation carries
+    about seven significant digits.
+    """
+    entries = np.asarray(observation, dtype=np.float64)
+    if entries.shape != (OBSERVATION_SIZE,):
+        raise ValueError(
+            f"observation must have shape ({OBSERVATION_SIZE},), got shape {entries.shape}"
+        )
+    positions = entries[:8].reshape(4, 2) * config.arena_half_width
+    return Observation(
+        pursuer=positions[0],
+        evader=positions[1],
+        pursuer_start=positions[2],
+        evader_start=positions[3],
+        time=float(entries[8]) * config.horizon,
+        los=bool(entries[9] > 0.5),
+    )
+
+
+def _velocity(agent: str, action: ArrayLike, top_speed: float) -> tuple[float, float]:
+    """The velocity an action commands: a fraction of top speed, longer than 1 scaled to 1."""
+    try:
+        command = np.asarray(action)
+        if command.shape == (2,):
+            first, second = command.tolist()
+            x, y = float(first), float(second)
+    except (TypeError, ValueError):  # ragged sequences, strings, complex numbers, ...
+        raise ValueError(f"action for {agent!r} must be 2 numbers, got {action!r}") from None
+    if command.shape != (2,):
+        raise ValueError(f"action for {agent!r} must have shape (2,), got shape {command.shape}")
+    if not (math.isfinite(x) and math.isfinite(y)):
+        raise ValueError(f"action for {agent!r} must be finite, got {action!r}")
+    length_squared = x * x + y * y
+    if length_squared > 1.0:
+        shrink = 1.0 / math.sqrt(length_squared)
+        x *= shrink
+        y *= shrink
+    return top_speed * x, top_speed * y
+
+
+def _wedge_vertices(
+    corner_angle: float, half_width: float, apex: tuple[float, float] = (0.0, 0.0)
+) -> list[tuple[float, float]]:
+    """The obstacle wedge with its apex at `apex`, clipped to a square of `half_width`."""
+
+    def ray_to_square(angle: float) -> tuple[float, float]:
+        c, s = math.cos(angle), math.sin(angle)
+        reach = half_width / max(abs(c), abs(s))
+        return (reach * c, reach * s)
+
+    start, end = math.pi, math.pi + corner_angle
+    corners = [
+        (-half_width, -half_width, 1.25 * math.pi),
+        (half_width, -half_width, 1.75 * math.pi),
+    ]
+    inner = [(x, y) for x, y, angle in corners if start < angle < end]
+    vertices = [(0.0, 0.0), ray_to_square(start), *inner, ray_to_square(end)]
+    return [(x + apex[0], y + apex[1]) for x, y in vertices]
+
+
+def _sight_blocker(config: GameConfig) -> pymunk.Poly:
+    """The obstacle, shrunk by LOS_TOLERANCE, as a shape to segment-query the sight line against.
+
+    Moving the apex inward along the obstacle's bisector by LOS_TOLERANCE / sin(corner_angle / 2)
+    moves both edges inward by LOS_TOLERANCE, so a sight line through the corner, or grazing an
+    edge, misses it. It lives outside the physics space: nothing collides with it, and querying
+    the shape itself needs no collision filter.
+    """
+    alpha = config.corner_angle
+    shift = LOS_TOLERANCE / math.sin(alpha / 2.0)
+    bisector = math.pi + alpha / 2.0
+    apex = (shift * math.cos(bisector), shift * math.sin(bisector))
+    reach = config.arena_half_width + WALL_THICKNESS
+    shape = pymunk.Poly(
+        pymunk.Body(body_type=pymunk.Body.STATIC), _wedge_vertices(alpha, reach, apex)
+    )
+    shape.cache_bb()  # a shape outside a space must place its vertices itself
+    return shape
+
+
+def _build_space(
+    config: GameConfig,
+    substep_dt: float,
+    pursuer_start: tuple[float, float],
+    evader_start: tuple[float, float],
+) -> tuple[pymunk.Space, pymunk.Body, pymunk.Body]:
+    """A fresh physics world: obstacle, walls and the two agents at their starts.
+
+    Built anew each episode so that no contact cached from the last one (pymunk warm-starts
+    contacts) can make an episode depend on the one before.
+    """
+    space = pymunk.Space()
+    space.solver_mode = pymunk.SolverMode.BASELINE  # pinned: pymunk may change the default
+    space.collision_slop = COLLISION_SLOP
+    # collision_bias is the overlap fraction left after one second; this removes
+    # CONTACT_CORRECTION of it every substep (exp underflows to 0.0, full correction, for tiny dt).
+    space.collision_bias = math.exp(math.log(1.0 - CONTACT_CORRECTION) / substep_dt)
+    half, thick = config.arena_half_width, WALL_THICKNESS
+    shapes = [pymunk.Poly(space.static_body, _wedge_vertices(config.corner_angle, half + thick))]
+    for left, bottom, right, top in (
+        (-half - thick, -half - thick, -half, half + thick),
+        (half, -half - thick, half + thick, half + thick),
+        (-half - thick, -half - thick, half + thick, -half),
+        (-half - thick, half, half + thick, half + thick),
+    ):
+        wall = pymunk.BB(left, bottom, right, top)
+        shapes.append(pymunk.Poly.create_box_bb(space.static_body, wall))
+    bodies = []
+    for start in (pursuer_start, evader_start):
+        body = pymunk.Body(1.0, math.inf)  # infinite moment: the disc never spins
+        body.position = start
+        disc = pymunk.Circle(body, AGENT_RADIUS)
+        disc.filter = pymunk.ShapeFilter(group=1)  # one group: the agents pass through each other
+        shapes.append(disc)
+        bodies.append(body)
+    for shape in shapes:
+        shape.elasticity = 0.0
+        shape.friction = 0.0  # slide along walls instead of sticking to them
+    space.add(*bodies, *shapes)
+    return space, bodies[0], bodies[1]
+
+
+class _Frame(NamedTuple):
+    """What one rendered frame shows."""
+
+    config: GameConfig
+    pursuer: tuple[float, float]
+    evader: tuple[float, float]
+    pursuer_trail: list[tuple[float, float]]
+    evader_trail: list[tuple[float, float]]
+    evader_start: tuple[float, float]
+    time: float
+    los: bool
+    outcome: str | None
+
+
+_COLOURS = {
+    "background": (250, 250, 247),
+    "star": (255, 235, 150),
+    "obstacle": (95, 95, 100),
+    "disc_fill": (235, 90, 80, 45),
+    "disc_edge": (210, 70, 60),
+    "bar": (235, 140, 0),
+    "sight": (40, 165, 70),
+    "blocked": (220, 40, 40),
+    "pursuer": (30, 90, 200),
+    "evader": (200, 40, 40),
+    "pursuer_trail": (130, 165, 225),
+    "evader_trail": (230, 140, 140),
+    "text": (20, 20, 20),
+}
+
+_LEGEND = (
+    ("pursuer", "pursuer (ring: start)"),
+    ("evader", "evader (ring: start)"),
+    ("star", "star region S*"),
+    ("disc_edge", "evader's reachable disc"),
+    ("bar", "bar: stay on S*'s side of it"),
+    ("sight", "line of sight (red: broken)"),
+)
+
+
+def _draw_game(pygame: Any, canvas: Any, font: Any, frame: _Frame) -> None:
+    """Draw S*, the reachable disc, the bar, the obstacle, the sight line, trails and agents."""
+    config = frame.config
+    alpha, half = config.corner_angle, config.arena_half_width
+    pixels_per_unit = WINDOW_SIZE / (2.0 * half)
+
+    def to_screen(point: tuple[float, float]) -> tuple[float, float]:
+        return ((point[0] + half) * pixels_per_unit, (half - point[1]) * pixels_per_unit)
+
+    canvas.fill(_COLOURS["background"])
+    star = [(-x, -y) for x, y in _wedge_vertices(alpha, 2.0 * half)]  # S* is the obstacle turned
+    pygame.draw.polygon(canvas, _COLOURS["star"], [to_screen(v) for v in star])
+
+    reach = config.evader_speed * frame.time * pixels_per_unit
+    centre = to_screen(frame.evader_start)
+    if reach >= 1.0:
+        overlay = pygame.Surface((WINDOW_SIZE, WINDOW_SIZE), pygame.SRCALPHA)
+        pygame.draw.circle(overlay, _COLOURS["disc_fill"], centre, reach)
+        canvas.blit(overlay, (0, 0))
+        pygame.draw.circle(canvas, _COLOURS["disc_edge"], centre, reach, width=2)
+
+    direction = _bar_direction(frame)
+    if direction is not None:
+        length = 3.0 * half
+        ends = [
+            (length * direction[0], length * direction[1]),
+            (-length * direction[0], -length * direction[1]),
+        ]
+        pygame.draw.line(canvas, _COLOURS["bar"], to_screen(ends[0]), to_screen(ends[1]), width=3)
+
+    # The obstacle goes over the disc and the bar: both are only meaningful in free space.
+    pygame.draw.polygon(
+        canvas, _COLOURS["obstacle"], [to_screen(v) for v in _wedge_vertices(alpha, 2.0 * half)]
+    )
+
+    sight = _COLOURS["sight"] if frame.los else _COLOURS["blocked"]
+    pygame.draw.line(canvas, sight, to_screen(frame.pursuer), to_screen(frame.evader), width=2)
+    for trail, colour in (
+        (frame.pursuer_trail, _COLOURS["pursuer_trail"]),
+        (frame.evader_trail, _COLOURS["evader_trail"]),
+    ):
+        if len(trail) > 1:
+            pygame.draw.lines(canvas, colour, False, [to_screen(p) for p in trail], width=2)
+        pygame.draw.circle(canvas, colour, to_screen(trail[0]), DRAWN_AGENT_RADIUS, width=2)
+    pygame.draw.circle(canvas, _COLOURS["pursuer"], to_screen(frame.pursuer), DRAWN_AGENT_RADIUS)
+    pygame.draw.circle(canvas, _COLOURS["evader"], to_screen(frame.evader), DRAWN_AGENT_RADIUS)
+
+    status = "in sight" if frame.los else "out of sight"
+    text = f"t = {frame.time:5.2f} s / {config.horizon:.2f} s   {status}"
+    if frame.outcome is not None:
+        text += f"   outcome: {frame.outcome}"
+    canvas.blit(font.render(text, True, _COLOURS["text"]), (10, 10))
+    for row, (colour, label) in enumerate(_LEGEND):
+        y = 40 + 20 * row
+        pygame.draw.line(canvas, _COLOURS[colour], (12, y), (36, y), width=4)
+        canvas.blit(font.render(label, True, _COLOURS["text"]), (44, y - 7))
+
+
+def _bar_direction(frame: _Frame) -> tuple[float, float] | None:
+    """Unit vector along the bar the pursuer must stay ahead of, or None once it is in S*."""
+    alpha = frame.config.corner_angle
+    pursuer_angle = float(polar_angle(frame.pursuer[0], frame.pursuer[1], alpha))
+    if 0.0 <= pursuer_angle <= alpha:
+        return None
+    if pursuer_angle < 0.0:  # lower component: the bar as the paper states it
+        angle = float(bar_angle(frame.evader_start, frame.time, frame.config.evader_speed, alpha))
+    else:  # upper component: solve in the mirror image, then mirror the bar back
+        mirrored = reflect_across_bisector(frame.evader_start, alpha)
+        angle = alpha - float(bar_angle(mirrored, frame.time, frame.config.evader_speed, alpha))
+    return (math.cos(angle), math.sin(angle))
