@@ -1,0 +1,604 @@
+"""The corner tracking env: PettingZoo's own checks, semantics, bad input, pickling, rendering."""
+
+from __future__ import annotations
+
+import doctest
+import functools
+import math
+import pickle
+import types
+import warnings
+
+import gymnasium
+import numpy as np
+import pettingzoo
+import pytest
+from pettingzoo.test import (
+    api_test,
+    max_cycles_test,
+    parallel_api_test,
+    parallel_seed_test,
+    render_test,
+    seed_test,
+)
+
+import corner_env
+from corner_env import GameConfig, decode_observation, env, parallel_env, raw_env
+from corner_env import corner_tracking as module
+
+# Constructor arguments that change the game's geometry or its end, for the official checkers.
+SETTINGS = [
+    {},
+    {"corner_angle": 0.4},
+    {"corner_angle": 2.7, "evader_speed": 1.3},
+    {"terminate_in_star": False, "max_cycles": 150},
+    {
+        "dt": 0.2,
+        "pursuer_speed": 2.0,
+        "arena_half_width": 4.0,
+        "pursuer_distance": (0.5, 3.5),
+        "evader_distance": (0.5, 3.5),
+    },
+]
+# Far apart and well in sight of each other, one step of S*'s boundary away: a few random steps
+# cannot end the episode.
+SAFE_START = {"pursuer": (4.0, -1.0), "evader": (-1.0, 4.0)}
+STILL = {"pursuer": np.zeros(2, np.float32), "evader": np.zeros(2, np.float32)}
+
+
+def play(game, actions_of, max_steps=10_000):
+    """Step until the episode ends; return a list of (rewards, terminations, truncations, infos)."""
+    history = []
+    for _ in range(max_steps):
+        if not game.agents:
+            break
+        _, rewards, terminations, truncations, infos = game.step(actions_of(game))
+        history.append((rewards, terminations, truncations, infos))
+    return history
+
+
+# --- PettingZoo's and Gymnasium's checkers --------------------------------------------------
+
+
+@pytest.mark.parametrize("kwargs", SETTINGS)
+def test_parallel_api(kwargs):
+    parallel_api_test(parallel_env(**kwargs), num_cycles=500)
+
+
+@pytest.mark.parametrize("kwargs", SETTINGS)
+def test_aec_api(kwargs):
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")  # api_test reports most findings as warnings
+        api_test(env(**kwargs), num_cycles=300)
+    # The game's agents are "pursuer" and "evader", not the "player_0" style api_test suggests.
+    findings = [str(w.message) for w in caught if "named in the format" not in str(w.message)]
+    assert findings == []
+
+
+@pytest.mark.parametrize("kwargs", SETTINGS[:3])
+def test_seed_tests(kwargs):
+    parallel_seed_test(functools.partial(parallel_env, **kwargs), num_cycles=300)
+    seed_test(functools.partial(env, **kwargs), num_cycles=300)
+
+
+@pytest.mark.parametrize("kwargs", [{}, {"corner_angle": 2.5}])
+def test_render_test(kwargs):
+    render_test(functools.partial(env, **kwargs))
+
+
+class _SafeStartEnv(raw_env):
+    """The real env, every reset from SAFE_START, so random play only ends at the horizon."""
+
+    def reset(self, seed=None, options=None):
+        return super().reset(seed=seed, options=options or SAFE_START)
+
+
+def test_max_cycles():
+    from pettingzoo.utils import parallel_to_aec
+
+    max_cycles_test(
+        types.SimpleNamespace(
+            parallel_env=_SafeStartEnv,
+            env=lambda **kwargs: parallel_to_aec(_SafeStartEnv(**kwargs)),
+        )
+    )
+
+
+def test_max_cycles_attribute_rebuilds_config_and_pickle():
+    game = parallel_env()
+    game.max_cycles = 7
+    assert game.config.max_cycles == 7
+    assert game.config.horizon == pytest.approx(0.35)
+    assert pickle.loads(pickle.dumps(game)).config.max_cycles == 7
+    with pytest.raises(ValueError, match="max_cycles"):
+        game.max_cycles = 0
+    assert game.max_cycles == 7
+
+
+def test_module_docstring_doctest():
+    failures, tried = doctest.testmod(module, verbose=False)
+    assert tried > 0
+    assert failures == 0
+
+
+def test_registration():
+    par = pettingzoo.make("parallel", "corner_env/corner_tracking_v0", corner_angle=1.0)
+    assert isinstance(par, raw_env)
+    assert par.config.corner_angle == 1.0
+    aec = pettingzoo.make("aec", "corner_env/corner_tracking_v0", max_cycles=9)
+    assert isinstance(aec, pettingzoo.AECEnv)
+    assert aec.unwrapped.config.max_cycles == 9
+    for role in ("Pursuer", "Evader"):
+        single = gymnasium.make(f"corner_env/CornerTracking{role}-v0", corner_angle=2.0)
+        assert single.unwrapped.role == role.lower()
+        assert single.unwrapped.config.corner_angle == 2.0
+        single.reset(seed=0)
+        single.close()
+
+
+def test_metadata():
+    game = parallel_env(dt=0.1)
+    assert game.metadata["name"] == "corner_tracking_v0"
+    assert game.metadata["is_parallelizable"] is True
+    assert set(game.metadata["render_modes"]) == {"human", "rgb_array"}
+    assert game.metadata["render_fps"] == 10
+    assert raw_env.metadata["render_fps"] == 20  # the class-level dict is left alone
+
+
+# --- observations, state, infos ---------------------------------------------------------------
+
+
+def test_observation_layout_and_decoding():
+    config = GameConfig(arena_half_width=8.0, max_cycles=40, dt=0.1)
+    game = parallel_env(arena_half_width=8.0, max_cycles=40, dt=0.1)
+    observations, infos = game.reset(options={"pursuer": (2.0, -3.0), "evader": (-1.0, 2.5)})
+    step = {"pursuer": np.array([1.0, 0.0], np.float32), "evader": np.array([0.0, -1.0])}
+    for _ in range(3):
+        observations, _, _, _, infos = game.step(step)
+    obs = observations["pursuer"]
+    assert obs.dtype == np.float32
+    assert obs.shape == (10,)
+    np.testing.assert_array_equal(obs, observations["evader"])
+    assert obs is not observations["evader"]  # one agent's copy can be changed alone
+    assert game.observation_space("pursuer").contains(obs)
+    np.testing.assert_array_equal(game.state(), obs)
+    seen = decode_observation(obs, config)
+    np.testing.assert_allclose(seen.pursuer, (2.0 + 3 * 0.1, -3.0), atol=1e-5)
+    np.testing.assert_allclose(seen.evader, (-1.0, 2.5 - 3 * 0.06), atol=1e-5)
+    np.testing.assert_allclose(seen.pursuer_start, (2.0, -3.0), atol=1e-6)
+    np.testing.assert_allclose(seen.evader_start, (-1.0, 2.5), atol=1e-6)
+    assert seen.time == pytest.approx(0.3, abs=1e-6)
+    assert seen.los is True
+    info = infos["pursuer"]
+    assert info == infos["evader"]
+    assert set(info) >= {"los", "time", "outcome", "pursuer_position", "evader_position"}
+    assert info["time"] == pytest.approx(0.3)
+    assert info["outcome"] is None
+    np.testing.assert_allclose(info["pursuer_position"], seen.pursuer, atol=1e-5)
+    np.testing.assert_allclose(info["evader_position"], seen.evader, atol=1e-5)
+
+
+def test_decode_rejects_wrong_shape():
+    with pytest.raises(ValueError, match=r"shape \(10,\)"):
+        decode_observation(np.zeros(9), GameConfig())
+
+
+def test_long_commands_are_scaled_to_top_speed():
+    game = parallel_env()
+    game.reset(options={"pursuer": (2.0, -3.0), "evader": (-2.0, 3.0)})
+    _, _, _, _, infos = game.step({"pursuer": [5.0, 5.0], "evader": [0.3, -0.4]})
+    moved_pursuer = np.subtract(infos["pursuer"]["pursuer_position"], (2.0, -3.0))
+    moved_evader = np.subtract(infos["pursuer"]["evader_position"], (-2.0, 3.0))
+    np.testing.assert_allclose(moved_pursuer, 0.05 * np.array([1, 1]) / math.sqrt(2), atol=1e-12)
+    np.testing.assert_allclose(moved_evader, 0.05 * 0.6 * np.array([0.3, -0.4]), atol=1e-12)
+
+
+# --- rewards and episode end ---------------------------------------------------------------------
+
+
+def _returns(history):
+    pursuer = sum(rewards["pursuer"] for rewards, *_ in history)
+    evader = sum(rewards["evader"] for rewards, *_ in history)
+    return pursuer, evader
+
+
+def test_escape_return_is_tracking_time():
+    game = parallel_env()
+    # The pursuer stands below the obstacle; the evader drops towards E1 and out of sight.
+    game.reset(options={"pursuer": (4.0, -1.0), "evader": (-2.0, 1.0)})
+    history = play(game, lambda _: {"pursuer": [0.0, 0.0], "evader": [0.0, -1.0]})
+    rewards, terminations, truncations, infos = history[-1]
+    assert terminations == {"pursuer": True, "evader": True}
+    assert truncations == {"pursuer": False, "evader": False}
+    assert infos["pursuer"]["outcome"] == "escaped"
+    assert infos["pursuer"]["los"] is False
+    assert rewards["pursuer"] == 0.0
+    # Sight breaks once the evader's polar angle passes the pursuer's plus pi: y < 2 tan(atan(1/4)).
+    expected_steps = math.ceil((1.0 - 0.5) / (0.6 * 0.05))
+    assert len(history) == expected_steps
+    pursuer_return, evader_return = _returns(history)
+    assert pursuer_return == pytest.approx((expected_steps - 1) * 0.05)
+    assert evader_return == -pursuer_return
+    assert game.agents == []
+    assert game.state()[9] == 0.0  # the observation's sight entry
+    assert decode_observation(game.state(), game.config).los is False
+
+
+def test_star_entry_pays_the_rest_of_the_horizon():
+    game = parallel_env(max_cycles=100)
+    game.reset(options={"pursuer": (3.0, -0.49), "evader": (-2.0, 3.0)})
+    history = play(game, lambda _: {"pursuer": [0.0, 1.0], "evader": [0.0, 0.0]})
+    assert len(history) == 10  # the first step that reaches y >= 0 at 1.0 * 0.05 per step
+    rewards, terminations, _, infos = history[-1]
+    assert infos["pursuer"]["outcome"] == "pursuer_in_star"
+    assert terminations["pursuer"]
+    assert rewards["pursuer"] == pytest.approx((100 - 9) * 0.05)
+    pursuer_return, evader_return = _returns(history)
+    assert pursuer_return == pytest.approx(game.config.horizon)
+    assert evader_return == pytest.approx(-game.config.horizon)
+
+
+def test_start_in_star_ends_on_first_step_with_the_horizon():
+    game = parallel_env(max_cycles=30)
+    game.reset(options={"pursuer": (2.0, 2.0), "evader": (-2.0, 3.0)})
+    history = play(game, lambda _: STILL)
+    assert len(history) == 1
+    assert history[0][0]["pursuer"] == pytest.approx(30 * 0.05)
+
+
+def test_timeout_is_truncation_with_full_return():
+    game = parallel_env(max_cycles=25)
+    game.reset(options=SAFE_START)
+    history = play(game, lambda _: STILL)
+    assert len(history) == 25
+    _, terminations, truncations, infos = history[-1]
+    assert truncations == {"pursuer": True, "evader": True}
+    assert terminations == {"pursuer": False, "evader": False}
+    assert infos["pursuer"]["outcome"] == "timeout"
+    assert all(not t for _, _, trunc, _ in history[:-1] for t in trunc.values())
+    assert _returns(history)[0] == pytest.approx(25 * 0.05)
+
+
+def test_star_does_not_end_the_game_when_switched_off():
+    game = parallel_env(max_cycles=40, terminate_in_star=False)
+    game.reset(options={"pursuer": (3.0, -0.49), "evader": (-2.0, 3.0)})
+    history = play(game, lambda _: {"pursuer": [0.0, 1.0], "evader": [0.0, 0.0]})
+    assert len(history) == 40
+    assert history[-1][3]["pursuer"]["outcome"] == "timeout"
+    assert all(rewards["pursuer"] == 0.05 for rewards, *_ in history)
+
+
+def test_random_starts_follow_the_rules():
+    alpha = 2.2
+    game = parallel_env(corner_angle=alpha, pursuer_distance=(2.0, 3.0), evader_distance=(1.0, 1.5))
+    for seed in range(200):
+        _, infos = game.reset(seed=seed)
+        p = np.array(infos["pursuer"]["pursuer_position"])
+        e = np.array(infos["pursuer"]["evader_position"])
+        assert 2.0 <= np.hypot(*p) <= 3.0
+        assert 1.0 <= np.hypot(*e) <= 1.5
+        for point in (p, e):
+            assert _signed_distance_to_obstacle(point, alpha) >= corner_env.AGENT_RADIUS
+        assert not _in_closed_star(p, alpha)
+        assert infos["pursuer"]["los"]
+        assert _segment_depth(p, e, alpha) < corner_env.LOS_TOLERANCE
+
+
+def test_random_starts_cover_both_sides_of_the_corner():
+    game = parallel_env()
+    lower = upper = 0
+    for seed in range(100):
+        _, infos = game.reset(seed=seed)
+        x, y = infos["pursuer"]["pursuer_position"]
+        lower += y < 0.0
+        upper += x < 0.0
+    assert lower > 20
+    assert upper > 20
+
+
+def test_random_start_impossible_is_a_clear_error():
+    game = parallel_env(corner_angle=math.pi - 1e-4)
+    with pytest.raises(ValueError, match="no random start"):
+        game.reset(seed=0)
+    # Given starts still work where the disc fits.
+    game.reset(options={"pursuer": (0.0, 3.0), "evader": (-3.0, 1.0)})
+
+
+# --- determinism -----------------------------------------------------------------------------
+
+
+def _trajectory(game, seed, steps=150):
+    _, infos = game.reset(seed=seed)
+    rng = np.random.default_rng(seed)
+    positions = [(infos["pursuer"]["pursuer_position"], infos["pursuer"]["evader_position"])]
+    for _ in range(steps):
+        if not game.agents:
+            break
+        actions = {agent: rng.uniform(-1.2, 1.2, 2) for agent in game.agents}
+        _, _, _, _, infos = game.step(actions)
+        positions.append(
+            (infos["pursuer"]["pursuer_position"], infos["pursuer"]["evader_position"])
+        )
+    return positions
+
+
+def test_same_seed_same_actions_bit_identical():
+    # A small arena, so that random play runs into the walls and the obstacle often.
+    small = {"arena_half_width": 3.0, "pursuer_distance": (0.5, 2.5), "evader_distance": (0.5, 2.5)}
+    first, second = parallel_env(**small), parallel_env(**small)
+    # A few episodes on `second` first: nothing may carry over from one episode to the next.
+    for seed in range(3):
+        _trajectory(second, seed + 100)
+    for seed in range(5):
+        assert _trajectory(first, seed) == _trajectory(second, seed)
+
+
+def test_different_seeds_differ():
+    game = parallel_env()
+    assert _trajectory(game, 1, steps=5) != _trajectory(game, 2, steps=5)
+
+
+# --- bad input -----------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "name"),
+    [
+        ({"corner_angle": 0.0}, "corner_angle"),
+        ({"corner_angle": math.pi}, "corner_angle"),
+        ({"corner_angle": -1.0}, "corner_angle"),
+        ({"corner_angle": float("nan")}, "corner_angle"),
+        ({"corner_angle": "wide"}, "corner_angle"),
+        ({"pursuer_speed": 0.0}, "pursuer_speed"),
+        ({"pursuer_speed": float("inf")}, "pursuer_speed"),
+        ({"evader_speed": -0.6}, "evader_speed"),
+        ({"dt": 0.0}, "dt"),
+        ({"dt": float("nan")}, "dt"),
+        ({"max_cycles": 0}, "max_cycles"),
+        ({"max_cycles": 2.5}, "max_cycles"),
+        ({"max_cycles": True}, "max_cycles"),
+        ({"arena_half_width": -10.0}, "arena_half_width"),
+        ({"terminate_in_star": "yes"}, "terminate_in_star"),
+        ({"pursuer_distance": (3.0, 2.0)}, "pursuer_distance"),
+        ({"pursuer_distance": (0.01, 2.0)}, "pursuer_distance"),
+        ({"evader_distance": (1.0, 9.99)}, "evader_distance"),
+        ({"evader_distance": 3.0}, "evader_distance"),
+        ({"evader_distance": (1.0, float("nan"))}, "evader_distance"),
+        ({"render_mode": "ansi"}, "render_mode"),
+    ],
+)
+def test_bad_construction_arguments(kwargs, name):
+    with pytest.raises(ValueError, match=name):
+        parallel_env(**kwargs)
+
+
+def test_config_normalises_types():
+    config = GameConfig(
+        corner_angle=np.float32(1.0), max_cycles=np.int64(20), evader_distance=[1, 2]
+    )
+    assert type(config.corner_angle) is float
+    assert type(config.max_cycles) is int
+    assert config.evader_distance == (1.0, 2.0)
+    assert config.horizon == pytest.approx(1.0)
+    assert config.speed_ratio == pytest.approx(0.6)
+
+
+def _snapshot(game):
+    return (game.state().tobytes(), list(game.agents), game.np_random.bit_generator.state)
+
+
+@pytest.mark.parametrize(
+    ("actions", "message"),
+    [
+        ({"pursuer": [0.0, float("nan")], "evader": [0.0, 0.0]}, "'pursuer'.*finite"),
+        ({"pursuer": [0.0, 0.0], "evader": [float("inf"), 0.0]}, "'evader'.*finite"),
+        ({"pursuer": [0.0, 0.0, 0.0], "evader": [0.0, 0.0]}, r"'pursuer'.*shape \(2,\)"),
+        ({"pursuer": [[0.0, 0.0]], "evader": [0.0, 0.0]}, r"'pursuer'.*shape \(2,\)"),
+        ({"pursuer": 1.0, "evader": [0.0, 0.0]}, r"'pursuer'.*shape \(2,\)"),
+        ({"pursuer": [0.0, 0.0], "evader": ["up", "left"]}, "'evader'.*2 numbers"),
+        ({"pursuer": [0.0, 0.0], "evader": [1j, 0.0]}, "'evader'.*2 numbers"),
+        ({"pursuer": [0.0, [1.0, 2.0]], "evader": [0.0, 0.0]}, "'pursuer'"),
+        ({"pursuer": [0.0, 0.0]}, "'evader'"),
+        ({"evader": [0.0, 0.0]}, "'pursuer'"),
+        ({"pursuer": [0.0, 0.0], "evader": [0.0, 0.0], "referee": [0.0, 0.0]}, "referee"),
+        ([[0.0, 0.0], [0.0, 0.0]], "dict"),
+    ],
+)
+def test_bad_actions_raise_and_leave_state_untouched(actions, message):
+    game, reference = parallel_env(), parallel_env()
+    for g in (game, reference):
+        g.reset(seed=3)
+        g.step({"pursuer": [0.5, 0.5], "evader": [-0.5, 0.2]})
+    before = _snapshot(game)
+    with pytest.raises(ValueError, match=message):
+        game.step(actions)
+    assert _snapshot(game) == before
+    valid = {"pursuer": [0.0, 1.0], "evader": [1.0, 0.0]}
+    assert game.step(valid)[4] == reference.step(valid)[4]
+
+
+@pytest.mark.parametrize(
+    ("options", "message"),
+    [
+        ({"pursuer": (-2.0, -2.0), "evader": (-2.0, 3.0)}, "'pursuer'.*inside the obstacle"),
+        ({"pursuer": (2.0, -2.0), "evader": (-2.0, 0.01)}, "'evader'.*within AGENT_RADIUS"),
+        ({"pursuer": (12.0, -2.0)}, "'pursuer'.*outside the arena"),
+        ({"evader": (-2.0, 9.99)}, "'evader'.*outside the arena"),
+        ({"pursuer": (2.0, -2.0), "evader": (-2.0, 1.0)}, "do not see each other"),
+        ({"pursuer": (2.0, float("nan"))}, "'pursuer'.*finite"),
+        ({"pursuer": (1.0, 2.0, 3.0)}, "'pursuer'.*pair"),
+        ({"evader": "corner"}, "'evader'.*pair"),
+        ("pursuer at (1, 2)", "options must be a dict"),
+    ],
+)
+def test_bad_reset_options_raise_and_leave_state_untouched(options, message):
+    game = parallel_env()
+    game.reset(seed=5)
+    game.step({"pursuer": [0.5, 0.5], "evader": [-0.5, 0.2]})
+    before = _snapshot(game)
+    with pytest.raises(ValueError, match=message):
+        game.reset(seed=9, options=options)
+    assert _snapshot(game) == before
+
+
+def test_unknown_reset_options_are_ignored():
+    # PettingZoo's API checkers pass {"options": 1}; only "pursuer" and "evader" mean anything.
+    game = parallel_env()
+    assert game.reset(seed=2, options={"options": 1})[1] == game.reset(seed=2)[1]
+
+
+def test_one_given_start_keeps_the_other_random_and_in_sight():
+    game = parallel_env()
+    for seed in range(20):
+        _, infos = game.reset(seed=seed, options={"evader": (-3.0, 1.0)})
+        assert infos["pursuer"]["evader_position"] == (-3.0, 1.0)
+        assert infos["pursuer"]["los"]
+        p = np.array(infos["pursuer"]["pursuer_position"])
+        assert _segment_depth(p, np.array([-3.0, 1.0]), math.pi / 2) < corner_env.LOS_TOLERANCE
+
+
+def test_step_outside_an_episode_is_an_error():
+    game = parallel_env(max_cycles=1)
+    with pytest.raises(ValueError, match="reset"):
+        game.step(STILL)
+    with pytest.raises(ValueError, match="reset"):
+        game.state()
+    game.reset(options=SAFE_START)
+    game.step(STILL)
+    with pytest.raises(ValueError, match="episode is over"):
+        game.step(STILL)
+
+
+def test_unknown_agent_space_is_an_error():
+    with pytest.raises(ValueError, match="agent must be one of"):
+        parallel_env().observation_space("referee")
+
+
+# --- pickling --------------------------------------------------------------------------------
+
+
+def test_pickle_round_trips_construction_arguments():
+    game = parallel_env(corner_angle=1.2, evader_speed=0.9, render_mode="rgb_array")
+    game.reset(seed=0)
+    copy = pickle.loads(pickle.dumps(game))
+    assert copy.config == game.config
+    assert copy.render_mode == "rgb_array"
+    assert _trajectory(copy, 4, steps=20) == _trajectory(game, 4, steps=20)
+    aec = pickle.loads(pickle.dumps(env(corner_angle=0.8)))
+    assert aec.unwrapped.config.corner_angle == 0.8
+
+
+# --- rendering -----------------------------------------------------------------------------
+
+
+def _pixel(frame, point, half_width, spread=0):
+    """Colours at the pixel showing world `point`, and its neighbours up to `spread` pixels away."""
+    size = frame.shape[0]
+    column = round((point[0] + half_width) * size / (2 * half_width))
+    row = round((half_width - point[1]) * size / (2 * half_width))
+    block = frame[row - spread : row + spread + 1, column - spread : column + spread + 1]
+    return {tuple(int(v) for v in pixel) for pixel in block.reshape(-1, 3)}
+
+
+def test_rgb_frame_shows_obstacle_star_sight_line_and_bar():
+    colours = module._COLOURS
+    game = parallel_env(render_mode="rgb_array")
+    game.reset(options={"pursuer": (4.0, -1.0), "evader": (-2.0, 1.0)})
+    frame = game.render()
+    assert frame.dtype == np.uint8
+    assert frame.shape == (module.WINDOW_SIZE, module.WINDOW_SIZE, 3)
+    assert _pixel(frame, (-5.0, -5.0), 10.0) == {colours["obstacle"]}
+    assert _pixel(frame, (7.0, 8.0), 10.0) == {colours["star"]}
+    assert colours["sight"] in _pixel(frame, (2.5, -0.5), 10.0, spread=1)  # on the sight line
+    assert colours["bar"] not in _pixel(frame, (7.0, 8.0), 10.0, spread=3)
+
+    for _ in range(10):
+        game.step({"pursuer": [0.0, 0.0], "evader": [0.0, -1.0]})
+    frame = game.render()
+    # The bar, from the closed form: the tangent from the corner to the disc of radius 0.6 * t.
+    t, e0 = 0.5, np.array([-2.0, 1.0])
+    bar = math.atan2(e0[1], e0[0]) + math.asin(0.6 * t / np.hypot(*e0))
+    on_bar = 6.0 * np.array([math.cos(bar - math.pi), math.sin(bar - math.pi)])
+    assert colours["bar"] in _pixel(frame, on_bar, 10.0, spread=1)
+    assert colours["bar"] not in _pixel(frame, on_bar + np.array([0.0, 0.3]), 10.0, spread=1)
+
+    play(game, lambda _: {"pursuer": [0.0, 0.0], "evader": [0.0, -1.0]})
+    frame = game.render()
+    p, e = game.state()[0:2] * 10.0, game.state()[2:4] * 10.0
+    assert colours["blocked"] in _pixel(frame, p + 0.3 * (e - p), 10.0, spread=1)
+    assert colours["sight"] not in {
+        c for q in (0.2, 0.5, 0.8) for c in _pixel(frame, p + q * (e - p), 10.0, 1)
+    }
+    game.close()
+
+
+def test_bar_for_a_pursuer_above_the_obstacle_is_the_mirror_image():
+    # The lower-component game of the test above, reflected about S*'s bisector (for a right
+    # angle: x and y swapped). Its bar must be the reflected bar.
+    colours = module._COLOURS
+    game = parallel_env(render_mode="rgb_array")
+    game.reset(options={"pursuer": (-1.0, 4.0), "evader": (1.0, -2.0)})
+    for _ in range(10):
+        game.step({"pursuer": [0.0, 0.0], "evader": [-1.0, 0.0]})
+    frame = game.render()
+    t, e0 = 0.5, np.array([-2.0, 1.0])
+    bar = math.atan2(e0[1], e0[0]) + math.asin(0.6 * t / np.hypot(*e0))
+    x, y = 6.0 * np.array([math.cos(bar - math.pi), math.sin(bar - math.pi)])
+    assert colours["bar"] in _pixel(frame, np.array([y, x]), 10.0, spread=1)
+    assert colours["bar"] not in _pixel(frame, np.array([x, y]), 10.0, spread=1)
+
+
+def test_render_without_mode_warns_and_returns_none():
+    game = parallel_env()
+    game.reset(seed=0)
+    with pytest.warns(UserWarning, match="render_mode"):
+        assert game.render() is None
+
+
+def test_human_render_draws_each_step_headless():
+    game = parallel_env(render_mode="human", max_cycles=3)
+    game.reset(options=SAFE_START)
+    assert game.render() is None
+    play(game, lambda _: STILL)
+    game.close()
+    game.close()  # closing twice is harmless
+
+
+# --- independent closed forms used above -------------------------------------------------------
+
+
+def _edge_units(alpha):
+    return np.array([-1.0, 0.0]), np.array([math.cos(math.pi + alpha), math.sin(math.pi + alpha)])
+
+
+def _cross(a, b):
+    return a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
+
+
+def _segment_depth(p, e, alpha):
+    """How far the segment p-e reaches into the obstacle wedge: max over the segment of
+    min(cross(u1, x), cross(x, u2)), the distances past the two edge lines (negative: outside)."""
+    u1, u2 = _edge_units(alpha)
+    f0, f1 = _cross(u1, p), _cross(u1, e)
+    g0, g1 = _cross(p, u2), _cross(e, u2)
+    candidates = [np.minimum(f0, g0), np.minimum(f1, g1)]
+    denominator = (f1 - f0) - (g1 - g0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s = np.clip((g0 - f0) / denominator, 0.0, 1.0)
+    s = np.where(np.isfinite(s), s, 0.0)
+    candidates.append(np.minimum(f0 + s * (f1 - f0), g0 + s * (g1 - g0)))
+    return np.max(candidates, axis=0)
+
+
+def _signed_distance_to_obstacle(point, alpha):
+    u1, u2 = _edge_units(alpha)
+    inside = _cross(u1, point) >= 0 and _cross(point, u2) >= 0
+    distances = []
+    for u in (u1, u2):
+        along = max(0.0, float(point @ u))
+        distances.append(float(np.hypot(*(point - along * u))))
+    return -min(_cross(u1, point), _cross(point, u2)) if inside else min(distances)
+
+
+def _in_closed_star(point, alpha):
+    return point[1] >= 0 and math.sin(alpha) * point[0] - math.cos(alpha) * point[1] >= 0
