@@ -1,0 +1,133 @@
+"""A single-agent Gymnasium view of the game: one role learns, a given policy plays the other."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import asdict
+from typing import Any, Literal, Protocol, runtime_checkable
+
+import gymnasium
+import numpy as np
+from gymnasium.utils import EzPickle
+from numpy.typing import ArrayLike
+
+from corner_env.config import GameConfig
+from corner_env.corner_tracking import EVADER, PURSUER, raw_env
+from corner_env.scripted import CornerRushEvader, StarSeekingPursuer
+
+Role = Literal["pursuer", "evader"]
+
+
+@runtime_checkable
+class Actor(Protocol):
+    """A policy object: `act(observation) -> action`; an optional `reset()` starts an episode."""
+
+    def act(self, observation: np.ndarray) -> ArrayLike: ...
+
+
+Opponent = Callable[[np.ndarray], ArrayLike] | Actor
+
+
+class SingleAgentEnv(gymnasium.Env, EzPickle):
+    """The corner tracking game seen by one role, with `opponent` playing the other.
+
+    `role` is "pursuer" or "evader". `opponent` is a callable from observation to action, or an
+    object with `act(observation)`; if it has a `reset()` method, that is called at the start of
+    every episode, before its first action. Left as None, the opponent is a scripted player built
+    for this game: `StarSeekingPursuer` against a learning evader, `CornerRushEvader` against a
+    learning pursuer. The game's parameters come as keyword arguments (those of `raw_env`) or as
+    `config=GameConfig(...)`, not both.
+
+    Spaces, observations, rewards and `reset(seed, options)` are the parallel env's for `role`.
+    A line of sight that breaks or a pursuer entering S* is `terminated`; the horizon is
+    `truncated`.
+    """
+
+    metadata = {"render_modes": raw_env.metadata["render_modes"], "render_fps": 20}  # noqa: RUF012
+
+    def __init__(
+        self,
+        role: Role,
+        opponent: Opponent | None = None,
+        *,
+        config: GameConfig | None = None,
+        render_mode: str | None = None,
+        **game_kwargs: Any,
+    ) -> None:
+        EzPickle.__init__(
+            self, role, opponent, config=config, render_mode=render_mode, **game_kwargs
+        )
+        if role not in (PURSUER, EVADER):
+            raise ValueError(f"role must be 'pursuer' or 'evader', got {role!r}")
+        if config is not None and game_kwargs:
+            raise ValueError(
+                f"give the game's parameters either as config or as keyword arguments, not both "
+                f"(got config and {sorted(game_kwargs)})"
+            )
+        if config is not None and not isinstance(config, GameConfig):
+            raise ValueError(f"config must be a GameConfig, got {config!r}")
+        parameters = asdict(config) if config is not None else game_kwargs
+        self.game = raw_env(**parameters, render_mode=render_mode)
+        self.role = role
+        self.opponent_role = EVADER if role == PURSUER else PURSUER
+        if opponent is None:
+            scripted = StarSeekingPursuer if self.opponent_role == PURSUER else CornerRushEvader
+            opponent = scripted(self.game.config)
+        if isinstance(opponent, Actor):
+            self._opponent_act = opponent.act
+        elif callable(opponent):
+            self._opponent_act = opponent
+        else:
+            raise ValueError(
+                f"opponent must be a callable observation -> action or have an act(observation) "
+                f"method, got {opponent!r}"
+            )
+        self.opponent = opponent
+        self.observation_space = self.game.observation_space(role)
+        self.action_space = self.game.action_space(role)
+        self.render_mode = render_mode
+        self.metadata = {**self.metadata, "render_fps": self.game.metadata["render_fps"]}
+        self._opponent_observation: np.ndarray | None = None
+
+    @property
+    def config(self) -> GameConfig:
+        """The game's parameters."""
+        return self.game.config
+
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        """Start an episode; `options` may fix start positions, as in the parallel env."""
+        super().reset(seed=seed)
+        observations, infos = self.game.reset(seed=seed, options=options)
+        reset_opponent = getattr(self.opponent, "reset", None)
+        if callable(reset_opponent):
+            reset_opponent()
+        self._opponent_observation = observations[self.opponent_role]
+        return observations[self.role], infos[self.role]
+
+    def step(self, action: ArrayLike) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        """Play `action` for the learning role and the opponent's answer for the other."""
+        if self._opponent_observation is None:
+            raise ValueError("call reset() before step()")
+        actions = {
+            self.role: action,
+            self.opponent_role: self._opponent_act(self._opponent_observation),
+        }
+        observations, rewards, terminations, truncations, infos = self.game.step(actions)
+        self._opponent_observation = observations[self.opponent_role]
+        return (
+            observations[self.role],
+            rewards[self.role],
+            terminations[self.role],
+            truncations[self.role],
+            infos[self.role],
+        )
+
+    def render(self) -> np.ndarray | None:
+        """Render the game (see `raw_env.render`)."""
+        return self.game.render()
+
+    def close(self) -> None:
+        """Close the game's render window, if any."""
+        self.game.close()
