@@ -32,6 +32,8 @@ Where the paper is silent or wrong, and what is done here (each is tested):
   * eq. (39) is used only in tests, inside its validity regime (PAPER-NOTES); the planner finds the
     terminal time of a direct ST as the last bar the pursuer's disc reaches (eq. (38), unsquared);
   * the C-to-ST switch is the *best* feasible leave point (the first one, per Prop. 2, in practice);
+    where the junction of the first leg with the spiral already is that point, the C has zero
+    length (the limit of ST-C-ST; the value then meets the direct ST's bound of eq. (38));
   * the corner escape: nothing outside S* is safe after R_e / v_e, so the pursuer's guarantee is
     capped there (terminal "corner"), also for pursuers above the x-axis that Algorithm 1 sends
     straight to S*;
@@ -239,8 +241,11 @@ def _solve_universal(rho0: np.ndarray, psi0: np.ndarray) -> _Best:
     pick = np.arange(rho0.size)
     # A pursuer already turned past the last bar is never reached before the corner escape.
     out_of_reach = psi0 >= HALF_PI
+    # No path outlasts the direct ST's termination (the farthest-turned point the pursuer's disc
+    # reaches falls behind the bar then); clamping removes table interpolation overshoot.
+    bound = np.sin(theta_up)
     return _Best(
-        value=np.where(out_of_reach, 1.0, np.clip(value[pick, best], 0.0, 1.0)),
+        value=np.where(out_of_reach, 1.0, np.clip(value[pick, best], 0.0, bound)),
         wins_at_corner=wins & ~out_of_reach,
         theta=theta[pick, best],
         rho=rho[pick, best],
@@ -623,8 +628,11 @@ def _universal_path(
     word = "ST-C" if first is not None else "C"
     if feasible.any():
         i = int(np.argmax(np.where(feasible, tau_end, -np.inf)))
-        if i > 0:
+        if first is None and i == 0:  # on the bar, leaving at once: a direct ST from the bar
+            word = "ST"
+        else:  # (a C of zero length when the junction is already the best leave point)
             segments.append(frame.spiral(theta[: i + 1], rho[: i + 1]))
+            word += "-ST"
         ts = math.sin(theta[i])
         segments.append(
             frame.leg(
@@ -635,9 +643,6 @@ def _universal_path(
                 float(tau_end[i]) - ts,
             )
         )
-        word += "-ST" if i > 0 else ""
-        if i == 0:
-            word = "ST" if first is None else "ST-ST"
     else:
         segments.append(frame.spiral(theta, rho))
     return segments, word
@@ -702,12 +707,14 @@ def _winning_plan(
             s = _crossing(out, goal)
             leg = _Leg(out.x, out.y, out.heading, ts, s) if s is not None else None
         if leg is not None:
-            if i > 0:
+            if first is None and i == 0:
+                word = "ST"
+            else:
                 segments.append(frame.spiral(theta[: i + 1], rho[: i + 1]))
+                word += "-ST"
             segments.append(
                 frame.leg(*_fields(_Leg(leg.x, leg.y, leg.heading, leg.tau0, leg.length + entry)))
             )
-            word = word + "-ST" if i > 0 else ("ST-ST" if first is not None else "ST")
             return PursuitPlan(word, tuple(segments), math.inf, "star", start)
     # Reaching the corner on the spiral: the pursuer is there, one step from S*.
     segments.append(frame.spiral(theta, rho))
