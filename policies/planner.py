@@ -288,7 +288,7 @@ def _star_leg_feasible(
     the bar.
 
     `angle` is the start's polar angle in the canonical frame (it may exceed pi, so it is passed
-    rather than recomputed). Used only when the bar never sweeps S*'s boundary (goal > pi/2).
+    rather than recomputed).
     Targets: `_star_targets`, the corner included.
     """
     q = _star_targets(np.hypot(x0, y0), angle, goal)
@@ -297,7 +297,9 @@ def _star_leg_feasible(
     length = np.hypot(dx, dy)
     with np.errstate(divide="ignore", invalid="ignore"):
         ux, uy = dx / length, dy / length
-    in_time = (tau0[..., None] + length <= 1.0) & (length > 0)
+    arrival = tau0[..., None] + length
+    # On time: by the corner escape, and before the bar itself reaches S*'s boundary.
+    in_time = (arrival <= 1.0) & (np.arcsin(np.minimum(arrival, 1.0)) <= g) & (length > 0)
     like = 0.0 * length
     margin = line_margin(
         x0[..., None] + like,
@@ -312,7 +314,7 @@ def _star_leg_feasible(
 
 
 def _spiral_reaches_star(best: _Best, goal: np.ndarray) -> np.ndarray:
-    """Whether a straight leg into S* leaves the best spiral somewhere (goal > pi/2 only)."""
+    """Whether a straight leg into S* leaves the best spiral somewhere."""
     fam = spiral_family()
     out = np.zeros(best.theta.shape, dtype=bool)
     idx = np.flatnonzero(best.rides)
@@ -392,18 +394,21 @@ def _decide(rho0: np.ndarray, psi0: np.ndarray, goal: np.ndarray) -> _Decision:
     best = _solve_universal(rho0, psi0)
     sweeps = goal <= HALF_PI
     wins = best.wins_at_corner | (sweeps & (best.value >= np.sin(np.minimum(goal, HALF_PI))))
-    late = ~sweeps & ~wins
-    if late.any():
-        x0, y0 = rho0[late] * np.cos(psi0[late]), rho0[late] * np.sin(psi0[late])
-        direct = _star_leg_feasible(x0, y0, psi0[late], np.zeros(x0.shape), goal[late])
+    # Straight legs into S* also decide where the bar sweeps S*'s boundary: the universal search
+    # looks at the nearest point of each bar only, while any point of S*'s boundary reached ahead
+    # of the bar wins (it matters where that boundary is swept only at the deadline, goal = pi/2).
+    rest = ~wins
+    if rest.any():
+        x0, y0 = rho0[rest] * np.cos(psi0[rest]), rho0[rest] * np.sin(psi0[rest])
+        direct = _star_leg_feasible(x0, y0, psi0[rest], np.zeros(x0.shape), goal[rest])
         sub = _Best(
-            best.value[late],
-            best.wins_at_corner[late],
-            best.theta[late],
-            best.rho[late],
-            best.rides[late],
+            best.value[rest],
+            best.wins_at_corner[rest],
+            best.theta[rest],
+            best.rho[rest],
+            best.rides[rest],
         )
-        wins[late] = direct | _spiral_reaches_star(sub, goal[late])
+        wins[rest] = direct | _spiral_reaches_star(sub, goal[rest])
     return _Decision(best, wins)
 
 
@@ -521,7 +526,7 @@ def _star_leg(x: float, y: float, angle: float, tau0: float, goal: float) -> _Le
     for q in targets:
         dx, dy = q * math.cos(goal) - x, q * math.sin(goal) - y
         length = math.hypot(dx, dy)
-        if length == 0.0 or tau0 + length > 1.0:
+        if length == 0.0 or tau0 + length > 1.0 or math.asin(tau0 + length) > goal:
             continue
         ux, uy = dx / length, dy / length
         margin = float(
