@@ -15,7 +15,7 @@ from pathlib import Path
 from corner_env.corner_tracking import raw_env
 from corner_env.scripted import CornerRushEvader, StarSeekingPursuer
 
-PAPER_START = {"pursuer": (5.0, -3.0), "evader": (-1.0, 1.2)}  # fourth and second quadrants
+PAPER_START = {"pursuer": (4.0, -4.0), "evader": (-0.6, 1.0)}  # fourth and second quadrants
 SNAPSHOT_STEPS = 10  # steps between the frames kept for the GIF and the mid-episode picture
 
 

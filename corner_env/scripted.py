@@ -16,8 +16,7 @@ from corner_env.corner_tracking import decode_observation
 from corner_env.geometry import in_star_region, polar_angle
 
 STAR_MARGIN = 0.2  # length units the pursuer aims past the boundary of S*, so it does get in
-CORNER_REACHED = 3.0 * AGENT_RADIUS  # length units from the corner where the evader turns
-HIDDEN_EDGE_AIM = 1.0  # length units along the hidden edge the evader then heads for
+CORNER_REACHED = 3.0 * AGENT_RADIUS  # length units from the hidden edge that count as on it
 
 
 def _unit(x: float, y: float) -> np.ndarray:
@@ -63,7 +62,8 @@ class CornerRushEvader:
 
     This is the second way the paper's evader wins (section III): reach the corner before the
     pursuer reaches S*, then move along the hidden edge. The hidden edge is E1 while the pursuer is
-    on E2's side of S*'s bisector, E2 otherwise.
+    on E2's side of S*'s bisector, E2 otherwise. The rule needs no memory: hugging the hidden edge
+    near or past the corner, slide along it; anywhere else, head for the corner's side of it.
     """
 
     def __init__(self, config: GameConfig | None = None) -> None:
@@ -73,17 +73,19 @@ class CornerRushEvader:
         """Velocity command (fraction of top speed) for the evader."""
         alpha = self.config.corner_angle
         seen = decode_observation(observation, self.config)
-        ex, ey = seen.evader
-        if math.hypot(ex, ey) > CORNER_REACHED:
-            return _unit(-ex, -ey)
         pursuer_angle = float(polar_angle(seen.pursuer[0], seen.pursuer[1], alpha))
         if pursuer_angle < alpha / 2.0:  # hidden edge E1; free space is on its left
-            edge, outward = math.pi, math.pi - math.pi / 2.0
+            edge, outward = math.pi, math.pi / 2.0
         else:  # hidden edge E2; free space is on its right
             edge, outward = math.pi + alpha, math.pi + alpha + math.pi / 2.0
-        # Aim a little way down the hidden edge, just off it. From the other face of the corner the
-        # straight line cuts the obstacle; the frictionless contact slides the evader round the
-        # vertex instead.
-        tx = HIDDEN_EDGE_AIM * math.cos(edge) + 2.0 * AGENT_RADIUS * math.cos(outward)
-        ty = HIDDEN_EDGE_AIM * math.sin(edge) + 2.0 * AGENT_RADIUS * math.sin(outward)
-        return _unit(tx - ex, ty - ey)
+        along_x, along_y = math.cos(edge), math.sin(edge)
+        off_x, off_y = math.cos(outward), math.sin(outward)
+        ex, ey = seen.evader
+        along = ex * along_x + ey * along_y
+        off = ex * off_x + ey * off_y
+        if off < CORNER_REACHED and along > -CORNER_REACHED:
+            return _unit(along_x, along_y)
+        # From the other face of the corner the straight line cuts the obstacle; the frictionless
+        # contact slides the evader round the vertex instead.
+        target = 0.5 * CORNER_REACHED
+        return _unit(target * off_x - ex, target * off_y - ey)

@@ -1,0 +1,176 @@
+"""The single-agent Gymnasium view and the scripted default opponents."""
+
+from __future__ import annotations
+
+import pickle
+
+import gymnasium
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+from corner_env import (
+    CornerRushEvader,
+    GameConfig,
+    SingleAgentEnv,
+    StarSeekingPursuer,
+    parallel_env,
+)
+
+SAFE_START = {"pursuer": (4.0, -1.0), "evader": (-1.0, 4.0)}
+
+
+class Recorder:
+    """An opponent that stands still and notes the order of reset() and act() calls."""
+
+    def __init__(self) -> None:
+        self.calls: list[str] = []
+
+    def reset(self) -> None:
+        self.calls.append("reset")
+
+    def act(self, observation: np.ndarray) -> np.ndarray:
+        assert observation.shape == (10,)
+        self.calls.append("act")
+        return np.zeros(2, dtype=np.float32)
+
+
+def stand_still(observation: np.ndarray) -> np.ndarray:
+    return np.zeros(2, dtype=np.float32)
+
+
+@pytest.mark.parametrize("role", ["pursuer", "evader"])
+@pytest.mark.parametrize("kwargs", [{}, {"corner_angle": 2.6, "max_cycles": 60}])
+def test_gymnasium_check_env(role, kwargs):
+    check_env(SingleAgentEnv(role, **kwargs), skip_render_check=True)
+
+
+def test_gymnasium_check_env_through_make_with_render():
+    single = gymnasium.make("corner_env/CornerTrackingEvader-v0", render_mode="rgb_array")
+    check_env(single.unwrapped)
+    frame = single.reset(seed=0) and single.render()
+    assert frame.shape == (640, 640, 3)
+    single.close()
+
+
+def test_spaces_are_the_parallel_envs():
+    single = SingleAgentEnv("evader")
+    game = parallel_env()
+    assert single.observation_space == game.observation_space("evader")
+    assert single.action_space == game.action_space("evader")
+
+
+def test_timeout_is_truncation_and_reward_is_the_learners():
+    single = SingleAgentEnv("evader", stand_still, max_cycles=20)
+    single.reset(options=SAFE_START)
+    total, steps = 0.0, 0
+    while True:
+        _, reward, terminated, truncated, info = single.step(np.zeros(2, np.float32))
+        total += reward
+        steps += 1
+        if terminated or truncated:
+            break
+    assert (steps, terminated, truncated) == (20, False, True)
+    assert info["outcome"] == "timeout"
+    assert total == pytest.approx(-20 * 0.05)  # the evader's reward: minus the tracking time
+
+
+def test_escape_is_termination():
+    single = SingleAgentEnv("evader", stand_still)
+    single.reset(options={"pursuer": (4.0, -1.0), "evader": (-2.0, 1.0)})
+    while True:
+        _, reward, terminated, truncated, info = single.step(np.array([0.0, -1.0], np.float32))
+        if terminated or truncated:
+            break
+    assert terminated and not truncated
+    assert info["outcome"] == "escaped"
+    assert reward == 0.0
+
+
+def test_opponent_reset_before_its_first_action_every_episode():
+    recorder = Recorder()
+    single = SingleAgentEnv("pursuer", recorder, max_cycles=3)
+    for _ in range(2):
+        single.reset(options=SAFE_START)
+        for _ in range(3):
+            single.step(np.zeros(2, np.float32))
+    assert recorder.calls == ["reset", "act", "act", "act"] * 2
+
+
+def test_callable_and_act_opponents_play_the_same():
+    config = GameConfig(corner_angle=1.2)
+    scripted = StarSeekingPursuer(config)
+    by_object = SingleAgentEnv("evader", scripted, config=config)
+    by_callable = SingleAgentEnv("evader", scripted.act, config=config)
+    for single in (by_object, by_callable):
+        single.reset(seed=4)
+    for _ in range(30):
+        first = by_object.step(np.array([0.3, 0.3], np.float32))
+        second = by_callable.step(np.array([0.3, 0.3], np.float32))
+        assert first[4] == second[4]
+        if first[2] or first[3]:
+            break
+
+
+def test_default_opponent_is_built_for_the_game():
+    single = SingleAgentEnv("pursuer", corner_angle=2.0)
+    assert isinstance(single.opponent, CornerRushEvader)
+    assert single.opponent.config == single.config
+    assert isinstance(SingleAgentEnv("evader").opponent, StarSeekingPursuer)
+
+
+@pytest.mark.parametrize(
+    ("args", "kwargs", "message"),
+    [
+        (("referee",), {}, "role"),
+        (("pursuer", 3), {}, "opponent"),
+        (("pursuer",), {"config": GameConfig(), "corner_angle": 1.0}, "not both"),
+        (("pursuer",), {"config": {"corner_angle": 1.0}}, "GameConfig"),
+        (("pursuer",), {"evader_speed": 0.0}, "evader_speed"),
+    ],
+)
+def test_bad_arguments(args, kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        SingleAgentEnv(*args, **kwargs)
+
+
+def test_step_before_reset_is_an_error():
+    with pytest.raises(ValueError, match="reset"):
+        SingleAgentEnv("pursuer").step(np.zeros(2, np.float32))
+
+
+def test_pickles_with_default_and_picklable_opponents():
+    for single in (
+        SingleAgentEnv("pursuer", config=GameConfig(corner_angle=0.9)),
+        SingleAgentEnv("evader", stand_still, evader_speed=1.1),
+    ):
+        copy = pickle.loads(pickle.dumps(single))
+        assert copy.config == single.config
+        assert copy.role == single.role
+        assert copy.reset(seed=3)[1] == single.reset(seed=3)[1]
+
+
+def test_scripted_pursuer_reaches_the_star_region_against_a_still_evader():
+    single = SingleAgentEnv("evader", max_cycles=200)
+    single.reset(options={"pursuer": (3.0, -4.0), "evader": (-2.0, 4.0)})
+    while True:
+        *_, terminated, truncated, info = single.step(np.zeros(2, np.float32))
+        if terminated or truncated:
+            break
+    assert info["outcome"] == "pursuer_in_star"
+    # At full speed towards S*, 4 units up, on a path bent a little by the aim past its edge.
+    assert 4.0 <= info["time"] <= 4.3
+
+
+@pytest.mark.parametrize(
+    "pursuer", [(4.0, -0.5), (-0.5, 4.0)], ids=["below-obstacle", "left-of-obstacle"]
+)
+def test_scripted_evader_escapes_a_still_pursuer(pursuer):
+    single = SingleAgentEnv("pursuer", max_cycles=200)
+    evader = (-1.0, 1.0) if pursuer[1] < 0 else (1.0, -1.0)
+    single.reset(options={"pursuer": pursuer, "evader": evader})
+    while True:
+        *_, terminated, truncated, info = single.step(np.zeros(2, np.float32))
+        if terminated or truncated:
+            break
+    assert info["outcome"] == "escaped"
