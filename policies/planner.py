@@ -54,10 +54,12 @@ from policies.paths import PursuitPlan, Segment, SpiralSegment, StraightSegment
 from policies.spirals import (
     FEASIBILITY_TOL,
     HALF_PI,
+    bar_rate,
     integrate_spiral,
     leave_leg,
     line_margin,
     spiral_family,
+    turn_rate,
 )
 
 # Bar angles at which the first contact with the bar is tried before refinement.
@@ -176,7 +178,15 @@ def _contacts(rho0: np.ndarray, psi0: np.ndarray, theta: np.ndarray) -> _Contact
     with np.errstate(divide="ignore", invalid="ignore"):
         ux, uy = np.where(length > 0, dx / length, 0.0), np.where(length > 0, dy / length, 0.0)
     margin = line_margin(x0, y0, ux, uy, np.zeros_like(length), length, psi0 + 0.0 * length)
-    feasible = reach & (margin >= -FEASIBILITY_TOL)
+    # Arriving on the bar from ahead: at the contact the leg turns no faster than the bar (exact
+    # where the interior samples are blind); trivially true for legs that end at the corner.
+    ex, ey = rho * np.cos(theta), rho * np.sin(theta)
+    arrives = (
+        (rho <= 0.0)
+        | (length <= 0.0)
+        | (turn_rate(ex, ey, ux, uy) <= bar_rate(tau) + FEASIBILITY_TOL)
+    )
+    feasible = reach & arrives & (margin >= -FEASIBILITY_TOL)
     usable = rho < np.cos(theta)
     sigma = np.where(usable, fam.label(theta, np.where(usable, rho, 0.0)), np.inf)
     ride = fam.value_at(theta, np.where(usable, sigma, 0.0))

@@ -104,6 +104,18 @@ def relative_angle(base: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray
     return base + np.arctan2(cb * y - sb * x, cb * x + sb * y)
 
 
+def turn_rate(x: np.ndarray, y: np.ndarray, ux: np.ndarray, uy: np.ndarray) -> np.ndarray:
+    """Angular speed about the corner of a unit-speed mover at (x, y) heading (ux, uy)."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return (x * uy - y * ux) / (x * x + y * y)
+
+
+def bar_rate(tau: np.ndarray) -> np.ndarray:
+    """Angular speed of the bar, d theta / d tau = 1 / cos(theta) (omega(t) of the paper)."""
+    with np.errstate(divide="ignore"):
+        return 1.0 / np.sqrt(np.maximum(1.0 - np.asarray(tau) ** 2, 0.0))
+
+
 def line_margin(
     x0: np.ndarray,
     y0: np.ndarray,
@@ -150,7 +162,10 @@ def leave_leg(theta: np.ndarray, rho: np.ndarray) -> tuple[np.ndarray, np.ndarra
         x0, y0, np.cos(heading), np.sin(heading), tau, tau_end - tau, np.asarray(theta)
     )
     usable = rho < np.cos(theta)
-    feasible = genuine & usable & (margin >= -FEASIBILITY_TOL) & (rho >= 0)
+    # The leg starts on the bar, so it must at first turn at least as fast as the bar: exact where
+    # the interior samples are blind.
+    leaves = turn_rate(x0, y0, np.cos(heading), np.sin(heading)) >= bar_rate(tau) - FEASIBILITY_TOL
+    feasible = genuine & usable & leaves & (margin >= -FEASIBILITY_TOL) & (rho >= 0)
     return tau_end, heading, feasible
 
 
