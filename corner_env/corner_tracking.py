@@ -239,6 +239,7 @@ class raw_env(ParallelEnv, EzPickle):
         self._top_speed = {PURSUER: self._config.pursuer_speed, EVADER: self._config.evader_speed}
 
         fastest_travel = max(self._config.pursuer_speed, self._config.evader_speed) * dt
+        # The 1e-9 keeps a ratio that is whole up to rounding (the default's 2.0) from a third step.
         self._substeps = max(1, math.ceil(fastest_travel / MAX_SUBSTEP_TRAVEL - 1e-9))
         self._substep_dt = dt / self._substeps
         self._sight_blocker = _sight_blocker(self._config)
@@ -289,7 +290,7 @@ class raw_env(ParallelEnv, EzPickle):
         self._steps = 0
         self._outcome: str | None = None
         self._los = True
-        self._pursuer = self._pursuer_start = pursuer_start
+        self._pursuer = pursuer_start
         self._evader = self._evader_start = evader_start
         scale = 1.0 / self._config.arena_half_width
         self._start_entries = (
