@@ -1,0 +1,604 @@
+"""What every training script shares: players by name, opponent pools, vectorised envs, run folders.
+
+Players are named by a *spec*, one string:
+
+| spec                | role    | player                                                        |
+|---------------------|---------|---------------------------------------------------------------|
+| `analytic`          | pursuer | `DominantPursuer`, open loop (the paper's form)               |
+| `analytic_feedback` | pursuer | `DominantPursuer(feedback=True)`, re-plans every step         |
+| `star_seeking`      | pursuer | `corner_env.StarSeekingPursuer`                               |
+| `plan_aware`        | evader  | `PlanAwareEvader`, the worst case for the open-loop pursuer   |
+| `shadow_seeking`    | evader  | `ShadowSeekingEvader`                                         |
+| `corner_rush`       | evader  | `corner_env.CornerRushEvader`                                 |
+| `random`            | evader  | `RandomEvader` (seeded)                                       |
+| a path to a `.zip`  | either  | a saved stable-baselines3 model, acting deterministically     |
+
+A learned model saved by these scripts carries a `corner_tracking` attribute (SB3 saves and restores
+a model's public attributes): its role, its algorithm and whether its actions are headings.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import re
+import signal
+import zipfile
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass, field
+from datetime import datetime, timezone
+from pathlib import Path
+from typing import Any, Literal
+
+import gymnasium
+import numpy as np
+from numpy.typing import ArrayLike
+
+from corner_env import (
+    CornerRushEvader,
+    GameConfig,
+    SingleAgentEnv,
+    StarSeekingPursuer,
+)
+from corner_env.config import AGENT_RADIUS
+from corner_env.geometry import distance_to_obstacle, in_star_region
+from policies import (
+    DominantPursuer,
+    PlanAwareEvader,
+    RandomEvader,
+    ShadowSeekingEvader,
+    tracking_time,
+)
+
+Role = Literal["pursuer", "evader"]
+Algorithm = Literal["ppo", "sac"]
+VecEnvKind = Literal["dummy", "subproc"]
+
+PURSUER_SPECS: dict[str, Callable[[GameConfig, int], Any]] = {
+    "analytic": lambda config, seed: DominantPursuer(config),
+    "analytic_feedback": lambda config, seed: DominantPursuer(config, feedback=True),
+    "star_seeking": lambda config, seed: StarSeekingPursuer(config),
+}
+EVADER_SPECS: dict[str, Callable[[GameConfig, int], Any]] = {
+    "plan_aware": lambda config, seed: PlanAwareEvader(config),
+    "shadow_seeking": lambda config, seed: ShadowSeekingEvader(config),
+    "corner_rush": lambda config, seed: CornerRushEvader(config),
+    "random": lambda config, seed: RandomEvader(config, seed=seed),
+}
+# The scripted evaders a pursuer is judged against (its worst ratio is taken over these).
+EVADER_SUITE: tuple[str, ...] = tuple(EVADER_SPECS)
+
+# Pursuer starts tried at once against one evader start by `WinnableStarts` (the planner is
+# vectorised over pursuer starts, so a batch costs little more than one start).
+START_BATCH = 64
+MAX_START_BATCHES = 1000  # batches tried before `WinnableStarts` gives up
+
+
+def other_role(role: Role) -> Role:
+    """The opponent's role."""
+    return "evader" if role == "pursuer" else "pursuer"
+
+
+def check_role(role: str) -> Role:
+    """`role` itself, or ValueError unless it is 'pursuer' or 'evader'."""
+    if role not in ("pursuer", "evader"):
+        raise ValueError(f"role must be 'pursuer' or 'evader', got {role!r}")
+    return role  # type: ignore[return-value]
+
+
+# --------------------------------------------------------------------------------------------
+# Game parameters on the command line
+
+
+@dataclass
+class GameArgs:
+    """The game's parameters (those of `corner_env.GameConfig`) and the start distribution."""
+
+    corner_angle: float = math.pi / 2
+    """Opening angle of the obstacle wedge at the corner, radians, in (0, pi)."""
+    pursuer_speed: float = 1.0
+    """Top speed of the pursuer, length units per second."""
+    evader_speed: float = 0.6
+    """Top speed of the evader, length units per second."""
+    dt: float = 0.05
+    """Seconds of game time per step."""
+    max_cycles: int = 400
+    """Steps until an episode is truncated (horizon = max_cycles * dt seconds)."""
+    arena_half_width: float = 10.0
+    """Half the side of the square arena, length units."""
+    terminate_in_star: bool = True
+    """End the episode (pursuer wins) when the pursuer enters S*."""
+    pursuer_distance: tuple[float, float] = (1.0, 6.0)
+    """(low, high) distance from the corner of a random pursuer start."""
+    evader_distance: tuple[float, float] = (1.0, 6.0)
+    """(low, high) distance from the corner of a random evader start."""
+    winnable_starts: bool = False
+    """Draw only random starts the evader wins (finite t_f* below the horizon): the env's start
+    distribution conditioned on that (with the defaults about 1 start in 9 qualifies)."""
+
+    def config(self) -> GameConfig:
+        """The validated `GameConfig` (ValueError naming the bad parameter)."""
+        fields = asdict(self)
+        fields.pop("winnable_starts")
+        return GameConfig(**fields)
+
+
+# --------------------------------------------------------------------------------------------
+# Saved models as players
+
+
+def model_algorithm(path: str | Path) -> Algorithm:
+    """Which algorithm saved the model at `path` (ValueError if it is not an SB3 PPO/SAC zip)."""
+    path = Path(path)
+    if not path.is_file():
+        raise ValueError(f"no saved model at {str(path)!r}")
+    try:
+        with zipfile.ZipFile(path) as archive:
+            data = json.loads(archive.read("data"))
+    except (zipfile.BadZipFile, KeyError, json.JSONDecodeError):
+        raise ValueError(f"{str(path)!r} is not a stable-baselines3 model zip") from None
+    meta = data.get("corner_tracking")
+    if isinstance(meta, dict) and meta.get("algorithm") in ("ppo", "sac"):
+        return meta["algorithm"]
+    # A model saved elsewhere: SAC policies live in stable_baselines3.sac, PPO's in common.
+    module = str(data.get("policy_class", {}).get("__module__", ""))
+    if ".sac." in module:
+        return "sac"
+    if module.startswith("stable_baselines3.common") or ".ppo." in module:
+        return "ppo"
+    raise ValueError(f"{str(path)!r} holds a {module or 'unknown'} policy, not PPO or SAC")
+
+
+def algorithm_class(name: Algorithm) -> type:
+    """The stable-baselines3 class of `name` ('ppo' or 'sac')."""
+    from stable_baselines3 import PPO, SAC
+
+    classes = {"ppo": PPO, "sac": SAC}
+    if name not in classes:
+        raise ValueError(f"algorithm must be one of {sorted(classes)}, got {name!r}")
+    return classes[name]
+
+
+def load_model(path: str | Path, env: Any = None) -> Any:
+    """Load a saved PPO or SAC model on the CPU (`env` attaches an environment for training)."""
+    cls = algorithm_class(model_algorithm(path))
+    return cls.load(str(path), env=env, device="cpu")
+
+
+def as_heading(action: ArrayLike) -> np.ndarray:
+    """`action` scaled to unit length (zero stays zero): full speed in the commanded direction."""
+    a = np.asarray(action, dtype=np.float32)
+    n = float(np.hypot(a[0], a[1]))
+    return a / n if n > 0.0 else a
+
+
+class PolicyPlayer:
+    """A live SB3 model as a player: `act(observation)` is its deterministic action."""
+
+    def __init__(self, model: Any, heading_actions: bool = False) -> None:
+        self._model = model
+        self._heading = heading_actions
+
+    def reset(self) -> None:
+        """Nothing to forget: the policy is a function of the observation."""
+
+    def act(self, observation: ArrayLike) -> np.ndarray:
+        action, _ = self._model.predict(np.asarray(observation, np.float32), deterministic=True)
+        return as_heading(action) if self._heading else np.asarray(action, np.float32)
+
+    def __call__(self, observation: ArrayLike) -> np.ndarray:
+        return self.act(observation)
+
+
+class ModelPlayer(PolicyPlayer):
+    """A saved SB3 model as a player: `act(observation)` is its deterministic action.
+
+    The model loads on first use, so that a player handed to a subprocess env is pickled as a path.
+    """
+
+    def __init__(self, path: str | Path, role: Role | None = None) -> None:
+        self.path = Path(path)
+        model_algorithm(self.path)  # fail now, not in a subprocess, when the file is no model
+        self.role = role
+        super().__init__(None)
+
+    def _load(self) -> None:
+        self._model = load_model(self.path)
+        meta = getattr(self._model, "corner_tracking", {}) or {}
+        saved_role = meta.get("role")
+        if self.role is not None and saved_role is not None and saved_role != self.role:
+            raise ValueError(
+                f"{str(self.path)!r} was trained as the {saved_role}, not as the {self.role}"
+            )
+        self._heading = bool(meta.get("heading_actions", False))
+
+    def act(self, observation: ArrayLike) -> np.ndarray:
+        if self._model is None:
+            self._load()
+        return super().act(observation)
+
+    def __getstate__(self) -> dict[str, Any]:
+        # Subprocess envs get the path only; each loads its own copy of the network.
+        return {**self.__dict__, "_model": None}
+
+
+def is_model_spec(spec: str) -> bool:
+    """Whether `spec` names a saved model (a path ending in .zip) rather than a scripted player."""
+    return spec.endswith(".zip")
+
+
+def check_spec(spec: str, role: Role) -> str:
+    """`spec` itself, or ValueError saying which names a `role` player may have."""
+    names = PURSUER_SPECS if role == "pursuer" else EVADER_SPECS
+    if spec in names:
+        return spec
+    if is_model_spec(spec):
+        model_algorithm(spec)
+        return spec
+    raise ValueError(
+        f"{role} must be one of {sorted(names)} or a path to a saved model (.zip), got {spec!r}"
+    )
+
+
+def make_player(spec: str, role: Role, config: GameConfig, seed: int = 0) -> Any:
+    """The player named by `spec` (see the module docstring) playing `role` in `config`'s game."""
+    check_spec(spec, role)
+    if is_model_spec(spec):
+        return ModelPlayer(spec, role)
+    names = PURSUER_SPECS if role == "pursuer" else EVADER_SPECS
+    return names[spec](config, seed)
+
+
+class OpponentPool:
+    """Several opponents, one drawn (uniformly, from its own generator) at every episode's start."""
+
+    def __init__(self, specs: Sequence[str], role: Role, config: GameConfig, seed: int = 0) -> None:
+        if not specs:
+            raise ValueError("an opponent pool needs at least one opponent")
+        self.specs = tuple(specs)
+        self.players = [make_player(s, role, config, seed + k) for k, s in enumerate(self.specs)]
+        self._rng = np.random.default_rng(seed)
+        self.current = 0
+
+    def reset(self) -> None:
+        """Draw the opponent of the coming episode and reset it."""
+        self.current = int(self._rng.integers(len(self.players)))
+        reset = getattr(self.players[self.current], "reset", None)
+        if callable(reset):
+            reset()
+
+    def act(self, observation: ArrayLike) -> np.ndarray:
+        return np.asarray(self.players[self.current].act(observation), np.float32)
+
+
+# --------------------------------------------------------------------------------------------
+# Starts the evader can win
+
+
+def _draw_positions(
+    rng: np.random.Generator, config: GameConfig, n: int, pursuer: bool
+) -> np.ndarray:
+    """n random positions as the env draws them (see corner_env's Starting State), clear of the
+    obstacle; the pursuer's outside S*. Fewer than n come back where candidates were rejected."""
+    alpha = config.corner_angle
+    low, high = config.pursuer_distance if pursuer else config.evader_distance
+    radius = rng.uniform(low, high, n)
+    if pursuer:
+        width = math.pi - alpha
+        offset = rng.uniform(0.0, 2.0 * width, n)
+        angle = np.where(offset < width, alpha - math.pi + offset, alpha + offset - width)
+    else:
+        angle = rng.uniform(alpha - math.pi, math.pi, n)
+    xy = np.stack([radius * np.cos(angle), radius * np.sin(angle)], -1)
+    keep = distance_to_obstacle(xy[:, 0], xy[:, 1], alpha) >= AGENT_RADIUS
+    if pursuer:
+        keep &= ~in_star_region(xy[:, 0], xy[:, 1], alpha)
+    return xy[keep]
+
+
+def draw_winnable_start(
+    rng: np.random.Generator, config: GameConfig
+) -> tuple[tuple[float, float], tuple[float, float], float]:
+    """A random (pursuer, evader, t_f*) with 0 < t_f* < horizon: the evader can win in time.
+
+    Exact rejection sampling of the env's start distribution would plan one pair at a time (about
+    2 ms each, 9 tries per accepted start); instead one evader start is paired with a batch of
+    pursuer starts, planned at once, and one of the accepted pairs is returned at random. The
+    planner's t_f* = 0 ("hidden") marks pairs out of sight, which the env would not draw either.
+    """
+    game = dict(
+        corner_angle=config.corner_angle,
+        pursuer_speed=config.pursuer_speed,
+        evader_speed=config.evader_speed,
+    )
+    for _ in range(MAX_START_BATCHES):
+        evaders = _draw_positions(rng, config, 1, pursuer=False)
+        pursuers = _draw_positions(rng, config, START_BATCH, pursuer=True)
+        if len(evaders) == 0 or len(pursuers) == 0:
+            continue
+        evader = (float(evaders[0, 0]), float(evaders[0, 1]))
+        t = tracking_time(pursuers, evader, **game).tracking_time
+        ok = np.flatnonzero((t > 0.0) & (t < config.horizon))
+        if ok.size:
+            k = int(rng.choice(ok))
+            return (float(pursuers[k, 0]), float(pursuers[k, 1])), evader, float(t[k])
+    raise ValueError(
+        f"no start the evader wins found in {MAX_START_BATCHES * START_BATCH} draws: with these "
+        f"speeds and distances the pursuer may win from everywhere; turn winnable_starts off"
+    )
+
+
+class WinnableStarts(gymnasium.Wrapper):
+    """Starts every episode from `draw_winnable_start`, drawn from the wrapper's own generator
+    (seeded by `reset(seed=...)`); starts given in `reset(options=...)` are used as they are."""
+
+    def __init__(self, env: SingleAgentEnv) -> None:
+        super().__init__(env)
+        self._rng = np.random.default_rng()
+
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        if seed is not None:
+            self._rng = np.random.default_rng(seed)
+        if options and ("pursuer" in options or "evader" in options):
+            return self.env.reset(seed=seed, options=options)
+        while True:
+            pursuer, evader, _ = draw_winnable_start(self._rng, self.env.unwrapped.config)
+            try:
+                return self.env.reset(
+                    seed=seed, options={**(options or {}), "pursuer": pursuer, "evader": evader}
+                )
+            except ValueError:
+                # The env's sight test, which allows a tolerance, disagreed with the planner's on
+                # a grazing line of sight: draw again.
+                continue
+
+
+class HeadingActions(gymnasium.ActionWrapper):
+    """The learner picks a heading; the agent always moves at top speed (`as_heading`).
+
+    The evader's optimal play is always at top speed (it runs straight to the final bar or to the
+    corner), so this removes speeds below the top one from what it must learn to avoid.
+    """
+
+    def action(self, action: ArrayLike) -> np.ndarray:
+        return as_heading(action)
+
+
+# --------------------------------------------------------------------------------------------
+# Vectorised environments
+
+
+def make_env_factory(
+    role: Role,
+    opponents: Sequence[str],
+    game: GameArgs,
+    seed: int,
+    *,
+    heading_actions: bool,
+) -> Callable[[], gymnasium.Env]:
+    """A picklable factory of one monitored training env (rank given by `seed`)."""
+    parent = os.getpid()
+
+    def factory() -> gymnasium.Env:
+        from stable_baselines3.common.monitor import Monitor
+
+        if os.getpid() != parent:
+            # A SubprocVecEnv worker: Ctrl-C is for the trainer, which saves a checkpoint and
+            # then closes the workers; and one torch thread each, the machine has few cores.
+            signal.signal(signal.SIGINT, signal.SIG_IGN)
+            import torch
+
+            torch.set_num_threads(1)
+        config = game.config()
+        pool = OpponentPool(opponents, other_role(role), config, seed)
+        env: gymnasium.Env = SingleAgentEnv(role, pool, config=config)
+        if game.winnable_starts:
+            env = WinnableStarts(env)
+        if heading_actions:
+            env = HeadingActions(env)
+        return Monitor(env)
+
+    return factory
+
+
+def make_vec_env(
+    role: Role,
+    opponents: Sequence[str],
+    game: GameArgs,
+    *,
+    n_envs: int,
+    seed: int,
+    vec_env: VecEnvKind = "dummy",
+    heading_actions: bool = False,
+) -> Any:
+    """`n_envs` copies of the single-agent game for `role`, seeded seed, seed + 1, ...
+
+    Each copy has its own opponent pool (seeded like the copy). `vec_env` is "dummy" (all in this
+    process) or "subproc" (one process each); see benchmarks/bench_training.py for which is faster.
+    """
+    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
+
+    if n_envs < 1:
+        raise ValueError(f"n_envs must be a whole number >= 1, got {n_envs}")
+    factories = [
+        make_env_factory(role, opponents, game, seed + rank, heading_actions=heading_actions)
+        for rank in range(n_envs)
+    ]
+    if vec_env == "subproc":
+        venv = SubprocVecEnv(factories, start_method="forkserver")
+    elif vec_env == "dummy":
+        venv = DummyVecEnv(factories)
+    else:
+        raise ValueError(f"vec_env must be 'dummy' or 'subproc', got {vec_env!r}")
+    venv.seed(seed)
+    return venv
+
+
+# --------------------------------------------------------------------------------------------
+# Runs
+
+
+def seed_everything(seed: int) -> None:
+    """Seed Python's `random`, numpy's global generator and torch, once, at a run's start."""
+    from stable_baselines3.common.utils import set_random_seed
+
+    set_random_seed(seed)
+
+
+def check_experiment(experiment: str) -> str:
+    """`experiment` itself, or ValueError unless it can name a folder portably."""
+    if not re.fullmatch(r"[A-Za-z0-9_.-]+", experiment):
+        raise ValueError(
+            f"experiment must be letters, digits, '_', '.' or '-' (it names a folder), "
+            f"got {experiment!r}"
+        )
+    return experiment
+
+
+def new_run_dir(root: str | Path, experiment: str, seed: int) -> Path:
+    """A fresh `root/<experiment>__<seed>__<UTC timestamp>/`; never one that exists already."""
+    check_experiment(experiment)
+    stamp = datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%S")
+    base = Path(root) / f"{experiment}__{seed}__{stamp}"
+    candidate, k = base, 1
+    while True:
+        try:
+            candidate.mkdir(parents=True, exist_ok=False)
+            return candidate
+        except FileExistsError:
+            candidate = base.with_name(f"{base.name}-{k}")
+            k += 1
+
+
+def save_config(run_dir: Path, args: Any, **extra: Any) -> Path:
+    """Write the run's arguments (a dataclass) and `extra` facts to `run_dir/config.json`."""
+    record = {"args": asdict(args), **extra}
+    path = run_dir / "config.json"
+    path.write_text(json.dumps(record, indent=1, default=str))
+    return path
+
+
+@dataclass
+class AlgoArgs:
+    """Hyperparameters of the learner. PPO's are CleanRL's continuous-control defaults with a
+    larger minibatch (fewer, cheaper updates on a CPU); SAC's are SB3's. Not tuned per game."""
+
+    algorithm: Algorithm = "ppo"
+    """Learning algorithm: ppo or sac."""
+    learning_rate: float = 3e-4
+    """Adam step size."""
+    gamma: float = 0.99
+    """Discount factor, in (0, 1]."""
+    n_steps: int = 1024
+    """PPO: steps per environment per rollout."""
+    batch_size: int = 256
+    """Minibatch size (PPO and SAC)."""
+    n_epochs: int = 10
+    """PPO: passes over each rollout."""
+    ent_coef: float = 0.0
+    """PPO: entropy bonus weight."""
+    net_arch: tuple[int, ...] = (64, 64)
+    """Hidden layer widths of the policy and value networks."""
+    buffer_size: int = 200_000
+    """SAC: replay buffer capacity, transitions."""
+    learning_starts: int = 1000
+    """SAC: transitions collected before the first update."""
+
+    def validate(self) -> None:
+        """ValueError naming the first hyperparameter out of range."""
+        algorithm_class(self.algorithm)
+        if not (self.learning_rate > 0 and math.isfinite(self.learning_rate)):
+            raise ValueError(f"learning_rate must be positive, got {self.learning_rate}")
+        if not 0.0 < self.gamma <= 1.0:
+            raise ValueError(f"gamma must lie in (0, 1], got {self.gamma}")
+        for name in ("n_steps", "batch_size", "n_epochs", "buffer_size"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name} must be a whole number >= 1, got {getattr(self, name)}")
+        if self.learning_starts < 0:
+            raise ValueError(f"learning_starts must be >= 0, got {self.learning_starts}")
+        if self.ent_coef < 0:
+            raise ValueError(f"ent_coef must be >= 0, got {self.ent_coef}")
+        if not self.net_arch or min(self.net_arch) < 1:
+            raise ValueError(f"net_arch must be layer widths >= 1, got {self.net_arch}")
+
+    def build(self, env: Any, seed: int, tensorboard_log: str | None) -> Any:
+        """A new model of this algorithm on `env`, on the CPU."""
+        cls = algorithm_class(self.algorithm)
+        common = dict(
+            learning_rate=self.learning_rate,
+            gamma=self.gamma,
+            batch_size=self.batch_size,
+            policy_kwargs=dict(net_arch=list(self.net_arch)),
+            seed=seed,
+            device="cpu",
+            tensorboard_log=tensorboard_log,
+            verbose=0,
+        )
+        if self.algorithm == "ppo":
+            return cls(
+                "MlpPolicy",
+                env,
+                n_steps=self.n_steps,
+                n_epochs=self.n_epochs,
+                ent_coef=self.ent_coef,
+                **common,
+            )
+        return cls(
+            "MlpPolicy",
+            env,
+            buffer_size=self.buffer_size,
+            learning_starts=self.learning_starts,
+            **common,
+        )
+
+
+@dataclass
+class RunArgs:
+    """Bookkeeping shared by the training scripts."""
+
+    total_timesteps: int = 200_000
+    """Environment steps to train for in all (a resumed run counts the steps it already has)."""
+    seed: int = 0
+    """Seed of everything: networks, envs' starts, opponent pools."""
+    n_envs: int = 2
+    """Parallel copies of the game."""
+    vec_env: VecEnvKind = "dummy"
+    """dummy (one process) or subproc (a process per env); dummy measured faster on 2 cores."""
+    runs_dir: Path = Path("runs")
+    """Folder under which each run gets its own folder."""
+    experiment: str = ""
+    """Name of the run folder's first part (default: the script's name)."""
+    checkpoint_every: int = 50_000
+    """Save a checkpoint every this many environment steps."""
+    eval_every: int = 20_000
+    """Evaluate the ratios to t_f* every this many environment steps (0: never)."""
+    eval_episodes: int = 30
+    """Episodes per evaluation (fixed seeded starts)."""
+    resume: Path | None = None
+    """Checkpoint (.zip) to continue from; its hyperparameters and step count are kept."""
+    progress_bar: bool = True
+    """Show a progress bar (tqdm + rich)."""
+    torch_threads: int = 1
+    """Threads torch may use (small networks on 2 cores train fastest with one)."""
+    heading_actions: bool = field(default=False)
+    """Actions are headings at top speed (`HeadingActions`); saved with the model."""
+
+    def validate(self) -> None:
+        """ValueError naming the first argument out of range."""
+        for name in ("total_timesteps", "n_envs", "checkpoint_every", "torch_threads"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name} must be a whole number >= 1, got {getattr(self, name)}")
+        for name in ("eval_every", "eval_episodes"):
+            if getattr(self, name) < 0:
+                raise ValueError(f"{name} must be a whole number >= 0, got {getattr(self, name)}")
+        if self.eval_every and not self.eval_episodes:
+            raise ValueError("eval_episodes must be >= 1 when eval_every > 0")
+        if self.vec_env not in ("dummy", "subproc"):
+            raise ValueError(f"vec_env must be 'dummy' or 'subproc', got {self.vec_env!r}")
+        if self.resume is not None:
+            model_algorithm(self.resume)
+        if self.experiment:
+            check_experiment(self.experiment)

@@ -1,0 +1,278 @@
+"""The training loop the scripts share: build or resume a model, evaluate, checkpoint, save.
+
+A run folder (`runs/<experiment>__<seed>__<timestamp>/`) holds `config.json` (the arguments and
+what the run learned against), `tb/` (TensorBoard: SB3's `rollout/`, `train/` scalars and this
+module's `eval/`), `eval.csv` (the same evaluations as a table),
+`checkpoints/<algo>_<steps>_steps.zip`
+and, at the end, `model.zip`. Ctrl-C saves `checkpoints/<algo>_<steps>_steps.zip` first and exits
+with status 130; `--resume` that file to go on.
+"""
+
+from __future__ import annotations
+
+import csv
+import re
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from stable_baselines3.common.callbacks import BaseCallback, CallbackList, CheckpointCallback
+
+from training.common import (
+    AlgoArgs,
+    GameArgs,
+    PolicyPlayer,
+    Role,
+    RunArgs,
+    load_model,
+    make_vec_env,
+    new_run_dir,
+    save_config,
+    seed_everything,
+)
+from training.evaluate import draw_starts, evaluate, suite_results, summarize
+
+EVAL_SEED_OFFSET = 10_000  # evaluation starts are drawn from seed + this, apart from training's
+EVAL_FIELDS = (
+    "timesteps",
+    "mean_ratio",
+    "min_ratio",
+    "max_ratio",
+    "escape_rate",
+    "rated",
+    "wall_s",
+)
+
+
+class RatioEvalCallback(BaseCallback):
+    """Every `eval_every` steps, play fixed seeded starts and log the ratios to t_f*.
+
+    The learner plays deterministically against each of `opponents`; with several, the figures are
+    the per-start worst for the learner (smallest ratio for a pursuer, largest for an evader).
+    Logs `eval/tracking_ratio_mean`, `eval/tracking_ratio_min`, `eval/tracking_ratio_max`,
+    `eval/escape_rate` to TensorBoard and the same to `csv_path`.
+    """
+
+    def __init__(
+        self,
+        role: Role,
+        opponents: Sequence[str],
+        game: GameArgs,
+        *,
+        eval_every: int,
+        episodes: int,
+        seed: int,
+        csv_path: Path,
+        heading_actions: bool,
+    ) -> None:
+        super().__init__()
+        self.role = role
+        self.opponents = tuple(opponents)
+        self.config = game.config()
+        self.starts = draw_starts(
+            self.config, episodes, seed + EVAL_SEED_OFFSET, game.winnable_starts
+        )
+        self.eval_every = eval_every
+        self.seed = seed
+        self.csv_path = csv_path
+        self.heading_actions = heading_actions
+        self._last = -1
+        self._started = time.monotonic()
+        self.history: list[dict[str, Any]] = []
+
+    def _on_training_start(self) -> None:
+        self._last = self.num_timesteps
+        if not self.csv_path.exists():
+            with self.csv_path.open("w", newline="") as f:
+                csv.writer(f).writerow(EVAL_FIELDS)
+
+    def _on_step(self) -> bool:
+        if self.num_timesteps - self._last >= self.eval_every:
+            self._last = self.num_timesteps
+            self.run_eval()
+        return True
+
+    def _on_training_end(self) -> None:
+        if self.num_timesteps != self._last:
+            self.run_eval()
+
+    def run_eval(self) -> dict[str, Any]:
+        """Evaluate now, log and return the figures."""
+        learner = PolicyPlayer(self.model, self.heading_actions)
+        if self.role == "pursuer":
+            report = evaluate(
+                "learner",
+                self.opponents,
+                self.config,
+                self.starts,
+                seed=self.seed,
+                players={"learner": learner},
+            )
+            key = "suite" if len(self.opponents) > 1 else self.opponents[0]
+            s = report["summary"][key]
+        else:
+            per_pursuer = {}
+            for pursuer in self.opponents:
+                r = evaluate(
+                    pursuer,
+                    ["learner"],
+                    self.config,
+                    self.starts,
+                    seed=self.seed,
+                    players={"learner": learner},
+                )
+                per_pursuer[pursuer] = r["episodes"]["learner"]
+            # The evader's worst per start is its largest ratio.
+            s = summarize(suite_results(per_pursuer, largest=True), self.config.horizon)
+        row = {
+            "timesteps": self.num_timesteps,
+            "mean_ratio": s["mean_ratio"],
+            "min_ratio": s["min_ratio"],
+            "max_ratio": s["max_ratio"],
+            "escape_rate": s["escape_rate"],
+            "rated": s["rated"],
+            "wall_s": round(time.monotonic() - self._started, 1),
+        }
+        for name in ("mean", "min", "max"):
+            if row[f"{name}_ratio"] is not None:
+                self.logger.record(f"eval/tracking_ratio_{name}", row[f"{name}_ratio"])
+        self.logger.record("eval/escape_rate", row["escape_rate"])
+        self.logger.dump(self.num_timesteps)
+        with self.csv_path.open("a", newline="") as f:
+            csv.writer(f).writerow([row[k] for k in EVAL_FIELDS])
+        self.history.append(row)
+        return row
+
+
+@dataclass
+class TrainResult:
+    """Where a training run wrote its model, and how far it got."""
+
+    run_dir: Path
+    model_path: Path
+    timesteps: int
+    evaluations: list[dict[str, Any]]
+
+
+def checkpoint_step(path: Path) -> int | None:
+    """The step count in a checkpoint's name (`<algo>_<steps>_steps.zip`), if it has one."""
+    match = re.search(r"_(\d+)_steps\.zip$", str(path))
+    return int(match.group(1)) if match else None
+
+
+def train(
+    role: Role,
+    opponents: Sequence[str],
+    game: GameArgs,
+    algo: AlgoArgs,
+    run: RunArgs,
+    *,
+    experiment: str,
+    args: Any,
+    run_dir: Path | None = None,
+    eval_opponents: Sequence[str] | None = None,
+) -> TrainResult:
+    """Train `role` against a pool of `opponents` (specs) and save the model in a new run folder.
+
+    `args` (the script's dataclass) is saved as the run's config. Evaluations play against
+    `eval_opponents` (default: `opponents`).
+    """
+    import torch
+
+    torch.set_num_threads(run.torch_threads)
+    seed_everything(run.seed)
+    run_dir = run_dir or new_run_dir(run.runs_dir, run.experiment or experiment, run.seed)
+    save_config(
+        run_dir,
+        args,
+        role=role,
+        opponents=list(opponents),
+        resumed_from=str(run.resume) if run.resume else None,
+    )
+    env = make_vec_env(
+        role,
+        opponents,
+        game,
+        n_envs=run.n_envs,
+        seed=run.seed,
+        vec_env=run.vec_env,
+        heading_actions=run.heading_actions,
+    )
+    try:
+        if run.resume is not None:
+            model = load_model(run.resume, env=env)
+            model.tensorboard_log = str(run_dir / "tb")
+            _load_replay_buffer(model, run.resume)
+            meta = getattr(model, "corner_tracking", {}) or {}
+            if meta.get("role") not in (None, role):
+                raise ValueError(f"resume: {run.resume} was trained as the {meta['role']}")
+        else:
+            model = algo.build(env, run.seed, str(run_dir / "tb"))
+        model.corner_tracking = {
+            "role": role,
+            "algorithm": "sac" if type(model).__name__ == "SAC" else "ppo",
+            "heading_actions": run.heading_actions,
+        }
+        remaining = run.total_timesteps - model.num_timesteps
+        if remaining <= 0:
+            raise ValueError(
+                f"total_timesteps ({run.total_timesteps}) must exceed the {model.num_timesteps} "
+                f"steps the resumed checkpoint already has"
+            )
+        prefix = model.corner_tracking["algorithm"]
+        checkpoints = run_dir / "checkpoints"
+        callbacks: list[BaseCallback] = [
+            CheckpointCallback(
+                save_freq=max(run.checkpoint_every // run.n_envs, 1),
+                save_path=str(checkpoints),
+                name_prefix=prefix,
+                save_replay_buffer=prefix == "sac",
+            )
+        ]
+        evaluator = None
+        if run.eval_every:
+            evaluator = RatioEvalCallback(
+                role,
+                eval_opponents or opponents,
+                game,
+                eval_every=run.eval_every,
+                episodes=run.eval_episodes,
+                seed=run.seed,
+                csv_path=run_dir / "eval.csv",
+                heading_actions=run.heading_actions,
+            )
+            callbacks.append(evaluator)
+        try:
+            model.learn(
+                total_timesteps=remaining,
+                callback=CallbackList(callbacks),
+                progress_bar=run.progress_bar,
+                reset_num_timesteps=run.resume is None,
+                tb_log_name="run",
+            )
+        except KeyboardInterrupt:
+            path = checkpoints / f"{prefix}_{model.num_timesteps}_steps.zip"
+            model.save(str(path))
+            print(f"\ninterrupted: saved {path}; continue with --resume {path}")
+            raise SystemExit(130) from None
+        model_path = run_dir / "model.zip"
+        model.save(str(model_path))
+    finally:
+        env.close()
+    return TrainResult(
+        run_dir, model_path, model.num_timesteps, evaluator.history if evaluator else []
+    )
+
+
+def _load_replay_buffer(model: Any, checkpoint: Path) -> None:
+    """SAC resumes with the replay buffer CheckpointCallback saved beside the checkpoint."""
+    steps = checkpoint_step(checkpoint)
+    if type(model).__name__ != "SAC" or steps is None:
+        return
+    buffer = checkpoint.with_name(
+        checkpoint.name.replace(f"_{steps}_steps.zip", f"_replay_buffer_{steps}_steps.pkl")
+    )
+    if buffer.exists():
+        model.load_replay_buffer(str(buffer))

@@ -1,0 +1,67 @@
+"""Train a pursuer against a chosen evader or a pool (scripted evaders and saved learned ones).
+
+    python -m training.train_pursuer --total-timesteps 1000000 --winnable-starts
+
+The pursuer's reward is its tracking time (and the rest of the horizon on entering S*). Each
+episode draws one evader of the pool. The evaluation plays the learner against every evader of
+`--eval-evader` from fixed starts and logs the worst ratio to t_f* per start
+(`eval/tracking_ratio_min`): the analytic pursuer's is >= 1, see `training.evaluate`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Annotated
+
+import tyro
+
+from training.cli import parse
+from training.common import EVADER_SUITE, AlgoArgs, GameArgs, RunArgs, check_spec
+from training.loop import TrainResult, train
+
+
+@dataclass
+class TrainPursuerArgs:
+    """Train a pursuer (PPO or SAC) against one evader or a pool of evaders."""
+
+    evader: tuple[str, ...] = EVADER_SUITE
+    """Evaders, one drawn per episode: plan_aware, shadow_seeking, corner_rush, random, or saved
+    evader models (.zip)."""
+    eval_evader: tuple[str, ...] = EVADER_SUITE
+    """Evaders the periodic evaluation plays; its ratios are the worst over them per start."""
+    run: Annotated[RunArgs, tyro.conf.OmitArgPrefixes] = field(default_factory=RunArgs)
+    algo: Annotated[AlgoArgs, tyro.conf.OmitArgPrefixes] = field(default_factory=AlgoArgs)
+    game: Annotated[GameArgs, tyro.conf.OmitArgPrefixes] = field(default_factory=GameArgs)
+
+    def validate(self) -> None:
+        """ValueError naming the first bad argument."""
+        for name in ("evader", "eval_evader"):
+            specs = getattr(self, name)
+            if not specs:
+                raise ValueError(f"{name} needs at least one evader")
+            for spec in specs:
+                check_spec(spec, "evader")
+        self.game.config()
+        self.run.validate()
+        self.algo.validate()
+
+
+def main(argv: Sequence[str] | None = None) -> TrainResult:
+    args = parse(TrainPursuerArgs, argv, __doc__)
+    result = train(
+        "pursuer",
+        args.evader,
+        args.game,
+        args.algo,
+        args.run,
+        experiment="pursuer",
+        args=args,
+        eval_opponents=args.eval_evader,
+    )
+    print(f"saved {result.model_path} after {result.timesteps} steps")
+    return result
+
+
+if __name__ == "__main__":
+    main()
