@@ -71,6 +71,8 @@ STAR_TARGETS = np.array([1e-3, 0.05, 0.15, 0.3, 0.5, 0.7, 0.85, 1.0, 1.2])
 STAR_LEG_STRIDE = 8
 # Winning plans run on this long (seconds) past S*'s boundary so that the pursuer ends inside.
 STAR_ENTRY_TIME = 0.1
+# Normalised tracking times this close to 1 are the corner escape (tau = 1, t = R_e / v_e).
+CORNER_TOL = 1e-6
 # A pursuer this close to the corner (world units) is treated as already in S*.
 CORNER_RADIUS = 1e-9
 CHUNK = 1024  # pursuer starts processed together by `tracking_time`
@@ -254,8 +256,10 @@ def _solve_universal(rho0: np.ndarray, psi0: np.ndarray) -> _Best:
     # No path outlasts the direct ST's termination (the farthest-turned point the pursuer's disc
     # reaches falls behind the bar then); clamping removes table interpolation overshoot.
     bound = np.sin(theta_up)
+    value = np.where(out_of_reach, 1.0, np.clip(value[pick, best], 0.0, bound))
     return _Best(
-        value=np.where(out_of_reach, 1.0, np.clip(value[pick, best], 0.0, bound)),
+        # Within CORNER_TOL of the corner escape the bar turns too fast to tell a catch from it.
+        value=np.where(value >= 1.0 - CORNER_TOL, 1.0, value),
         wins_at_corner=wins & ~out_of_reach,
         theta=theta[pick, best],
         rho=rho[pick, best],

@@ -188,7 +188,8 @@ class PlanAwareEvader(_Player):
         self._target = None
         self._key = None
 
-    def _aim(self, pursuer0: np.ndarray, evader0: np.ndarray) -> np.ndarray:
+    def attack_point(self, pursuer0: np.ndarray, evader0: np.ndarray) -> np.ndarray:
+        """Where this evader runs: the final bar's touching point of its disc, or the corner."""
         c = self.config
         plan = DominantPursuer(c).plan_for(pursuer0, evader0)
         alpha = c.corner_angle
@@ -206,7 +207,7 @@ class PlanAwareEvader(_Player):
         seen = decode_observation(observation, self.config)
         key = (*seen.pursuer_start, *seen.evader_start)
         if self._target is None or key != self._key:
-            self._target = self._aim(seen.pursuer_start, seen.evader_start)
+            self._target = self.attack_point(seen.pursuer_start, seen.evader_start)
             self._key = key
         heading = self._target - seen.evader_start
         if not heading.any():  # corner attack: run in, then along the edge hidden from the pursuer

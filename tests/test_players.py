@@ -10,7 +10,8 @@ import pytest
 
 os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
 
-from corner_env import GameConfig, decode_observation, parallel_env
+from corner_env import AGENT_RADIUS, GameConfig, decode_observation, parallel_env
+from corner_env.geometry import distance_to_obstacle
 from policies import (
     DominantPursuer,
     PlanAwareEvader,
@@ -20,29 +21,61 @@ from policies import (
     plan_pursuit,
 )
 
+Point = tuple[float, float]
 CONFIG = GameConfig()
+# Games beyond the default: a sharp and a blunt corner, an evader faster than the pursuer.
+GAMES = [CONFIG, GameConfig(corner_angle=0.8), GameConfig(corner_angle=2.4, evader_speed=1.3)]
+
+
+def plan_for(p, e, config=CONFIG):
+    return plan_pursuit(
+        p,
+        e,
+        corner_angle=config.corner_angle,
+        pursuer_speed=config.pursuer_speed,
+        evader_speed=config.evader_speed,
+    )
 
 
 def starts(
-    n: int, seed: int, terminal: str
-) -> list[tuple[tuple[float, float], tuple[float, float]]]:
-    """Random visible starts whose plan ends as `terminal`, pursuer in either component."""
+    n: int, seed: int, terminal: str, config=CONFIG, attack_clear_of_obstacle: bool = False
+) -> list[tuple[Point, Point]]:
+    """Random visible starts whose plan ends as `terminal`, pursuer in either component.
+
+    With `attack_clear_of_obstacle`, only starts where the plan-aware evader's target (where the
+    final bar touches its reachable disc) lies farther than 3 agent radii from the obstacle: the
+    env's agents are discs of radius AGENT_RADIUS that cannot reach points closer to the obstacle
+    than that, while the planner treats them as points.
+    """
     rng = np.random.default_rng(seed)
+    lo = config.corner_angle - math.pi
     out = []
     while len(out) < n:
-        fe = rng.uniform(-math.pi / 2, math.pi)
-        fp = rng.uniform(-math.pi / 2, math.pi)
+        fe, fp = rng.uniform(lo, math.pi, 2)
         e = (rng.uniform(1, 5) * math.cos(fe), rng.uniform(1, 5) * math.sin(fe))
         r = rng.uniform(2, 8)
         p = (r * math.cos(fp), r * math.sin(fp))
-        plan = plan_pursuit(p, e)
+        try:
+            plan = plan_for(p, e, config)
+            parallel_env(corner_angle=config.corner_angle).reset(
+                options={"pursuer": p, "evader": e}
+            )
+        except ValueError:  # a disc touching the obstacle, or an invisible pair
+            continue
+        if attack_clear_of_obstacle:
+            target = PlanAwareEvader(config).attack_point(np.array(p), np.array(e))
+            gap = distance_to_obstacle(target[0], target[1], config.corner_angle)
+            if gap <= 3 * AGENT_RADIUS:
+                continue
         if plan.terminal == terminal and (terminal == "star" or plan.tracking_time > 0.3):
             out.append((p, e))
     return out
 
 
 def play(pursuer, evader, p0, e0, config=CONFIG):
-    env = parallel_env(**{k: getattr(config, k) for k in ("evader_speed", "corner_angle")})
+    env = parallel_env(
+        **{k: getattr(config, k) for k in ("evader_speed", "corner_angle", "pursuer_speed")}
+    )
     obs, _ = env.reset(seed=0, options={"pursuer": p0, "evader": e0})
     pursuer.reset()
     evader.reset()
@@ -54,33 +87,37 @@ def play(pursuer, evader, p0, e0, config=CONFIG):
     return info["pursuer"]["outcome"], info["pursuer"]["time"]
 
 
-def evader_suite(seed: int):
-    yield PlanAwareEvader(CONFIG)
-    yield ShadowSeekingEvader(CONFIG)
-    yield RandomEvader(CONFIG, seed=seed)
+def evader_suite(seed: int, config=CONFIG):
+    yield PlanAwareEvader(config)
+    yield ShadowSeekingEvader(config)
+    yield RandomEvader(config, seed=seed)
     for k in range(8):
-        yield StraightEvader(CONFIG, direction=k * math.pi / 4)
+        yield StraightEvader(config, direction=k * math.pi / 4)
 
 
+@pytest.mark.parametrize("game", range(len(GAMES)))
 @pytest.mark.parametrize("terminal", ["bar", "star"])
-def test_open_loop_pursuer_keeps_sight_until_tf(terminal):
-    dt = CONFIG.dt
-    for i, (p0, e0) in enumerate(starts(3, 10 + len(terminal), terminal)):
-        plan = plan_pursuit(p0, e0)
-        for evader in evader_suite(i):
-            outcome, t = play(DominantPursuer(CONFIG), evader, p0, e0)
+def test_open_loop_pursuer_keeps_sight_until_tf(terminal, game):
+    config = GAMES[game]
+    dt = config.dt
+    for i, (p0, e0) in enumerate(starts(4, 10 + game + len(terminal), terminal, config)):
+        plan = plan_for(p0, e0, config)
+        for evader in evader_suite(i, config):
+            outcome, t = play(DominantPursuer(config), evader, p0, e0, config)
             if outcome == "escaped":
                 assert t >= plan.tracking_time - 2 * dt, (p0, e0, type(evader).__name__, t)
             else:
                 assert outcome in ("pursuer_in_star", "timeout")
 
 
-def test_plan_aware_evader_breaks_sight_right_after_tf():
-    for p0, e0 in starts(6, 3, "bar"):
-        plan = plan_pursuit(p0, e0)
-        outcome, t = play(DominantPursuer(CONFIG), PlanAwareEvader(CONFIG), p0, e0)
+@pytest.mark.parametrize("game", range(len(GAMES)))
+def test_plan_aware_evader_breaks_sight_right_after_tf(game):
+    config = GAMES[game]
+    for p0, e0 in starts(6, 3 + game, "bar", config, attack_clear_of_obstacle=True):
+        plan = plan_for(p0, e0, config)
+        outcome, t = play(DominantPursuer(config), PlanAwareEvader(config), p0, e0, config)
         assert outcome == "escaped"
-        assert plan.tracking_time - 2 * CONFIG.dt <= t <= plan.tracking_time + 3 * CONFIG.dt
+        assert plan.tracking_time - 2 * config.dt <= t <= plan.tracking_time + 3 * config.dt
 
 
 def test_feedback_guarantee_never_shrinks():
