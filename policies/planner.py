@@ -66,7 +66,9 @@ from policies.spirals import (
 N_CONTACTS = 65
 N_LOCAL = 33  # points of the local refinement grid around the best contact
 # Radii (fractions of the leg's start radius) of targets on S*'s boundary tried by straight legs.
-STAR_TARGETS = np.array([1e-3, 0.05, 0.15, 0.3, 0.5, 0.7, 0.85, 1.0, 1.2])
+# Tried in this order after the nearest point; the corner last, since disc-shaped agents in the
+# environment cannot pass it closely.
+STAR_TARGETS = np.array([1.0, 0.85, 0.7, 1.2, 0.5, 0.3, 0.15, 0.05, 1e-3])
 # Every N-th stored spiral point is tried as the start of a straight leg into S*.
 STAR_LEG_STRIDE = 8
 # Winning plans run on this long (seconds) past S*'s boundary so that the pursuer ends inside.
@@ -292,7 +294,7 @@ def _refine_spiral_contact(
 def _star_targets(r0: np.ndarray, angle: np.ndarray, goal: np.ndarray) -> np.ndarray:
     """Radii on S*'s boundary aimed at by straight legs into S*: STAR_TARGETS and the nearest."""
     foot = np.where(goal - angle < HALF_PI, r0 * np.cos(goal - angle), 0.0)
-    return np.concatenate([r0[..., None] * STAR_TARGETS, foot[..., None]], axis=-1)
+    return np.concatenate([foot[..., None], r0[..., None] * STAR_TARGETS], axis=-1)
 
 
 def _star_leg_feasible(
@@ -676,68 +678,70 @@ def _winning_plan(
     best: _Best,
     goal: float,
 ) -> PursuitPlan:
-    """A path into S* (any feasible one: in the pursuer's winning region there is no optimum)."""
-    entry = STAR_ENTRY_TIME / frame.time_unit
+    """A path into S* (any feasible one: in the pursuer's winning region there is no optimum).
+
+    The path runs to S*'s boundary, then takes a short step into S* along its bisector (see
+    `_entry`), which is not part of the word: the game is won on the boundary.
+    """
     direct = _star_leg(x0, y0, a0, 0.0, goal)
     theta1, rho1 = float(best.theta[0]), float(best.rho[0])
     first = _first_leg(x0, y0, theta1, rho1)
+    if direct is None and first is not None:
+        s = _crossing(first, goal)  # the first leg itself crosses into S*
+        if s is not None or not best.rides[0]:
+            length = s if s is not None else first.length
+            direct = _Leg(first.x, first.y, first.heading, 0.0, length)
     if direct is not None:
-        leg = _Leg(direct.x, direct.y, direct.heading, 0.0, direct.length + entry)
-        return PursuitPlan("ST", (frame.leg(*_fields(leg)),), math.inf, "star", start)
-    if not best.rides[0]:
-        # The universal optimum is a direct ST that outlasts the bar's sweep of S*'s boundary.
-        assert first is not None
-        s = _crossing(first, goal)
-        length = (s if s is not None else first.length) + entry
-        leg = _Leg(first.x, first.y, first.heading, 0.0, length)
-        return PursuitPlan("ST", (frame.leg(*_fields(leg)),), math.inf, "star", start)
-    segments: list[Segment] = []
+        return _won(frame, start, "ST", [direct], goal)
+    segments: list[Segment | _Leg] = []
     word = "C"
     if first is not None:
-        s = _crossing(first, goal)
-        if s is not None:
-            leg = _Leg(first.x, first.y, first.heading, 0.0, s + entry)
-            return PursuitPlan("ST", (frame.leg(*_fields(leg)),), math.inf, "star", start)
-        segments.append(frame.leg(*_fields(first)))
+        segments.append(first)
         word = "ST-C"
     theta, rho = _ride(theta1, rho1)
     tau_end, heading, feasible = leave_leg(theta, rho)
     leave = int(np.argmax(np.where(feasible, tau_end, -np.inf))) if feasible.any() else None
     for i in range(theta.size):
         if goal <= HALF_PI and theta[i] >= goal:  # the bar, and the pursuer on it, reach S*
-            stop = min(theta.size - 1, int(np.searchsorted(theta, goal + entry)))
-            segments.append(frame.spiral(theta[: stop + 1], rho[: stop + 1]))
-            return PursuitPlan(word, tuple(segments), math.inf, "star", start)
-        on_stride = i % STAR_LEG_STRIDE == 0 or i == theta.size - 1
-        leg = (
-            _star_leg(
-                rho[i] * math.cos(theta[i]),
-                rho[i] * math.sin(theta[i]),
-                float(theta[i]),
-                math.sin(theta[i]),
-                goal,
-            )
-            if on_stride and rho[i] > 0
-            else None
-        )
-        if leg is None and leave is not None and i == leave and goal <= HALF_PI:
-            x, y, ts = rho[i] * math.cos(theta[i]), rho[i] * math.sin(theta[i]), math.sin(theta[i])
+            segments.append(frame.spiral(theta[: i + 1], rho[: i + 1]))
+            return _won(frame, start, word, segments, goal)
+        x, y, ts = rho[i] * math.cos(theta[i]), rho[i] * math.sin(theta[i]), math.sin(theta[i])
+        leg = None
+        if (i % STAR_LEG_STRIDE == 0 or i == theta.size - 1) and rho[i] > 0:
+            leg = _star_leg(x, y, float(theta[i]), ts, goal)
+        if leg is None and i == leave and goal <= HALF_PI:  # the terminal leg crosses into S*
             out = _Leg(x, y, float(heading[i]), ts, float(tau_end[i]) - ts)
             s = _crossing(out, goal)
-            leg = _Leg(out.x, out.y, out.heading, ts, s) if s is not None else None
+            leg = _Leg(x, y, out.heading, ts, s) if s is not None else None
         if leg is not None:
             if first is None and i == 0:
-                word = "ST"
-            else:
-                segments.append(frame.spiral(theta[: i + 1], rho[: i + 1]))
-                word += "-ST"
-            segments.append(
-                frame.leg(*_fields(_Leg(leg.x, leg.y, leg.heading, leg.tau0, leg.length + entry)))
-            )
-            return PursuitPlan(word, tuple(segments), math.inf, "star", start)
-    # Reaching the corner on the spiral: the pursuer is there, one step from S*.
+                return _won(frame, start, "ST", [leg], goal)
+            segments.append(frame.spiral(theta[: i + 1], rho[: i + 1]))
+            segments.append(leg)
+            return _won(frame, start, word + "-ST", segments, goal)
+    # The spiral reaches the corner: the pursuer is there, one step from S*.
     segments.append(frame.spiral(theta, rho))
+    return _won(frame, start, word, segments, goal)
+
+
+def _won(
+    frame: _Frame, start: tuple[float, float], word: str, pieces: list, goal: float
+) -> PursuitPlan:
+    """A winning plan from its pieces (canonical legs or world segments) and the step into S*."""
+    segments = [frame.leg(*_fields(p)) if isinstance(p, _Leg) else p for p in pieces]
+    last = segments[-1]
+    segments.append(_entry(frame, last.end, last.t1, goal))
     return PursuitPlan(word, tuple(segments), math.inf, "star", start)
+
+
+def _entry(frame: _Frame, point: tuple[float, float], t0: float, goal: float) -> StraightSegment:
+    """STAR_ENTRY_TIME seconds along the bisector of S* from a point of its boundary.
+
+    Continuing the last leg instead could leave a narrow S* again at once (or graze the corner),
+    and a disc-shaped agent could then skip S* between two simulation steps.
+    """
+    heading = goal + 0.5 * frame.corner_angle  # S* spans [goal, goal + corner_angle] here
+    return StraightSegment(t0, STAR_ENTRY_TIME, point, frame.velocity(heading))
 
 
 def _fields(leg: _Leg) -> tuple[float, float, float, float, float]:

@@ -52,8 +52,8 @@ def starts(
     out = []
     while len(out) < n:
         fe, fp = rng.uniform(lo, math.pi, 2)
-        e = (rng.uniform(1, 5) * math.cos(fe), rng.uniform(1, 5) * math.sin(fe))
-        r = rng.uniform(2, 8)
+        re, r = rng.uniform(1, 5), rng.uniform(2, 8)
+        e = (re * math.cos(fe), re * math.sin(fe))
         p = (r * math.cos(fp), r * math.sin(fp))
         try:
             plan = plan_for(p, e, config)
