@@ -26,7 +26,7 @@ import re
 import signal
 import zipfile
 from collections.abc import Callable, Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass
 from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any, Literal
@@ -48,10 +48,13 @@ from policies import (
     PlanAwareEvader,
     RandomEvader,
     ShadowSeekingEvader,
+    plan_pursuit,
     tracking_time,
 )
 
 Role = Literal["pursuer", "evader"]
+Terminal = Literal["bar", "corner"]
+WINNABLE_TERMINALS: tuple[Terminal, ...] = ("bar", "corner")  # how the evader's wins end
 Algorithm = Literal["ppo", "sac"]
 VecEnvKind = Literal["dummy", "subproc"]
 
@@ -78,6 +81,15 @@ MAX_START_BATCHES = 1000  # batches tried before `WinnableStarts` gives up
 def other_role(role: Role) -> Role:
     """The opponent's role."""
     return "evader" if role == "pursuer" else "pursuer"
+
+
+def check_terminals(terminals: Sequence[str]) -> tuple[Terminal, ...]:
+    """`terminals` as a tuple, or ValueError unless it is a non-empty subset of bar, corner."""
+    if not terminals or any(t not in WINNABLE_TERMINALS for t in terminals):
+        raise ValueError(
+            f"winnable_terminals must be one or more of {WINNABLE_TERMINALS}, got {terminals!r}"
+        )
+    return tuple(terminals)  # type: ignore[return-value]
 
 
 def check_role(role: str) -> Role:
@@ -116,28 +128,45 @@ class GameArgs:
     winnable_starts: bool = False
     """Draw only random starts the evader wins (finite t_f* below the horizon): the env's start
     distribution conditioned on that (with the defaults about 1 start in 9 qualifies)."""
+    winnable_terminals: tuple[Terminal, ...] = ("bar", "corner")
+    """With --winnable-starts, only starts whose optimal play ends this way: bar (the evader
+    crosses the final bar, where t_f* is tight) or corner (it reaches the corner first)."""
 
     def config(self) -> GameConfig:
         """The validated `GameConfig` (ValueError naming the bad parameter)."""
         fields = asdict(self)
         fields.pop("winnable_starts")
-        return GameConfig(**fields)
+        fields.pop("winnable_terminals")
+        config = GameConfig(**fields)
+        self.start_terminals()
+        return config
+
+    def start_terminals(self) -> tuple[Terminal, ...] | None:
+        """The terminals random starts are restricted to, or None for the env's own starts."""
+        if not self.winnable_starts:
+            return None
+        return check_terminals(self.winnable_terminals)
 
 
 # --------------------------------------------------------------------------------------------
 # Saved models as players
 
 
-def model_algorithm(path: str | Path) -> Algorithm:
-    """Which algorithm saved the model at `path` (ValueError if it is not an SB3 PPO/SAC zip)."""
+def read_model_data(path: str | Path) -> dict[str, Any]:
+    """The attributes an SB3 model zip saved (ValueError if `path` is no such zip)."""
     path = Path(path)
     if not path.is_file():
         raise ValueError(f"no saved model at {str(path)!r}")
     try:
         with zipfile.ZipFile(path) as archive:
-            data = json.loads(archive.read("data"))
+            return json.loads(archive.read("data"))
     except (zipfile.BadZipFile, KeyError, json.JSONDecodeError):
         raise ValueError(f"{str(path)!r} is not a stable-baselines3 model zip") from None
+
+
+def model_algorithm(path: str | Path) -> Algorithm:
+    """Which algorithm saved the model at `path` (ValueError if it is not an SB3 PPO/SAC zip)."""
+    data = read_model_data(path)
     meta = data.get("corner_tracking")
     if isinstance(meta, dict) and meta.get("algorithm") in ("ppo", "sac"):
         return meta["algorithm"]
@@ -298,9 +327,12 @@ def _draw_positions(
 
 
 def draw_winnable_start(
-    rng: np.random.Generator, config: GameConfig
+    rng: np.random.Generator,
+    config: GameConfig,
+    terminals: Sequence[Terminal] = WINNABLE_TERMINALS,
 ) -> tuple[tuple[float, float], tuple[float, float], float]:
-    """A random (pursuer, evader, t_f*) with 0 < t_f* < horizon: the evader can win in time.
+    """A random (pursuer, evader, t_f*) with 0 < t_f* < horizon, the evader can win in time, and
+    the planner's terminal in `terminals`.
 
     Exact rejection sampling of the env's start distribution would plan one pair at a time (about
     2 ms each, 9 tries per accepted start); instead one evader start is paired with a batch of
@@ -318,8 +350,11 @@ def draw_winnable_start(
         if len(evaders) == 0 or len(pursuers) == 0:
             continue
         evader = (float(evaders[0, 0]), float(evaders[0, 1]))
-        t = tracking_time(pursuers, evader, **game).tracking_time
-        ok = np.flatnonzero((t > 0.0) & (t < config.horizon))
+        value = tracking_time(pursuers, evader, **game)
+        t = value.tracking_time
+        ok = np.flatnonzero(
+            (t > 0.0) & (t < config.horizon) & np.isin(value.terminal, list(terminals))
+        )
         if ok.size:
             k = int(rng.choice(ok))
             return (float(pursuers[k, 0]), float(pursuers[k, 1])), evader, float(t[k])
@@ -333,8 +368,11 @@ class WinnableStarts(gymnasium.Wrapper):
     """Starts every episode from `draw_winnable_start`, drawn from the wrapper's own generator
     (seeded by `reset(seed=...)`); starts given in `reset(options=...)` are used as they are."""
 
-    def __init__(self, env: SingleAgentEnv) -> None:
+    def __init__(
+        self, env: SingleAgentEnv, terminals: Sequence[Terminal] = WINNABLE_TERMINALS
+    ) -> None:
         super().__init__(env)
+        self.terminals = check_terminals(terminals)
         self._rng = np.random.default_rng()
 
     def reset(
@@ -345,7 +383,9 @@ class WinnableStarts(gymnasium.Wrapper):
         if options and ("pursuer" in options or "evader" in options):
             return self.env.reset(seed=seed, options=options)
         while True:
-            pursuer, evader, _ = draw_winnable_start(self._rng, self.env.unwrapped.config)
+            pursuer, evader, _ = draw_winnable_start(
+                self._rng, self.env.unwrapped.config, self.terminals
+            )
             try:
                 return self.env.reset(
                     seed=seed, options={**(options or {}), "pursuer": pursuer, "evader": evader}
@@ -367,6 +407,52 @@ class HeadingActions(gymnasium.ActionWrapper):
         return as_heading(action)
 
 
+class ValueShaping(gymnasium.Wrapper):
+    """Potential-based reward shaping (Ng, Harada & Russell, 1999) with the game's value.
+
+    The potential is V(s) = min(t_f*(p, e), H - t): the tracking time the pursuer can still
+    guarantee from the current positions (the planner's value, capped by the time left), 0 once
+    sight is lost. Each step adds F = gamma V(s') - V(s) to the pursuer's reward, or its negative
+    to the evader's, with V = 0 after a termination. Shaping of this form leaves the optimal
+    policies unchanged; what it adds is a dense signal: without it an evader that has not yet
+    found an escape sees the same return (-H) in every episode, since the pursuer reaches S*.
+    It costs one plan per step (about 2 ms).
+    """
+
+    def __init__(self, env: gymnasium.Env, role: Role, gamma: float) -> None:
+        super().__init__(env)
+        self.sign = 1.0 if check_role(role) == "pursuer" else -1.0
+        self.gamma = gamma
+        self.config: GameConfig = env.unwrapped.config
+        self._potential = 0.0
+
+    def value(self, info: dict[str, Any]) -> float:
+        """V(s) from an info dict of the game (positions, time, line of sight)."""
+        if not info["los"]:
+            return 0.0
+        c = self.config
+        plan = plan_pursuit(
+            info["pursuer_position"],
+            info["evader_position"],
+            corner_angle=c.corner_angle,
+            pursuer_speed=c.pursuer_speed,
+            evader_speed=c.evader_speed,
+        )
+        return min(plan.tracking_time, c.horizon - info["time"])
+
+    def reset(self, **kwargs: Any) -> tuple[np.ndarray, dict[str, Any]]:
+        observation, info = self.env.reset(**kwargs)
+        self._potential = self.value(info)
+        return observation, info
+
+    def step(self, action: ArrayLike) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        observation, reward, terminated, truncated, info = self.env.step(action)
+        potential = 0.0 if terminated else self.value(info)
+        shaping = self.gamma * potential - self._potential
+        self._potential = potential
+        return observation, float(reward) + self.sign * shaping, terminated, truncated, info
+
+
 # --------------------------------------------------------------------------------------------
 # Vectorised environments
 
@@ -378,8 +464,10 @@ def make_env_factory(
     seed: int,
     *,
     heading_actions: bool,
+    shaping_gamma: float | None = None,
 ) -> Callable[[], gymnasium.Env]:
-    """A picklable factory of one monitored training env (rank given by `seed`)."""
+    """A picklable factory of one monitored training env (rank given by `seed`); with
+    `shaping_gamma`, its rewards are shaped by `ValueShaping` (Monitor records the unshaped)."""
     parent = os.getpid()
 
     def factory() -> gymnasium.Env:
@@ -395,11 +483,15 @@ def make_env_factory(
         config = game.config()
         pool = OpponentPool(opponents, other_role(role), config, seed)
         env: gymnasium.Env = SingleAgentEnv(role, pool, config=config)
-        if game.winnable_starts:
-            env = WinnableStarts(env)
+        terminals = game.start_terminals()
+        if terminals is not None:
+            env = WinnableStarts(env, terminals)
         if heading_actions:
             env = HeadingActions(env)
-        return Monitor(env)
+        env = Monitor(env)
+        if shaping_gamma is not None:
+            env = ValueShaping(env, role, shaping_gamma)
+        return env
 
     return factory
 
@@ -413,6 +505,7 @@ def make_vec_env(
     seed: int,
     vec_env: VecEnvKind = "dummy",
     heading_actions: bool = False,
+    shaping_gamma: float | None = None,
 ) -> Any:
     """`n_envs` copies of the single-agent game for `role`, seeded seed, seed + 1, ...
 
@@ -424,7 +517,14 @@ def make_vec_env(
     if n_envs < 1:
         raise ValueError(f"n_envs must be a whole number >= 1, got {n_envs}")
     factories = [
-        make_env_factory(role, opponents, game, seed + rank, heading_actions=heading_actions)
+        make_env_factory(
+            role,
+            opponents,
+            game,
+            seed + rank,
+            heading_actions=heading_actions,
+            shaping_gamma=shaping_gamma,
+        )
         for rank in range(n_envs)
     ]
     if vec_env == "subproc":
@@ -492,8 +592,8 @@ class AlgoArgs:
     """Adam step size."""
     gamma: float = 0.99
     """Discount factor, in (0, 1]."""
-    n_steps: int = 1024
-    """PPO: steps per environment per rollout."""
+    n_steps: int = 512
+    """PPO: steps per environment per rollout (x n_envs = 2048 by default)."""
     batch_size: int = 256
     """Minibatch size (PPO and SAC)."""
     n_epochs: int = 10
@@ -563,10 +663,12 @@ class RunArgs:
     """Environment steps to train for in all (a resumed run counts the steps it already has)."""
     seed: int = 0
     """Seed of everything: networks, envs' starts, opponent pools."""
-    n_envs: int = 2
-    """Parallel copies of the game."""
+    n_envs: int = 4
+    """Parallel copies of the game (4 trained faster than 2 on 2 cores: the network acts on
+    all copies in one batch; benchmarks/bench_training.py)."""
     vec_env: VecEnvKind = "dummy"
-    """dummy (one process) or subproc (a process per env); dummy measured faster on 2 cores."""
+    """dummy (one process) or subproc (a process per env); dummy measured faster on 2 cores
+    (benchmarks/bench_training.py)."""
     runs_dir: Path = Path("runs")
     """Folder under which each run gets its own folder."""
     experiment: str = ""
@@ -583,11 +685,13 @@ class RunArgs:
     """Show a progress bar (tqdm + rich)."""
     torch_threads: int = 1
     """Threads torch may use (small networks on 2 cores train fastest with one)."""
-    heading_actions: bool = field(default=False)
+    heading_actions: bool = False
     """Actions are headings at top speed (`HeadingActions`); saved with the model."""
+    value_shaping: bool = False
+    """Add potential-based shaping with the game's value to the rewards (`ValueShaping`)."""
 
-    def validate(self) -> None:
-        """ValueError naming the first argument out of range."""
+    def validate(self, role: Role | None = None) -> None:
+        """ValueError naming the first argument out of range (or a --resume of another role)."""
         for name in ("total_timesteps", "n_envs", "checkpoint_every", "torch_threads"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be a whole number >= 1, got {getattr(self, name)}")
@@ -600,5 +704,17 @@ class RunArgs:
             raise ValueError(f"vec_env must be 'dummy' or 'subproc', got {self.vec_env!r}")
         if self.resume is not None:
             model_algorithm(self.resume)
+            data = read_model_data(self.resume)
+            saved_role = (data.get("corner_tracking") or {}).get("role", role)
+            if saved_role != role:
+                raise ValueError(
+                    f"resume: {str(self.resume)!r} was trained as the {saved_role}, not the {role}"
+                )
+            done = int(data.get("num_timesteps", 0))
+            if self.total_timesteps <= done:
+                raise ValueError(
+                    f"total_timesteps ({self.total_timesteps}) must exceed the {done} steps the "
+                    f"resumed checkpoint already has"
+                )
         if self.experiment:
             check_experiment(self.experiment)

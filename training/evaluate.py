@@ -51,6 +51,7 @@ from training.cli import fail, parse
 from training.common import (
     EVADER_SUITE,
     GameArgs,
+    Terminal,
     check_spec,
     draw_winnable_start,
     make_player,
@@ -77,15 +78,19 @@ class EpisodeResult:
 
 
 def draw_starts(
-    config: GameConfig, episodes: int, seed: int, winnable: bool = False
+    config: GameConfig,
+    episodes: int,
+    seed: int,
+    terminals: Sequence[Terminal] | None = None,
 ) -> list[Start]:
-    """`episodes` seeded random starts: start k is the env's `reset(seed=seed + k)`, or, with
-    `winnable`, the k-th draw of `draw_winnable_start` from a generator seeded with `seed`."""
+    """`episodes` seeded random starts: start k is the env's `reset(seed=seed + k)`, or, given
+    `terminals`, the k-th `draw_winnable_start(rng, config, terminals)` of a generator seeded
+    with `seed` (see `GameArgs.start_terminals`)."""
     if episodes < 1:
         raise ValueError(f"episodes must be a whole number >= 1, got {episodes}")
-    if winnable:
+    if terminals is not None:
         rng = np.random.default_rng(seed)
-        return [draw_winnable_start(rng, config)[:2] for _ in range(episodes)]
+        return [draw_winnable_start(rng, config, terminals)[:2] for _ in range(episodes)]
     game = raw_env(**asdict(config))
     starts = []
     for k in range(episodes):
@@ -106,10 +111,11 @@ def read_starts(path: Path) -> list[Start]:
     starts = []
     try:
         for item in items:
-            p = item.get("pursuer", item.get("pursuer_start"))
-            e = item.get("evader", item.get("evader_start"))
+            # An evaluation's episodes also have "evader": the evader's name, not a position.
+            p = item["pursuer_start"] if "pursuer_start" in item else item["pursuer"]
+            e = item["evader_start"] if "evader_start" in item else item["evader"]
             starts.append(((float(p[0]), float(p[1])), (float(e[0]), float(e[1]))))
-    except (TypeError, AttributeError, IndexError, ValueError):
+    except (TypeError, AttributeError, IndexError, KeyError, ValueError):
         raise ValueError(
             f'starts file {str(path)!r} must hold a list of {{"pursuer": [x, y], "evader": [x, y]}}'
         ) from None
@@ -345,7 +351,7 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
         starts = (
             read_starts(args.starts)
             if args.starts is not None
-            else draw_starts(config, args.episodes, args.seed, args.game.winnable_starts)
+            else draw_starts(config, args.episodes, args.seed, args.game.start_terminals())
         )
         report = evaluate(args.pursuer, args.evader, config, starts, seed=args.seed)
     except ValueError as err:

@@ -72,7 +72,7 @@ class RatioEvalCallback(BaseCallback):
         self.opponents = tuple(opponents)
         self.config = game.config()
         self.starts = draw_starts(
-            self.config, episodes, seed + EVAL_SEED_OFFSET, game.winnable_starts
+            self.config, episodes, seed + EVAL_SEED_OFFSET, game.start_terminals()
         )
         self.eval_every = eval_every
         self.seed = seed
@@ -199,15 +199,13 @@ def train(
         seed=run.seed,
         vec_env=run.vec_env,
         heading_actions=run.heading_actions,
+        shaping_gamma=algo.gamma if run.value_shaping else None,
     )
     try:
         if run.resume is not None:
             model = load_model(run.resume, env=env)
             model.tensorboard_log = str(run_dir / "tb")
             _load_replay_buffer(model, run.resume)
-            meta = getattr(model, "corner_tracking", {}) or {}
-            if meta.get("role") not in (None, role):
-                raise ValueError(f"resume: {run.resume} was trained as the {meta['role']}")
         else:
             model = algo.build(env, run.seed, str(run_dir / "tb"))
         model.corner_tracking = {
@@ -215,12 +213,7 @@ def train(
             "algorithm": "sac" if type(model).__name__ == "SAC" else "ppo",
             "heading_actions": run.heading_actions,
         }
-        remaining = run.total_timesteps - model.num_timesteps
-        if remaining <= 0:
-            raise ValueError(
-                f"total_timesteps ({run.total_timesteps}) must exceed the {model.num_timesteps} "
-                f"steps the resumed checkpoint already has"
-            )
+        remaining = run.total_timesteps - model.num_timesteps  # > 0: RunArgs.validate
         prefix = model.corner_tracking["algorithm"]
         checkpoints = run_dir / "checkpoints"
         callbacks: list[BaseCallback] = [

@@ -82,7 +82,7 @@ class SelfPlayArgs:
 
 def _round_eval(args: SelfPlayArgs, evader: Path, pursuer: Path, seed: int) -> dict[str, Any]:
     config = args.game.config()
-    starts = draw_starts(config, args.final_episodes, seed, args.game.winnable_starts)
+    starts = draw_starts(config, args.final_episodes, seed, args.game.start_terminals())
     vs_analytic = evaluate("analytic", [str(evader)], config, starts, seed=seed)
     suite = [*EVADER_SUITE, str(evader)]
     vs_suite = evaluate(str(pursuer), suite, config, starts, seed=seed)

@@ -6,7 +6,8 @@ The evader's reward is minus the time it stays in sight, so the learner looks fo
 out of view. Against the open-loop analytic pursuer nothing beats t_f*: the run's `eval.csv` and
 TensorBoard's `eval/tracking_ratio_mean` say how close it gets (1.0 is the best possible; see
 `training.evaluate`). By default the evader picks only a heading and always runs at top speed,
-as its optimal play does.
+as its optimal play does, and its reward is shaped with the game's value (`ValueShaping`: the
+optimal policies stay the same, but the signal is dense).
 """
 
 from __future__ import annotations
@@ -30,7 +31,7 @@ class TrainEvaderArgs:
     """Pursuers, one drawn per episode: analytic (open loop), analytic_feedback, star_seeking, or
     saved pursuer models (.zip)."""
     run: Annotated[RunArgs, tyro.conf.OmitArgPrefixes] = field(
-        default_factory=lambda: RunArgs(heading_actions=True)
+        default_factory=lambda: RunArgs(heading_actions=True, value_shaping=True)
     )
     algo: Annotated[AlgoArgs, tyro.conf.OmitArgPrefixes] = field(default_factory=AlgoArgs)
     game: Annotated[GameArgs, tyro.conf.OmitArgPrefixes] = field(default_factory=GameArgs)
@@ -42,7 +43,7 @@ class TrainEvaderArgs:
         for spec in self.pursuer:
             check_spec(spec, "pursuer")
         self.game.config()
-        self.run.validate()
+        self.run.validate("evader")
         self.algo.validate()
 
 

@@ -43,7 +43,7 @@ class TrainPursuerArgs:
             for spec in specs:
                 check_spec(spec, "evader")
         self.game.config()
-        self.run.validate()
+        self.run.validate("pursuer")
         self.algo.validate()
 
 

@@ -1,0 +1,57 @@
+"""Which vectorised env trains faster here: DummyVecEnv (one process) or SubprocVecEnv?
+
+    python -m benchmarks.bench_training [--steps 20000] [--n-envs 2 4]
+
+For each (vec env, n_envs) it times PPO learning `steps` environment steps against the open-loop
+analytic pursuer on winnable starts (the real workload of train_evader, evaluation off), after a
+short warm-up that pays for process start-up, and prints steps per second. Run it on an idle
+machine: other jobs on the same cores skew the comparison.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+
+from training.common import AlgoArgs, GameArgs, make_vec_env
+
+
+def measure(vec_env: str, n_envs: int, steps: int, seed: int = 0) -> float:
+    """PPO training steps per second with this vec env."""
+    import torch
+
+    torch.set_num_threads(1)
+    game = GameArgs(winnable_starts=True)
+    env = make_vec_env(
+        "evader", ["analytic"], game, n_envs=n_envs, seed=seed, vec_env=vec_env,
+        heading_actions=True,
+    )  # fmt: skip
+    try:
+        model = AlgoArgs(n_steps=max(256, 2048 // n_envs)).build(env, seed, None)
+        model.learn(2048)  # warm-up: worker start, first rollout
+        start = time.perf_counter()
+        model.learn(steps, reset_num_timesteps=False)
+        return steps / (time.perf_counter() - start)
+    finally:
+        env.close()
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--steps", type=int, default=20_000, help="timed steps (>= 2048)")
+    parser.add_argument("--n-envs", type=int, nargs="+", default=[2, 4], help="env counts")
+    args = parser.parse_args(argv)
+    if args.steps < 2048:
+        parser.error("--steps must be a whole number >= 2048")
+    if min(args.n_envs) < 1:
+        parser.error("--n-envs must be whole numbers >= 1")
+    os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
+    print(f"cores: {os.cpu_count()}, load average: {os.getloadavg()[0]:.2f}")
+    for n in args.n_envs:
+        for kind in ("dummy", "subproc"):
+            print(f"{kind:8s} n_envs={n}: {measure(kind, n, args.steps):7.0f} steps/s", flush=True)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,302 @@
+"""Training and evaluation: real SB3 runs on tiny budgets into tmp_path, through the real CLIs."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from corner_env import GameConfig, SingleAgentEnv
+from policies import DominantPursuer, plan_pursuit, tracking_time
+from training import evaluate, plots, self_play, train_evader, train_pursuer
+from training.common import (
+    ModelPlayer,
+    ValueShaping,
+    WinnableStarts,
+    draw_winnable_start,
+    load_model,
+    new_run_dir,
+)
+from training.loop import checkpoint_step
+
+REPO = Path(__file__).resolve().parents[1]
+# A budget that runs in seconds: 2 envs x 128 steps per PPO rollout.
+TINY = [
+    "--n-envs", "2", "--n-steps", "128", "--batch-size", "64", "--n-epochs", "2",
+    "--eval-episodes", "2", "--no-progress-bar", "--winnable-starts",
+]  # fmt: skip
+
+
+def tiny(tmp_path: Path, steps: int = 256, *extra: str) -> list[str]:
+    return [
+        *TINY,
+        "--total-timesteps", str(steps), "--eval-every", str(steps), "--checkpoint-every", "256",
+        "--runs-dir", str(tmp_path / "runs"), *extra,
+    ]  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def evader_run(tmp_path_factory: pytest.TempPathFactory):
+    return train_evader.main(tiny(tmp_path_factory.mktemp("evader"), 512))
+
+
+@pytest.fixture(scope="module")
+def pursuer_run(tmp_path_factory: pytest.TempPathFactory):
+    tmp = tmp_path_factory.mktemp("pursuer")
+    return train_pursuer.main(tiny(tmp, 256, "--evader", "plan_aware", "random"))
+
+
+def test_evader_run_folder_holds_config_logs_checkpoints_and_model(evader_run) -> None:
+    run = evader_run.run_dir
+    assert run.name.startswith("evader__0__")
+    assert evader_run.timesteps == 512
+    config = json.loads((run / "config.json").read_text())
+    assert config["role"] == "evader" and config["opponents"] == ["analytic"]
+    assert config["args"]["run"]["total_timesteps"] == 512
+    assert list((run / "tb").rglob("events.out.tfevents.*"))
+    assert sorted(p.name for p in (run / "checkpoints").iterdir()) == [
+        "ppo_256_steps.zip",
+        "ppo_512_steps.zip",
+    ]
+    rows = (run / "eval.csv").read_text().splitlines()
+    assert rows[0].startswith("timesteps,mean_ratio,min_ratio")
+    assert [r.split(",")[0] for r in rows[1:]] == ["512"]
+    model = load_model(evader_run.model_path)
+    assert model.corner_tracking == {"role": "evader", "algorithm": "ppo", "heading_actions": True}
+
+
+def test_saved_models_play_in_the_evaluation(evader_run, pursuer_run, tmp_path: Path) -> None:
+    out = tmp_path / "eval.json"
+    evaluate.main(
+        [
+            "--pursuer", str(pursuer_run.model_path),
+            "--evader", str(evader_run.model_path), "plan_aware",
+            "--episodes", "3", "--winnable-starts", "--json", str(out), "--no-per-episode",
+        ]
+    )  # fmt: skip
+    report = json.loads(out.read_text())
+    assert set(report["summary"]) == {str(evader_run.model_path), "plan_aware", "suite"}
+    for episodes in report["episodes"].values():
+        assert len(episodes) == 3
+        for e in episodes:
+            assert 0.0 < float(e["tf_star"]) < 20.0  # winnable starts: finite, inside the horizon
+            assert e["ratio"] == pytest.approx(e["tracking_time"] / float(e["tf_star"]))
+
+
+def test_sac_pursuer_trains_and_is_loadable(tmp_path: Path) -> None:
+    result = train_pursuer.main(
+        tiny(tmp_path, 300, "--algorithm", "sac", "--learning-starts", "100", "--eval-every", "0")
+    )
+    assert result.timesteps >= 300
+    assert load_model(result.model_path).corner_tracking["algorithm"] == "sac"
+    assert list((result.run_dir / "checkpoints").glob("sac_replay_buffer_*_steps.pkl"))
+    player = ModelPlayer(result.model_path, "pursuer")
+    assert player.act(np.zeros(10, np.float32)).shape == (2,)
+
+
+def test_resume_continues_from_the_saved_step_count(evader_run, tmp_path: Path) -> None:
+    checkpoint = evader_run.run_dir / "checkpoints" / "ppo_256_steps.zip"
+    assert checkpoint_step(checkpoint) == 256 and load_model(checkpoint).num_timesteps == 256
+    resumed = train_evader.main(tiny(tmp_path, 768, "--resume", str(checkpoint)))
+    assert resumed.timesteps == 768
+    assert resumed.run_dir != evader_run.run_dir  # a new folder; the old run is left as it was
+    config = json.loads((resumed.run_dir / "config.json").read_text())
+    assert config["resumed_from"] == str(checkpoint)
+    # Steps 256..768 were trained here: checkpoints continue the count, none restarts at 0.
+    names = sorted(p.name for p in (resumed.run_dir / "checkpoints").iterdir())
+    assert names == ["ppo_512_steps.zip", "ppo_768_steps.zip"]
+    with pytest.raises(SystemExit) as err:
+        train_evader.main(tiny(tmp_path, 256, "--resume", str(checkpoint)))
+    assert err.value.code == 2
+
+
+def test_self_play_alternates_rounds_against_snapshots(tmp_path: Path) -> None:
+    out = self_play.main(
+        [
+            *TINY, "--rounds", "2", "--steps-per-round", "256", "--eval-every", "0",
+            "--final-episodes", "2", "--runs-dir", str(tmp_path), "--scripted-evader", "random",
+        ]
+    )  # fmt: skip
+    root = out["run_dir"]
+    assert sorted(p.name for p in root.iterdir() if p.is_dir()) == [
+        "round_0_evader",
+        "round_0_pursuer",
+        "round_1_evader",
+        "round_1_pursuer",
+    ]
+    second = json.loads((root / "round_1_pursuer" / "config.json").read_text())
+    evaders = [str(root / f"round_{k}_evader" / "model.zip") for k in (0, 1)]
+    assert second["opponents"] == ["random", *evaders]
+    first_evader = json.loads((root / "round_0_evader" / "config.json").read_text())
+    assert first_evader["opponents"] == ["analytic"]
+    assert load_model(root / "round_1_evader" / "model.zip").num_timesteps == 512
+    rounds = json.loads((root / "rounds.json").read_text())
+    assert [r["round"] for r in rounds] == [0, 1]
+
+
+def test_same_seed_trains_the_same_model(tmp_path: Path) -> None:
+    def run(k: int) -> dict[str, torch.Tensor]:
+        result = train_pursuer.main(tiny(tmp_path / str(k), 256, "--evader", "plan_aware"))
+        return load_model(result.model_path).policy.state_dict()
+
+    first, second = run(0), run(1)
+    assert all(torch.equal(first[k], second[k]) for k in first)
+
+
+def test_evaluation_figures_are_reproducible(evader_run, tmp_path: Path) -> None:
+    reports = []
+    for k in range(2):
+        out = tmp_path / f"{k}.json"
+        evaluate.main(
+            ["--evader", str(evader_run.model_path), "random", "--episodes", "4", "--seed", "7",
+             "--json", str(out), "--no-per-episode"]
+        )  # fmt: skip
+        reports.append(json.loads(out.read_text()))
+    assert reports[0] == reports[1]
+    again = tmp_path / "starts.json"
+    again.write_text(json.dumps(reports[0]["episodes"]["random"]))
+    from_file = tmp_path / "file.json"
+    evaluate.main(["--evader", "random", "--starts", str(again), "--json", str(from_file)])
+    assert json.loads(from_file.read_text())["summary"] == {
+        "random": reports[0]["summary"]["random"]
+    }
+
+
+def test_analytic_pursuer_holds_sight_until_tf_star_on_winnable_starts() -> None:
+    report = evaluate.main(
+        ["--evader", "plan_aware", "--episodes", "8", "--winnable-starts",
+         "--winnable-terminals", "bar", "--no-per-episode"]
+    )  # fmt: skip
+    summary = report["summary"]["plan_aware"]
+    assert summary["rated"] == 8
+    # The guarantee, up to one step of discretisation; the plan-aware evader makes it tight.
+    assert summary["min_ratio"] >= 1.0 - 1e-9
+    assert summary["mean_ratio"] < 1.1
+
+
+def test_winnable_starts_are_won_by_the_evader_in_time() -> None:
+    config = GameConfig()
+    rng = np.random.default_rng(0)
+    for _ in range(10):
+        p, e, t = draw_winnable_start(rng, config, ("bar",))
+        value = tracking_time(p, e)
+        assert float(value.tracking_time) == pytest.approx(t)
+        assert 0.0 < t < config.horizon and value.terminal == "bar"
+    env = WinnableStarts(SingleAgentEnv("evader", DominantPursuer(config), config=config))
+
+    def three() -> list[tuple[float, float]]:
+        starts = [env.reset(seed=3)[1]["evader_position"]]
+        return starts + [env.reset()[1]["evader_position"] for _ in range(2)]
+
+    first = three()
+    assert first == three() and first[0] != first[1]
+
+
+def test_value_shaping_telescopes_to_minus_the_starting_value() -> None:
+    # With gamma = 1 the shaping terms of an episode sum to V(end) - V(start) = -V(start) when
+    # the episode terminates: the evader's shaped return is its return plus V(start).
+    config = GameConfig()
+    base = SingleAgentEnv("evader", DominantPursuer(config), config=config)
+    env = ValueShaping(WinnableStarts(base, ("bar",)), "evader", gamma=1.0)
+    _, info = env.reset(seed=1)
+    start = plan_pursuit(info["pursuer_position"], info["evader_position"]).tracking_time
+    shaped = unshaped = 0.0
+    heading = -np.asarray(info["evader_position"]) / np.hypot(*info["evader_position"])
+    while True:
+        _, reward, terminated, truncated, info = env.step(heading)
+        shaped += reward
+        unshaped -= config.dt if info["los"] else 0.0
+        if terminated or truncated:
+            break
+    assert terminated
+    if info["outcome"] == "pursuer_in_star":
+        unshaped -= config.horizon - info["time"]
+    assert shaped == pytest.approx(unshaped + start, abs=1e-9)
+
+
+def test_run_folders_never_overwrite(tmp_path: Path) -> None:
+    first = new_run_dir(tmp_path, "x", 0)
+    second = new_run_dir(tmp_path, "x", 0)
+    assert first != second and first.is_dir() and second.is_dir()
+    with pytest.raises(ValueError, match="experiment"):
+        new_run_dir(tmp_path, "a/b", 0)
+
+
+def test_plots_draw_learning_curves_and_trajectories(evader_run, tmp_path: Path) -> None:
+    curve = plots.main(
+        ["curve", str(evader_run.run_dir / "eval.csv"), "--out", str(tmp_path / "c.png")]
+    )
+    paths = plots.main(
+        ["trajectories", "--evader", str(evader_run.model_path), "--episodes", "2",
+         "--winnable-starts", "--out", str(tmp_path / "t.png")]
+    )  # fmt: skip
+    for png in (curve, paths):
+        assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+@pytest.mark.parametrize(
+    ("module", "argv", "message"),
+    [
+        (train_evader, ["--total-timesteps", "0"], "total_timesteps must be a whole number >= 1"),
+        (train_evader, ["--pursuer", "plan_aware"], "pursuer must be one of"),
+        (train_evader, ["--corner-angle", "4"], "corner_angle must lie in (0, pi)"),
+        (train_evader, ["--resume", "nowhere.zip"], "no saved model at 'nowhere.zip'"),
+        (train_evader, ["--gamma", "1.5"], "gamma must lie in (0, 1]"),
+        (train_evader, ["--winnable-starts", "--winnable-terminals", "star"], "Invalid choice"),
+        (train_pursuer, ["--evader", "analytic"], "evader must be one of"),
+        (train_pursuer, ["--n-envs", "0"], "n_envs must be a whole number >= 1"),
+        (train_pursuer, ["--experiment", "a b"], "experiment must be letters"),
+        (self_play, ["--rounds", "0"], "rounds must be a whole number >= 1"),
+        (self_play, ["--scripted-pursuer", "random"], "pursuer must be one of"),
+        (evaluate, ["--episodes", "0"], "episodes must be a whole number >= 1"),
+        (evaluate, ["--pursuer", "plan_aware"], "pursuer must be one of"),
+        (evaluate, ["--evader-speed", "-1"], "evader_speed must be a positive"),
+        (evaluate, ["--starts", "missing.json"], "starts file 'missing.json' cannot be read"),
+        (plots, ["bogus"], "first argument must be one of"),
+        (plots, ["curve", "missing.csv"], "no file at 'missing.csv'"),
+        (plots, ["trajectories", "--episodes", "40"], "episodes must be a whole number in [1, 12]"),
+    ],
+)
+def test_clis_reject_bad_arguments(module, argv, message, capsys) -> None:
+    with pytest.raises(SystemExit) as err:
+        module.main(argv)
+    assert err.value.code == 2
+    assert message in capsys.readouterr().err
+
+
+def test_a_model_of_the_wrong_role_is_refused(evader_run, capsys) -> None:
+    with pytest.raises(SystemExit):
+        evaluate.main(["--pursuer", str(evader_run.model_path), "--episodes", "1"])
+    assert "trained as the evader, not as the pursuer" in capsys.readouterr().err
+
+
+def test_ctrl_c_saves_a_checkpoint(tmp_path: Path) -> None:
+    command = [
+        sys.executable, "-m", "training.train_evader", *TINY, "--total-timesteps", "10000000",
+        "--eval-every", "0", "--runs-dir", str(tmp_path), "--vec-env", "subproc",
+    ]  # fmt: skip
+    env = {**os.environ, "SDL_VIDEODRIVER": "dummy"}
+    # A session of its own, so that the signal goes to the whole group, workers included, as a
+    # Ctrl-C in a terminal does.
+    proc = subprocess.Popen(
+        command, cwd=REPO, env=env, stdout=subprocess.PIPE, text=True, start_new_session=True
+    )
+    deadline = time.monotonic() + 60
+    while not list(tmp_path.glob("*/tb/*/events.*")) and time.monotonic() < deadline:
+        time.sleep(0.2)
+    time.sleep(2.0)  # into the training loop, past the first rollouts
+    os.killpg(proc.pid, signal.SIGINT)
+    out, _ = proc.communicate(timeout=60)
+    assert proc.returncode == 130, out
+    (checkpoint,) = tmp_path.glob("*/checkpoints/ppo_*_steps.zip")
+    steps = checkpoint_step(checkpoint)
+    assert steps is not None and steps > 0 and load_model(checkpoint).num_timesteps == steps
+    assert f"--resume {checkpoint}" in out
