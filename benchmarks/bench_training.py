@@ -2,9 +2,10 @@
 
     python -m benchmarks.bench_training [--steps 20000] [--n-envs 2 4]
 
-For each (vec env, n_envs) it times PPO learning `steps` environment steps against the open-loop
-analytic pursuer on winnable starts (the real workload of train_evader, evaluation off), after a
-short warm-up that pays for process start-up, and prints steps per second. Run it on an idle
+For each (vec env, n_envs), without and with the value shaping, it times PPO learning `steps`
+environment steps against the open-loop analytic pursuer on winnable starts (the workload of
+train_evader, evaluation off), after a short warm-up that pays for process start-up, and prints
+steps per second. Run it on an idle
 machine: other jobs on the same cores skew the comparison.
 """
 
@@ -17,15 +18,16 @@ import time
 from training.common import AlgoArgs, GameArgs, make_vec_env
 
 
-def measure(vec_env: str, n_envs: int, steps: int, seed: int = 0) -> float:
-    """PPO training steps per second with this vec env."""
+def measure(vec_env: str, n_envs: int, steps: int, shaping: bool, seed: int = 0) -> float:
+    """PPO training steps per second with this vec env (`shaping`: with `ValueShaping`, which
+    plans once per step in the env)."""
     import torch
 
     torch.set_num_threads(1)
     game = GameArgs(winnable_starts=True)
     env = make_vec_env(
         "evader", ["analytic"], game, n_envs=n_envs, seed=seed, vec_env=vec_env,
-        heading_actions=True,
+        heading_actions=True, shaping_gamma=0.99 if shaping else None,
     )  # fmt: skip
     try:
         model = AlgoArgs(n_steps=max(256, 2048 // n_envs)).build(env, seed, None)
@@ -48,9 +50,13 @@ def main(argv: list[str] | None = None) -> None:
         parser.error("--n-envs must be whole numbers >= 1")
     os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
     print(f"cores: {os.cpu_count()}, load average: {os.getloadavg()[0]:.2f}")
-    for n in args.n_envs:
-        for kind in ("dummy", "subproc"):
-            print(f"{kind:8s} n_envs={n}: {measure(kind, n, args.steps):7.0f} steps/s", flush=True)
+    for shaping in (False, True):
+        for n in args.n_envs:
+            for kind in ("dummy", "subproc"):
+                rate = measure(kind, n, args.steps, shaping)
+                print(
+                    f"shaping={shaping!s:5s} {kind:8s} n_envs={n}: {rate:7.0f} steps/s", flush=True
+                )
 
 
 if __name__ == "__main__":

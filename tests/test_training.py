@@ -300,3 +300,18 @@ def test_ctrl_c_saves_a_checkpoint(tmp_path: Path) -> None:
     steps = checkpoint_step(checkpoint)
     assert steps is not None and steps > 0 and load_model(checkpoint).num_timesteps == steps
     assert f"--resume {checkpoint}" in out
+
+
+def test_demo_trains_an_evader_and_writes_its_figures(tmp_path: Path) -> None:
+    from training import demo
+
+    demo.main(
+        ["--episodes", "2", "--train-steps", "1024", "--learned-episodes", "3",
+         "--out", str(tmp_path)]
+    )  # fmt: skip
+    for name in ("learning_curve.png", "learned_trajectories.png", "partition.png"):
+        assert (tmp_path / name).read_bytes()[:4] == b"\x89PNG"
+    report = json.loads((tmp_path / "learned_evader.json").read_text())
+    assert report["pursuer"] == "analytic" and len(report["evaders"]) == 2
+    (model,) = tmp_path.glob("runs/demo_evader__0__*/model.zip")
+    assert load_model(model).num_timesteps >= 1024

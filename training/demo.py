@@ -8,7 +8,12 @@ in aggregate: escape rate and the ratio of tracking time to t_f*), `partition.pn
 Fig. 11 for one evader start) and `episode.png` (a rendered episode against the plan-aware evader).
 Against the open-loop dominant pursuer no evader can break sight before t_f*, so every ratio is at
 least 1 up to a step of discretisation, and the plan-aware evader's ratio shows how tight t_f* is.
-Training learned players against this baseline is the next stage of the project (see README).
+
+Then it trains a small PPO evader against the open-loop pursuer (`--train-steps`, 0 to skip) on
+starts the evader wins by crossing the final bar (where t_f* is tight), evaluates it against the
+plan-aware evader on fresh starts of that kind, and adds `learned_evader.json` (the evaluation of
+`training.evaluate`), `learning_curve.png` (its ratio to t_f* over training) and
+`learned_trajectories.png` (its episodes over the partition map); the run folder is `runs/`.
 """
 
 from __future__ import annotations
@@ -30,6 +35,10 @@ from policies import (
     plan_pursuit,
 )
 from policies.partition import compute_partition, draw_partition
+
+# Steps of the demo's evader training: with the rest of the demo about ten minutes on 2 cores.
+DEMO_TRAIN_STEPS = 150_000
+DEMO_EVAL_EPISODES = 50  # starts the learned evader is evaluated on
 
 EVADERS = {
     "plan_aware": PlanAwareEvader,
@@ -86,9 +95,25 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--episodes", type=int, default=40, help="random starts (>= 1)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the first start")
     parser.add_argument("--out", type=Path, default=Path("reports/demo"))
+    parser.add_argument(
+        "--learned-episodes",
+        type=int,
+        default=DEMO_EVAL_EPISODES,
+        help=f"starts the learned evader is evaluated on (>= 1; {DEMO_EVAL_EPISODES})",
+    )
+    parser.add_argument(
+        "--train-steps",
+        type=int,
+        default=DEMO_TRAIN_STEPS,
+        help=f"steps of the learned evader's training (>= 0, 0 skips it; {DEMO_TRAIN_STEPS})",
+    )
     args = parser.parse_args(argv)
     if args.episodes < 1:
         parser.error("--episodes must be a whole number >= 1")
+    if args.learned_episodes < 1:
+        parser.error("--learned-episodes must be a whole number >= 1")
+    if args.train_steps < 0:
+        parser.error("--train-steps must be a whole number >= 0")
     os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
     args.out.mkdir(parents=True, exist_ok=True)
     game = raw_env(render_mode="rgb_array")
@@ -132,6 +157,52 @@ def main(argv: list[str] | None = None) -> None:
     }
     (args.out / "summary.json").write_text(json.dumps(report, indent=1))
     print(f"wrote {args.out}/summary.json, partition.png, episode.png")
+    if args.train_steps:
+        learned_evader(args.out, args.train_steps, args.seed, args.learned_episodes)
+
+
+def learned_evader(out: Path, steps: int, seed: int, episodes: int) -> None:
+    """Train a small evader against the open-loop pursuer, evaluate it, draw its figures."""
+    from training.common import AlgoArgs, GameArgs, RunArgs
+    from training.evaluate import draw_starts, evaluate, print_report, to_json
+    from training.loop import train
+    from training.plots import plot_curves, plot_trajectories
+
+    game = GameArgs(winnable_starts=True, winnable_terminals=("bar",))
+    run = RunArgs(
+        total_timesteps=steps,
+        seed=seed,
+        runs_dir=out / "runs",
+        experiment="demo_evader",
+        checkpoint_every=steps,
+        eval_every=max(steps // 8, 1),
+        eval_episodes=20,
+        heading_actions=True,
+        value_shaping=True,
+    )
+    print(f"\ntraining a PPO evader for {steps} steps against the open-loop analytic pursuer")
+    result = train(
+        "evader", ["analytic"], game, AlgoArgs(), run, experiment="demo_evader", args=run
+    )
+    config = game.config()
+    starts = draw_starts(config, episodes, seed + 1, game.start_terminals())
+    learned = str(result.model_path)
+    report = evaluate("analytic", [learned, "plan_aware"], config, starts, seed=seed, record=True)
+    print_report(report, per_episode=False)
+    (out / "learned_evader.json").write_text(json.dumps(to_json(report), indent=1))
+    plot_curves([result.run_dir / "eval.csv"], out / "learning_curve.png", ["PPO evader"])
+    shown = report["episodes"][learned][:3]
+    plot_trajectories(
+        shown,
+        dict(
+            corner_angle=config.corner_angle,
+            pursuer_speed=config.pursuer_speed,
+            evader_speed=config.evader_speed,
+        ),
+        out / "learned_trajectories.png",
+        f"PPO evader ({steps} steps) against the open-loop analytic pursuer",
+    )
+    print(f"wrote {out}/learned_evader.json, learning_curve.png, learned_trajectories.png")
 
 
 def _save_png(frame: np.ndarray, path: Path) -> None:

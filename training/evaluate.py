@@ -279,7 +279,7 @@ def print_report(report: dict[str, Any], per_episode: bool = True, file: Any = N
                 )
     print(f"\npursuer: {report['pursuer']}", file=file)
     header = (
-        f"{'evader':>24s} {'episodes':>8s} {'escapes':>7s} {'rated':>5s} {'mean':>7s} "
+        f"{'evader':>32s} {'episodes':>8s} {'escapes':>7s} {'rated':>5s} {'mean':>7s} "
         f"{'min':>7s} {'max':>7s}"
     )
     print(header, file=file)
@@ -287,7 +287,7 @@ def print_report(report: dict[str, Any], per_episode: bool = True, file: Any = N
         rows = [(name, s)] + [(f"  {w}", b) for w, b in s["by_word"].items()]
         for label, b in rows:
             print(
-                f"{label[-24:]:>24s} {b['episodes']:8d} {_fmt(b['escape_rate'])} {b['rated']:5d} "
+                f"{label[-32:]:>32s} {b['episodes']:8d} {_fmt(b['escape_rate'])} {b['rated']:5d} "
                 f"{_fmt(b['mean_ratio'])} {_fmt(b['min_ratio'])} {_fmt(b['max_ratio'])}",
                 file=file,
             )
