@@ -112,6 +112,12 @@ _TABLE_STEPS_PER_PI = 128
 # Directions just inside the two free components next to S*: S jumps to inf at
 # S*'s border, so its one-sided limits there must be tabulated explicitly.
 _EDGE_OFFSET = 1e-6
+# Angle beside the ray opposite a point at which its (possibly very thin) shadow is probed:
+# inside the thinnest shadow tabulated (_EDGE_OFFSET wide), yet wide enough that the probe's
+# overlap with the obstacle (of the order of this angle) exceeds _OVERLAP_TOL.
+_PROBE_ANGLE = 1e-7
+# Relative rounding slack of the side-of-border test for points on S*'s border.
+_BORDER_SLACK = 1e-12
 # Minimum length (in segment parameter) of an overlap with the open obstacle that
 # counts as hidden; absorbs rounding for segments passing exactly through O, which
 # count as visible.
@@ -220,14 +226,7 @@ def _deadline_table(
     theta = np.unique(np.clip(np.concatenate(grids), lo, hi))
     ux, uy = np.cos(theta), np.sin(theta)
 
-    radius = math.hypot(ex, ey)
-    if radius == 0.0:
-        ray_distance = np.zeros(theta.size)
-    else:
-        seen = ~_hidden(ex / radius, ey / radius, ux, uy, corner_angle)
-        foot = np.maximum(0.0, ex * ux + ey * uy)
-        euclid = np.hypot(ex - foot * ux, ey - foot * uy)
-        ray_distance = np.where(seen, euclid, radius)
+    ray_distance = _ray_distance(ex, ey, theta, corner_angle)
 
     deadline = np.empty(theta.size)
     rows = 256  # bounds the memory of the pairwise visibility block
@@ -243,10 +242,35 @@ def _deadline_table(
         closure[:, 1:] |= block[:, :-1]
         closure[:, :-1] |= block[:, 1:]
         deadline[start : start + rows] = np.where(closure, ray_distance, np.inf).min(axis=1)
+    # A shadow thinner than the table step (x next to S*) holds no table direction, yet its
+    # closure holds the ray opposite x. Probe just either side of that ray with the same exact
+    # segment test, and where a probe is hidden count the ray itself.
+    # Only free probe directions count: past the obstacle's edges a probe points into the obstacle.
+    opposite = lo + np.mod(theta + math.pi - lo, 2.0 * math.pi)
+    probe_hidden = np.zeros(theta.size, dtype=bool)
+    for side in (-1.0, 1.0):
+        probe = opposite + side * _PROBE_ANGLE
+        free = (probe > lo) & (probe < hi)
+        probe_hidden |= free & _hidden(ux, uy, np.cos(probe), np.sin(probe), corner_angle)
+    deadline = np.minimum(
+        deadline, np.where(probe_hidden, _ray_distance(ex, ey, opposite, corner_angle), np.inf)
+    )
     deadline /= evader_speed
     theta.flags.writeable = False
     deadline.flags.writeable = False
     return theta, deadline
+
+
+def _ray_distance(ex: float, ey: float, theta: np.ndarray, corner_angle: float) -> np.ndarray:
+    """Geodesic distance from e0 to the rays from O at angles theta (see the method, step 1)."""
+    radius = math.hypot(ex, ey)
+    if radius == 0.0:
+        return np.zeros(np.shape(theta))
+    ux, uy = np.cos(theta), np.sin(theta)
+    seen = ~_hidden(ex / radius, ey / radius, ux, uy, corner_angle)
+    foot = np.maximum(0.0, ex * ux + ey * uy)
+    euclid = np.hypot(ex - foot * ux, ey - foot * uy)
+    return np.where(seen, euclid, radius)
 
 
 def _interpolate_deadline(
@@ -339,12 +363,17 @@ class _Domain:
         by: ArrayLike,
         b_time: ArrayLike,
     ) -> np.ndarray:
-        """Whether the straight move a -> b crosses into S* after S's limit at the border."""
+        """Whether the straight move a -> b crosses into S* after S's limit at the border.
+
+        b may lie on the border itself, where rounding (cos(pi/2) != 0) can put its cross
+        product a hair on the wrong side: _BORDER_SLACK absorbs that, and the crossing
+        parameter is clipped to [0, 1].
+        """
         ca = self.side * _cross(self.border[0], self.border[1], ax, ay)
         cb = self.side * _cross(self.border[0], self.border[1], bx, by)
-        crosses = (ca < 0) & (cb >= 0)
+        crosses = (ca < 0) & (cb >= -_BORDER_SLACK * (np.hypot(bx, by) + 1.0))
         with np.errstate(divide="ignore", invalid="ignore"):
-            at = np.where(crosses, ca / (ca - cb), 0.0)
+            at = np.where(crosses, np.clip(ca / (ca - cb), 0.0, 1.0), 0.0)
         return crosses & (a_time + at * (b_time - a_time) > self.border_deadline)
 
 

@@ -230,3 +230,18 @@ def test_cli_prints_the_estimate(capsys: pytest.CaptureFixture[str]) -> None:
     main(["--pursuer", "3", "-0.2", "--evader", "-1", "2", "--resolution", "60"])
     assert "pursuer_wins=True" in capsys.readouterr().out
     assert isinstance(grid_tracking_time((3.0, -0.2), (-1.0, 2.0), resolution=60), GridValue)
+
+
+@pytest.mark.parametrize(
+    ("pursuer", "evader", "evader_speed"),
+    [((-3.914, 2.288), (1.326, 1.923), 0.6), ((-4.390, 2.589), (4.197, 2.115), 1.132)],
+)
+def test_regression_thin_shadow_next_to_the_star_region(pursuer, evader, evader_speed):
+    """Next to S* the shadow is thinner than the table step; it once looked empty there, so a
+    pursuer that reaches S* only after the evader reaches the corner was said to win. It loses
+    at R_e / v_e: the straight run to S* (|x_p| at speed 1) takes longer than that."""
+    corner_escape = math.hypot(*evader) / evader_speed
+    assert abs(pursuer[0]) > corner_escape
+    result = grid_tracking_time(pursuer, evader, evader_speed=evader_speed)
+    assert not result.pursuer_wins
+    assert result.tracking_time == pytest.approx(corner_escape, abs=result.error + 1e-9)
