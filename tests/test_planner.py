@@ -287,4 +287,3 @@ def test_pursuer_on_the_bar_starts_by_riding_it():
         assert plan.segments[0].kind == "C"
     beyond = plan_pursuit(polar(3.4, -60 + 1e-9), e)  # past the BUP: caught at once
     assert beyond.tracking_time == pytest.approx(0.0, abs=1e-6)
-
