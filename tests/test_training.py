@@ -67,7 +67,7 @@ def test_evader_run_folder_holds_config_logs_checkpoints_and_model(evader_run) -
         "ppo_512_steps.zip",
     ]
     rows = (run / "eval.csv").read_text().splitlines()
-    assert rows[0].startswith("timesteps,mean_ratio,min_ratio")
+    assert rows[0].startswith("timesteps,mean_ratio,median_ratio,min_ratio")
     assert [r.split(",")[0] for r in rows[1:]] == ["512"]
     model = load_model(evader_run.model_path)
     assert model.corner_tracking == {"role": "evader", "algorithm": "ppo", "heading_actions": True}

@@ -29,7 +29,9 @@ How to read it
 * For a pursuer, the `min_ratio` over the evader suite is its worst case: the analytic pursuer's is
   >= 1; a learned pursuer's tells how close it comes to that guarantee. With several evaders the
   `suite` entry takes, per start, the smallest ratio over the evaders.
-* `escape_rate` is over all episodes, rated or not.
+* `escape_rate` is over all episodes, rated or not; `within_5_percent` is the fraction of rated
+  episodes with |ratio - 1| <= 0.05; `median_ratio` is robust to the few starts where the evader
+  does not escape at all (their ratio is H / t_f*, often 5 to 20).
 """
 
 from __future__ import annotations
@@ -194,8 +196,12 @@ def summarize(results: Sequence[EpisodeResult], horizon: float) -> dict[str, Any
             "pursuer_wins_by_value": sum(math.isinf(r.tf_star) for r in rs),
             "beyond_horizon": sum(math.isfinite(r.tf_star) and r.tf_star >= horizon for r in rs),
             "mean_ratio": float(np.mean(ratios)) if ratios else None,
+            "median_ratio": float(np.median(ratios)) if ratios else None,
             "min_ratio": float(np.min(ratios)) if ratios else None,
             "max_ratio": float(np.max(ratios)) if ratios else None,
+            "within_5_percent": (
+                float(np.mean(np.abs(np.asarray(ratios) - 1.0) <= 0.05)) if ratios else None
+            ),
         }
 
     summary = block(results)
@@ -280,7 +286,7 @@ def print_report(report: dict[str, Any], per_episode: bool = True, file: Any = N
     print(f"\npursuer: {report['pursuer']}", file=file)
     header = (
         f"{'evader':>32s} {'episodes':>8s} {'escapes':>7s} {'rated':>5s} {'mean':>7s} "
-        f"{'min':>7s} {'max':>7s}"
+        f"{'median':>7s} {'min':>7s} {'max':>7s} {'<=5%':>7s}"
     )
     print(header, file=file)
     for name, s in report["summary"].items():
@@ -288,7 +294,8 @@ def print_report(report: dict[str, Any], per_episode: bool = True, file: Any = N
         for label, b in rows:
             print(
                 f"{label[-32:]:>32s} {b['episodes']:8d} {_fmt(b['escape_rate'])} {b['rated']:5d} "
-                f"{_fmt(b['mean_ratio'])} {_fmt(b['min_ratio'])} {_fmt(b['max_ratio'])}",
+                f"{_fmt(b['mean_ratio'])} {_fmt(b['median_ratio'])} {_fmt(b['min_ratio'])} "
+                f"{_fmt(b['max_ratio'])} {_fmt(b['within_5_percent'])}",
                 file=file,
             )
 

@@ -38,6 +38,7 @@ EVAL_SEED_OFFSET = 10_000  # evaluation starts are drawn from seed + this, apart
 EVAL_FIELDS = (
     "timesteps",
     "mean_ratio",
+    "median_ratio",
     "min_ratio",
     "max_ratio",
     "escape_rate",
@@ -51,8 +52,8 @@ class RatioEvalCallback(BaseCallback):
 
     The learner plays deterministically against each of `opponents`; with several, the figures are
     the per-start worst for the learner (smallest ratio for a pursuer, largest for an evader).
-    Logs `eval/tracking_ratio_mean`, `eval/tracking_ratio_min`, `eval/tracking_ratio_max`,
-    `eval/escape_rate` to TensorBoard and the same to `csv_path`.
+    Logs `eval/tracking_ratio_mean`, `_median`, `_min`, `_max` and `eval/escape_rate` to
+    TensorBoard and the same to `csv_path`.
     """
 
     def __init__(
@@ -129,13 +130,14 @@ class RatioEvalCallback(BaseCallback):
         row = {
             "timesteps": self.num_timesteps,
             "mean_ratio": s["mean_ratio"],
+            "median_ratio": s["median_ratio"],
             "min_ratio": s["min_ratio"],
             "max_ratio": s["max_ratio"],
             "escape_rate": s["escape_rate"],
             "rated": s["rated"],
             "wall_s": round(time.monotonic() - self._started, 1),
         }
-        for name in ("mean", "min", "max"):
+        for name in ("mean", "median", "min", "max"):
             if row[f"{name}_ratio"] is not None:
                 self.logger.record(f"eval/tracking_ratio_{name}", row[f"{name}_ratio"])
         self.logger.record("eval/escape_rate", row["escape_rate"])
@@ -246,6 +248,11 @@ def train(
                 tb_log_name="run",
             )
         except KeyboardInterrupt:
+            # Interrupted inside SubprocVecEnv.step_wait, some workers' replies may be read and
+            # others not; close() would then wait for replies that never come. Forget the
+            # pending step: unread replies stay in their pipes and the workers still obey close.
+            if getattr(env, "waiting", False):
+                env.waiting = False
             path = checkpoints / f"{prefix}_{model.num_timesteps}_steps.zip"
             model.save(str(path))
             print(f"\ninterrupted: saved {path}; continue with --resume {path}")

@@ -64,11 +64,15 @@ def plot_curves(paths: Sequence[Path], out: Path, labels: Sequence[str] | None =
             c["timesteps"], c["min_ratio"], c["max_ratio"], color=line.get_color(), alpha=0.15
         )
         ax_r.plot(c["timesteps"], c["min_ratio"], "--", color=line.get_color(), lw=0.8)
+        if "median_ratio" in c:
+            ax_r.plot(
+                c["timesteps"], c["median_ratio"], ":", color=line.get_color(), label="median"
+            )
         ax_e.plot(c["timesteps"], c["escape_rate"], color=line.get_color(), label=label)
     ax_r.axhline(1.0, color="k", lw=0.8)
     ax_r.set_yscale("log")
     ax_r.set_xlabel("training steps")
-    ax_r.set_ylabel("tracking time / t_f*  (mean; band: min-max; dashed: min)")
+    ax_r.set_ylabel("tracking time / t_f*  (mean; dotted: median; band: min-max)")
     ax_r.set_title("Ratio to the game's value (1 = optimal evader)")
     ax_r.legend(fontsize=7)
     ax_e.set_xlabel("training steps")
