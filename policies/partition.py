@@ -64,17 +64,11 @@ def compute_partition(
     return Partition(xs, times, words, wx, heading)
 
 
-def draw_partition(part: Partition, evader: tuple[float, float], path: Path) -> None:
-    """Write the two maps side by side as a PNG."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, (ax_w, ax_s) = plt.subplots(1, 2, figsize=(13, 6))
+def draw_winner_map(ax, part: Partition):  # noqa: ANN001, ANN201 (matplotlib Axes, QuadMesh)
+    """Draw the winner-based map on `ax`: green where the pursuer wins, t_f* shaded in red
+    elsewhere. Returns the red mesh (for a colour bar)."""
     t = part.tracking_time
-    finite = np.where(np.isfinite(t), t, np.nan)
-    ax_w.pcolormesh(
+    ax.pcolormesh(
         part.xs,
         part.xs,
         np.where(np.isinf(t), 1.0, np.nan),
@@ -83,7 +77,19 @@ def draw_partition(part: Partition, evader: tuple[float, float], path: Path) -> 
         vmax=1.5,
         shading="auto",
     )
-    mesh = ax_w.pcolormesh(part.xs, part.xs, finite, cmap="Reds_r", shading="auto")
+    finite = np.where(np.isfinite(t), t, np.nan)
+    return ax.pcolormesh(part.xs, part.xs, finite, cmap="Reds_r", shading="auto")
+
+
+def draw_partition(part: Partition, evader: tuple[float, float], path: Path) -> None:
+    """Write the two maps side by side as a PNG."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (ax_w, ax_s) = plt.subplots(1, 2, figsize=(13, 6))
+    mesh = draw_winner_map(ax_w, part)
     fig.colorbar(mesh, ax=ax_w, label="t_f* (s) where the evader wins")
     ax_w.set_title("Winner: green = pursuer reaches S*, red = evader (shade: t_f*)")
     keys = sorted(k for k in set(part.words.ravel()) if k)
