@@ -13,11 +13,16 @@ import argparse
 import math
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from corner_env.geometry import in_obstacle
 from policies.planner import plan_pursuit, tracking_time
+
+if TYPE_CHECKING:  # matplotlib is the render extra's, imported only to draw
+    from matplotlib.axes import Axes
+    from matplotlib.collections import QuadMesh
 
 
 @dataclass(frozen=True)
@@ -64,7 +69,7 @@ def compute_partition(
     return Partition(xs, times, words, wx, heading)
 
 
-def draw_winner_map(ax, part: Partition):  # noqa: ANN001, ANN201 (matplotlib Axes, QuadMesh)
+def draw_winner_map(ax: Axes, part: Partition) -> QuadMesh:
     """Draw the winner-based map on `ax`: green where the pursuer wins, t_f* shaded in red
     elsewhere. Returns the red mesh (for a colour bar)."""
     t = part.tracking_time
