@@ -71,13 +71,16 @@ N_LOCAL = 33  # points of the local refinement grid around the best contact
 STAR_TARGETS = np.array([1.0, 0.85, 0.7, 1.2, 0.5, 0.3, 0.15, 0.05, 1e-3])
 # Every N-th stored spiral point is tried as the start of a straight leg into S*.
 STAR_LEG_STRIDE = 8
-# Winning plans run on this long (seconds) past S*'s boundary so that the pursuer ends inside.
+# Winning plans end with a step this long (seconds) into S* along its bisector (see `_entry`).
 STAR_ENTRY_TIME = 0.1
 # Normalised tracking times this close to 1 are the corner escape (tau = 1, t = R_e / v_e).
 CORNER_TOL = 1e-6
 # A pursuer this close to the corner (world units) is treated as already in S*.
 CORNER_RADIUS = 1e-9
 CHUNK = 1024  # pursuer starts processed together by `tracking_time`
+# A disc that misses a bar by this little (in squared normalised length) still touches it: the
+# direct ST's contact is exactly tangent, and rounding must not lose it.
+TANGENCY_TOL = 1e-12
 
 
 def _validate(corner_angle: float, pursuer_speed: float, evader_speed: float) -> None:
@@ -174,7 +177,7 @@ def _contacts(rho0: np.ndarray, psi0: np.ndarray, theta: np.ndarray) -> _Contact
     foot = rho0 * np.cos(d)
     disc = tau * tau - h * h
     root = np.sqrt(np.maximum(disc, 0.0))
-    reach = (disc >= -1e-12) & (foot + root >= 0.0)
+    reach = (disc >= -TANGENCY_TOL) & (foot + root >= 0.0)
     rho = np.maximum(foot - root, 0.0)
     x0, y0 = rho0 * np.cos(psi0), rho0 * np.sin(psi0)
     dx, dy = rho * np.cos(theta) - x0, rho * np.sin(theta) - y0
