@@ -72,8 +72,10 @@ def plot_curves(paths: Sequence[Path], out: Path, labels: Sequence[str] | None =
     ax_r.axhline(1.0, color="k", lw=0.8)
     ax_r.set_yscale("log")
     ax_r.set_xlabel("training steps")
-    ax_r.set_ylabel("tracking time / t_f*  (mean; dotted: median; band: min-max)")
-    ax_r.set_title("Ratio to the game's value (1 = optimal evader)")
+    ax_r.set_ylabel("tracking time / t_f*")
+    ax_r.set_title(
+        "Ratio to t_f*: mean, dotted median, band min-max (1 = optimal evader)", fontsize=9
+    )
     ax_r.legend(fontsize=7)
     ax_e.set_xlabel("training steps")
     ax_e.set_ylabel("escape rate")
