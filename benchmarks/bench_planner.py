@@ -19,17 +19,35 @@ from policies import plan_pursuit, tracking_time
 from policies.spirals import spiral_family
 
 
-def random_starts(n: int, seed: int) -> list[tuple[tuple[float, float], tuple[float, float]]]:
-    """Visible starts of the default game outside S* (the ones that need planning)."""
+def random_starts(
+    n: int, seed: int, evader_wins: bool = False
+) -> list[tuple[tuple[float, float], tuple[float, float]]]:
+    """Visible starts of the default game outside S*; with `evader_wins`, only those the evader
+    wins (they need the whole search: no straight leg into S* short-cuts it)."""
     rng = np.random.default_rng(seed)
     out = []
     while len(out) < n:
         fp, fe = rng.uniform(-math.pi / 2, math.pi, 2)
-        p = (rng.uniform(1, 7) * math.cos(fp), rng.uniform(1, 7) * math.sin(fp))
-        e = (rng.uniform(1, 5) * math.cos(fe), rng.uniform(1, 5) * math.sin(fe))
-        if plan_pursuit(p, e).terminal not in ("hidden",) and not (0 <= fp <= math.pi / 2):
-            out.append((p, e))
+        rp, re = rng.uniform(1, 7), rng.uniform(1, 5)
+        p = (rp * math.cos(fp), rp * math.sin(fp))
+        e = (re * math.cos(fe), re * math.sin(fe))
+        plan = plan_pursuit(p, e)
+        if plan.terminal == "hidden" or 0 <= fp <= math.pi / 2:
+            continue
+        if evader_wins and plan.pursuer_wins:
+            continue
+        out.append((p, e))
     return out
+
+
+def time_plans(starts: list) -> tuple[float, dict[str, int]]:
+    words: dict[str, int] = {}
+    t0 = time.perf_counter()
+    for p, e in starts:
+        plan = plan_pursuit(p, e)
+        key = f"{plan.word}/{plan.terminal}"
+        words[key] = words.get(key, 0) + 1
+    return (time.perf_counter() - t0) / len(starts), words
 
 
 def time_env_step(steps: int = 2000) -> float:
@@ -54,13 +72,8 @@ def main() -> None:
     t0 = time.perf_counter()
     spiral_family()
     build = time.perf_counter() - t0
-    starts = random_starts(args.starts, args.seed)
-    t0 = time.perf_counter()
-    words: dict[str, int] = {}
-    for p, e in starts:
-        plan = plan_pursuit(p, e)
-        words[plan.word] = words.get(plan.word, 0) + 1
-    per_plan = (time.perf_counter() - t0) / len(starts)
+    per_plan, words = time_plans(random_starts(args.starts, args.seed))
+    per_losing, losing_words = time_plans(random_starts(args.starts, args.seed, evader_wins=True))
     xs = np.linspace(-8, 8, 200)
     gx, gy = np.meshgrid(xs, xs)
     grid = np.stack([gx, gy], -1)[~((gx < 0) & (gy < 0))]
@@ -69,12 +82,12 @@ def main() -> None:
     per_map = time.perf_counter() - t0
     per_step = time_env_step()
     print(f"spiral family built once in      {build * 1e3:8.1f} ms")
-    print(
-        f"plan_pursuit, mean over {len(starts)} starts {per_plan * 1e3:8.3f} ms  (words: {words})"
-    )
+    print(f"plan_pursuit, mean, any start         {per_plan * 1e3:8.3f} ms  {words}")
+    print(f"plan_pursuit, mean, evader wins       {per_losing * 1e3:8.3f} ms  {losing_words}")
     print(f"200 x 200 value map ({len(grid)} starts)  {per_map:8.2f} s")
     print(f"env step (random actions)        {per_step * 1e3:8.3f} ms")
-    print(f"ratio plan / env step            {per_plan / per_step:8.1f}")
+    ratios = f"{per_plan / per_step:6.1f} {per_losing / per_step:6.1f}"
+    print(f"ratio plan / env step (any start, evader wins) {ratios}")
 
 
 if __name__ == "__main__":

@@ -300,15 +300,15 @@ def _star_targets(r0: np.ndarray, angle: np.ndarray, goal: np.ndarray) -> np.nda
     return np.concatenate([foot[..., None], r0[..., None] * STAR_TARGETS], axis=-1)
 
 
-def _star_leg_feasible(
+def _star_legs(
     x0: np.ndarray, y0: np.ndarray, angle: np.ndarray, tau0: np.ndarray, goal: np.ndarray
-) -> np.ndarray:
-    """Whether a straight leg from (x0, y0) at tau0 reaches S*'s boundary by tau = 1, ahead of
-    the bar.
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Straight legs from (x0, y0) at tau0 to the `_star_targets` on S*'s boundary.
 
-    `angle` is the start's polar angle in the canonical frame (it may exceed pi, so it is passed
-    rather than recomputed).
-    Targets: `_star_targets`, the corner included.
+    Returns (feasible, length, ux, uy) with a last axis over the targets: feasible where the leg
+    arrives by the corner escape and before the bar reaches S*'s boundary, staying ahead of the
+    bar. `angle` is the start's polar angle in the canonical frame (it may exceed pi, so it is
+    passed rather than recomputed).
     """
     q = _star_targets(np.hypot(x0, y0), angle, goal)
     g = np.asarray(goal)[..., None]
@@ -317,7 +317,6 @@ def _star_leg_feasible(
     with np.errstate(divide="ignore", invalid="ignore"):
         ux, uy = dx / length, dy / length
     arrival = tau0[..., None] + length
-    # On time: by the corner escape, and before the bar itself reaches S*'s boundary.
     in_time = (arrival <= 1.0) & (np.arcsin(np.minimum(arrival, 1.0)) <= g) & (length > 0)
     like = 0.0 * length
     margin = line_margin(
@@ -329,7 +328,14 @@ def _star_leg_feasible(
         length,
         angle[..., None] + like,
     )
-    return (in_time & (margin >= -FEASIBILITY_TOL)).any(axis=-1)
+    return in_time & (margin >= -FEASIBILITY_TOL), length, ux, uy
+
+
+def _star_leg_feasible(
+    x0: np.ndarray, y0: np.ndarray, angle: np.ndarray, tau0: np.ndarray, goal: np.ndarray
+) -> np.ndarray:
+    """Whether some straight leg from (x0, y0) at tau0 wins (see `_star_legs`)."""
+    return _star_legs(x0, y0, angle, tau0, goal)[0].any(axis=-1)
 
 
 def _spiral_reaches_star(best: _Best, goal: np.ndarray) -> np.ndarray:
@@ -409,25 +415,30 @@ class _Decision:
 
 
 def _decide(rho0: np.ndarray, psi0: np.ndarray, goal: np.ndarray) -> _Decision:
-    """Steps 3 and 4 of the module doc for 1-D arrays of active (visible, outside S*) starts."""
-    best = _solve_universal(rho0, psi0)
-    sweeps = goal <= HALF_PI
-    wins = best.wins_at_corner | (sweeps & (best.value >= np.sin(np.minimum(goal, HALF_PI))))
-    # Straight legs into S* also decide where the bar sweeps S*'s boundary: the universal search
-    # looks at the nearest point of each bar only, while any point of S*'s boundary reached ahead
-    # of the bar wins (it matters where that boundary is swept only at the deadline, goal = pi/2).
-    rest = ~wins
-    if rest.any():
-        x0, y0 = rho0[rest] * np.cos(psi0[rest]), rho0[rest] * np.sin(psi0[rest])
-        direct = _star_leg_feasible(x0, y0, psi0[rest], np.zeros(x0.shape), goal[rest])
-        sub = _Best(
-            best.value[rest],
-            best.wins_at_corner[rest],
-            best.theta[rest],
-            best.rho[rest],
-            best.rides[rest],
-        )
-        wins[rest] = direct | _spiral_reaches_star(sub, goal[rest])
+    """Steps 3 and 4 of the module doc for 1-D arrays of active (visible, outside S*) starts.
+
+    A straight leg into S* is tried first: it decides most winning starts at once, and it also
+    decides where the bar sweeps S*'s boundary, since the universal search looks at the nearest
+    point of each bar only while any point of S*'s boundary reached ahead of the bar wins (which
+    matters where that boundary is swept only at the deadline, goal = pi/2). The universal problem
+    is solved for the other starts; `best` holds placeholders (value 1, no ride) for the first.
+    """
+    x0, y0 = rho0 * np.cos(psi0), rho0 * np.sin(psi0)
+    wins = _star_leg_feasible(x0, y0, psi0, np.zeros(x0.shape), goal)
+    rest = np.flatnonzero(~wins)
+    value, theta, rho = np.ones(rho0.shape), np.zeros(rho0.shape), np.zeros(rho0.shape)
+    rides = np.zeros(rho0.shape, dtype=bool)
+    at_corner = np.zeros(rho0.shape, dtype=bool)
+    if rest.size:
+        sub = _solve_universal(rho0[rest], psi0[rest])
+        value[rest], theta[rest], rho[rest] = sub.value, sub.theta, sub.rho
+        rides[rest], at_corner[rest] = sub.rides, sub.wins_at_corner
+        g = goal[rest]
+        sweeps = g <= HALF_PI
+        won = sub.wins_at_corner | (sweeps & (sub.value >= np.sin(np.minimum(g, HALF_PI))))
+        won |= _spiral_reaches_star(sub, g) & ~won
+        wins[rest] = won
+    best = _Best(value, at_corner, theta, rho, rides)
     return _Decision(best, wins)
 
 
@@ -540,28 +551,14 @@ def _crossing(leg: _Leg, goal: float) -> float | None:
 
 
 def _star_leg(x: float, y: float, angle: float, tau0: float, goal: float) -> _Leg | None:
-    """A feasible straight leg from (x, y) at tau0 onto S*'s boundary (see `_star_leg_feasible`)."""
-    targets = _star_targets(np.array(math.hypot(x, y)), np.array(angle), np.array(goal))
-    for q in targets:
-        dx, dy = q * math.cos(goal) - x, q * math.sin(goal) - y
-        length = math.hypot(dx, dy)
-        if length == 0.0 or tau0 + length > 1.0 or math.asin(tau0 + length) > goal:
-            continue
-        ux, uy = dx / length, dy / length
-        margin = float(
-            line_margin(
-                np.float64(x),
-                np.float64(y),
-                np.float64(ux),
-                np.float64(uy),
-                np.float64(tau0),
-                np.float64(length),
-                np.float64(angle),
-            )
-        )
-        if margin >= -FEASIBILITY_TOL:
-            return _Leg(x, y, math.atan2(uy, ux), tau0, length)
-    return None
+    """The first feasible straight leg from (x, y) at tau0 onto S*'s boundary, if any."""
+    ok, length, ux, uy = _star_legs(
+        np.array(x), np.array(y), np.array(angle), np.array(tau0), np.array(goal)
+    )
+    if not ok.any():
+        return None
+    i = int(np.argmax(ok))
+    return _Leg(x, y, math.atan2(float(uy[i]), float(ux[i])), tau0, float(length[i]))
 
 
 def _ride(theta1: float, rho1: float) -> tuple[np.ndarray, np.ndarray]:
