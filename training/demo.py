@@ -36,8 +36,9 @@ from policies import (
 )
 from policies.partition import compute_partition, draw_partition
 
-# Steps of the demo's evader training: with the rest of the demo about ten minutes on 2 cores.
-DEMO_TRAIN_STEPS = 150_000
+# Steps of the demo's evader training: the whole demo then takes about 7 minutes on 2 cores
+# (3.6 minutes measured with 150_000), inside the ten the README promises.
+DEMO_TRAIN_STEPS = 300_000
 DEMO_EVAL_EPISODES = 50  # starts the learned evader is evaluated on
 
 EVADERS = {

@@ -25,7 +25,7 @@ import tyro
 
 from policies.partition import compute_partition
 from training.cli import fail, parse
-from training.common import GameArgs, check_spec
+from training.common import GameArgs, check_spec, is_model_spec
 from training.evaluate import EpisodeResult, draw_starts, evaluate, word_key
 
 MAP_SIZE = 120  # grid points per side of a trajectory panel's winner map
@@ -200,8 +200,13 @@ def trajectories(args: TrajectoryArgs) -> Path:
         pursuer_speed=config.pursuer_speed,
         evader_speed=config.evader_speed,
     )
-    title = f"pursuer {Path(args.pursuer).name} vs evader {Path(args.evader).name}"
+    title = f"pursuer {_label(args.pursuer)} vs evader {_label(args.evader)}"
     return plot_trajectories(report["episodes"][args.evader], game, args.out, title)
+
+
+def _label(spec: str) -> str:
+    """A player's name for a title: a saved model is named by its run folder."""
+    return f"{Path(spec).parent.name}/{Path(spec).name}" if is_model_spec(spec) else spec
 
 
 def main(argv: Sequence[str] | None = None) -> Path:
