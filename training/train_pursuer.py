@@ -1,6 +1,6 @@
 """Train a pursuer against a chosen evader or a pool (scripted evaders and saved learned ones).
 
-    python -m training.train_pursuer --total-timesteps 1000000 --winnable-starts
+    python -m training.train_pursuer --total-timesteps 2000000 --winnable-starts
 
 The pursuer's reward is its tracking time (and the rest of the horizon on entering S*). Each
 episode draws one evader of the pool. The evaluation plays the learner against every evader of
