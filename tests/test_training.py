@@ -294,7 +294,11 @@ def test_ctrl_c_saves_a_checkpoint(tmp_path: Path) -> None:
         time.sleep(0.2)
     time.sleep(2.0)  # into the training loop, past the first rollouts
     os.killpg(proc.pid, signal.SIGINT)
-    out, _ = proc.communicate(timeout=60)
+    try:
+        out, _ = proc.communicate(timeout=60)
+    except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, signal.SIGKILL)  # leave no trainer or workers behind
+        raise
     assert proc.returncode == 130, out
     (checkpoint,) = tmp_path.glob("*/checkpoints/ppo_*_steps.zip")
     steps = checkpoint_step(checkpoint)

@@ -23,7 +23,7 @@ from typing import Annotated, Any
 import numpy as np
 import tyro
 
-from policies.partition import compute_partition
+from policies.partition import compute_partition, draw_winner_map
 from training.cli import fail, parse
 from training.common import GameArgs, check_spec, is_model_spec
 from training.evaluate import EpisodeResult, draw_starts, evaluate, word_key
@@ -103,19 +103,7 @@ def plot_trajectories(
         path = np.asarray(e.trajectory)
         extent = max(4.0, float(np.abs(path).max()) + 1.0)
         part = compute_partition(e.evader_start, **game, extent=extent, size=MAP_SIZE, word_size=2)
-        t = part.tracking_time
-        ax.pcolormesh(
-            part.xs,
-            part.xs,
-            np.where(np.isinf(t), 1.0, np.nan),
-            cmap="Greens",
-            vmin=0,
-            vmax=1.5,
-            shading="auto",
-        )
-        ax.pcolormesh(
-            part.xs, part.xs, np.where(np.isfinite(t), t, np.nan), cmap="Reds_r", shading="auto"
-        )
+        draw_winner_map(ax, part)
         # The obstacle: the wedge of polar angles [pi, pi + corner_angle], out past the view.
         arc = np.linspace(math.pi, math.pi + game["corner_angle"], 16)
         ax.fill(
