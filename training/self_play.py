@@ -61,6 +61,9 @@ class SelfPlayArgs:
     evader_heading_actions: bool = True
     """The evader picks headings at top speed (`HeadingActions`); the pursuer follows
     --heading-actions."""
+    evader_value_shaping: bool = True
+    """The evader's rewards are shaped with the game's value (`ValueShaping`), as in
+    train_evader; the pursuer follows --value-shaping."""
 
     def validate(self) -> None:
         """ValueError naming the first bad argument."""
@@ -105,13 +108,14 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
             learned = [str(p) for p in models[opponent_role][-args.snapshots :]]
             opponents = [*scripted, *learned]
             previous = models[role][-1] if models[role] else None
-            heading = args.evader_heading_actions if role == "evader" else args.run.heading_actions
+            evader = role == "evader"
             run = replace(
                 args.run,
                 seed=args.run.seed + k,
                 resume=previous,
                 total_timesteps=(k + 1) * args.steps_per_round,
-                heading_actions=heading,
+                heading_actions=args.evader_heading_actions if evader else args.run.heading_actions,
+                value_shaping=args.evader_value_shaping if evader else args.run.value_shaping,
             )
             run_dir = root / f"round_{k}_{role}"
             run_dir.mkdir()
