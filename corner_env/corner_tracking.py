@@ -532,22 +532,8 @@ class raw_env(ParallelEnv, EzPickle):
         self, distance: tuple[float, float], outside_star: bool
     ) -> tuple[float, float] | None:
         """One candidate start, or None where the agent's disc would touch the obstacle."""
-        alpha = self._config.corner_angle
-        radius = self.np_random.uniform(*distance)
-        if outside_star:
-            # Free space outside S*: the wedges (alpha - pi, 0) and (alpha, pi), both pi - alpha
-            # wide, laid end to end.
-            width = math.pi - alpha
-            offset = self.np_random.uniform(0.0, 2.0 * width)
-            angle = alpha - math.pi + offset if offset < width else alpha + (offset - width)
-        else:
-            angle = self.np_random.uniform(alpha - math.pi, math.pi)
-        x, y = radius * math.cos(angle), radius * math.sin(angle)
-        if distance_to_obstacle(x, y, alpha) < AGENT_RADIUS:
-            return None
-        if outside_star and in_star_region(x, y, alpha):
-            return None
-        return (x, y)
+        xy = draw_positions(self.np_random, self._config.corner_angle, distance, 1, outside_star)
+        return (float(xy[0, 0]), float(xy[0, 1])) if len(xy) else None
 
     def _sees(self, pursuer: tuple[float, float], evader: tuple[float, float]) -> bool:
         return self._sight_blocker.segment_query(pursuer, evader) is None
@@ -581,6 +567,36 @@ class Observation(NamedTuple):
     """Seconds elapsed since the start of the episode."""
     los: bool
     """Whether the two agents saw each other after the last step."""
+
+
+def draw_positions(
+    rng: np.random.Generator,
+    corner_angle: float,
+    distance: tuple[float, float],
+    n: int,
+    outside_star: bool,
+) -> np.ndarray:
+    """n candidate starts of the env's distribution (see Starting State), as an (m, 2) array.
+
+    Distance from the corner uniform in `distance`, polar angle uniform over free space (outside
+    S* when `outside_star`: the wedges (alpha - pi, 0) and (alpha, pi), both pi - alpha wide, laid
+    end to end). Candidates whose disc would touch the obstacle, or that lie in S* when
+    `outside_star`, are dropped, so m <= n. Batch samplers (training's winnable starts) use it too.
+    """
+    radius = rng.uniform(distance[0], distance[1], n)
+    if outside_star:
+        width = math.pi - corner_angle
+        offset = rng.uniform(0.0, 2.0 * width, n)
+        angle = np.where(
+            offset < width, corner_angle - math.pi + offset, corner_angle + (offset - width)
+        )
+    else:
+        angle = rng.uniform(corner_angle - math.pi, math.pi, n)
+    xy = np.stack([radius * np.cos(angle), radius * np.sin(angle)], axis=-1)
+    keep = distance_to_obstacle(xy[:, 0], xy[:, 1], corner_angle) >= AGENT_RADIUS
+    if outside_star:
+        keep &= ~in_star_region(xy[:, 0], xy[:, 1], corner_angle)
+    return xy[keep]
 
 
 def decode_observation(observation: ArrayLike, config: GameConfig) -> Observation:

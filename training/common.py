@@ -40,9 +40,8 @@ from corner_env import (
     GameConfig,
     SingleAgentEnv,
     StarSeekingPursuer,
+    draw_positions,
 )
-from corner_env.config import AGENT_RADIUS
-from corner_env.geometry import distance_to_obstacle, in_star_region
 from policies import (
     DominantPursuer,
     PlanAwareEvader,
@@ -305,27 +304,6 @@ class OpponentPool:
 # Starts the evader can win
 
 
-def _draw_positions(
-    rng: np.random.Generator, config: GameConfig, n: int, pursuer: bool
-) -> np.ndarray:
-    """n random positions as the env draws them (see corner_env's Starting State), clear of the
-    obstacle; the pursuer's outside S*. Fewer than n come back where candidates were rejected."""
-    alpha = config.corner_angle
-    low, high = config.pursuer_distance if pursuer else config.evader_distance
-    radius = rng.uniform(low, high, n)
-    if pursuer:
-        width = math.pi - alpha
-        offset = rng.uniform(0.0, 2.0 * width, n)
-        angle = np.where(offset < width, alpha - math.pi + offset, alpha + offset - width)
-    else:
-        angle = rng.uniform(alpha - math.pi, math.pi, n)
-    xy = np.stack([radius * np.cos(angle), radius * np.sin(angle)], -1)
-    keep = distance_to_obstacle(xy[:, 0], xy[:, 1], alpha) >= AGENT_RADIUS
-    if pursuer:
-        keep &= ~in_star_region(xy[:, 0], xy[:, 1], alpha)
-    return xy[keep]
-
-
 def draw_winnable_start(
     rng: np.random.Generator,
     config: GameConfig,
@@ -345,8 +323,9 @@ def draw_winnable_start(
         evader_speed=config.evader_speed,
     )
     for _ in range(MAX_START_BATCHES):
-        evaders = _draw_positions(rng, config, 1, pursuer=False)
-        pursuers = _draw_positions(rng, config, START_BATCH, pursuer=True)
+        alpha = config.corner_angle
+        evaders = draw_positions(rng, alpha, config.evader_distance, 1, outside_star=False)
+        pursuers = draw_positions(rng, alpha, config.pursuer_distance, START_BATCH, True)
         if len(evaders) == 0 or len(pursuers) == 0:
             continue
         evader = (float(evaders[0, 0]), float(evaders[0, 1]))
