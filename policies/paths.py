@@ -21,8 +21,28 @@ Terminal = Literal["bar", "corner", "star", "hidden"]
 # "hidden": the evader is not visible at the start; the game is over before it begins.
 
 
+class _Timed:
+    """What every segment derives from its start time t0, duration and position(t)."""
+
+    t0: float
+    duration: float
+
+    @property
+    def t1(self) -> float:
+        """End time, seconds."""
+        return self.t0 + self.duration
+
+    @property
+    def end(self) -> tuple[float, float]:
+        """Position at the end time."""
+        return self.position(self.t1)
+
+    def position(self, t: float) -> tuple[float, float]:
+        raise NotImplementedError
+
+
 @dataclass(frozen=True)
-class StraightSegment:
+class StraightSegment(_Timed):
     """ST: constant velocity `velocity` (world units per second) from `start` at time `t0`."""
 
     t0: float
@@ -30,14 +50,6 @@ class StraightSegment:
     start: tuple[float, float]
     velocity: tuple[float, float]
     kind: Literal["ST"] = "ST"
-
-    @property
-    def t1(self) -> float:
-        return self.t0 + self.duration
-
-    @property
-    def end(self) -> tuple[float, float]:
-        return self.position(self.t1)
 
     def position(self, t: float) -> tuple[float, float]:
         s = t - self.t0
@@ -48,7 +60,7 @@ class StraightSegment:
 
 
 @dataclass(frozen=True)
-class SpiralSegment:
+class SpiralSegment(_Timed):
     """C: the pursuer rides the bar at full speed (eq. (14), corrected).
 
     The polar angle follows the bar exactly, phi(t) = bar0 + asin(v_e t / R_e) (mirrored when the
@@ -67,14 +79,6 @@ class SpiralSegment:
     corner_angle: float
     pursuer_speed: float
     kind: Literal["C"] = "C"
-
-    @property
-    def t1(self) -> float:
-        return self.t0 + self.duration
-
-    @property
-    def end(self) -> tuple[float, float]:
-        return self.position(self.t1)
 
     def _polar(self, t: float) -> tuple[float, float]:
         r = float(np.interp(t, self.times, self.radii))
