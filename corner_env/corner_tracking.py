@@ -190,30 +190,19 @@ class raw_env(ParallelEnv, EzPickle):
         evader_distance: tuple[float, float] = (1.0, 6.0),
         render_mode: str | None = None,
     ) -> None:
-        EzPickle.__init__(
-            self,
-            corner_angle=corner_angle,
-            pursuer_speed=pursuer_speed,
-            evader_speed=evader_speed,
-            dt=dt,
-            max_cycles=max_cycles,
-            arena_half_width=arena_half_width,
-            terminate_in_star=terminate_in_star,
-            pursuer_distance=pursuer_distance,
-            evader_distance=evader_distance,
-            render_mode=render_mode,
-        )
-        self._config = GameConfig(
-            corner_angle=corner_angle,
-            pursuer_speed=pursuer_speed,
-            evader_speed=evader_speed,
-            dt=dt,
-            max_cycles=max_cycles,
-            arena_half_width=arena_half_width,
-            terminate_in_star=terminate_in_star,
-            pursuer_distance=pursuer_distance,
-            evader_distance=evader_distance,
-        )
+        game = {
+            "corner_angle": corner_angle,
+            "pursuer_speed": pursuer_speed,
+            "evader_speed": evader_speed,
+            "dt": dt,
+            "max_cycles": max_cycles,
+            "arena_half_width": arena_half_width,
+            "terminate_in_star": terminate_in_star,
+            "pursuer_distance": pursuer_distance,
+            "evader_distance": evader_distance,
+        }
+        EzPickle.__init__(self, **game, render_mode=render_mode)
+        self._config = GameConfig(**game)
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(
                 f"render_mode must be None or one of {self.metadata['render_modes']}, "
