@@ -26,7 +26,7 @@ import re
 import signal
 import zipfile
 from collections.abc import Callable, Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, fields
 from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any, Literal
@@ -102,28 +102,11 @@ def check_role(role: str) -> Role:
 # Game parameters on the command line
 
 
-@dataclass
-class GameArgs:
-    """The game's parameters (those of `corner_env.GameConfig`) and the start distribution."""
+@dataclass(frozen=True)
+class GameArgs(GameConfig):
+    """The game's parameters (`corner_env.GameConfig`'s own fields, validated the same way) and
+    the start distribution."""
 
-    corner_angle: float = math.pi / 2
-    """Opening angle of the obstacle wedge at the corner, radians, in (0, pi)."""
-    pursuer_speed: float = 1.0
-    """Top speed of the pursuer, length units per second."""
-    evader_speed: float = 0.6
-    """Top speed of the evader, length units per second."""
-    dt: float = 0.05
-    """Seconds of game time per step."""
-    max_cycles: int = 400
-    """Steps until an episode is truncated (horizon = max_cycles * dt seconds)."""
-    arena_half_width: float = 10.0
-    """Half the side of the square arena, length units."""
-    terminate_in_star: bool = True
-    """End the episode (pursuer wins) when the pursuer enters S*."""
-    pursuer_distance: tuple[float, float] = (1.0, 6.0)
-    """(low, high) distance from the corner of a random pursuer start."""
-    evader_distance: tuple[float, float] = (1.0, 6.0)
-    """(low, high) distance from the corner of a random evader start."""
     winnable_starts: bool = False
     """Draw only random starts the evader wins (finite t_f* below the horizon): the env's start
     distribution conditioned on that (with the defaults about 1 start in 9 qualifies)."""
@@ -132,13 +115,9 @@ class GameArgs:
     crosses the final bar, where t_f* is tight) or corner (it reaches the corner first)."""
 
     def config(self) -> GameConfig:
-        """The validated `GameConfig` (ValueError naming the bad parameter)."""
-        fields = asdict(self)
-        fields.pop("winnable_starts")
-        fields.pop("winnable_terminals")
-        config = GameConfig(**fields)
+        """The game's `GameConfig` (the fields were validated when these arguments were made)."""
         self.start_terminals()
-        return config
+        return GameConfig(**{f.name: getattr(self, f.name) for f in fields(GameConfig)})
 
     def start_terminals(self) -> tuple[Terminal, ...] | None:
         """The terminals random starts are restricted to, or None for the env's own starts."""
