@@ -293,14 +293,7 @@ class raw_env(ParallelEnv, EzPickle):
             [evader_start],
         )
 
-        observation = self._observation()
-        info = self._info()
-        if self.render_mode == "human":
-            self.render()
-        return (
-            {PURSUER: observation, EVADER: observation.copy()},
-            {PURSUER: info, EVADER: dict(info)},
-        )
+        return self._observe()
 
     def step(
         self, actions: Mapping[str, ArrayLike]
@@ -357,16 +350,13 @@ class raw_env(ParallelEnv, EzPickle):
             self._trails[0].append(self._pursuer)
             self._trails[1].append(self._evader)
 
-        observation = self._observation()
-        info = self._info()
-        if self.render_mode == "human":
-            self.render()
+        observations, infos = self._observe()
         return (
-            {PURSUER: observation, EVADER: observation.copy()},
+            observations,
             {PURSUER: reward, EVADER: 0.0 - reward},  # 0.0 - 0.0 is 0.0, not -0.0
             {PURSUER: terminated, EVADER: terminated},
             {PURSUER: truncated, EVADER: truncated},
-            {PURSUER: info, EVADER: dict(info)},
+            infos,
         )
 
     def render(self) -> np.ndarray | None:
@@ -415,6 +405,17 @@ class raw_env(ParallelEnv, EzPickle):
         if self._space is None:
             raise ValueError("call reset() before state()")
         return self._observation()
+
+    def _observe(self) -> tuple[dict[str, np.ndarray], dict[str, dict[str, Any]]]:
+        """Both agents' observations and infos after a reset or a step (drawing in "human")."""
+        observation = self._observation()
+        info = self._info()
+        if self.render_mode == "human":
+            self.render()
+        return (
+            {PURSUER: observation, EVADER: observation.copy()},
+            {PURSUER: info, EVADER: dict(info)},
+        )
 
     def _observation(self) -> np.ndarray:
         scale = 1.0 / self._config.arena_half_width
