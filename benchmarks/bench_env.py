@@ -57,7 +57,7 @@ def main() -> None:
     yardstick = steps_per_second(
         lambda: simple_tag_v3.parallel_env(continuous_actions=True), 0.0, args.seconds
     )
-    print(f"corner_tracking_v0: {ours:10.0f} steps/s")
+    print(f"corner_tracking_v1: {ours:10.0f} steps/s")
     print(f"mpe2 simple_tag_v3: {yardstick:10.0f} steps/s (continuous actions)")
     print(f"ratio:              {ours / yardstick:10.1f}x")
 

@@ -1,16 +1,16 @@
 """corner_env: the corner tracking pursuit-evasion game (PettingZoo and Gymnasium).
 
 Importing the package registers the game with PettingZoo's registry as
-``corner_env/corner_tracking_v0`` (both ``"parallel"`` and ``"aec"``) and its single-agent views
-with Gymnasium's: ``corner_env/CornerTrackingPursuer-v0`` (the pursuer learns, against the
-scripted `CornerRushEvader`) and ``corner_env/CornerTrackingEvader-v0`` (the evader learns,
+``corner_env/corner_tracking_v1`` (both ``"parallel"`` and ``"aec"``) and its single-agent views
+with Gymnasium's: ``corner_env/CornerTrackingPursuer-v1`` (the pursuer learns, against the
+scripted `CornerRushEvader`) and ``corner_env/CornerTrackingEvader-v1`` (the evader learns,
 against the scripted `StarSeekingPursuer`).
 """
 
 import gymnasium
 import pettingzoo
 
-from corner_env.config import AGENT_RADIUS, GameConfig
+from corner_env.config import GameConfig
 from corner_env.corner_tracking import (
     LOS_TOLERANCE,
     Observation,
@@ -24,7 +24,6 @@ from corner_env.scripted import CornerRushEvader, StarSeekingPursuer
 from corner_env.single_agent import SingleAgentEnv
 
 __all__ = [
-    "AGENT_RADIUS",
     "LOS_TOLERANCE",
     "CornerRushEvader",
     "GameConfig",
@@ -38,14 +37,14 @@ __all__ = [
     "raw_env",
 ]
 
-PETTINGZOO_ID = "corner_env/corner_tracking_v0"
+PETTINGZOO_ID = "corner_env/corner_tracking_v1"
 pettingzoo.register(
     "parallel", PETTINGZOO_ID, entry_point="corner_env.corner_tracking:parallel_env"
 )
 pettingzoo.register("aec", PETTINGZOO_ID, entry_point="corner_env.corner_tracking:env")
 for _role in ("pursuer", "evader"):
     gymnasium.register(
-        f"corner_env/CornerTracking{_role.capitalize()}-v0",
+        f"corner_env/CornerTracking{_role.capitalize()}-v1",
         entry_point="corner_env.single_agent:SingleAgentEnv",
         kwargs={"role": _role},
     )

@@ -6,10 +6,6 @@ import math
 import numbers
 from dataclasses import dataclass
 
-AGENT_RADIUS = 0.05  # length units; each agent is a disc this wide in the physics
-# Kept small because the analytic pursuer treats both agents as points and passes close to the
-# corner; the game itself (sight, star region) is decided at the discs' centres.
-
 
 def _real(name: str, value: object) -> float:
     if isinstance(value, bool) or not isinstance(value, numbers.Real):
@@ -77,19 +73,17 @@ class GameConfig:
             set_field(self, name, self._distance_range(name, getattr(self, name)))
 
     def _distance_range(self, name: str, value: object) -> tuple[float, float]:
-        highest = self.arena_half_width - AGENT_RADIUS
         allowed = (
-            f"a pair (low, high) with {AGENT_RADIUS} < low <= high <= arena_half_width - "
-            f"AGENT_RADIUS = {highest}"
+            f"a pair (low, high) with 0 < low <= high <= arena_half_width = {self.arena_half_width}"
         )
         try:
             low, high = value  # type: ignore[misc]
         except (TypeError, ValueError):
             raise ValueError(f"{name} must be {allowed}, got {value!r}") from None
         low, high = _real(f"{name}[0]", low), _real(f"{name}[1]", high)
-        # A start closer to the corner than one radius would put the disc into the obstacle; one
-        # farther than the arena allows would put it through a wall in some direction.
-        if not AGENT_RADIUS < low <= high <= highest:
+        # Zero would allow a start at the corner, which is part of the obstacle; farther than the
+        # arena's half-width would put some directions through a wall.
+        if not 0.0 < low <= high <= self.arena_half_width:
             raise ValueError(f"{name} must be {allowed}, got {value!r}")
         return (low, high)
 

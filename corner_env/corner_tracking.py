@@ -16,11 +16,18 @@ space is polar angles (corner_angle - pi, pi); S* is the wedge [0, corner_angle]
 `corner_env.geometry` has the helpers (polar angle, obstacle and S* tests, the bisector reflection,
 the bar).
 
-pymunk moves the agents as small discs of radius `AGENT_RADIUS` that slide along the walls and the
-obstacle without friction and never enter it; the agents pass through each other. Line of sight is
-a pymunk segment query between the two centres against the obstacle alone. A sight line that only
-touches the corner, or passes into the obstacle by no more than `LOS_TOLERANCE`, counts as
-visible: the query runs against the obstacle shrunk by that much.
+The agents are points, as in the paper, so every place of free space, the corner and the edges
+included, is reachable and the game's value t_f* is what the best evader gets here (up to one step
+of `dt`). pymunk holds the obstacle, the walls and the agents' kinematic bodies. Each step it casts
+every agent's move as a segment query against the obstacle and the walls: continuous collision
+detection, so nothing tunnels through the corner's tip, as a discrete contact solver lets thin or
+fast things do. An agent that runs into a surface stops `CONTACT_GAP` in front of it and slides
+along it without friction for the rest of its move; one `space.step(dt)` then moves the bodies
+there. The agents pass through each other. Line of sight is a pymunk segment query between the
+two agents against the obstacle alone. A sight line that only touches the corner, or passes into
+the obstacle by no more than `LOS_TOLERANCE`, counts as visible: the query runs against the
+obstacle shrunk by that much. An agent sliding along an edge (CONTACT_GAP from it) is therefore
+hidden from every point on the far side of the edge's line, and seen from everywhere else.
 
 ## Action Space
 
@@ -59,10 +66,9 @@ gets the negative. A pursuer's episode return is therefore its tracking time wit
 `reset(options={"pursuer": (x, y), "evader": (x, y)})` starts from the given world positions
 (either or both; other keys are ignored). Without them (or for the one left out) a seeded random
 start: distance from the corner uniform in `pursuer_distance` / `evader_distance`, polar angle
-uniform over free space (for the pursuer, over free space outside S*), redrawn until the agent's
-disc clears the obstacle and the two agents see each other. A given position inside the obstacle or
-within `AGENT_RADIUS` of it, outside the arena (the disc must fit inside the walls), or not in
-sight of the other agent raises `ValueError` saying which.
+uniform over free space (for the pursuer, over free space outside S*), redrawn until the two
+agents see each other. A given position in the obstacle (its edges and the corner included),
+outside the arena, or not in sight of the other agent raises `ValueError` saying which.
 
 ## Episode End
 
@@ -94,6 +100,10 @@ Both agents end together and `agents` becomes empty. `infos[agent]` holds `"los"
 
 ## Version History
 
+- v1: the agents are points moved by pymunk's segment casts. v0's agents were discs of radius
+  0.05 under pymunk's contact solver: they could not get within a radius of the obstacle, so the
+  evader's best attacks near the corner came late or not at all, and t_f* was out of its reach
+  on most starts the evader can win.
 - v0: initial release.
 """
 
@@ -113,17 +123,16 @@ from numpy.typing import ArrayLike
 from pettingzoo import AECEnv, ParallelEnv
 from pettingzoo.utils import parallel_to_aec
 
-from corner_env.config import AGENT_RADIUS, GameConfig
+from corner_env.config import GameConfig
 from corner_env.geometry import (
     bar_angle,
-    distance_to_obstacle,
+    in_obstacle,
     in_star_region,
     polar_angle,
     reflect_across_bisector,
 )
 
 __all__ = [
-    "AGENT_RADIUS",
     "LOS_TOLERANCE",
     "Observation",
     "decode_observation",
@@ -137,12 +146,13 @@ EVADER = "evader"
 OBSERVATION_SIZE = 10  # entries, laid out as in the module docstring's table
 
 LOS_TOLERANCE = 1e-6  # length units a sight line may cut into the obstacle and still count as clear
-# Collision detection is discrete: a disc is pushed back only once it overlaps. Moving at most half
-# a radius per physics substep keeps the centre at least half a radius outside the obstacle.
-MAX_SUBSTEP_TRAVEL = 0.5 * AGENT_RADIUS  # length units per physics substep
-CONTACT_CORRECTION = 0.8  # fraction of an overlap pymunk removes per substep (its default: ~15 %)
-COLLISION_SLOP = 1e-3  # length units of overlap pymunk leaves uncorrected
-WALL_THICKNESS = 1.0  # length units; thick walls cannot be tunnelled through
+# Length units an agent keeps from a surface it runs into. A cast that starts on a surface has no
+# defined normal in pymunk, so the next move must start off it; far below LOS_TOLERANCE, so that
+# sliding along an edge changes no verdict of the sight line but the exact ones at the edge.
+CONTACT_GAP = 1e-9
+MAX_SLIDES = 3  # casts per move: into an edge, along it into a wall, along that into the next
+WALL_THICKNESS = 1.0  # length units of the walls outside the arena
+_ANY_SHAPE = pymunk.ShapeFilter()  # motion queries see every shape: the obstacle and the walls
 MAX_START_DRAWS = 10_000  # random start candidates tried before giving up
 
 WINDOW_SIZE = 640  # pixels, square render
@@ -171,7 +181,7 @@ class raw_env(ParallelEnv, EzPickle):
     """The corner tracking game as a PettingZoo ParallelEnv; see the module docstring."""
 
     metadata = {  # noqa: RUF012 (PettingZoo's convention: a plain class-level dict)
-        "name": "corner_tracking_v0",
+        "name": "corner_tracking_v1",
         "render_modes": ["human", "rgb_array"],
         "render_fps": 20,
         "is_parallelizable": True,
@@ -227,10 +237,6 @@ class raw_env(ParallelEnv, EzPickle):
         self.state_space = spaces.Box(bounds_low, bounds_high, dtype=np.float32)
         self._top_speed = {PURSUER: self._config.pursuer_speed, EVADER: self._config.evader_speed}
 
-        fastest_travel = max(self._config.pursuer_speed, self._config.evader_speed) * dt
-        # The 1e-9 keeps a ratio that is whole up to rounding (the default's 2.0) from a third step.
-        self._substeps = max(1, math.ceil(fastest_travel / MAX_SUBSTEP_TRAVEL - 1e-9))
-        self._substep_dt = dt / self._substeps
         self._sight_blocker = _sight_blocker(self._config)
 
         self.np_random, _ = seeding.np_random()
@@ -273,7 +279,7 @@ class raw_env(ParallelEnv, EzPickle):
         pursuer_start, evader_start = self._draw_starts(*given)
 
         self._space, self._pursuer_body, self._evader_body = _build_space(
-            self._config, self._substep_dt, pursuer_start, evader_start
+            self._config, pursuer_start, evader_start
         )
         self.agents = self.possible_agents[:]
         self._steps = 0
@@ -319,10 +325,14 @@ class raw_env(ParallelEnv, EzPickle):
         pvx, pvy = _velocity(PURSUER, actions[PURSUER], self._top_speed[PURSUER])
         evx, evy = _velocity(EVADER, actions[EVADER], self._top_speed[EVADER])
 
-        self._pursuer_body.velocity = (pvx, pvy)
-        self._evader_body.velocity = (evx, evy)
-        for _ in range(self._substeps):
-            self._space.step(self._substep_dt)
+        dt = self._config.dt
+        for body, (x, y), vx, vy in (
+            (self._pursuer_body, self._pursuer, pvx, pvy),
+            (self._evader_body, self._evader, evx, evy),
+        ):
+            end_x, end_y = _slide(self._space, x, y, vx * dt, vy * dt)
+            body.velocity = ((end_x - x) / dt, (end_y - y) / dt)
+        self._space.step(dt)
         self._steps += 1
         px, py = self._pursuer = tuple(self._pursuer_body.position)
         self._evader = tuple(self._evader_body.position)
@@ -480,16 +490,16 @@ class raw_env(ParallelEnv, EzPickle):
             ) from None
         if not (math.isfinite(x) and math.isfinite(y)):
             raise ValueError(f"options[{agent!r}] must be finite, got {value!r}")
-        fits = self._config.arena_half_width - AGENT_RADIUS
-        if abs(x) > fits or abs(y) > fits:
+        half = self._config.arena_half_width
+        if abs(x) > half or abs(y) > half:
             raise ValueError(
-                f"options[{agent!r}] = ({x}, {y}) is outside the arena: the agent's disc needs "
-                f"|x| and |y| <= arena_half_width - AGENT_RADIUS = {fits}"
+                f"options[{agent!r}] = ({x}, {y}) is outside the arena: it needs "
+                f"|x| and |y| <= arena_half_width = {half}"
             )
-        if distance_to_obstacle(x, y, self._config.corner_angle) < AGENT_RADIUS:
+        if in_obstacle(x, y, self._config.corner_angle):
             raise ValueError(
-                f"options[{agent!r}] = ({x}, {y}) is inside the obstacle (polar angles "
-                f"[pi, pi + corner_angle]) or within AGENT_RADIUS = {AGENT_RADIUS} of it"
+                f"options[{agent!r}] = ({x}, {y}) is in the obstacle (polar angles "
+                "[pi, pi + corner_angle], its edges and the corner included)"
             )
         return (x, y)
 
@@ -513,15 +523,15 @@ class raw_env(ParallelEnv, EzPickle):
             if self._sees(candidate_pursuer, candidate_evader):
                 return candidate_pursuer, candidate_evader
         raise ValueError(
-            f"no random start found in {MAX_START_DRAWS} draws: with corner_angle = "
-            f"{config.corner_angle} the free space outside S* may be too thin for an agent of "
-            f"radius {AGENT_RADIUS}; widen pursuer_distance or give starts in reset options"
+            f"no random start found in {MAX_START_DRAWS} draws of pursuer_distance = "
+            f"{config.pursuer_distance} and evader_distance = {config.evader_distance}: no pair "
+            "saw each other; widen them or give starts in reset options"
         )
 
     def _draw_position(
         self, distance: tuple[float, float], outside_star: bool
     ) -> tuple[float, float] | None:
-        """One candidate start, or None where the agent's disc would touch the obstacle."""
+        """One candidate start, or None where it fell in the obstacle or, for the pursuer, in S*."""
         xy = draw_positions(self.np_random, self._config.corner_angle, distance, 1, outside_star)
         return (float(xy[0, 0]), float(xy[0, 1])) if len(xy) else None
 
@@ -570,7 +580,7 @@ def draw_positions(
 
     Distance from the corner uniform in `distance`, polar angle uniform over free space (outside
     S* when `outside_star`: the wedges (alpha - pi, 0) and (alpha, pi), both pi - alpha wide, laid
-    end to end). Candidates whose disc would touch the obstacle, or that lie in S* when
+    end to end). Candidates in the obstacle (only its edges can be drawn), or in S* when
     `outside_star`, are dropped, so m <= n. Batch samplers (training's winnable starts) use it too.
     """
     radius = rng.uniform(distance[0], distance[1], n)
@@ -583,7 +593,7 @@ def draw_positions(
     else:
         angle = rng.uniform(corner_angle - math.pi, math.pi, n)
     xy = np.stack([radius * np.cos(angle), radius * np.sin(angle)], axis=-1)
-    keep = distance_to_obstacle(xy[:, 0], xy[:, 1], corner_angle) >= AGENT_RADIUS
+    keep = ~in_obstacle(xy[:, 0], xy[:, 1], corner_angle)
     if outside_star:
         keep &= ~in_star_region(xy[:, 0], xy[:, 1], corner_angle)
     return xy[keep]
@@ -674,21 +684,15 @@ def _sight_blocker(config: GameConfig) -> pymunk.Poly:
 
 def _build_space(
     config: GameConfig,
-    substep_dt: float,
     pursuer_start: tuple[float, float],
     evader_start: tuple[float, float],
 ) -> tuple[pymunk.Space, pymunk.Body, pymunk.Body]:
-    """A fresh physics world: obstacle, walls and the two agents at their starts.
+    """A fresh physics world: the obstacle, the walls and the two agents' bodies at their starts.
 
-    Built anew each episode so that no contact cached from the last one (pymunk warm-starts
-    contacts) can make an episode depend on the one before.
+    The bodies are kinematic and have no shapes: `_slide` decides where they go, so pymunk's
+    contact solver has nothing to do, and the agents pass through each other.
     """
     space = pymunk.Space()
-    space.solver_mode = pymunk.SolverMode.BASELINE  # pinned: pymunk may change the default
-    space.collision_slop = COLLISION_SLOP
-    # collision_bias is the overlap fraction left after one second; this removes
-    # CONTACT_CORRECTION of it every substep (exp underflows to 0.0, full correction, for tiny dt).
-    space.collision_bias = math.exp(math.log(1.0 - CONTACT_CORRECTION) / substep_dt)
     half, thick = config.arena_half_width, WALL_THICKNESS
     shapes = [pymunk.Poly(space.static_body, _wedge_vertices(config.corner_angle, half + thick))]
     for left, bottom, right, top in (
@@ -701,17 +705,46 @@ def _build_space(
         shapes.append(pymunk.Poly.create_box_bb(space.static_body, wall))
     bodies = []
     for start in (pursuer_start, evader_start):
-        body = pymunk.Body(1.0, math.inf)  # infinite moment: the disc never spins
+        body = pymunk.Body(body_type=pymunk.Body.KINEMATIC)
         body.position = start
-        disc = pymunk.Circle(body, AGENT_RADIUS)
-        disc.filter = pymunk.ShapeFilter(group=1)  # one group: the agents pass through each other
-        shapes.append(disc)
         bodies.append(body)
-    for shape in shapes:
-        shape.elasticity = 0.0
-        shape.friction = 0.0  # slide along walls instead of sticking to them
     space.add(*bodies, *shapes)
     return space, bodies[0], bodies[1]
+
+
+def _slide(space: pymunk.Space, x: float, y: float, dx: float, dy: float) -> tuple[float, float]:
+    """Where a point agent at (x, y) ends when it tries to move by (dx, dy).
+
+    The move is cast as a segment query against the obstacle and the walls (the only shapes in
+    the space). At the first surface hit the agent stops CONTACT_GAP in front of it, drops the
+    part of the rest of its move that points into the surface, and goes on along it: frictionless
+    sliding, one cast per surface met. A cast misses a crossing shallower than pymunk's rounding
+    (about 1e-12); a point query then sets such an end back CONTACT_GAP outside. Where two
+    surfaces meet (the obstacle's tip, an arena corner) pymunk's normals can be undefined; a
+    move whose end cannot be shown clear of every shape is not made (the agent stays put).
+    """
+    start = (x, y)
+    for _ in range(MAX_SLIDES):
+        hit = space.segment_query_first((x, y), (x + dx, y + dy), 0.0, _ANY_SHAPE)
+        if hit is None:
+            x, y = x + dx, y + dy
+            break
+        (nx, ny), (hx, hy) = hit.normal, hit.point
+        if not (math.isfinite(nx) and math.isfinite(ny)):  # the cast began on a surface
+            break
+        rest_x, rest_y = x + dx - hx, y + dy - hy
+        into = min(0.0, rest_x * nx + rest_y * ny)
+        x, y = hx + CONTACT_GAP * nx, hy + CONTACT_GAP * ny
+        dx, dy = rest_x - into * nx, rest_y - into * ny
+    nearest = space.point_query_nearest((x, y), CONTACT_GAP, _ANY_SHAPE)
+    if nearest is not None:
+        # The gradient points out of the shape; the nearest point itself is NaN on its surface.
+        push = CONTACT_GAP - nearest.distance
+        x, y = x + push * nearest.gradient.x, y + push * nearest.gradient.y
+        clear = math.isfinite(x) and math.isfinite(y)
+        if not clear or space.point_query_nearest((x, y), 0.5 * CONTACT_GAP, _ANY_SHAPE):
+            return start
+    return x, y
 
 
 class _Frame(NamedTuple):

@@ -11,12 +11,16 @@ import math
 import numpy as np
 from numpy.typing import ArrayLike
 
-from corner_env.config import AGENT_RADIUS, GameConfig
+from corner_env.config import GameConfig
 from corner_env.corner_tracking import decode_observation
 from corner_env.geometry import in_star_region, polar_angle
 
 STAR_MARGIN = 0.2  # length units the pursuer aims past the boundary of S*, so it does get in
-CORNER_REACHED = 3.0 * AGENT_RADIUS  # length units from the hidden edge that count as on it
+# Length units off the hidden edge's line that the corner-rushing evader runs along it. Not zero:
+# the corner belongs to the obstacle, and observations (float32) place an agent to about 1e-6.
+# From a pursuer at polar angle -phi the evader is hidden once EDGE_OFFSET * cot(phi) past the
+# corner, a few hundredths of a step unless the pursuer is all but in S*.
+EDGE_OFFSET = 1e-4
 
 
 def _unit(x: float, y: float) -> np.ndarray:
@@ -24,6 +28,17 @@ def _unit(x: float, y: float) -> np.ndarray:
     if length == 0.0:
         return np.zeros(2, dtype=np.float32)
     return np.array((x / length, y / length), dtype=np.float32)
+
+
+def velocity_toward(position: ArrayLike, target: ArrayLike, reach: float) -> np.ndarray:
+    """The action that moves an agent from `position` onto `target`, or towards it at full speed.
+
+    `reach` is how far the agent gets in one step (top speed * dt): a target within it gets the
+    shorter command that lands on it instead of overshooting.
+    """
+    step = (np.asarray(target, dtype=float) - np.asarray(position, dtype=float)) / reach
+    length = float(np.hypot(step[0], step[1]))
+    return (step / length if length > 1.0 else step).astype(np.float32)
 
 
 class StarSeekingPursuer:
@@ -62,8 +77,13 @@ class CornerRushEvader:
 
     This is the second way the paper's evader wins (section III): reach the corner before the
     pursuer reaches S*, then move along the hidden edge. The hidden edge is E1 while the pursuer is
-    on E2's side of S*'s bisector, E2 otherwise. The rule needs no memory: hugging the hidden edge
-    near or past the corner, slide along it; anywhere else, head for the corner's side of it.
+    on E2's side of S*'s bisector, E2 otherwise. The rule needs no memory: within EDGE_OFFSET of the
+    hidden edge's line (on either side of it), on the edge's side of the corner, run along it,
+    away from the corner;
+    anywhere else run straight for the point EDGE_OFFSET off the corner on the edge's free side,
+    landing on it exactly. The straight line stays in free space: the line from a point of free
+    space to the corner does (the obstacle is a convex cone at the corner), and this one ends
+    next to it, on the free side.
     """
 
     def __init__(self, config: GameConfig | None = None) -> None:
@@ -83,9 +103,7 @@ class CornerRushEvader:
         ex, ey = seen.evader
         along = ex * along_x + ey * along_y
         off = ex * off_x + ey * off_y
-        if off < CORNER_REACHED and along > -CORNER_REACHED:
+        if along > -EDGE_OFFSET and -EDGE_OFFSET < off < 2.0 * EDGE_OFFSET:
             return _unit(along_x, along_y)
-        # From the other face of the corner the straight line cuts the obstacle; the frictionless
-        # contact slides the evader round the vertex instead.
-        target = 0.5 * CORNER_REACHED
-        return _unit(target * off_x - ex, target * off_y - ey)
+        target = (EDGE_OFFSET * off_x, EDGE_OFFSET * off_y)
+        return velocity_toward(seen.evader, target, self.config.evader_speed * self.config.dt)

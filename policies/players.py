@@ -13,6 +13,7 @@ from numpy.typing import ArrayLike
 
 from corner_env import CornerRushEvader, GameConfig, decode_observation
 from corner_env.geometry import polar_angle, reflect_across_bisector
+from corner_env.scripted import velocity_toward
 from policies.paths import PursuitPlan
 from policies.planner import plan_pursuit
 
@@ -25,13 +26,6 @@ def _unit(v: ArrayLike) -> np.ndarray:
     v = np.asarray(v, dtype=float)
     n = float(np.hypot(v[0], v[1]))
     return (v / n if n > 0 else np.zeros(2)).astype(np.float32)
-
-
-def _toward(current: np.ndarray, target: tuple[float, float], reach: float) -> np.ndarray:
-    """Action that moves `current` onto `target` within one step (`reach` = top speed * dt)."""
-    step = (np.asarray(target) - current) / reach
-    n = float(np.hypot(step[0], step[1]))
-    return (step / n if n > 1.0 else step).astype(np.float32)
 
 
 class _Player:
@@ -91,12 +85,12 @@ class DominantPursuer(_Player):
         if self.feedback:
             plan = self.plan_for(seen.pursuer, seen.evader)
             self._plan = plan
-            return _toward(seen.pursuer, plan.position(self.config.dt), reach)
+            return velocity_toward(seen.pursuer, plan.position(self.config.dt), reach)
         key = (*seen.pursuer_start, *seen.evader_start)
         if self._plan is None or key != self._planned_from:
             self._plan = self.plan_for(seen.pursuer_start, seen.evader_start)
             self._planned_from = key
-        return _toward(seen.pursuer, self._plan.position(seen.time + self.config.dt), reach)
+        return velocity_toward(seen.pursuer, self._plan.position(seen.time + self.config.dt), reach)
 
     @property
     def plan(self) -> PursuitPlan | None:
@@ -210,6 +204,6 @@ class PlanAwareEvader(_Player):
             self._target = self.attack_point(seen.pursuer_start, seen.evader_start)
             self._key = key
         heading = self._target - seen.evader_start
-        if not heading.any():  # corner attack: run in, then along the edge hidden from the pursuer
+        if not self._target.any():  # the corner: run in, then along the edge the pursuer cannot see
             return self._corner.act(observation)
         return _unit(heading)

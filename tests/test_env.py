@@ -122,14 +122,14 @@ def test_module_docstring_doctest():
 
 
 def test_registration():
-    par = pettingzoo.make("parallel", "corner_env/corner_tracking_v0", corner_angle=1.0)
+    par = pettingzoo.make("parallel", "corner_env/corner_tracking_v1", corner_angle=1.0)
     assert isinstance(par, raw_env)
     assert par.config.corner_angle == 1.0
-    aec = pettingzoo.make("aec", "corner_env/corner_tracking_v0", max_cycles=9)
+    aec = pettingzoo.make("aec", "corner_env/corner_tracking_v1", max_cycles=9)
     assert isinstance(aec, pettingzoo.AECEnv)
     assert aec.unwrapped.config.max_cycles == 9
     for role in ("Pursuer", "Evader"):
-        single = gymnasium.make(f"corner_env/CornerTracking{role}-v0", corner_angle=2.0)
+        single = gymnasium.make(f"corner_env/CornerTracking{role}-v1", corner_angle=2.0)
         assert single.unwrapped.role == role.lower()
         assert single.unwrapped.config.corner_angle == 2.0
         single.reset(seed=0)
@@ -138,7 +138,7 @@ def test_registration():
 
 def test_metadata():
     game = parallel_env(dt=0.1)
-    assert game.metadata["name"] == "corner_tracking_v0"
+    assert game.metadata["name"] == "corner_tracking_v1"
     assert game.metadata["is_parallelizable"] is True
     assert set(game.metadata["render_modes"]) == {"human", "rgb_array"}
     assert game.metadata["render_fps"] == 10
@@ -278,7 +278,7 @@ def test_random_starts_follow_the_rules():
         assert 2.0 <= np.hypot(*p) <= 3.0
         assert 1.0 <= np.hypot(*e) <= 1.5
         for point in (p, e):
-            assert _signed_distance_to_obstacle(point, alpha) >= corner_env.AGENT_RADIUS
+            assert _signed_distance_to_obstacle(point, alpha) > 0.0
         assert not _in_closed_star(p, alpha)
         assert infos["pursuer"]["los"]
         assert _segment_depth(p, e, alpha) < corner_env.LOS_TOLERANCE
@@ -294,14 +294,6 @@ def test_random_starts_cover_both_sides_of_the_corner():
         upper += x < 0.0
     assert lower > 20
     assert upper > 20
-
-
-def test_random_start_impossible_is_a_clear_error():
-    game = parallel_env(corner_angle=math.pi - 1e-4)
-    with pytest.raises(ValueError, match="no random start"):
-        game.reset(seed=0)
-    # Given starts still work where the disc fits.
-    game.reset(options={"pursuer": (0.0, 3.0), "evader": (-3.0, 1.0)})
 
 
 # --- determinism -----------------------------------------------------------------------------
@@ -360,8 +352,8 @@ def test_different_seeds_differ():
         ({"arena_half_width": -10.0}, "arena_half_width"),
         ({"terminate_in_star": "yes"}, "terminate_in_star"),
         ({"pursuer_distance": (3.0, 2.0)}, "pursuer_distance"),
-        ({"pursuer_distance": (0.01, 2.0)}, "pursuer_distance"),
-        ({"evader_distance": (1.0, 9.99)}, "evader_distance"),
+        ({"pursuer_distance": (0.0, 2.0)}, "pursuer_distance"),
+        ({"evader_distance": (1.0, 10.01)}, "evader_distance"),
         ({"evader_distance": 3.0}, "evader_distance"),
         ({"evader_distance": (1.0, float("nan"))}, "evader_distance"),
         ({"render_mode": "ansi"}, "render_mode"),
@@ -420,10 +412,11 @@ def test_bad_actions_raise_and_leave_state_untouched(actions, message):
 @pytest.mark.parametrize(
     ("options", "message"),
     [
-        ({"pursuer": (-2.0, -2.0), "evader": (-2.0, 3.0)}, "'pursuer'.*inside the obstacle"),
-        ({"pursuer": (2.0, -2.0), "evader": (-2.0, 0.01)}, "'evader'.*within AGENT_RADIUS"),
+        ({"pursuer": (-2.0, -2.0), "evader": (-2.0, 3.0)}, "'pursuer'.*in the obstacle"),
+        ({"pursuer": (2.0, -2.0), "evader": (-2.0, 0.0)}, "'evader'.*in the obstacle.*edges"),
+        ({"pursuer": (0.0, 0.0)}, "'pursuer'.*in the obstacle.*corner"),
         ({"pursuer": (12.0, -2.0)}, "'pursuer'.*outside the arena"),
-        ({"evader": (-2.0, 9.99)}, "'evader'.*outside the arena"),
+        ({"evader": (-2.0, 10.01)}, "'evader'.*outside the arena"),
         ({"pursuer": (2.0, -2.0), "evader": (-2.0, 1.0)}, "do not see each other"),
         ({"pursuer": (2.0, float("nan"))}, "'pursuer'.*finite"),
         ({"pursuer": (1.0, 2.0, 3.0)}, "'pursuer'.*pair"),

@@ -7,7 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from corner_env import AGENT_RADIUS, LOS_TOLERANCE, parallel_env
+from corner_env import LOS_TOLERANCE, parallel_env
+from corner_env.corner_tracking import CONTACT_GAP
 
 ANGLES = [0.3, math.pi / 2, 2.2, 3.0]
 
@@ -51,7 +52,7 @@ def _clearance(point, alpha):
 
 
 def _sample_free(rng, alpha, count, low, high):
-    """Points at distance [low, high] from the corner whose disc clears the obstacle.
+    """Points of free space at distance [low, high] from the corner.
 
     Three in four lie outside S*, where the shadows are: for a wide corner that is two thin
     wedges, which uniform draws over free space would hardly ever hit.
@@ -63,7 +64,7 @@ def _sample_free(rng, alpha, count, low, high):
     anywhere = rng.uniform(alpha - math.pi, math.pi, count)
     angle = np.where(rng.random(count) < 0.75, outside, anywhere)
     points = np.stack((radius * np.cos(angle), radius * np.sin(angle)), axis=-1)
-    return points[_clearance(points, alpha) >= AGENT_RADIUS]
+    return points[_clearance(points, alpha) > 0.0]
 
 
 def _env_sees(game, p, e):
@@ -81,8 +82,8 @@ def _env_sees(game, p, e):
 def test_line_of_sight_matches_closed_form(alpha):
     rng = np.random.default_rng(int(alpha * 1000))
     game = parallel_env(corner_angle=alpha)
-    far = _sample_free(rng, alpha, 1600, AGENT_RADIUS, 9.0)
-    near = _sample_free(rng, alpha, 1600, AGENT_RADIUS, 0.4)  # around the corner itself
+    far = _sample_free(rng, alpha, 1600, 1e-3, 9.0)
+    near = _sample_free(rng, alpha, 1600, 1e-6, 0.4)  # around the corner itself
     points = np.concatenate((far, near))
     rng.shuffle(points)
     pairs = points[: len(points) // 2 * 2].reshape(-1, 2, 2)
@@ -109,7 +110,7 @@ def test_sight_lines_through_or_beside_the_vertex(alpha):
         near, far = rng.uniform(0.5, 3.0), rng.uniform(0.5, 3.0)
         p = near * np.array([math.cos(angle), math.sin(angle)])
         e = -far * np.array([math.cos(angle), math.sin(angle)])
-        if min(_clearance(p, alpha), _clearance(e, alpha)) < AGENT_RADIUS:
+        if min(_clearance(p, alpha), _clearance(e, alpha)) <= 0.0:
             continue
         checked += 1
         assert abs(_depth(p, e, alpha)) < 1e-12
@@ -118,7 +119,7 @@ def test_sight_lines_through_or_beside_the_vertex(alpha):
             turn = np.array([[math.cos(tilt), -math.sin(tilt)], [math.sin(tilt), math.cos(tilt)]])
             tilted = p + turn @ (e - p)
             depth = _depth(p, tilted, alpha)
-            if _clearance(tilted, alpha) < AGENT_RADIUS or abs(depth) < 10 * LOS_TOLERANCE:
+            if _clearance(tilted, alpha) <= 0.0 or abs(depth) < 10 * LOS_TOLERANCE:
                 continue
             assert _env_sees(game, p, tilted) == (depth < 0)
     assert checked > 50
@@ -201,24 +202,41 @@ def test_agents_driven_into_the_obstacle_never_enter(alpha, agent):
     free_half_width = math.pi - alpha / 2 - 0.1  # free space is alpha / 2 +- (pi - alpha / 2)
     for turn in np.linspace(-free_half_width, free_half_width, 24):
         start = _ray(alpha / 2 + turn, 1.5)
-        if _clearance(start, alpha) < 2 * AGENT_RADIUS:
+        if _clearance(start, alpha) <= 0.0:
             continue
         for target in targets:
             for position in _drive(game, start, _towards(target), 60, agent):
                 worst = min(worst, float(_clearance(position, alpha)))
-    assert worst > 0.4 * AGENT_RADIUS
+    # Pressed agents sit on the obstacle, CONTACT_GAP off it, never inside.
+    assert 0.0 < worst < 2 * CONTACT_GAP
 
 
 def test_agent_pressed_against_an_edge_slides_without_friction():
     game = parallel_env(max_cycles=100, terminate_in_star=False)
-    # The evader presses into E1 (the negative x-axis) at 45 degrees: it should settle one radius
-    # above it and slide along it at the tangential part of its speed.
+    # The evader presses into E1 (the negative x-axis) at 45 degrees: it should stop on it and
+    # slide along it at the tangential part of its speed, to the step.
     press = np.array([-1.0, -1.0]) / math.sqrt(2)
     positions = np.array(list(_drive(game, (-0.5, 0.3), lambda _: press, 60, "evader")))
-    settled = positions[20:]
-    assert np.all(np.abs(settled[:, 1] - AGENT_RADIUS) < 0.3 * AGENT_RADIUS)
-    speed = np.diff(settled[:, 0]).mean() / 0.05
-    assert speed == pytest.approx(-0.6 / math.sqrt(2), rel=0.01)
+    settled = positions[15:]  # 0.3 / (0.6 / sqrt 2) = 14.1 steps to reach the edge
+    np.testing.assert_allclose(settled[:, 1], CONTACT_GAP, rtol=1e-6)
+    np.testing.assert_allclose(np.diff(settled[:, 0]), -0.05 * 0.6 / math.sqrt(2), rtol=1e-9)
+
+
+@pytest.mark.parametrize("alpha", [0.3, math.pi / 2])
+def test_agent_sliding_along_an_edge_rounds_the_corner(alpha):
+    """Pressed into E1 while running at the corner, the evader slides along E1, passes the
+    vertex exactly (points, no disc to round it) and runs on in the same direction."""
+    game = parallel_env(corner_angle=alpha, terminate_in_star=False, max_cycles=100)
+    heading = np.array([math.cos(-0.1), math.sin(-0.1)])  # rightwards, pressing down into E1
+    positions = np.array(list(_drive(game, (-0.6, 0.01), lambda _: heading, 40, "evader")))
+    on_edge = positions[:, 0] < 0.0
+    assert on_edge.sum() > 10 and (~on_edge).sum() > 10
+    # 0.01 / (0.05 * 0.6 * sin 0.1) = 3.3 steps to reach E1
+    np.testing.assert_allclose(positions[on_edge][4:, 1], CONTACT_GAP, rtol=1e-6)
+    past = positions[~on_edge][1:]  # free again: it moves as commanded, into S*
+    steps = np.diff(past, axis=0)
+    np.testing.assert_allclose(steps, np.tile(0.05 * 0.6 * heading, (len(steps), 1)), atol=1e-12)
+    assert np.all(_clearance(positions, alpha) > 0.0)
 
 
 @pytest.mark.parametrize("agent", ["pursuer", "evader"])
@@ -244,7 +262,7 @@ def test_walls_hold_the_agents_in_the_arena(agent, start, target):
     )
     positions = np.array(list(_drive(game, start, _towards(target), 150, agent)))
     extreme = np.max(np.abs(positions))
-    assert half - AGENT_RADIUS - 0.01 < extreme < half - 0.4 * AGENT_RADIUS
+    assert half - 2 * CONTACT_GAP < extreme < half
     assert np.all(np.abs(game.state()[:4]) <= 1.0)
 
 

@@ -46,7 +46,7 @@ def test_gymnasium_check_env(role, kwargs):
 
 
 def test_gymnasium_check_env_through_make_with_render():
-    single = gymnasium.make("corner_env/CornerTrackingEvader-v0", render_mode="rgb_array")
+    single = gymnasium.make("corner_env/CornerTrackingEvader-v1", render_mode="rgb_array")
     check_env(single.unwrapped)
     frame = single.reset(seed=0) and single.render()
     assert frame.shape == (640, 640, 3)
