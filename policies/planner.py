@@ -111,6 +111,7 @@ class _Reduced:
     rho0: np.ndarray
     psi0: np.ndarray
     goal: np.ndarray
+    edge: np.ndarray  # angle of the obstacle edge E2 (the component's other side), from bar0
     mirrored: np.ndarray
     in_star: np.ndarray
     hidden: np.ndarray
@@ -146,6 +147,7 @@ def _reduce(
         rho0=rho0,
         psi0=psi0,
         goal=-bar0,
+        edge=corner_angle - math.pi - bar0,
         mirrored=mirrored,
         in_star=in_star,
         hidden=hidden,
@@ -168,8 +170,13 @@ class _Contacts:
     wins: np.ndarray  # the contact leads to the corner
 
 
-def _contacts(rho0: np.ndarray, psi0: np.ndarray, theta: np.ndarray) -> _Contacts:
-    """The nearest point of bar(theta) that the pursuer's disc reaches at tau = sin(theta)."""
+def _contacts(rho0: np.ndarray, psi0: np.ndarray, edge: np.ndarray, theta: np.ndarray) -> _Contacts:
+    """The nearest point of bar(theta) that the pursuer's disc reaches at tau = sin(theta).
+
+    Contacts on a bar still turned behind the obstacle edge E2 (theta < edge) lie in the
+    obstacle: infeasible. Every other leg, and all that follows a contact, stays in the wedge
+    between E2 and S*'s far side, which is convex (PAPER-NOTES' component argument).
+    """
     fam = spiral_family()
     tau = np.sin(theta)
     d = theta - psi0
@@ -193,7 +200,7 @@ def _contacts(rho0: np.ndarray, psi0: np.ndarray, theta: np.ndarray) -> _Contact
         | (length <= 0.0)
         | (turn_rate(ex, ey, ux, uy) <= bar_rate(tau) + FEASIBILITY_TOL)
     )
-    feasible = reach & arrives & (margin >= -FEASIBILITY_TOL)
+    feasible = reach & arrives & (margin >= -FEASIBILITY_TOL) & (theta >= edge)
     usable = rho < np.cos(theta)
     sigma = np.where(usable, fam.label(theta, np.where(usable, rho, 0.0)), np.inf)
     ride = fam.value_at(theta, np.where(usable, sigma, 0.0))
@@ -228,23 +235,32 @@ class _Best:
     rides: np.ndarray  # the best path rides a spiral after the contact
 
 
-def _solve_universal(rho0: np.ndarray, psi0: np.ndarray) -> _Best:
-    """Step 3 of the module doc, for 1-D arrays of normalised starts."""
+def _solve_universal(rho0: np.ndarray, psi0: np.ndarray, edge: np.ndarray) -> _Best:
+    """Step 3 of the module doc, for 1-D arrays of normalised starts and their E2 angles."""
     grid = np.linspace(0.0, HALF_PI, N_CONTACTS)
     theta_up = _terminal_contact_angle(rho0, psi0)
-    # Two contacts beside the grid: the direct ST's termination, and the bar reaching the pursuer
-    # while it runs straight at the corner (always feasible: its polar angle stays psi0).
+    # Three contacts beside the grid: the direct ST's termination; the bar reaching the pursuer
+    # while it runs straight at the corner (always feasible: its polar angle stays psi0); and the
+    # first bar out of the obstacle, on E2, for a pursuer that the obstacle keeps from the bars
+    # before it (where a straight leg would have cut through the obstacle).
     own = np.minimum(psi0, HALF_PI)
+    first_free = np.clip(edge, 0.0, HALF_PI)
     thetas = np.concatenate(
-        [np.broadcast_to(grid, (rho0.size, grid.size)), theta_up[:, None], own[:, None]], 1
+        [
+            np.broadcast_to(grid, (rho0.size, grid.size)),
+            theta_up[:, None],
+            own[:, None],
+            first_free[:, None],
+        ],
+        1,
     )
-    c = _contacts(rho0[:, None], psi0[:, None], thetas)
+    c = _contacts(rho0[:, None], psi0[:, None], edge[:, None], thetas)
     theta, rho, value = c.theta, c.rho, c.value
     usable, wins = c.usable & c.feasible, c.wins.any(axis=1)
     rides = np.flatnonzero(usable.any(axis=1))
     if rides.size:
         r = _refine_spiral_contact(
-            rho0[rides], psi0[rides], thetas[rides], c.sigma[rides], usable[rides]
+            rho0[rides], psi0[rides], edge[rides], thetas[rides], c.sigma[rides], usable[rides]
         )
         extra = np.full((rho0.size, 1), -np.inf)
         extra[rides, 0] = r.value
@@ -273,7 +289,12 @@ def _solve_universal(rho0: np.ndarray, psi0: np.ndarray) -> _Best:
 
 
 def _refine_spiral_contact(
-    rho0: np.ndarray, psi0: np.ndarray, thetas: np.ndarray, sigma: np.ndarray, usable: np.ndarray
+    rho0: np.ndarray,
+    psi0: np.ndarray,
+    edge: np.ndarray,
+    thetas: np.ndarray,
+    sigma: np.ndarray,
+    usable: np.ndarray,
 ) -> _Contacts:
     """The contact on the innermost spiral reachable, refined between grid angles.
 
@@ -287,7 +308,7 @@ def _refine_spiral_contact(
     step = HALF_PI / (N_CONTACTS - 1)
     centre = thetas[np.arange(m.size), m]
     local = np.clip(centre[:, None] + step * np.linspace(-1.0, 1.0, N_LOCAL)[None, :], 0, HALF_PI)
-    cl = _contacts(rho0[:, None], psi0[:, None], local)
+    cl = _contacts(rho0[:, None], psi0[:, None], edge[:, None], local)
     s = np.where(cl.feasible & cl.usable, cl.sigma, np.inf)
     i = np.argmin(s, axis=1)
     pick = np.arange(rho0.size)
@@ -414,7 +435,7 @@ class _Decision:
     wins: np.ndarray
 
 
-def _decide(rho0: np.ndarray, psi0: np.ndarray, goal: np.ndarray) -> _Decision:
+def _decide(rho0: np.ndarray, psi0: np.ndarray, goal: np.ndarray, edge: np.ndarray) -> _Decision:
     """Steps 3 and 4 of the module doc for 1-D arrays of active (visible, outside S*) starts.
 
     A straight leg into S* is tried first: it decides most winning starts at once, and it also
@@ -430,7 +451,7 @@ def _decide(rho0: np.ndarray, psi0: np.ndarray, goal: np.ndarray) -> _Decision:
     rides = np.zeros(rho0.shape, dtype=bool)
     at_corner = np.zeros(rho0.shape, dtype=bool)
     if rest.size:
-        sub = _solve_universal(rho0[rest], psi0[rest])
+        sub = _solve_universal(rho0[rest], psi0[rest], edge[rest])
         value[rest], theta[rest], rho[rest] = sub.value, sub.theta, sub.rho
         rides[rest], at_corner[rest] = sub.rides, sub.wins_at_corner
         g = goal[rest]
@@ -458,7 +479,7 @@ def _value_batch(
     else:
         idx = np.flatnonzero(~red.in_star & ~red.hidden)
         if idx.size:
-            dec = _decide(red.rho0[idx], red.psi0[idx], red.goal[idx])
+            dec = _decide(red.rho0[idx], red.psi0[idx], red.goal[idx], red.edge[idx])
             value = dec.best.value
             times[idx] = np.where(dec.wins, np.inf, value * red.time_unit)
             terminal[idx] = np.where(dec.wins, "star", np.where(value >= 1.0, "corner", "bar"))
@@ -600,7 +621,7 @@ def plan_pursuit(
     if red.hidden[0]:
         return PursuitPlan("", (), 0.0, "hidden", start)
     rho0, psi0, goal = red.rho0, red.psi0, red.goal
-    dec = _decide(rho0, psi0, goal)
+    dec = _decide(rho0, psi0, goal, red.edge)
     frame = _Frame(
         bar0=float(red.bar0[0]),
         mirrored=bool(red.mirrored[0]),

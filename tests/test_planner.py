@@ -287,3 +287,27 @@ def test_pursuer_on_the_bar_starts_by_riding_it():
         assert plan.segments[0].kind == "C"
     beyond = plan_pursuit(polar(3.4, -60 + 1e-9), e)  # past the BUP: caught at once
     assert beyond.tracking_time == pytest.approx(0.0, abs=1e-6)
+
+
+def test_plans_stay_out_of_the_obstacle():
+    """The one-bar reduction ignores the obstacle; a start beside E2 (or, mirrored, E1) whose
+    first bars are still behind it once got a first leg through the obstacle, to a contact on a
+    bar inside it (the start below is one). Paths are sampled and tested against the wedge."""
+    regression = ((0.041746731878822774, -4.84765724321843), (1.953037784479059, 2.11067718312106))
+    rng = np.random.default_rng(8)
+    cases = [(math.pi / 2, *regression)]
+    while len(cases) < 150:
+        alpha = rng.uniform(0.4, 2.8)
+        edge = alpha - math.pi if rng.random() < 0.5 else math.pi  # E2 or E1
+        inward = 1.0 if edge < 0 else -1.0
+        p = polar(rng.uniform(1, 6), math.degrees(edge + inward * rng.uniform(1e-4, 0.1)))
+        e = polar(rng.uniform(1, 5), math.degrees(rng.uniform(alpha - math.pi, math.pi)))
+        cases.append((alpha, p, e))
+    entered = 0
+    for alpha, p, e in cases:
+        plan = plan_pursuit(p, e, corner_angle=alpha)
+        if not plan.segments:
+            continue
+        _, pos = plan.sample_many(0.01)
+        entered += bool(_in_wedge(pos, alpha).any())
+    assert entered == 0

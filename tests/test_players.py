@@ -10,8 +10,7 @@ import pytest
 
 os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
 
-from corner_env import AGENT_RADIUS, GameConfig, decode_observation, parallel_env
-from corner_env.geometry import distance_to_obstacle
+from corner_env import GameConfig, decode_observation, parallel_env
 from policies import (
     DominantPursuer,
     PlanAwareEvader,
@@ -38,14 +37,13 @@ def plan_for(p, e, config=CONFIG):
 
 
 def starts(
-    n: int, seed: int, terminal: str, config=CONFIG, attack_clear_of_obstacle: bool = False
+    n: int, seed: int, terminal: str, config=CONFIG, margin_steps: int = 0
 ) -> list[tuple[Point, Point]]:
     """Random visible starts whose plan ends as `terminal`, pursuer in either component.
 
-    With `attack_clear_of_obstacle`, only starts where the plan-aware evader's target (where the
-    final bar touches its reachable disc) lies farther than 3 agent radii from the obstacle: the
-    env's agents are discs of radius AGENT_RADIUS that cannot reach points closer to the obstacle
-    than that, while the planner treats them as points.
+    With `margin_steps`, only starts the evader still wins from that many steps of its travel
+    farther out on its ray: the others are ties that the env's discrete time may decide for the
+    pursuer (it reaches S* within a step of the evader's escape).
     """
     rng = np.random.default_rng(seed)
     lo = config.corner_angle - math.pi
@@ -60,12 +58,11 @@ def starts(
             parallel_env(corner_angle=config.corner_angle).reset(
                 options={"pursuer": p, "evader": e}
             )
-        except ValueError:  # a disc touching the obstacle, or an invisible pair
+        except ValueError:  # a start in the obstacle, or an invisible pair
             continue
-        if attack_clear_of_obstacle:
-            target = PlanAwareEvader(config).attack_point(np.array(p), np.array(e))
-            gap = distance_to_obstacle(target[0], target[1], config.corner_angle)
-            if gap <= 3 * AGENT_RADIUS:
+        if margin_steps:
+            back = 1.0 + margin_steps * config.evader_speed * config.dt / re
+            if math.isinf(plan_for(p, (e[0] * back, e[1] * back), config).tracking_time):
                 continue
         if plan.terminal == terminal and (terminal == "star" or plan.tracking_time > 0.3):
             out.append((p, e))
@@ -111,9 +108,12 @@ def test_open_loop_pursuer_keeps_sight_until_tf(terminal, game):
 
 
 @pytest.mark.parametrize("game", range(len(GAMES)))
-def test_plan_aware_evader_breaks_sight_right_after_tf(game):
+@pytest.mark.parametrize("terminal", ["bar", "corner"])
+def test_plan_aware_evader_breaks_sight_right_after_tf(terminal, game):
+    """The value is tight in the env: the agents are points, so the evader's best attack (at the
+    final bar's touching point, or round the corner) is open to it, anywhere."""
     config = GAMES[game]
-    for p0, e0 in starts(6, 3 + game, "bar", config, attack_clear_of_obstacle=True):
+    for p0, e0 in starts(6, 3 + game + len(terminal), terminal, config, margin_steps=2):
         plan = plan_for(p0, e0, config)
         outcome, t = play(DominantPursuer(config), PlanAwareEvader(config), p0, e0, config)
         assert outcome == "escaped"
