@@ -20,6 +20,7 @@ from training import evaluate, plots, self_play, train_evader, train_pursuer
 from training.common import (
     ModelPlayer,
     ValueShaping,
+    WinnableRule,
     WinnableStarts,
     draw_winnable_start,
     load_model,
@@ -186,7 +187,7 @@ def test_winnable_starts_are_won_by_the_evader_in_time() -> None:
     config = GameConfig()
     rng = np.random.default_rng(0)
     for _ in range(10):
-        p, e, t = draw_winnable_start(rng, config, ("bar",))
+        p, e, t = draw_winnable_start(rng, config, WinnableRule(("bar",)))
         value = tracking_time(p, e)
         assert float(value.tracking_time) == pytest.approx(t)
         assert 0.0 < t < config.horizon and value.terminal == "bar"
@@ -205,7 +206,7 @@ def test_value_shaping_telescopes_to_minus_the_starting_value() -> None:
     # the episode terminates: the evader's shaped return is its return plus V(start).
     config = GameConfig()
     base = SingleAgentEnv("evader", DominantPursuer(config), config=config)
-    env = ValueShaping(WinnableStarts(base, ("bar",)), "evader", gamma=1.0)
+    env = ValueShaping(WinnableStarts(base, WinnableRule(("bar",))), "evader", gamma=1.0)
     _, info = env.reset(seed=1)
     start = plan_pursuit(info["pursuer_position"], info["evader_position"]).tracking_time
     shaped = unshaped = 0.0
@@ -251,6 +252,7 @@ def test_plots_draw_learning_curves_and_trajectories(evader_run, tmp_path: Path)
         (train_evader, ["--resume", "nowhere.zip"], "no saved model at 'nowhere.zip'"),
         (train_evader, ["--gamma", "1.5"], "gamma must lie in (0, 1]"),
         (train_evader, ["--winnable-starts", "--winnable-terminals", "star"], "Invalid choice"),
+        (evaluate, ["--winnable-margin", "-1"], "winnable_margin must be a whole number of steps"),
         (train_pursuer, ["--evader", "analytic"], "evader must be one of"),
         (train_pursuer, ["--n-envs", "0"], "n_envs must be a whole number >= 1"),
         (train_pursuer, ["--experiment", "a b"], "experiment must be letters"),

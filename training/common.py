@@ -75,6 +75,8 @@ EVADER_SUITE: tuple[str, ...] = tuple(EVADER_SPECS)
 # vectorised over pursuer starts, so a batch costs little more than one start).
 START_BATCH = 64
 MAX_START_BATCHES = 1000  # batches tried before `WinnableStarts` gives up
+# Steps of the evader's travel by which a winnable start must be won (see `WinnableRule`).
+MARGIN_STEPS = 2
 
 
 def other_role(role: Role) -> Role:
@@ -114,16 +116,37 @@ class GameArgs(GameConfig):
     """With --winnable-starts, only starts whose optimal play ends this way: bar (the evader
     crosses the final bar, where t_f* is tight) or corner (it reaches the corner first)."""
 
+    winnable_margin: int = MARGIN_STEPS
+    """With --winnable-starts, only starts the evader still wins when it starts this many steps
+    of its own travel (evader_speed * dt each) farther from the corner: this drops the near-ties
+    that the game's discrete time decides either way (0 keeps them)."""
+
     def config(self) -> GameConfig:
         """The game's `GameConfig` (the fields were validated when these arguments were made)."""
-        self.start_terminals()
+        WinnableRule(self.winnable_terminals, self.winnable_margin)  # validates both
         return GameConfig(**{f.name: getattr(self, f.name) for f in fields(GameConfig)})
 
-    def start_terminals(self) -> tuple[Terminal, ...] | None:
-        """The terminals random starts are restricted to, or None for the env's own starts."""
+    def start_rule(self) -> WinnableRule | None:
+        """The rule random starts are drawn by, or None for the env's own starts."""
         if not self.winnable_starts:
             return None
-        return check_terminals(self.winnable_terminals)
+        return WinnableRule(self.winnable_terminals, self.winnable_margin)
+
+
+@dataclass(frozen=True)
+class WinnableRule:
+    """Which random starts count as ones the evader can win (see `draw_winnable_start`)."""
+
+    terminals: tuple[Terminal, ...] = WINNABLE_TERMINALS
+    """How the evader's optimal win ends: at the bar, or by the corner escape."""
+    margin_steps: int = MARGIN_STEPS
+    """Steps of the evader's travel it could lose at the start and still win."""
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "terminals", check_terminals(self.terminals))
+        steps = self.margin_steps
+        if isinstance(steps, bool) or not isinstance(steps, int) or steps < 0:
+            raise ValueError(f"winnable_margin must be a whole number of steps >= 0, got {steps!r}")
 
 
 # --------------------------------------------------------------------------------------------
@@ -284,18 +307,22 @@ class OpponentPool:
 
 
 def draw_winnable_start(
-    rng: np.random.Generator,
-    config: GameConfig,
-    terminals: Sequence[Terminal] = WINNABLE_TERMINALS,
+    rng: np.random.Generator, config: GameConfig, rule: WinnableRule | None = None
 ) -> tuple[tuple[float, float], tuple[float, float], float]:
     """A random (pursuer, evader, t_f*) with 0 < t_f* < horizon, the evader can win in time, and
-    the planner's terminal in `terminals`.
+    the planner's terminal in `rule.terminals`; and the evader still wins from `rule.margin_steps`
+    steps of its travel farther out along its ray from the corner.
+
+    Why the margin: the planner's game is played in continuous time, the env's in steps of dt.
+    Where the pursuer would reach S* (or the corner) within a step of the evader's escape, the
+    discrete game can go either way, and no evader's ratio T / t_f* would mean much there.
 
     Exact rejection sampling of the env's start distribution would plan one pair at a time (about
     2 ms each, 9 tries per accepted start); instead one evader start is paired with a batch of
     pursuer starts, planned at once, and one of the accepted pairs is returned at random. The
     planner's t_f* = 0 ("hidden") marks pairs out of sight, which the env would not draw either.
     """
+    rule = rule if rule is not None else WinnableRule()
     game = dict(
         corner_angle=config.corner_angle,
         pursuer_speed=config.pursuer_speed,
@@ -310,9 +337,12 @@ def draw_winnable_start(
         evader = (float(evaders[0, 0]), float(evaders[0, 1]))
         value = tracking_time(pursuers, evader, **game)
         t = value.tracking_time
-        ok = np.flatnonzero(
-            (t > 0.0) & (t < config.horizon) & np.isin(value.terminal, list(terminals))
-        )
+        accept = (t > 0.0) & (t < config.horizon) & np.isin(value.terminal, list(rule.terminals))
+        if rule.margin_steps and accept.any():
+            back = 1.0 + rule.margin_steps * config.evader_speed * config.dt / math.hypot(*evader)
+            farther = (evader[0] * back, evader[1] * back)
+            accept &= ~tracking_time(pursuers, farther, **game).pursuer_wins
+        ok = np.flatnonzero(accept)
         if ok.size:
             k = int(rng.choice(ok))
             return (float(pursuers[k, 0]), float(pursuers[k, 1])), evader, float(t[k])
@@ -326,11 +356,9 @@ class WinnableStarts(gymnasium.Wrapper):
     """Starts every episode from `draw_winnable_start`, drawn from the wrapper's own generator
     (seeded by `reset(seed=...)`); starts given in `reset(options=...)` are used as they are."""
 
-    def __init__(
-        self, env: SingleAgentEnv, terminals: Sequence[Terminal] = WINNABLE_TERMINALS
-    ) -> None:
+    def __init__(self, env: SingleAgentEnv, rule: WinnableRule | None = None) -> None:
         super().__init__(env)
-        self.terminals = check_terminals(terminals)
+        self.rule = rule if rule is not None else WinnableRule()
         self._rng = np.random.default_rng()
 
     def reset(
@@ -342,7 +370,7 @@ class WinnableStarts(gymnasium.Wrapper):
             return self.env.reset(seed=seed, options=options)
         while True:
             pursuer, evader, _ = draw_winnable_start(
-                self._rng, self.env.unwrapped.config, self.terminals
+                self._rng, self.env.unwrapped.config, self.rule
             )
             try:
                 return self.env.reset(
@@ -441,9 +469,9 @@ def make_env_factory(
         config = game.config()
         pool = OpponentPool(opponents, other_role(role), config, seed)
         env: gymnasium.Env = SingleAgentEnv(role, pool, config=config)
-        terminals = game.start_terminals()
-        if terminals is not None:
-            env = WinnableStarts(env, terminals)
+        rule = game.start_rule()
+        if rule is not None:
+            env = WinnableStarts(env, rule)
         if heading_actions:
             env = HeadingActions(env)
         env = Monitor(env)

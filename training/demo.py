@@ -186,7 +186,7 @@ def learned_evader(out: Path, steps: int, seed: int, episodes: int) -> None:
         "evader", ["analytic"], game, AlgoArgs(), run, experiment="demo_evader", args=run
     )
     config = game.config()
-    starts = draw_starts(config, episodes, seed + 1, game.start_terminals())
+    starts = draw_starts(config, episodes, seed + 1, game.start_rule())
     learned = str(result.model_path)
     report = evaluate("analytic", [learned, "plan_aware"], config, starts, seed=seed, record=True)
     print_report(report, per_episode=False)

@@ -53,7 +53,7 @@ from training.cli import fail, parse
 from training.common import (
     EVADER_SUITE,
     GameArgs,
-    Terminal,
+    WinnableRule,
     check_spec,
     draw_winnable_start,
     make_player,
@@ -83,16 +83,16 @@ def draw_starts(
     config: GameConfig,
     episodes: int,
     seed: int,
-    terminals: Sequence[Terminal] | None = None,
+    rule: WinnableRule | None = None,
 ) -> list[Start]:
-    """`episodes` seeded random starts: start k is the env's `reset(seed=seed + k)`, or, given
-    `terminals`, the k-th `draw_winnable_start(rng, config, terminals)` of a generator seeded
-    with `seed` (see `GameArgs.start_terminals`)."""
+    """`episodes` seeded random starts: start k is the env's `reset(seed=seed + k)`, or, given a
+    `rule`, the k-th `draw_winnable_start(rng, config, rule)` of a generator seeded with `seed`
+    (see `GameArgs.start_rule`)."""
     if episodes < 1:
         raise ValueError(f"episodes must be a whole number >= 1, got {episodes}")
-    if terminals is not None:
+    if rule is not None:
         rng = np.random.default_rng(seed)
-        return [draw_winnable_start(rng, config, terminals)[:2] for _ in range(episodes)]
+        return [draw_winnable_start(rng, config, rule)[:2] for _ in range(episodes)]
     game = raw_env(**asdict(config))
     starts = []
     for k in range(episodes):
@@ -358,7 +358,7 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
         starts = (
             read_starts(args.starts)
             if args.starts is not None
-            else draw_starts(config, args.episodes, args.seed, args.game.start_terminals())
+            else draw_starts(config, args.episodes, args.seed, args.game.start_rule())
         )
         report = evaluate(args.pursuer, args.evader, config, starts, seed=args.seed)
     except ValueError as err:

@@ -72,9 +72,7 @@ class RatioEvalCallback(BaseCallback):
         self.role = role
         self.opponents = tuple(opponents)
         self.config = game.config()
-        self.starts = draw_starts(
-            self.config, episodes, seed + EVAL_SEED_OFFSET, game.start_terminals()
-        )
+        self.starts = draw_starts(self.config, episodes, seed + EVAL_SEED_OFFSET, game.start_rule())
         self.eval_every = eval_every
         self.seed = seed
         self.csv_path = csv_path

@@ -181,7 +181,7 @@ class TrajectoryArgs:
 def trajectories(args: TrajectoryArgs) -> Path:
     """Play and draw the episodes `args` asks for."""
     config = args.game.config()
-    starts = draw_starts(config, args.episodes, args.seed, args.game.start_terminals())
+    starts = draw_starts(config, args.episodes, args.seed, args.game.start_rule())
     report = evaluate(args.pursuer, [args.evader], config, starts, seed=args.seed, record=True)
     game = dict(
         corner_angle=config.corner_angle,

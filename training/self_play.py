@@ -85,7 +85,7 @@ class SelfPlayArgs:
 
 def _round_eval(args: SelfPlayArgs, evader: Path, pursuer: Path, seed: int) -> dict[str, Any]:
     config = args.game.config()
-    starts = draw_starts(config, args.final_episodes, seed, args.game.start_terminals())
+    starts = draw_starts(config, args.final_episodes, seed, args.game.start_rule())
     vs_analytic = evaluate("analytic", [str(evader)], config, starts, seed=seed)
     suite = [*EVADER_SUITE, str(evader)]
     vs_suite = evaluate(str(pursuer), suite, config, starts, seed=seed)
