@@ -39,7 +39,11 @@ Where the paper is silent or wrong, and what is done here (each is tested):
     straight to S*;
   * the evader at the corner (R_e = 0): t_f* = 0 unless the pursuer is in S*; the pursuer at the
     corner counts as in S* (one step takes it there);
-  * an evader that the pursuer does not see at the start: t_f* = 0, terminal "hidden".
+  * an evader that the pursuer does not see at the start: t_f* = 0, terminal "hidden";
+  * the obstacle itself, which the one-bar reduction forgets: while the bar is still turned
+    behind the edge E2 (inside the obstacle) a contact on it would lie in the obstacle, so the
+    first contact is sought only on bars at or past E2's angle. From a start beside E2 an
+    unrestricted search could take a first leg through the obstacle.
 """
 
 from __future__ import annotations
@@ -66,8 +70,8 @@ from policies.spirals import (
 N_CONTACTS = 65
 N_LOCAL = 33  # points of the local refinement grid around the best contact
 # Radii (fractions of the leg's start radius) of targets on S*'s boundary tried by straight legs.
-# Tried in this order after the nearest point; the corner last, since disc-shaped agents in the
-# environment cannot pass it closely.
+# Tried in this order after the nearest point; the corner last: a path that grazes it is fragile
+# in the environment's discrete steps.
 STAR_TARGETS = np.array([1.0, 0.85, 0.7, 1.2, 0.5, 0.3, 0.15, 0.05, 1e-3])
 # Every N-th stored spiral point is tried as the start of a straight leg into S*.
 STAR_LEG_STRIDE = 8
@@ -759,7 +763,7 @@ def _entry(frame: _Frame, point: tuple[float, float], t0: float, goal: float) ->
     """STAR_ENTRY_TIME seconds along the bisector of S* from a point of its boundary.
 
     Continuing the last leg instead could leave a narrow S* again at once (or graze the corner),
-    and a disc-shaped agent could then skip S* between two simulation steps.
+    and the environment's agent could then skip S* between two of its steps.
     """
     heading = goal + 0.5 * frame.corner_angle  # S* spans [goal, goal + corner_angle] here
     return StraightSegment(t0, STAR_ENTRY_TIME, point, frame.velocity(heading))
