@@ -10,6 +10,7 @@ import sys
 import time
 from pathlib import Path
 
+import gymnasium
 import numpy as np
 import pytest
 import torch
@@ -52,7 +53,9 @@ def evader_run(tmp_path_factory: pytest.TempPathFactory):
 @pytest.fixture(scope="module")
 def pursuer_run(tmp_path_factory: pytest.TempPathFactory):
     tmp = tmp_path_factory.mktemp("pursuer")
-    return train_pursuer.main(tiny(tmp, 256, "--evader", "plan_aware", "random"))
+    return train_pursuer.main(
+        tiny(tmp, 256, "--evader", "plan_aware", "random", "--corner-features")
+    )
 
 
 def test_evader_run_folder_holds_config_logs_checkpoints_and_model(evader_run) -> None:
@@ -321,3 +324,29 @@ def test_demo_trains_an_evader_and_writes_its_figures(tmp_path: Path) -> None:
     assert report["pursuer"] == "analytic" and len(report["evaders"]) == 2
     (model,) = tmp_path.glob("runs/demo_evader__0__*/model.zip")
     assert load_model(model).num_timesteps >= 1024
+
+
+def test_corner_features_are_the_positions_in_polar_form(pursuer_run) -> None:
+    import torch
+
+    from training.features import CornerFeatures
+
+    rng = np.random.default_rng(0)
+    obs = rng.uniform(-1, 1, (50, 10)).astype(np.float32)
+    obs[0, 2:4] = 0.0  # an evader on the corner: no direction
+    space = gymnasium.spaces.Box(-1.0, 1.0, (10,), dtype=np.float32)
+    features = CornerFeatures(space)(torch.as_tensor(obs)).numpy()
+    assert features.shape == (50, 22)
+    np.testing.assert_array_equal(features[:, :10], obs)
+    for k in range(4):
+        x, y = obs[:, 2 * k].astype(float), obs[:, 2 * k + 1].astype(float)
+        r = np.hypot(x, y)
+        cos, sin, dist = features[:, 10 + 3 * k : 13 + 3 * k].T
+        np.testing.assert_allclose(dist, r, rtol=1e-6)
+        ok = r > 0
+        np.testing.assert_allclose(cos[ok], np.cos(np.arctan2(y, x))[ok], atol=1e-6)
+        np.testing.assert_allclose(sin[ok], np.sin(np.arctan2(y, x))[ok], atol=1e-6)
+    assert features[0, 13] == features[0, 14] == 0.0
+    # The saved pursuer carries the extractor and gives it the raw observation.
+    model = load_model(pursuer_run.model_path)
+    assert isinstance(model.policy.features_extractor, CornerFeatures)

@@ -588,6 +588,9 @@ class AlgoArgs:
     """PPO: entropy bonus weight."""
     net_arch: tuple[int, ...] = (64, 64)
     """Hidden layer widths of the policy and value networks."""
+    corner_features: bool = False
+    """Feed the networks each position's direction and distance from the corner besides the
+    raw observation (`training.features.CornerFeatures`)."""
     buffer_size: int = 200_000
     """SAC: replay buffer capacity, transitions."""
     learning_starts: int = 1000
@@ -610,6 +613,15 @@ class AlgoArgs:
         if not self.net_arch or min(self.net_arch) < 1:
             raise ValueError(f"net_arch must be layer widths >= 1, got {self.net_arch}")
 
+    def policy_kwargs(self) -> dict[str, Any]:
+        """The network's shape for SB3's `policy_kwargs`."""
+        kwargs: dict[str, Any] = dict(net_arch=list(self.net_arch))
+        if self.corner_features:
+            from training.features import CornerFeatures
+
+            kwargs["features_extractor_class"] = CornerFeatures
+        return kwargs
+
     def build(self, env: Any, seed: int, tensorboard_log: str | None) -> Any:
         """A new model of this algorithm on `env`, on the CPU."""
         cls = algorithm_class(self.algorithm)
@@ -617,7 +629,7 @@ class AlgoArgs:
             learning_rate=self.learning_rate,
             gamma=self.gamma,
             batch_size=self.batch_size,
-            policy_kwargs=dict(net_arch=list(self.net_arch)),
+            policy_kwargs=self.policy_kwargs(),
             seed=seed,
             device="cpu",
             tensorboard_log=tensorboard_log,
