@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 import torch
 
-from corner_env import GameConfig, SingleAgentEnv
+from corner_env import GameConfig, SingleAgentEnv, raw_env
 from policies import DominantPursuer, plan_pursuit, tracking_time
 from training import evaluate, plots, self_play, train_evader, train_pursuer
 from training.common import (
@@ -25,8 +25,10 @@ from training.common import (
     WinnableStarts,
     draw_winnable_start,
     load_model,
+    make_player,
     new_run_dir,
 )
+from training.evaluate import play_episode
 from training.loop import checkpoint_step
 
 REPO = Path(__file__).resolve().parents[1]
@@ -54,7 +56,7 @@ def evader_run(tmp_path_factory: pytest.TempPathFactory):
 def pursuer_run(tmp_path_factory: pytest.TempPathFactory):
     tmp = tmp_path_factory.mktemp("pursuer")
     return train_pursuer.main(
-        tiny(tmp, 256, "--evader", "plan_aware", "random", "--corner-features")
+        tiny(tmp, 256, "--evader", "plan_aware", "random", "--corner-features", "--canonical-frame")
     )
 
 
@@ -74,7 +76,12 @@ def test_evader_run_folder_holds_config_logs_checkpoints_and_model(evader_run) -
     assert rows[0].startswith("timesteps,mean_ratio,median_ratio,min_ratio")
     assert [r.split(",")[0] for r in rows[1:]] == ["512"]
     model = load_model(evader_run.model_path)
-    assert model.corner_tracking == {"role": "evader", "algorithm": "ppo", "heading_actions": True}
+    assert model.corner_tracking == {
+        "role": "evader",
+        "algorithm": "ppo",
+        "heading_actions": True,
+        "canonical_frame": False,
+    }
 
 
 def test_saved_models_play_in_the_evaluation(evader_run, pursuer_run, tmp_path: Path) -> None:
@@ -350,3 +357,24 @@ def test_corner_features_are_the_positions_in_polar_form(pursuer_run) -> None:
     # The saved pursuer carries the extractor and gives it the raw observation.
     model = load_model(pursuer_run.model_path)
     assert isinstance(model.policy.features_extractor, CornerFeatures)
+
+
+def test_canonical_frame_players_act_as_mirror_images(pursuer_run) -> None:
+    """A model trained in the canonical frame plays a start and its mirror image (across S*'s
+    bisector) as mirror images of each other: it sees the same game both times."""
+    from corner_env.geometry import reflect_across_bisector
+
+    config = GameConfig(corner_angle=1.2)
+    player = make_player(str(pursuer_run.model_path), "pursuer", config)
+    evader = make_player("corner_rush", "evader", config)
+    game = raw_env(corner_angle=1.2)
+
+    def trajectory(p, e):
+        return np.array(play_episode(game, player, evader, (p, e), record=True).trajectory)
+
+    p, e = (2.0, -3.0), (-0.5, 2.5)
+    mp, me = (tuple(reflect_across_bisector(x, 1.2)) for x in (p, e))
+    ours, mirrored = trajectory(p, e), trajectory(mp, me)
+    assert len(ours) > 5 and len(ours) == len(mirrored)
+    back = reflect_across_bisector(mirrored.reshape(-1, 2, 2), 1.2).reshape(-1, 4)
+    np.testing.assert_allclose(back, ours, atol=1e-3)

@@ -42,6 +42,7 @@ from corner_env import (
     StarSeekingPursuer,
     draw_positions,
 )
+from corner_env.geometry import polar_angle, reflect_across_bisector
 from policies import (
     DominantPursuer,
     PlanAwareEvader,
@@ -203,19 +204,50 @@ def as_heading(action: ArrayLike) -> np.ndarray:
     return a / n if n > 0.0 else a
 
 
-class PolicyPlayer:
-    """A live SB3 model as a player: `act(observation)` is its deterministic action."""
+def to_canonical(observation: ArrayLike, corner_angle: float) -> tuple[np.ndarray, bool]:
+    """The observation in the canonical frame, and whether it had to be reflected for that.
 
-    def __init__(self, model: Any, heading_actions: bool = False) -> None:
+    The planner's reduction (`policies.planner`, step 1): a game whose pursuer is in the upper
+    component of free space (polar angle > corner_angle) is the mirror image, across S*'s
+    bisector, of one whose pursuer is in the lower component. Its four positions are reflected;
+    the time and the line of sight stay. Reflect the action chosen there back with
+    `reflect_across_bisector` (a reflection is its own inverse).
+    """
+    obs = np.asarray(observation, dtype=np.float32)
+    if float(polar_angle(obs[0], obs[1], corner_angle)) <= corner_angle:
+        return obs, False
+    mirrored = obs.copy()
+    mirrored[:8] = reflect_across_bisector(obs[:8].reshape(4, 2), corner_angle).reshape(8)
+    return mirrored, True
+
+
+class PolicyPlayer:
+    """A live SB3 model as a player: `act(observation)` is its deterministic action.
+
+    `corner_angle` given: the model was trained in the canonical frame (`CanonicalFrame`), so
+    the observation is brought there first and the action reflected back.
+    """
+
+    def __init__(
+        self, model: Any, heading_actions: bool = False, corner_angle: float | None = None
+    ) -> None:
         self._model = model
         self._heading = heading_actions
+        self._corner_angle = corner_angle
 
     def reset(self) -> None:
         """Nothing to forget: the policy is a function of the observation."""
 
     def act(self, observation: ArrayLike) -> np.ndarray:
-        action, _ = self._model.predict(np.asarray(observation, np.float32), deterministic=True)
-        return as_heading(action) if self._heading else np.asarray(action, np.float32)
+        observation = np.asarray(observation, np.float32)
+        mirrored = False
+        if self._corner_angle is not None:
+            observation, mirrored = to_canonical(observation, self._corner_angle)
+        action, _ = self._model.predict(observation, deterministic=True)
+        action = as_heading(action) if self._heading else np.asarray(action, np.float32)
+        if mirrored:
+            action = reflect_across_bisector(action, self._corner_angle).astype(np.float32)
+        return action
 
     def __call__(self, observation: ArrayLike) -> np.ndarray:
         return self.act(observation)
@@ -227,10 +259,13 @@ class ModelPlayer(PolicyPlayer):
     The model loads on first use, so that a player handed to a subprocess env is pickled as a path.
     """
 
-    def __init__(self, path: str | Path, role: Role | None = None) -> None:
+    def __init__(
+        self, path: str | Path, role: Role | None = None, corner_angle: float | None = None
+    ) -> None:
         self.path = Path(path)
         model_algorithm(self.path)  # fail now, not in a subprocess, when the file is no model
         self.role = role
+        self.game_corner_angle = corner_angle
         super().__init__(None)
 
     def _load(self) -> None:
@@ -242,6 +277,12 @@ class ModelPlayer(PolicyPlayer):
                 f"{str(self.path)!r} was trained as the {saved_role}, not as the {self.role}"
             )
         self._heading = bool(meta.get("heading_actions", False))
+        if meta.get("canonical_frame", False):
+            if self.game_corner_angle is None:
+                raise ValueError(
+                    f"{str(self.path)!r} plays in the canonical frame: give the game's corner_angle"
+                )
+            self._corner_angle = self.game_corner_angle
 
     def act(self, observation: ArrayLike) -> np.ndarray:
         if self._model is None:
@@ -275,7 +316,7 @@ def make_player(spec: str, role: Role, config: GameConfig, seed: int = 0) -> Any
     """The player named by `spec` (see the module docstring) playing `role` in `config`'s game."""
     check_spec(spec, role)
     if is_model_spec(spec):
-        return ModelPlayer(spec, role)
+        return ModelPlayer(spec, role, config.corner_angle)
     names = PURSUER_SPECS if role == "pursuer" else EVADER_SPECS
     return names[spec](config, seed)
 
@@ -393,6 +434,37 @@ class HeadingActions(gymnasium.ActionWrapper):
         return as_heading(action)
 
 
+class CanonicalFrame(gymnasium.Wrapper):
+    """The learner plays every game in the canonical frame (`to_canonical`): where the pursuer is
+    in the upper component the learner sees the reflected game and its action is reflected back.
+
+    One policy then covers both mirror-image halves of the starts, as the planner does, instead
+    of learning each half on its own (a PPO pursuer without this failed mostly on upper starts).
+    Reflected positions can leave the observation's box of half-width 1 (the box is not symmetric
+    about a bisector other than pi/4's), so its position bounds widen to sqrt(2).
+    """
+
+    def __init__(self, env: gymnasium.Env) -> None:
+        super().__init__(env)
+        self.corner_angle = env.unwrapped.config.corner_angle
+        low, high = env.observation_space.low.copy(), env.observation_space.high.copy()
+        low[:8], high[:8] = -math.sqrt(2.0), math.sqrt(2.0)
+        self.observation_space = gymnasium.spaces.Box(low, high, dtype=np.float32)
+        self._mirrored = False
+
+    def reset(self, **kwargs: Any) -> tuple[np.ndarray, dict[str, Any]]:
+        observation, info = self.env.reset(**kwargs)
+        observation, self._mirrored = to_canonical(observation, self.corner_angle)
+        return observation, info
+
+    def step(self, action: ArrayLike) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        if self._mirrored:
+            action = reflect_across_bisector(action, self.corner_angle).astype(np.float32)
+        observation, reward, terminated, truncated, info = self.env.step(action)
+        observation, self._mirrored = to_canonical(observation, self.corner_angle)
+        return observation, reward, terminated, truncated, info
+
+
 class ValueShaping(gymnasium.Wrapper):
     """Potential-based reward shaping (Ng, Harada & Russell, 1999) with the game's value.
 
@@ -450,6 +522,7 @@ def make_env_factory(
     seed: int,
     *,
     heading_actions: bool,
+    canonical_frame: bool = False,
     shaping_gamma: float | None = None,
 ) -> Callable[[], gymnasium.Env]:
     """A picklable factory of one monitored training env (rank given by `seed`); with
@@ -472,6 +545,8 @@ def make_env_factory(
         rule = game.start_rule()
         if rule is not None:
             env = WinnableStarts(env, rule)
+        if canonical_frame:
+            env = CanonicalFrame(env)
         if heading_actions:
             env = HeadingActions(env)
         env = Monitor(env)
@@ -491,6 +566,7 @@ def make_vec_env(
     seed: int,
     vec_env: VecEnvKind = "dummy",
     heading_actions: bool = False,
+    canonical_frame: bool = False,
     shaping_gamma: float | None = None,
 ) -> Any:
     """`n_envs` copies of the single-agent game for `role`, seeded seed, seed + 1, ...
@@ -509,6 +585,7 @@ def make_vec_env(
             game,
             seed + rank,
             heading_actions=heading_actions,
+            canonical_frame=canonical_frame,
             shaping_gamma=shaping_gamma,
         )
         for rank in range(n_envs)
@@ -685,6 +762,9 @@ class RunArgs:
     """Threads torch may use (small networks on 2 cores train fastest with one)."""
     heading_actions: bool = False
     """Actions are headings at top speed (`HeadingActions`); saved with the model."""
+    canonical_frame: bool = False
+    """The learner plays every game mirrored so that the pursuer is below the corner
+    (`CanonicalFrame`, the planner's reduction); saved with the model."""
     value_shaping: bool = False
     """Add potential-based shaping with the game's value to the rewards (`ValueShaping`)."""
 

@@ -67,6 +67,7 @@ class RatioEvalCallback(BaseCallback):
         seed: int,
         csv_path: Path,
         heading_actions: bool,
+        canonical_frame: bool = False,
     ) -> None:
         super().__init__()
         self.role = role
@@ -77,6 +78,7 @@ class RatioEvalCallback(BaseCallback):
         self.seed = seed
         self.csv_path = csv_path
         self.heading_actions = heading_actions
+        self.canonical_frame = canonical_frame
         self._last = -1
         self._started = time.monotonic()
         self.history: list[dict[str, Any]] = []
@@ -99,7 +101,8 @@ class RatioEvalCallback(BaseCallback):
 
     def run_eval(self) -> dict[str, Any]:
         """Evaluate now, log and return the figures."""
-        learner = PolicyPlayer(self.model, self.heading_actions)
+        angle = self.config.corner_angle if self.canonical_frame else None
+        learner = PolicyPlayer(self.model, self.heading_actions, angle)
         if self.role == "pursuer":
             report = evaluate(
                 "learner",
@@ -199,6 +202,7 @@ def train(
         seed=run.seed,
         vec_env=run.vec_env,
         heading_actions=run.heading_actions,
+        canonical_frame=run.canonical_frame,
         shaping_gamma=algo.gamma if run.value_shaping else None,
     )
     try:
@@ -212,6 +216,7 @@ def train(
             "role": role,
             "algorithm": "sac" if type(model).__name__ == "SAC" else "ppo",
             "heading_actions": run.heading_actions,
+            "canonical_frame": run.canonical_frame,
         }
         remaining = run.total_timesteps - model.num_timesteps  # > 0: RunArgs.validate
         prefix = model.corner_tracking["algorithm"]
@@ -235,6 +240,7 @@ def train(
                 seed=run.seed,
                 csv_path=run_dir / "eval.csv",
                 heading_actions=run.heading_actions,
+                canonical_frame=run.canonical_frame,
             )
             callbacks.append(evaluator)
         try:
