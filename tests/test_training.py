@@ -104,8 +104,11 @@ def test_saved_models_play_in_the_evaluation(evader_run, pursuer_run, tmp_path: 
 
 def test_sac_pursuer_trains_and_is_loadable(tmp_path: Path) -> None:
     result = train_pursuer.main(
-        tiny(tmp_path, 300, "--algorithm", "sac", "--learning-starts", "100", "--eval-every", "0")
-    )
+        tiny(
+            tmp_path, 300, "--algorithm", "sac", "--learning-starts", "100", "--eval-every", "0",
+            "--no-corner-features",
+        )
+    )  # fmt: skip
     assert result.timesteps >= 300
     assert load_model(result.model_path).corner_tracking["algorithm"] == "sac"
     assert list((result.run_dir / "checkpoints").glob("sac_replay_buffer_*_steps.pkl"))

@@ -665,9 +665,10 @@ class AlgoArgs:
     """PPO: entropy bonus weight."""
     net_arch: tuple[int, ...] = (64, 64)
     """Hidden layer widths of the policy and value networks."""
-    corner_features: bool = False
+    corner_features: bool = True
     """Feed the networks each position's direction and distance from the corner besides the
-    raw observation (`training.features.CornerFeatures`)."""
+    raw observation (`training.features.CornerFeatures`; measured: a PPO evader with them is
+    better after 0.7 M steps than one without after 2 M)."""
     buffer_size: int = 200_000
     """SAC: replay buffer capacity, transitions."""
     learning_starts: int = 1000

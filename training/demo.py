@@ -10,7 +10,7 @@ Against the open-loop dominant pursuer no evader can break sight before t_f*, so
 least 1 up to a step of discretisation, and the plan-aware evader's ratio shows how tight t_f* is.
 
 Then it trains a small PPO evader against the open-loop pursuer (`--train-steps`, 0 to skip) on
-starts the evader wins by crossing the final bar (where t_f* is tight), evaluates it against the
+starts the evader can win (`--winnable-starts` of the training scripts), evaluates it against the
 plan-aware evader on fresh starts of that kind, and adds `learned_evader.json` (the evaluation of
 `training.evaluate`), `learning_curve.png` (its ratio to t_f* over training) and
 `learned_trajectories.png` (its episodes over the partition map); the run folder is `runs/`.
@@ -169,7 +169,7 @@ def learned_evader(out: Path, steps: int, seed: int, episodes: int) -> None:
     from training.loop import train
     from training.plots import plot_curves, plot_trajectories
 
-    game = GameArgs(winnable_starts=True, winnable_terminals=("bar",))
+    game = GameArgs(winnable_starts=True)
     run = RunArgs(
         total_timesteps=steps,
         seed=seed,

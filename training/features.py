@@ -5,8 +5,8 @@ Cartesian coordinates divided by the arena's half-width, so the ones that matter
 are small numbers. What the optimal players do is simple in polar terms about the corner: the
 evader runs straight at the corner (heading -e / |e|) or at the touching point of the last bar
 (its start's polar angle plus asin(v_e t_f* / R_e)); the pursuer keeps its polar angle ahead of a
-rotating bar. An MLP on the raw numbers has to build these directions out of small inputs and
-aims 10 to 25 degrees off after 1.3 M PPO steps (measured on the evader). This extractor hands the
+rotating bar. An MLP on the raw numbers has to build these directions out of small inputs: a PPO
+evader still aimed 10 to 25 degrees off the corner after 1.3 M steps. This extractor hands the
 network each position's unit direction from the corner and its distance as well, computed inside
 the policy, so the env's observation and every player stay as they are. It holds no parameters;
 a saved model carries it by name (SB3 pickles the class), so loading one needs only this module.
