@@ -55,7 +55,13 @@ class SelfPlayArgs:
     """Scripted evaders always in the pursuer's pool (empty: none)."""
     final_episodes: int = 50
     """Starts of each round's closing evaluation (rounds.json)."""
-    run: Annotated[RunArgs, tyro.conf.OmitArgPrefixes] = field(default_factory=RunArgs)
+    run: Annotated[RunArgs, tyro.conf.OmitArgPrefixes] = field(
+        default_factory=lambda: RunArgs(
+            heading_actions=True, value_shaping=True, canonical_frame=True
+        )
+    )
+    """The pursuer's run options (`train_pursuer`'s defaults); the evader's rounds take them too,
+    but for --evader-heading-actions and --evader-value-shaping."""
     algo: Annotated[AlgoArgs, tyro.conf.OmitArgPrefixes] = field(default_factory=AlgoArgs)
     game: Annotated[GameArgs, tyro.conf.OmitArgPrefixes] = field(default_factory=GameArgs)
     evader_heading_actions: bool = True

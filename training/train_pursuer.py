@@ -6,6 +6,11 @@ The pursuer's reward is its tracking time (and the rest of the horizon on enteri
 episode draws one evader of the pool. The evaluation plays the learner against every evader of
 `--eval-evader` from fixed starts and logs the worst ratio to t_f* per start
 (`eval/tracking_ratio_min`): the analytic pursuer's is >= 1, see `training.evaluate`.
+
+By default the pursuer picks a heading at top speed, plays every game in the canonical frame (its
+mirror image when it starts above the corner, `CanonicalFrame`) and gets its reward shaped by the
+game's value, the tracking time it can still guarantee (`ValueShaping`): the setup of the
+README's measured pursuer; `--no-heading-actions` and the like switch them off.
 """
 
 from __future__ import annotations
@@ -30,7 +35,11 @@ class TrainPursuerArgs:
     evader models (.zip)."""
     eval_evader: tuple[str, ...] = EVADER_SUITE
     """Evaders the periodic evaluation plays; its ratios are the worst over them per start."""
-    run: Annotated[RunArgs, tyro.conf.OmitArgPrefixes] = field(default_factory=RunArgs)
+    run: Annotated[RunArgs, tyro.conf.OmitArgPrefixes] = field(
+        default_factory=lambda: RunArgs(
+            heading_actions=True, value_shaping=True, canonical_frame=True
+        )
+    )
     algo: Annotated[AlgoArgs, tyro.conf.OmitArgPrefixes] = field(default_factory=AlgoArgs)
     game: Annotated[GameArgs, tyro.conf.OmitArgPrefixes] = field(default_factory=GameArgs)
 
