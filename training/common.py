@@ -743,8 +743,9 @@ class RunArgs:
     """Parallel copies of the game (4 trained faster than 2 on 2 cores: the network acts on
     all copies in one batch; benchmarks/bench_training.py)."""
     vec_env: VecEnvKind = "dummy"
-    """dummy (one process) or subproc (a process per env); dummy measured faster on 2 cores
-    (benchmarks/bench_training.py)."""
+    """dummy (one process) or subproc (a process per env). PPO steps/s on 2 cores, 4 envs
+    (benchmarks/bench_training.py): dummy 2969 vs subproc 1792 unshaped, 944 vs 1052 with value
+    shaping (one plan per step), so dummy unless the env's own work dominates."""
     runs_dir: Path = Path("runs")
     """Folder under which each run gets its own folder."""
     experiment: str = ""
