@@ -36,8 +36,8 @@ from policies import (
 )
 from policies.partition import compute_partition, draw_partition
 
-# Steps of the demo's evader training: the whole demo then takes 4.5 minutes on 2 cores
-# (measured; 3.6 with 150_000, 9 with 500_000), inside the ten the README promises.
+# Steps of the demo's evader training: `make demo` from a fresh clone then takes 6.6 minutes on
+# 2 cores, install included (measured; the training itself 5.4), inside the ten the README promises.
 DEMO_TRAIN_STEPS = 300_000
 DEMO_EVAL_EPISODES = 50  # starts the learned evader is evaluated on
 
