@@ -156,7 +156,7 @@ _ANY_SHAPE = pymunk.ShapeFilter()  # motion queries see every shape: the obstacl
 MAX_START_DRAWS = 10_000  # random start candidates tried before giving up
 
 WINDOW_SIZE = 640  # pixels, square render
-DRAWN_AGENT_RADIUS = 6  # pixels; agents are drawn larger than AGENT_RADIUS to stay visible
+DRAWN_AGENT_RADIUS = 6  # pixels; the agents are points, drawn as dots this size
 
 OUTCOME_ESCAPED = "escaped"
 OUTCOME_PURSUER_IN_STAR = "pursuer_in_star"
