@@ -79,11 +79,10 @@ class CornerRushEvader:
     pursuer reaches S*, then move along the hidden edge. The hidden edge is E1 while the pursuer is
     on E2's side of S*'s bisector, E2 otherwise. The rule needs no memory: within EDGE_OFFSET of the
     hidden edge's line (on either side of it), on the edge's side of the corner, run along it,
-    away from the corner;
-    anywhere else run straight for the point EDGE_OFFSET off the corner on the edge's free side,
-    landing on it exactly. The straight line stays in free space: the line from a point of free
-    space to the corner does (the obstacle is a convex cone at the corner), and this one ends
-    next to it, on the free side.
+    away from the corner; anywhere else run straight for the point EDGE_OFFSET off the corner on
+    the edge's free side, landing on it exactly. The straight line stays in free space: the line
+    from a point of free space to the corner does (the obstacle is a convex cone at the corner),
+    and this one ends next to it, on the free side.
     """
 
     def __init__(self, config: GameConfig | None = None) -> None:

@@ -203,7 +203,6 @@ class PlanAwareEvader(_Player):
         if self._target is None or key != self._key:
             self._target = self.attack_point(seen.pursuer_start, seen.evader_start)
             self._key = key
-        heading = self._target - seen.evader_start
         if not self._target.any():  # the corner: run in, then along the edge the pursuer cannot see
             return self._corner.act(observation)
-        return _unit(heading)
+        return _unit(self._target - seen.evader_start)

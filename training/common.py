@@ -224,16 +224,32 @@ def to_canonical(observation: ArrayLike, corner_angle: float) -> tuple[np.ndarra
 class PolicyPlayer:
     """A live SB3 model as a player: `act(observation)` is its deterministic action.
 
-    `corner_angle` given: the model was trained in the canonical frame (`CanonicalFrame`), so
-    the observation is brought there first and the action reflected back.
+    How the model acts is read from its `corner_tracking` attribute (set by `training.loop` and
+    saved with it): heading actions are scaled to top speed, and a model trained in the canonical
+    frame (`CanonicalFrame`) gets the observation brought there and its action reflected back,
+    which needs the game's `corner_angle`.
     """
 
-    def __init__(
-        self, model: Any, heading_actions: bool = False, corner_angle: float | None = None
-    ) -> None:
-        self._model = model
-        self._heading = heading_actions
+    def __init__(self, model: Any, corner_angle: float | None = None) -> None:
         self._corner_angle = corner_angle
+        self._model = None
+        self._heading = self._canonical = False
+        if model is not None:
+            self._adopt(model)
+
+    def _adopt(self, model: Any) -> None:
+        meta = getattr(model, "corner_tracking", None) or {}
+        canonical = bool(meta.get("canonical_frame", False))
+        if canonical and self._corner_angle is None:
+            raise ValueError(
+                f"{self._name()} plays in the canonical frame: give the game's corner_angle"
+            )
+        self._model = model
+        self._heading = bool(meta.get("heading_actions", False))
+        self._canonical = canonical
+
+    def _name(self) -> str:
+        return "the model"
 
     def reset(self) -> None:
         """Nothing to forget: the policy is a function of the observation."""
@@ -241,7 +257,7 @@ class PolicyPlayer:
     def act(self, observation: ArrayLike) -> np.ndarray:
         observation = np.asarray(observation, np.float32)
         mirrored = False
-        if self._corner_angle is not None:
+        if self._canonical:
             observation, mirrored = to_canonical(observation, self._corner_angle)
         action, _ = self._model.predict(observation, deterministic=True)
         action = as_heading(action) if self._heading else np.asarray(action, np.float32)
@@ -265,24 +281,20 @@ class ModelPlayer(PolicyPlayer):
         self.path = Path(path)
         model_algorithm(self.path)  # fail now, not in a subprocess, when the file is no model
         self.role = role
-        self.game_corner_angle = corner_angle
-        super().__init__(None)
+        super().__init__(None, corner_angle)
 
     def _load(self) -> None:
-        self._model = load_model(self.path)
-        meta = getattr(self._model, "corner_tracking", {}) or {}
+        model = load_model(self.path)
+        meta = getattr(model, "corner_tracking", {}) or {}
         saved_role = meta.get("role")
         if self.role is not None and saved_role is not None and saved_role != self.role:
             raise ValueError(
                 f"{str(self.path)!r} was trained as the {saved_role}, not as the {self.role}"
             )
-        self._heading = bool(meta.get("heading_actions", False))
-        if meta.get("canonical_frame", False):
-            if self.game_corner_angle is None:
-                raise ValueError(
-                    f"{str(self.path)!r} plays in the canonical frame: give the game's corner_angle"
-                )
-            self._corner_angle = self.game_corner_angle
+        self._adopt(model)
+
+    def _name(self) -> str:
+        return repr(str(self.path))
 
     def act(self, observation: ArrayLike) -> np.ndarray:
         if self._model is None:
@@ -798,3 +810,9 @@ class RunArgs:
                 )
         if self.experiment:
             check_experiment(self.experiment)
+
+
+def pursuer_run_args() -> RunArgs:
+    """A pursuer's default run options (`train_pursuer`, `self_play`): heading actions, the
+    canonical frame and value shaping, the setup of the README's measured pursuer."""
+    return RunArgs(heading_actions=True, value_shaping=True, canonical_frame=True)

@@ -66,8 +66,6 @@ class RatioEvalCallback(BaseCallback):
         episodes: int,
         seed: int,
         csv_path: Path,
-        heading_actions: bool,
-        canonical_frame: bool = False,
     ) -> None:
         super().__init__()
         self.role = role
@@ -77,8 +75,6 @@ class RatioEvalCallback(BaseCallback):
         self.eval_every = eval_every
         self.seed = seed
         self.csv_path = csv_path
-        self.heading_actions = heading_actions
-        self.canonical_frame = canonical_frame
         self._last = -1
         self._started = time.monotonic()
         self.history: list[dict[str, Any]] = []
@@ -101,8 +97,7 @@ class RatioEvalCallback(BaseCallback):
 
     def run_eval(self) -> dict[str, Any]:
         """Evaluate now, log and return the figures."""
-        angle = self.config.corner_angle if self.canonical_frame else None
-        learner = PolicyPlayer(self.model, self.heading_actions, angle)
+        learner = PolicyPlayer(self.model, self.config.corner_angle)
         if self.role == "pursuer":
             report = evaluate(
                 "learner",
@@ -239,8 +234,6 @@ def train(
                 episodes=run.eval_episodes,
                 seed=run.seed,
                 csv_path=run_dir / "eval.csv",
-                heading_actions=run.heading_actions,
-                canonical_frame=run.canonical_frame,
             )
             callbacks.append(evaluator)
         try:

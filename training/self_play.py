@@ -31,6 +31,7 @@ from training.common import (
     check_spec,
     new_run_dir,
     other_role,
+    pursuer_run_args,
     save_config,
 )
 from training.evaluate import draw_starts, evaluate
@@ -55,11 +56,7 @@ class SelfPlayArgs:
     """Scripted evaders always in the pursuer's pool (empty: none)."""
     final_episodes: int = 50
     """Starts of each round's closing evaluation (rounds.json)."""
-    run: Annotated[RunArgs, tyro.conf.OmitArgPrefixes] = field(
-        default_factory=lambda: RunArgs(
-            heading_actions=True, value_shaping=True, canonical_frame=True
-        )
-    )
+    run: Annotated[RunArgs, tyro.conf.OmitArgPrefixes] = field(default_factory=pursuer_run_args)
     """The pursuer's run options (`train_pursuer`'s defaults); the evader's rounds take them too,
     but for --evader-heading-actions and --evader-value-shaping."""
     algo: Annotated[AlgoArgs, tyro.conf.OmitArgPrefixes] = field(default_factory=AlgoArgs)

@@ -22,7 +22,14 @@ from typing import Annotated
 import tyro
 
 from training.cli import parse
-from training.common import EVADER_SUITE, AlgoArgs, GameArgs, RunArgs, check_spec
+from training.common import (
+    EVADER_SUITE,
+    AlgoArgs,
+    GameArgs,
+    RunArgs,
+    check_spec,
+    pursuer_run_args,
+)
 from training.loop import TrainResult, train
 
 
@@ -35,11 +42,7 @@ class TrainPursuerArgs:
     evader models (.zip)."""
     eval_evader: tuple[str, ...] = EVADER_SUITE
     """Evaders the periodic evaluation plays; its ratios are the worst over them per start."""
-    run: Annotated[RunArgs, tyro.conf.OmitArgPrefixes] = field(
-        default_factory=lambda: RunArgs(
-            heading_actions=True, value_shaping=True, canonical_frame=True
-        )
-    )
+    run: Annotated[RunArgs, tyro.conf.OmitArgPrefixes] = field(default_factory=pursuer_run_args)
     algo: Annotated[AlgoArgs, tyro.conf.OmitArgPrefixes] = field(default_factory=AlgoArgs)
     game: Annotated[GameArgs, tyro.conf.OmitArgPrefixes] = field(default_factory=GameArgs)
 
