@@ -36,8 +36,9 @@ from policies import (
 )
 from policies.partition import compute_partition, draw_partition
 
-# Steps of the demo's evader training: `make demo` from a fresh clone then takes 6.6 minutes on
-# 2 cores, install included (measured; the training itself 5.4), inside the ten the README promises.
+# Steps of the demo's evader training: `make demo` from a fresh clone then takes 5.8 to 6.6
+# minutes on 2 cores, install included (two runs; the training itself 4.7 to 5.4), inside the ten
+# the README promises.
 DEMO_TRAIN_STEPS = 300_000
 DEMO_EVAL_EPISODES = 50  # starts the learned evader is evaluated on
 
