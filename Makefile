@@ -1,6 +1,6 @@
 # The two commands a newcomer needs (see README):
 #   make demo   sets everything up and runs the main job
-#   make test   sets everything up and runs the test suite and the linter
+#   make test   sets everything up, then runs the linter, the format check and the test suite
 PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
@@ -21,8 +21,9 @@ $(STAMP): pyproject.toml
 demo: $(STAMP)
 	$(BIN)/python -m training.demo
 
-test: $(STAMP)
-	$(BIN)/ruff check .
+# The tools' versions are pinned in pyproject.toml's dev extra, so that a new release cannot
+# change what passes.
+test: lint
 	$(BIN)/python -m pytest -q -n 2
 
 lint: $(STAMP)
