@@ -2,9 +2,13 @@
 
     python benchmarks/bench_env.py [--seconds 5]
 
+`--seconds` is a floor, not a cap: each env runs whole passes over a bank of pre-drawn actions
+(a test runs it with a tiny value to check that the script works).
+
 Both envs are stepped through their parallel API with actions drawn up front (so the figure is the
 env's cost, not the sampler's) and reset whenever an episode ends, resets included in the time.
-simple_tag (package mpe2) runs with continuous actions and its default four agents.
+simple_tag (package mpe2, `simple_tag_v4` since mpe2 1.2) runs with continuous actions and its
+default four agents.
 """
 
 from __future__ import annotations
@@ -46,19 +50,23 @@ def steps_per_second(make_env: Callable[[], object], low: float, seconds: float)
 def main() -> None:
     """Print both rates and their ratio."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--seconds", type=float, default=5.0, help="wall time per env")
+    parser.add_argument(
+        "--seconds", type=float, default=5.0, help="least wall time per env, > 0 (default: 5)"
+    )
     args = parser.parse_args()
+    if not args.seconds > 0:  # also rejects nan
+        parser.error(f"--seconds must be > 0, got {args.seconds}")
 
-    from mpe2 import simple_tag_v3
+    from mpe2 import simple_tag_v4
 
     from corner_env import parallel_env
 
     ours = steps_per_second(parallel_env, -1.0, args.seconds)
     yardstick = steps_per_second(
-        lambda: simple_tag_v3.parallel_env(continuous_actions=True), 0.0, args.seconds
+        lambda: simple_tag_v4.parallel_env(continuous_actions=True), 0.0, args.seconds
     )
     print(f"corner_tracking_v1: {ours:10.0f} steps/s")
-    print(f"mpe2 simple_tag_v3: {yardstick:10.0f} steps/s (continuous actions)")
+    print(f"mpe2 simple_tag_v4: {yardstick:10.0f} steps/s (continuous actions)")
     print(f"ratio:              {ours / yardstick:10.1f}x")
 
 

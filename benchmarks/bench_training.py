@@ -1,12 +1,13 @@
 """Which vectorised env trains faster here: DummyVecEnv (one process) or SubprocVecEnv?
 
-    python -m benchmarks.bench_training [--steps 20000] [--n-envs 2 4]
+    python -m benchmarks.bench_training [--steps 20000] [--n-envs 2 4] [--vec-env dummy subproc]
+        [--shaping off on]
 
-For each (vec env, n_envs), without and with the value shaping, it times PPO learning `steps`
-environment steps against the open-loop analytic pursuer on winnable starts (the workload of
-train_evader, evaluation off), after a short warm-up that pays for process start-up, and prints
-steps per second. Run it on an idle
-machine: other jobs on the same cores skew the comparison.
+For each (vec env, n_envs), without and with the value shaping (by default), it times PPO
+learning `steps` environment steps against the open-loop analytic pursuer on winnable starts (the
+workload of train_evader, evaluation off), after a short warm-up that pays for process start-up,
+and prints steps per second. Run it on an idle machine: other jobs on the same cores skew the
+comparison.
 """
 
 from __future__ import annotations
@@ -40,9 +41,29 @@ def measure(vec_env: str, n_envs: int, steps: int, shaping: bool, seed: int = 0)
 
 
 def main(argv: list[str] | None = None) -> None:
-    parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--steps", type=int, default=20_000, help="timed steps (>= 2048)")
-    parser.add_argument("--n-envs", type=int, nargs="+", default=[2, 4], help="env counts")
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument(
+        "--steps", type=int, default=20_000, help="timed steps, >= 2048 (default: 20000)"
+    )
+    parser.add_argument(
+        "--n-envs", type=int, nargs="+", default=[2, 4], help="env counts, >= 1 (default: 2 4)"
+    )
+    parser.add_argument(
+        "--vec-env",
+        nargs="+",
+        choices=("dummy", "subproc"),
+        default=["dummy", "subproc"],
+        help="vectorised envs to compare (default: both)",
+    )
+    parser.add_argument(
+        "--shaping",
+        nargs="+",
+        choices=("off", "on"),
+        default=["off", "on"],
+        help="without and/or with the value shaping (default: both)",
+    )
     args = parser.parse_args(argv)
     if args.steps < 2048:
         parser.error("--steps must be a whole number >= 2048")
@@ -50,9 +71,9 @@ def main(argv: list[str] | None = None) -> None:
         parser.error("--n-envs must be whole numbers >= 1")
     os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
     print(f"cores: {os.cpu_count()}, load average: {os.getloadavg()[0]:.2f}")
-    for shaping in (False, True):
+    for shaping in (choice == "on" for choice in args.shaping):
         for n in args.n_envs:
-            for kind in ("dummy", "subproc"):
+            for kind in args.vec_env:
                 rate = measure(kind, n, args.steps, shaping)
                 print(
                     f"shaping={shaping!s:5s} {kind:8s} n_envs={n}: {rate:7.0f} steps/s", flush=True
