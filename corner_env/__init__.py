@@ -10,6 +10,9 @@ against the scripted `StarSeekingPursuer`).
 import gymnasium
 import pettingzoo
 
+# The distribution's version (pyproject.toml reads it from here); policies and training share it.
+__version__ = "0.1.0"
+
 from corner_env.config import GameConfig
 from corner_env.corner_tracking import (
     LOS_TOLERANCE,
@@ -30,6 +33,7 @@ __all__ = [
     "Observation",
     "SingleAgentEnv",
     "StarSeekingPursuer",
+    "__version__",
     "decode_observation",
     "draw_positions",
     "env",

@@ -6,6 +6,7 @@ scripted players.
     >>> plan.word, round(plan.tracking_time, 3), plan.pursuer_wins  # doctest: +SKIP
 """
 
+from corner_env import __version__
 from policies.paths import PursuitPlan, SpiralSegment, StraightSegment
 from policies.planner import GameValue, plan_pursuit, tracking_time
 from policies.players import (
@@ -26,6 +27,7 @@ __all__ = [
     "SpiralSegment",
     "StraightEvader",
     "StraightSegment",
+    "__version__",
     "plan_pursuit",
     "tracking_time",
 ]
