@@ -123,6 +123,7 @@ from numpy.typing import ArrayLike
 from pettingzoo import AECEnv, ParallelEnv
 from pettingzoo.utils import parallel_to_aec
 
+from corner_env import colours
 from corner_env.config import GameConfig
 from corner_env.geometry import (
     bar_angle,
@@ -139,6 +140,8 @@ __all__ = [
     "env",
     "parallel_env",
     "raw_env",
+    "render_frame",
+    "zoom_view",
 ]
 
 PURSUER = "pursuer"
@@ -157,6 +160,10 @@ MAX_START_DRAWS = 10_000  # random start candidates tried before giving up
 
 WINDOW_SIZE = 640  # pixels, square render
 DRAWN_AGENT_RADIUS = 6  # pixels; the agents are points, drawn as dots this size
+LEGEND_HEIGHT = 160  # pixels at the top of a zoomed render kept clear of the agents for the legend
+ZOOM_MARGIN = 0.75  # length units of free space around what a zoomed render frames
+ZOOM_MIN_WIDTH = 3.0  # length units: a zoomed render never frames less than this, side to side
+SCALE_BAR_PIXELS = 120  # the scale bar is the round length closest to this on screen
 
 OUTCOME_ESCAPED = "escaped"
 OUTCOME_PURSUER_IN_STAR = "pursuer_in_star"
@@ -376,18 +383,8 @@ class raw_env(ParallelEnv, EzPickle):
             return None
         if self._space is None:
             raise ValueError("call reset() before render()")
-        try:
-            import pygame
-        except ImportError as exc:
-            raise DependencyNotInstalled(
-                'pygame-ce is not installed; run `pip install "corner-tracking[render]"`'
-            ) from exc
-
-        if self._font is None:
-            pygame.font.init()
-            self._font = pygame.font.Font(None, 22)
-        canvas = pygame.Surface((WINDOW_SIZE, WINDOW_SIZE))
-        _draw_game(pygame, canvas, self._font, self._frame())
+        pygame = _pygame()
+        canvas = _canvas(pygame, self, _arena_view(self._config))
         if self.render_mode == "rgb_array":
             return np.ascontiguousarray(np.transpose(pygame.surfarray.array3d(canvas), (1, 0, 2)))
         if self._window is None:
@@ -761,25 +758,34 @@ class _Frame(NamedTuple):
     outcome: str | None
 
 
+class RenderView(NamedTuple):
+    """The part of the plane a render shows: its left and top edges (world units) and its scale."""
+
+    left: float
+    top: float
+    pixels_per_unit: float
+
+
+# The render's colours by what they show (`corner_env.colours` holds them for every picture).
 _COLOURS = {
-    "background": (250, 250, 247),
-    "star": (255, 235, 150),
-    "obstacle": (95, 95, 100),
-    "disc_fill": (235, 90, 80, 45),
-    "disc_edge": (210, 70, 60),
-    "bar": (235, 140, 0),
-    "sight": (40, 165, 70),
-    "blocked": (220, 40, 40),
-    "pursuer": (30, 90, 200),
-    "evader": (200, 40, 40),
-    "pursuer_trail": (130, 165, 225),
-    "evader_trail": (230, 140, 140),
-    "text": (20, 20, 20),
+    "background": colours.BACKGROUND,
+    "star": colours.STAR,
+    "obstacle": colours.OBSTACLE,
+    "disc_fill": (*colours.DISC_EDGE, colours.DISC_FILL_ALPHA),
+    "disc_edge": colours.DISC_EDGE,
+    "bar": colours.BAR,
+    "sight": colours.SIGHT,
+    "blocked": colours.BLOCKED,
+    "pursuer": colours.PURSUER,
+    "evader": colours.EVADER,
+    "pursuer_trail": colours.PURSUER_TRAIL,
+    "evader_trail": colours.EVADER_TRAIL,
+    "text": colours.TEXT,
 }
 
 _LEGEND = (
-    ("pursuer", "pursuer (ring: start)"),
-    ("evader", "evader (ring: start)"),
+    ("pursuer", "pursuer (dot: now, ring: start)"),
+    ("evader", "evader (dot: now, ring: start)"),
     ("star", "star region S*"),
     ("disc_edge", "evader's reachable disc"),
     ("bar", "bar: stay on S*'s side of it"),
@@ -787,20 +793,92 @@ _LEGEND = (
 )
 
 
-def _draw_game(pygame: Any, canvas: Any, font: Any, frame: _Frame) -> None:
+def render_frame(game: raw_env, view: RenderView | None = None) -> np.ndarray:
+    """The game drawn as `render()` draws it, an RGB array (H, W, 3) of uint8, in any render_mode.
+
+    `view` is the part of the plane shown: the whole arena by default, as `render()` shows it, or
+    `zoom_view(game)` for the place where the agents are. The env must have a render_mode: only
+    then does it keep the agents' trails.
+    """
+    if not isinstance(game, raw_env):
+        raise TypeError(f"game must be a corner_env raw_env (parallel_env()), got {type(game)}")
+    if view is not None and not isinstance(view, RenderView):
+        raise TypeError(f"view must be None or a RenderView (see zoom_view), got {type(view)}")
+    if game.render_mode is None:
+        raise ValueError('render_frame needs an env made with render_mode="rgb_array" or "human"')
+    if game._space is None:
+        raise ValueError("call reset() before render_frame()")
+    pygame = _pygame()
+    canvas = _canvas(pygame, game, view or _arena_view(game.config))
+    return np.ascontiguousarray(np.transpose(pygame.surfarray.array3d(canvas), (1, 0, 2)))
+
+
+def zoom_view(game: raw_env) -> RenderView:
+    """A view framing the corner, the evader's start and both agents' trails so far.
+
+    ZOOM_MARGIN of free space is kept around them, at least ZOOM_MIN_WIDTH is shown, and the top
+    LEGEND_HEIGHT pixels stay clear of them for the legend. Taken at the end of an episode it
+    frames the whole episode (`corner_env.play` replays the episode in it).
+    """
+    if not isinstance(game, raw_env):
+        raise TypeError(f"game must be a corner_env raw_env (parallel_env()), got {type(game)}")
+    if game._space is None:
+        raise ValueError("call reset() before zoom_view()")
+    frame = game._frame()
+    points = np.array([(0.0, 0.0), frame.evader_start, *frame.pursuer_trail, *frame.evader_trail])
+    half = frame.config.arena_half_width
+    low = np.clip(points.min(axis=0) - ZOOM_MARGIN, -half, half)
+    high = np.clip(points.max(axis=0) + ZOOM_MARGIN, -half, half)
+    centre = 0.5 * (low + high)
+    size = np.maximum(high - low, ZOOM_MIN_WIDTH)
+    below_legend = WINDOW_SIZE - LEGEND_HEIGHT
+    scale = min(WINDOW_SIZE / size[0], below_legend / size[1])
+    return RenderView(
+        left=float(centre[0] - 0.5 * WINDOW_SIZE / scale),
+        top=float(centre[1] + (LEGEND_HEIGHT + 0.5 * below_legend) / scale),
+        pixels_per_unit=float(scale),
+    )
+
+
+def _arena_view(config: GameConfig) -> RenderView:
+    half = config.arena_half_width
+    return RenderView(-half, half, WINDOW_SIZE / (2.0 * half))
+
+
+def _pygame() -> Any:
+    try:
+        import pygame
+    except ImportError as exc:
+        raise DependencyNotInstalled(
+            'pygame-ce is not installed; run `pip install "corner-tracking[render]"`'
+        ) from exc
+    return pygame
+
+
+def _canvas(pygame: Any, game: raw_env, view: RenderView) -> Any:
+    if game._font is None:
+        pygame.font.init()
+        game._font = pygame.font.Font(None, 22)
+    canvas = pygame.Surface((WINDOW_SIZE, WINDOW_SIZE))
+    _draw_game(pygame, canvas, game._font, game._frame(), view)
+    return canvas
+
+
+def _draw_game(pygame: Any, canvas: Any, font: Any, frame: _Frame, view: RenderView) -> None:
     """Draw S*, the reachable disc, the bar, the obstacle, the sight line, trails and agents."""
     config = frame.config
     alpha, half = config.corner_angle, config.arena_half_width
-    pixels_per_unit = WINDOW_SIZE / (2.0 * half)
+    scale = view.pixels_per_unit
+    far = 2.0 * half  # past the edge of any view: wedges and the bar drawn this long leave it
 
     def to_screen(point: tuple[float, float]) -> tuple[float, float]:
-        return ((point[0] + half) * pixels_per_unit, (half - point[1]) * pixels_per_unit)
+        return ((point[0] - view.left) * scale, (view.top - point[1]) * scale)
 
     canvas.fill(_COLOURS["background"])
-    star = [(-x, -y) for x, y in _wedge_vertices(alpha, 2.0 * half)]  # S* is the obstacle turned
+    star = [(-x, -y) for x, y in _wedge_vertices(alpha, far)]  # S* is the obstacle turned
     pygame.draw.polygon(canvas, _COLOURS["star"], [to_screen(v) for v in star])
 
-    reach = config.evader_speed * frame.time * pixels_per_unit
+    reach = config.evader_speed * frame.time * scale
     centre = to_screen(frame.evader_start)
     if reach >= 1.0:
         overlay = pygame.Surface((WINDOW_SIZE, WINDOW_SIZE), pygame.SRCALPHA)
@@ -810,16 +888,15 @@ def _draw_game(pygame: Any, canvas: Any, font: Any, frame: _Frame) -> None:
 
     direction = _bar_direction(frame)
     if direction is not None:
-        length = 3.0 * half
         ends = [
-            (length * direction[0], length * direction[1]),
-            (-length * direction[0], -length * direction[1]),
+            (far * direction[0], far * direction[1]),
+            (-far * direction[0], -far * direction[1]),
         ]
         pygame.draw.line(canvas, _COLOURS["bar"], to_screen(ends[0]), to_screen(ends[1]), width=3)
 
     # The obstacle goes over the disc and the bar: both are only meaningful in free space.
     pygame.draw.polygon(
-        canvas, _COLOURS["obstacle"], [to_screen(v) for v in _wedge_vertices(alpha, 2.0 * half)]
+        canvas, _COLOURS["obstacle"], [to_screen(v) for v in _wedge_vertices(alpha, far)]
     )
 
     sight = _COLOURS["sight"] if frame.los else _COLOURS["blocked"]
@@ -834,6 +911,18 @@ def _draw_game(pygame: Any, canvas: Any, font: Any, frame: _Frame) -> None:
     pygame.draw.circle(canvas, _COLOURS["pursuer"], to_screen(frame.pursuer), DRAWN_AGENT_RADIUS)
     pygame.draw.circle(canvas, _COLOURS["evader"], to_screen(frame.evader), DRAWN_AGENT_RADIUS)
 
+    # A zoomed view can reach past the arena: the walls there are as solid as the obstacle.
+    left, top = to_screen((-half, half))
+    right, bottom = to_screen((half, -half))
+    for x0, y0, x1, y1 in (
+        (0, 0, left, WINDOW_SIZE),
+        (right, 0, WINDOW_SIZE, WINDOW_SIZE),
+        (0, 0, WINDOW_SIZE, top),
+        (0, bottom, WINDOW_SIZE, WINDOW_SIZE),
+    ):
+        if x1 - x0 >= 1.0 and y1 - y0 >= 1.0:
+            pygame.draw.rect(canvas, _COLOURS["obstacle"], pygame.Rect(x0, y0, x1 - x0, y1 - y0))
+
     status = "in sight" if frame.los else "out of sight"
     text = f"t = {frame.time:5.2f} s / {config.horizon:.2f} s   {status}"
     if frame.outcome is not None:
@@ -843,13 +932,39 @@ def _draw_game(pygame: Any, canvas: Any, font: Any, frame: _Frame) -> None:
         y = 40 + 20 * row
         pygame.draw.line(canvas, _COLOURS[colour], (12, y), (36, y), width=4)
         canvas.blit(font.render(label, True, _COLOURS["text"]), (44, y - 7))
+    _draw_scale_bar(pygame, canvas, font, scale)
+
+
+def _draw_scale_bar(pygame: Any, canvas: Any, font: Any, scale: float) -> None:
+    """A round length (1, 2 or 5 times a power of ten) near SCALE_BAR_PIXELS long, bottom left,
+    on a patch of background so that it reads over the obstacle as well as over free space."""
+    target = SCALE_BAR_PIXELS / scale
+    power = 10.0 ** math.floor(math.log10(target))
+    length = min((m * power for m in (1.0, 2.0, 5.0, 10.0)), key=lambda v: abs(v - target))
+    pixels = length * scale
+    label = font.render(
+        f"{length:g} length unit{'' if length == 1 else 's'}", True, _COLOURS["text"]
+    )
+    width = max(pixels, label.get_width()) + 16
+    box = pygame.Rect(8, WINDOW_SIZE - 48, width, 40)
+    pygame.draw.rect(canvas, _COLOURS["background"], box)
+    y = WINDOW_SIZE - 16
+    x0, x1 = 16, 16 + pixels
+    pygame.draw.line(canvas, _COLOURS["text"], (x0, y), (x1, y), width=3)
+    for x in (x0, x1):
+        pygame.draw.line(canvas, _COLOURS["text"], (x, y - 6), (x, y + 6), width=2)
+    canvas.blit(label, (x0, WINDOW_SIZE - 42))
 
 
 def _bar_direction(frame: _Frame) -> tuple[float, float] | None:
-    """Unit vector along the bar the pursuer must stay ahead of, or None once it is in S*."""
+    """Unit vector along the bar the pursuer must stay ahead of; None once the pursuer is in S*,
+    or once the reachable disc covers the corner: then no place outside S* keeps it all in sight
+    and the bar no longer marks anything."""
     alpha = frame.config.corner_angle
     pursuer_angle = float(polar_angle(frame.pursuer[0], frame.pursuer[1], alpha))
     if 0.0 <= pursuer_angle <= alpha:
+        return None
+    if frame.config.evader_speed * frame.time >= math.hypot(*frame.evader_start):
         return None
     if pursuer_angle < 0.0:  # lower component: the bar as the paper states it
         angle = float(bar_angle(frame.evader_start, frame.time, frame.config.evader_speed, alpha))
