@@ -1,16 +1,21 @@
 """Play one episode between the scripted players, save rendered frames, print the outcome.
 
-    python -m corner_env.play [--out reports] [--seed 0] [--gif]
+    python -m corner_env.play [--out reports] [--random-start [--seed 0]] [--gif]
 
 By default both start from the paper's standard configuration (pursuer below the obstacle, evader
-on its far side, section IV); `--random-start` draws a seeded random start instead.
+on its far side, section IV); `--random-start` draws a seeded random start instead (`--seed`
+picks which). The scripted players are deterministic, so the same options give the same episode.
+Needs the render extra (`pip install "corner-tracking[render]"`).
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+from collections.abc import Sequence
 from pathlib import Path
+
+from gymnasium.error import DependencyNotInstalled
 
 from corner_env.corner_tracking import raw_env
 from corner_env.scripted import CornerRushEvader, StarSeekingPursuer
@@ -22,8 +27,6 @@ SNAPSHOT_STEPS = 10  # steps between the frames kept for the GIF and the mid-epi
 def play(out: Path, seed: int, random_start: bool, gif: bool) -> dict[str, object]:
     """Run the episode; write the last frame, a mid-episode frame and maybe a GIF into `out`."""
     os.environ.setdefault("SDL_VIDEODRIVER", "dummy")  # draw off-screen, no window needed
-    import pygame
-
     game = raw_env(render_mode="rgb_array")
     pursuer, evader = StarSeekingPursuer(game.config), CornerRushEvader(game.config)
     observations, info = game.reset(seed=seed, options=None if random_start else PAPER_START)
@@ -39,6 +42,9 @@ def play(out: Path, seed: int, random_start: bool, gif: bool) -> dict[str, objec
             frames.append(game.render())
     last = game.render()
     game.close()
+    # Imported only now: without pygame the first render above has already raised the env's
+    # DependencyNotInstalled, which names the extra to install.
+    import pygame
 
     out.mkdir(parents=True, exist_ok=True)
     written = []
@@ -67,17 +73,36 @@ def _save_gif(path: Path, frames: list) -> Path:
     return path
 
 
-def main() -> None:
+def main(argv: Sequence[str] | None = None) -> None:
     """Command-line entry point."""
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", type=Path, default=Path("reports"), help="output folder")
-    parser.add_argument("--seed", type=int, default=0, help="seed of the episode")
+    parser = argparse.ArgumentParser(
+        prog="python -m corner_env.play",
+        description=__doc__.split("\n\n")[0],
+        epilog="\n\n".join(__doc__.split("\n\n")[2:]),
+    )
+    parser.add_argument(
+        "--out", type=Path, default=Path("reports"), help="output folder (default: reports)"
+    )
+    parser.add_argument(
+        "--seed",
+        type=int,
+        default=None,
+        help="seed of the random start, a whole number >= 0; needs --random-start (default: 0)",
+    )
     parser.add_argument(
         "--random-start", action="store_true", help="seeded random start, not the paper's"
     )
     parser.add_argument("--gif", action="store_true", help="also write an animated GIF")
-    args = parser.parse_args()
-    result = play(args.out, args.seed, args.random_start, args.gif)
+    args = parser.parse_args(argv)
+    if args.seed is not None and not args.random_start:
+        parser.error("--seed picks a random start and needs --random-start")
+    seed = 0 if args.seed is None else args.seed
+    if seed < 0:
+        parser.error(f"--seed must be a whole number >= 0, got {seed}")
+    try:
+        result = play(args.out, seed, args.random_start, args.gif)
+    except DependencyNotInstalled as err:
+        parser.exit(1, f"{parser.prog}: error: {err}\n")
     print(f"outcome: {result['outcome']}")
     print(f"tracking time: {result['tracking_time']:.2f} s")
     for path in result["files"]:
