@@ -78,6 +78,9 @@ START_BATCH = 64
 MAX_START_BATCHES = 1000  # batches tried before `WinnableStarts` gives up
 # Steps of the evader's travel by which a winnable start must be won (see `WinnableRule`).
 MARGIN_STEPS = 2
+# Least t_f* of a winnable start, seconds: 20 steps of the default dt, so that the step by which a
+# discrete game ends late is at most 5 % of the ratio T / t_f* (see `WinnableRule`).
+MIN_VALUE = 1.0
 
 
 def other_role(role: Role) -> Role:
@@ -110,9 +113,11 @@ class GameArgs(GameConfig):
     """The game's parameters (`corner_env.GameConfig`'s own fields, validated the same way) and
     the start distribution."""
 
-    winnable_starts: bool = False
-    """Draw only random starts the evader wins (finite t_f* below the horizon): the env's start
-    distribution conditioned on that (with the defaults about 1 start in 9 qualifies)."""
+    winnable_starts: bool = True
+    """Draw only random starts the evader wins (t_f* of at least --winnable-min-value and below
+    the horizon, by the margin --winnable-margin): the env's start distribution conditioned on
+    that. On by default: from most of the env's starts the pursuer reaches S* whatever happens,
+    and on those no ratio to t_f* exists to learn or to measure (--no-winnable-starts for them)."""
     winnable_terminals: tuple[Terminal, ...] = ("bar", "corner")
     """With --winnable-starts, only starts whose optimal play ends this way: bar (the evader
     crosses the final bar, where t_f* is tight) or corner (it reaches the corner first)."""
@@ -121,17 +126,23 @@ class GameArgs(GameConfig):
     """With --winnable-starts, only starts the evader still wins when it starts this many steps
     of its own travel (evader_speed * dt each) farther from the corner: this drops the near-ties
     that the game's discrete time decides either way (0 keeps them)."""
+    winnable_min_value: float = MIN_VALUE
+    """With --winnable-starts, only starts with t_f* of at least this many seconds (>= 0, below
+    the horizon): where t_f* is a step or two, the step at which the env sees the escape is most
+    of T, and ratios T / t_f* run into the hundreds (0 keeps those starts)."""
 
     def config(self) -> GameConfig:
         """The game's `GameConfig` (the fields were validated when these arguments were made)."""
-        WinnableRule(self.winnable_terminals, self.winnable_margin)  # validates both
-        return GameConfig(**{f.name: getattr(self, f.name) for f in fields(GameConfig)})
+        config = GameConfig(**{f.name: getattr(self, f.name) for f in fields(GameConfig)})
+        self._rule().check_game(config)  # validates the rule's fields against this game
+        return config
+
+    def _rule(self) -> WinnableRule:
+        return WinnableRule(self.winnable_terminals, self.winnable_margin, self.winnable_min_value)
 
     def start_rule(self) -> WinnableRule | None:
         """The rule random starts are drawn by, or None for the env's own starts."""
-        if not self.winnable_starts:
-            return None
-        return WinnableRule(self.winnable_terminals, self.winnable_margin)
+        return self._rule() if self.winnable_starts else None
 
 
 @dataclass(frozen=True)
@@ -142,12 +153,27 @@ class WinnableRule:
     """How the evader's optimal win ends: at the bar, or by the corner escape."""
     margin_steps: int = MARGIN_STEPS
     """Steps of the evader's travel it could lose at the start and still win."""
+    min_value: float = MIN_VALUE
+    """Least t_f* of the start, seconds."""
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "terminals", check_terminals(self.terminals))
         steps = self.margin_steps
         if isinstance(steps, bool) or not isinstance(steps, int) or steps < 0:
             raise ValueError(f"winnable_margin must be a whole number of steps >= 0, got {steps!r}")
+        value = self.min_value
+        if isinstance(value, bool) or not isinstance(value, int | float) or not value >= 0.0:
+            raise ValueError(f"winnable_min_value must be a number of seconds >= 0, got {value!r}")
+        object.__setattr__(self, "min_value", float(value))
+
+    def check_game(self, config: GameConfig) -> None:
+        """ValueError unless some start of `config`'s game could pass: t_f* must stay below the
+        horizon, so the least value must too."""
+        if not self.min_value < config.horizon:
+            raise ValueError(
+                f"winnable_min_value must be below the horizon of {config.horizon} s, "
+                f"got {self.min_value}"
+            )
 
 
 # --------------------------------------------------------------------------------------------
@@ -362,13 +388,15 @@ class OpponentPool:
 def draw_winnable_start(
     rng: np.random.Generator, config: GameConfig, rule: WinnableRule | None = None
 ) -> tuple[tuple[float, float], tuple[float, float], float]:
-    """A random (pursuer, evader, t_f*) with 0 < t_f* < horizon, the evader can win in time, and
-    the planner's terminal in `rule.terminals`; and the evader still wins from `rule.margin_steps`
+    """A random (pursuer, evader, t_f*) with 0 < t_f* < horizon, t_f* >= `rule.min_value`, the
+    planner's terminal in `rule.terminals`; and the evader still wins from `rule.margin_steps`
     steps of its travel farther out along its ray from the corner.
 
     Why the margin: the planner's game is played in continuous time, the env's in steps of dt.
     Where the pursuer would reach S* (or the corner) within a step of the evader's escape, the
     discrete game can go either way, and no evader's ratio T / t_f* would mean much there.
+    Why the least value: the env sees an escape at the end of the step it happens in, so even the
+    best evader's T exceeds t_f* by up to dt; at t_f* = dt that alone doubles the ratio.
 
     Exact rejection sampling of the env's start distribution would plan one pair at a time (about
     2 ms each, 9 tries per accepted start); instead one evader start is paired with a batch of
@@ -376,6 +404,7 @@ def draw_winnable_start(
     planner's t_f* = 0 ("hidden") marks pairs out of sight, which the env would not draw either.
     """
     rule = rule if rule is not None else WinnableRule()
+    rule.check_game(config)
     game = dict(
         corner_angle=config.corner_angle,
         pursuer_speed=config.pursuer_speed,
@@ -390,7 +419,8 @@ def draw_winnable_start(
         evader = (float(evaders[0, 0]), float(evaders[0, 1]))
         value = tracking_time(pursuers, evader, **game)
         t = value.tracking_time
-        accept = (t > 0.0) & (t < config.horizon) & np.isin(value.terminal, list(rule.terminals))
+        accept = (t > 0.0) & (t >= rule.min_value) & (t < config.horizon)
+        accept &= np.isin(value.terminal, list(rule.terminals))
         if rule.margin_steps and accept.any():
             back = 1.0 + rule.margin_steps * config.evader_speed * config.dt / math.hypot(*evader)
             farther = (evader[0] * back, evader[1] * back)

@@ -2,10 +2,11 @@
 
     python -m training.demo [--episodes 40] [--seed 0] [--out reports/demo]
 
-Plays seeded random starts of the default game, each against every scripted evader, and writes
-`summary.json` (per episode: start, evader, outcome, tracking time, the planner's t_f* and word;
-in aggregate: escape rate and the ratio of tracking time to t_f*), `partition.png` (the paper's
-Fig. 11 for one evader start) and `episode.png` (a rendered episode against the plan-aware evader).
+Plays seeded random starts of the default game (the env's own, `reset(seed=seed + k)`), each
+against the plan-aware, shadow-seeking and random evaders, and writes `summary.json` (the JSON of
+`training.evaluate`: per episode start, evader, outcome, tracking time, the planner's t_f*, word
+and ratio; in aggregate each role's measures), `partition.png` (the paper's Fig. 11 for one evader
+start) and `episode.png` (a rendered episode against the plan-aware evader).
 Against the open-loop dominant pursuer no evader can break sight before t_f*, so every ratio is at
 least 1 up to a step of discretisation, and the plan-aware evader's ratio shows how tight t_f* is.
 
@@ -19,7 +20,6 @@ plan-aware evader on fresh starts of that kind, and adds `learned_evader.json` (
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import os
 from pathlib import Path
@@ -27,14 +27,9 @@ from pathlib import Path
 import numpy as np
 
 from corner_env import GameConfig, raw_env
-from policies import (
-    DominantPursuer,
-    PlanAwareEvader,
-    RandomEvader,
-    ShadowSeekingEvader,
-    plan_pursuit,
-)
 from policies.partition import compute_partition, draw_partition
+from training.common import AlgoArgs, GameArgs, RunArgs, make_player
+from training.evaluate import draw_starts, evaluate, play_episode, print_report, to_json, write_json
 
 # Steps of the demo's evader training: `make demo` from a fresh clone then takes 5.8 to 6.6
 # minutes on 2 cores, install included (two runs; the training itself 4.7 to 5.4), inside the ten
@@ -42,52 +37,7 @@ from policies.partition import compute_partition, draw_partition
 DEMO_TRAIN_STEPS = 300_000
 DEMO_EVAL_EPISODES = 50  # starts the learned evader is evaluated on
 
-EVADERS = {
-    "plan_aware": PlanAwareEvader,
-    "shadow_seeking": ShadowSeekingEvader,
-    "random": RandomEvader,
-}
-
-
-def run_episode(game: raw_env, evader_name: str, seed: int, render: bool = False) -> dict:
-    """One episode of the open-loop dominant pursuer against the named scripted evader."""
-    config = game.config
-    pursuer = DominantPursuer(config)
-    evader = EVADERS[evader_name](config)
-    obs, infos = game.reset(seed=seed)
-    p0 = tuple(float(v) for v in infos["pursuer"]["pursuer_position"])
-    e0 = tuple(float(v) for v in infos["pursuer"]["evader_position"])
-    plan = plan_pursuit(
-        p0,
-        e0,
-        corner_angle=config.corner_angle,
-        pursuer_speed=config.pursuer_speed,
-        evader_speed=config.evader_speed,
-    )
-    tracked = 0.0
-    info = infos["pursuer"]
-    while game.agents:
-        obs, rewards, _, _, infos = game.step(
-            {"pursuer": pursuer(obs["pursuer"]), "evader": evader(obs["evader"])}
-        )
-        tracked += rewards["pursuer"]
-        info = infos["pursuer"]
-    frame = game.render() if render else None
-    ratio = info["time"] / plan.tracking_time if info["outcome"] == "escaped" else None
-    return {
-        "seed": seed,
-        "evader": evader_name,
-        "pursuer_start": p0,
-        "evader_start": e0,
-        "outcome": info["outcome"],
-        "time": info["time"],
-        "return": tracked,
-        "tf_star": plan.tracking_time if math.isfinite(plan.tracking_time) else "inf",
-        "word": plan.word,
-        "terminal": plan.terminal,
-        "ratio": ratio,
-        "frame": frame,
-    }
+EVADERS = ("plan_aware", "shadow_seeking", "random")  # the scripted evaders the demo plays
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -118,46 +68,22 @@ def main(argv: list[str] | None = None) -> None:
         parser.error("--train-steps must be a whole number >= 0")
     os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
     args.out.mkdir(parents=True, exist_ok=True)
-    game = raw_env(render_mode="rgb_array")
-    episodes = []
-    for k in range(args.episodes):
-        for name in EVADERS:
-            episodes.append(run_episode(game, name, args.seed + k))
-    summary: dict[str, dict] = {}
-    print(f"{'evader':16s} {'episodes':>8s} {'escapes':>8s} {'min ratio':>10s} {'mean ratio':>10s}")
-    for name in EVADERS:
-        mine = [e for e in episodes if e["evader"] == name]
-        ratios = [e["ratio"] for e in mine if e["ratio"] is not None]
-        summary[name] = {
-            "episodes": len(mine),
-            "escape_rate": sum(e["outcome"] == "escaped" for e in mine) / len(mine),
-            "min_ratio": min(ratios) if ratios else None,
-            "mean_ratio": float(np.mean(ratios)) if ratios else None,
-        }
-        s = summary[name]
-        fmt = lambda v: f"{v:10.3f}" if v is not None else f"{'-':>10s}"  # noqa: E731
-        print(
-            f"{name:16s} {s['episodes']:8d} {s['escape_rate']:8.2f} {fmt(s['min_ratio'])}"
-            f" {fmt(s['mean_ratio'])}"
-        )
+    config = GameConfig()
+    starts = draw_starts(config, args.episodes, args.seed)
+    report = evaluate("analytic", EVADERS, config, starts, seed=args.seed)
+    print_report(report)
+    write_json(to_json(report), args.out / "summary.json")
     # A rendered episode: the first start the evader wins, against the plan-aware evader.
-    losing = next(
-        (e for e in episodes if e["evader"] == "plan_aware" and e["outcome"] == "escaped"),
-        episodes[0],
+    plan_aware = report["episodes"]["plan_aware"]
+    shown = next((e for e in plan_aware if e.outcome == "escaped"), plan_aware[0])
+    game = raw_env(render_mode="rgb_array")
+    pursuer, evader = (
+        make_player(n, r, config) for n, r in [("analytic", "pursuer"), ("plan_aware", "evader")]
     )
-    shown = run_episode(game, "plan_aware", losing["seed"], render=True)
-    _save_png(shown["frame"], args.out / "episode.png")
+    play_episode(game, pursuer, evader, (shown.pursuer_start, shown.evader_start))
+    _save_png(game.render(), args.out / "episode.png")
     part = compute_partition((-1.0, math.sqrt(3.0)), size=160, word_size=50)
     draw_partition(part, (-1.0, math.sqrt(3.0)), args.out / "partition.png")
-    for e in episodes:
-        e.pop("frame")
-    config = GameConfig()
-    report = {
-        "config": {k: getattr(config, k) for k in config.__dataclass_fields__},
-        "summary": summary,
-        "episodes": episodes,
-    }
-    (args.out / "summary.json").write_text(json.dumps(report, indent=1))
     print(f"wrote {args.out}/summary.json, partition.png, episode.png")
     if args.train_steps:
         learned_evader(args.out, args.train_steps, args.seed, args.learned_episodes)
@@ -165,8 +91,6 @@ def main(argv: list[str] | None = None) -> None:
 
 def learned_evader(out: Path, steps: int, seed: int, episodes: int) -> None:
     """Train a small evader against the open-loop pursuer, evaluate it, draw its figures."""
-    from training.common import AlgoArgs, GameArgs, RunArgs
-    from training.evaluate import draw_starts, evaluate, print_report, to_json
     from training.loop import train
     from training.plots import plot_curves, plot_trajectories
 
@@ -190,8 +114,8 @@ def learned_evader(out: Path, steps: int, seed: int, episodes: int) -> None:
     starts = draw_starts(config, episodes, seed + 1, game.start_rule())
     learned = str(result.model_path)
     report = evaluate("analytic", [learned, "plan_aware"], config, starts, seed=seed, record=True)
-    print_report(report, per_episode=False)
-    (out / "learned_evader.json").write_text(json.dumps(to_json(report), indent=1))
+    print_report(report)
+    write_json(to_json(report), out / "learned_evader.json")
     plot_curves([result.run_dir / "eval.csv"], out / "learning_curve.png", ["PPO evader"])
     shown = report["episodes"][learned][:3]
     plot_trajectories(

@@ -1,7 +1,7 @@
 """Play a pursuer against evaders and measure every episode against the game's value t_f*.
 
     python -m training.evaluate --pursuer analytic --evader plan_aware runs/.../model.zip \\
-        --episodes 100 --winnable-starts --json reports/eval.json
+        --episodes 100 --json reports/eval.json
 
 Each player is a spec (see `training.common`): `analytic`, `analytic_feedback`, `star_seeking` for
 the pursuer; `plan_aware`, `shadow_seeking`, `corner_rush`, `random` for an evader; or the path of
@@ -17,21 +17,30 @@ What is measured, exactly
   that does not end in an escape (time-out, or the pursuer in S*, from where it sees for ever)
   counts the horizon H = max_cycles * dt: T is the pursuer's return (its tracking time within the
   horizon) plus the final step.
-* ratio = T / t_f*, for the *rated* episodes: those with 0 < t_f* < H. Episodes where the planner
-  says the pursuer wins (t_f* = inf) are not rated but counted (`pursuer_wins_by_value`); neither
-  are those with t_f* >= H (`beyond_horizon`), where the horizon, not the players, ends the game.
+* ratio = T / t_f*, for the *rated* episodes: those with 0 < t_f* < H, whether the evader escaped
+  or not (then T = H). This is the one definition of the ratio in the project (the demo's, the
+  benchmark's and the training logs' too). Episodes where the planner says the pursuer wins
+  (t_f* = inf) are not rated but counted (`pursuer_wins_by_value`); neither are those with
+  t_f* >= H (`beyond_horizon`), where the horizon, not the players, ends the game.
 
-How to read it
---------------
-* Against the open-loop analytic pursuer no evader can break sight before t_f* (the paper's
-  guarantee), so every ratio is >= 1 up to one step (dt / t_f*). An evader's `mean_ratio` says how
-  close it comes to the best possible attack: 1.0 is optimal.
-* For a pursuer, the `min_ratio` over the evader suite is its worst case: the analytic pursuer's is
-  >= 1; a learned pursuer's tells how close it comes to that guarantee. With several evaders the
-  `suite` entry takes, per start, the smallest ratio over the evaders.
-* `escape_rate` is over all episodes, rated or not; `within_5_percent` is the fraction of rated
-  episodes with |ratio - 1| <= 0.05; `median_ratio` is robust to the few starts where the evader
-  does not escape at all (their ratio is H / t_f*, often 5 to 20).
+How to read it: each role its own measures
+------------------------------------------
+* Evaders (the table "evaders against ..."), lower is a better attack: against the open-loop
+  analytic pursuer no evader can break sight before t_f* (the paper's guarantee), so every ratio
+  is >= 1 up to one step (dt / t_f*), and 1.0 is the best possible attack. Escape rate, mean,
+  median (robust to the few starts where the evader never escapes: their ratio is H / t_f*,
+  often 5 to 20), 95th percentile, and the share of starts with ratio <= 1.05.
+* The pursuer (the table "pursuer ..."), higher is better: per start the worst ratio over the
+  evaders given (the JSON's `suite` entry, with several evaders), then its minimum, 5th
+  percentile and the shares >= 0.9 and >= 0.95. The analytic pursuer's worst is >= 1; a learned
+  pursuer's says how close it comes to that guarantee, and a ratio above 1 is no miss for it.
+* Both tables repeat their measures on the starts with t_f* >= 1 s (one step of 0.05 s is at most
+  5 % of their ratio) and split them by the planner's word and terminal (e.g. `ST/bar`).
+  Percentiles are numpy's (linear interpolation).
+
+The JSON (`--json`) holds every measure above for every entry, and the episodes; it is strict
+JSON that pandas reads as it is: an infinite t_f* is written null beside the flag
+`pursuer_wins_by_value`, a ratio that does not exist is null, and no value is a string "inf".
 """
 
 from __future__ import annotations
@@ -52,14 +61,22 @@ from policies import plan_pursuit
 from training.cli import fail, parse
 from training.common import (
     EVADER_SUITE,
+    MIN_VALUE,
     GameArgs,
     WinnableRule,
     check_spec,
     draw_winnable_start,
+    is_model_spec,
     make_player,
 )
 
 Start = tuple[tuple[float, float], tuple[float, float]]
+# Where a ratio counts as a near-optimal attack (evader) and as near the guarantee (pursuer).
+EVADER_NEAR = 1.05
+PURSUER_NEAR = (0.9, 0.95)
+# The key of the summaries' subset of starts with t_f* >= MIN_VALUE seconds.
+LONG_STARTS = f"tf_star_at_least_{MIN_VALUE:g}s"
+WORD_WIDTH = 16  # the longest word and terminal, indented: "  ST-C-ST/corner"
 
 
 @dataclass
@@ -77,6 +94,11 @@ class EpisodeResult:
     ratio: float | None
     trajectory: list[tuple[float, float, float, float]] = field(default_factory=list)
     """(pursuer x, y, evader x, y) after reset and after every step, when recorded."""
+
+    @property
+    def pursuer_wins_by_value(self) -> bool:
+        """Whether the planner says the pursuer wins from this start (t_f* = inf)."""
+        return math.isinf(self.tf_star)
 
 
 def draw_starts(
@@ -184,29 +206,50 @@ def word_key(result: EpisodeResult) -> str:
     return f"{result.word or '-'}/{result.terminal}"
 
 
+def share_key(bound: float, at_least: bool) -> str:
+    """The summaries' key of the share of rated ratios >= `bound` (or <= it), e.g.
+    'share_at_least_0_9'."""
+    return f"share_at_{'least' if at_least else 'most'}_{bound:g}".replace(".", "_")
+
+
+def ratio_block(results: Sequence[EpisodeResult], horizon: float) -> dict[str, Any]:
+    """Every measure of the module docstring over `results` (None where no ratio exists)."""
+    ratios = np.array([r.ratio for r in results if r.ratio is not None], dtype=float)
+    some = ratios.size > 0
+
+    def stat(f: Any) -> float | None:
+        return float(f(ratios)) if some else None
+
+    block: dict[str, Any] = {
+        "episodes": len(results),
+        "escape_rate": (
+            sum(r.outcome == "escaped" for r in results) / len(results) if results else None
+        ),
+        "rated": int(ratios.size),
+        "pursuer_wins_by_value": sum(r.pursuer_wins_by_value for r in results),
+        "beyond_horizon": sum(math.isfinite(r.tf_star) and r.tf_star >= horizon for r in results),
+        "mean_ratio": stat(np.mean),
+        "median_ratio": stat(np.median),
+        "min_ratio": stat(np.min),
+        "max_ratio": stat(np.max),
+        "p5_ratio": stat(lambda x: np.percentile(x, 5)),
+        "p95_ratio": stat(lambda x: np.percentile(x, 95)),
+        share_key(EVADER_NEAR, False): stat(lambda x: np.mean(x <= EVADER_NEAR)),
+    }
+    for bound in PURSUER_NEAR:
+        block[share_key(bound, True)] = stat(lambda x, b=bound: np.mean(x >= b))
+    return block
+
+
 def summarize(results: Sequence[EpisodeResult], horizon: float) -> dict[str, Any]:
-    """Aggregate figures of `results` (see the module docstring), overall and by word."""
-
-    def block(rs: Sequence[EpisodeResult]) -> dict[str, Any]:
-        ratios = [r.ratio for r in rs if r.ratio is not None]
-        return {
-            "episodes": len(rs),
-            "escape_rate": sum(r.outcome == "escaped" for r in rs) / len(rs) if rs else None,
-            "rated": len(ratios),
-            "pursuer_wins_by_value": sum(math.isinf(r.tf_star) for r in rs),
-            "beyond_horizon": sum(math.isfinite(r.tf_star) and r.tf_star >= horizon for r in rs),
-            "mean_ratio": float(np.mean(ratios)) if ratios else None,
-            "median_ratio": float(np.median(ratios)) if ratios else None,
-            "min_ratio": float(np.min(ratios)) if ratios else None,
-            "max_ratio": float(np.max(ratios)) if ratios else None,
-            "within_5_percent": (
-                float(np.mean(np.abs(np.asarray(ratios) - 1.0) <= 0.05)) if ratios else None
-            ),
-        }
-
-    summary = block(results)
+    """Every measure of `results` (see the module docstring): overall, on the starts with
+    t_f* >= MIN_VALUE (key `LONG_STARTS`), and by the planner's word and terminal."""
+    summary = ratio_block(results, horizon)
+    summary[LONG_STARTS] = ratio_block([r for r in results if r.tf_star >= MIN_VALUE], horizon)
     words = sorted({word_key(r) for r in results if r.ratio is not None})
-    summary["by_word"] = {w: block([r for r in results if word_key(r) == w]) for w in words}
+    summary["by_word"] = {
+        w: ratio_block([r for r in results if word_key(r) == w], horizon) for w in words
+    }
     return summary
 
 
@@ -258,18 +301,88 @@ def evaluate(
     return report
 
 
+def player_labels(specs: Sequence[str]) -> dict[str, str]:
+    """A name per spec for tables, never the same for two different specs: a scripted player's
+    own name, a saved model's run folder and file (`evader_ppo__0__<stamp>/model.zip`), or its
+    whole path where two models would share that."""
+    short = {s: "/".join(Path(s).parts[-2:]) if is_model_spec(s) else s for s in specs}
+    taken = [short[s] for s in dict.fromkeys(specs)]
+    return {s: short[s] if taken.count(short[s]) == 1 else s for s in specs}
+
+
 def _fmt(value: float | None, width: int = 7) -> str:
     if value is None:
         return f"{'-':>{width}s}"
     return f"{value:{width}.3f}" if math.isfinite(value) else f"{'inf':>{width}s}"
 
 
-def print_report(report: dict[str, Any], per_episode: bool = True, file: Any = None) -> None:
-    """The report as text tables: per episode (optional), then aggregates, then by word."""
+def _rows(name: str, summary: dict[str, Any]) -> list[tuple[str, dict[str, Any], dict[str, Any]]]:
+    """(label, measures on all starts, on the long starts): the entry, then its words."""
+    rows = [(name, summary, summary[LONG_STARTS])]
+    for word, block in summary["by_word"].items():
+        rows.append((f"  {word}", block, None))
+    return rows
+
+
+def evader_table(report: dict[str, Any], labels: dict[str, str]) -> list[str]:
+    """Lines of the evaders' measures (see the module docstring), one row per evader and word."""
+    near = share_key(EVADER_NEAR, False)
+    width = max(WORD_WIDTH, *(len(labels[n]) for n in report["evaders"]))
+    lines = [
+        f"evaders against {labels[report['pursuer']]}: ratio T / t_f*, lower is a better "
+        f"attack (1 the best against the analytic pursuer)",
+        f"{'evader':<{width}s} {'episodes':>8s} {'escapes':>7s} {'rated':>5s} {'mean':>7s} "
+        f"{'median':>7s} {'p95':>7s} {'<=1.05':>7s} | t_f*>={MIN_VALUE:g}s: {'rated':>5s} "
+        f"{'mean':>7s} {'<=1.05':>7s}",
+    ]
+    for name in report["evaders"]:
+        for label, b, long in _rows(labels[name], report["summary"][name]):
+            tail = (
+                f" | {'':9s}{long['rated']:5d} {_fmt(long['mean_ratio'])} {_fmt(long[near])}"
+                if long is not None
+                else ""
+            )
+            lines.append(
+                f"{label:<{width}s} {b['episodes']:8d} {_fmt(b['escape_rate'])} {b['rated']:5d} "
+                f"{_fmt(b['mean_ratio'])} {_fmt(b['median_ratio'])} {_fmt(b['p95_ratio'])} "
+                f"{_fmt(b[near])}{tail}"
+            )
+    return lines
+
+
+def pursuer_table(report: dict[str, Any], labels: dict[str, str]) -> list[str]:
+    """Lines of the pursuer's measures on the per-start worst over the evaders, by word."""
+    evaders = report["evaders"]
+    summary = report["summary"]["suite" if len(evaders) > 1 else evaders[0]]
+    at_09, at_095 = (share_key(b, True) for b in PURSUER_NEAR)
+    over = ", ".join(labels[n] for n in evaders)
+    lines = [
+        f"pursuer {labels[report['pursuer']]}: per start the worst ratio T / t_f* over {over}; "
+        f"higher is better (>= 1 is the analytic pursuer's guarantee)",
+        f"{'starts':<{WORD_WIDTH}s} {'episodes':>8s} {'rated':>5s} {'worst':>7s} {'p5':>7s} {'>=0.9':>7s} "
+        f"{'>=0.95':>7s} | t_f*>={MIN_VALUE:g}s: {'rated':>5s} {'worst':>7s} {'>=0.9':>7s}",
+    ]
+    for label, b, long in _rows("all", summary):
+        tail = (
+            f" | {'':9s}{long['rated']:5d} {_fmt(long['min_ratio'])} {_fmt(long[at_09])}"
+            if long is not None
+            else ""
+        )
+        lines.append(
+            f"{label:<{WORD_WIDTH}s} {b['episodes']:8d} {b['rated']:5d} {_fmt(b['min_ratio'])} "
+            f"{_fmt(b['p5_ratio'])} {_fmt(b[at_09])} {_fmt(b[at_095])}{tail}"
+        )
+    return lines
+
+
+def print_report(report: dict[str, Any], per_episode: bool = False, file: Any = None) -> None:
+    """The report as text tables: per episode (optional), then each role's measures by word."""
     file = file or sys.stdout
+    labels = player_labels([report["pursuer"], *report["evaders"]])
     if per_episode:
+        width = max(len(labels[n]) for n in report["evaders"])
         print(
-            f"{'evader':>16s} {'pursuer start':>15s} {'evader start':>15s} {'outcome':>15s} "
+            f"{'evader':<{width}s} {'pursuer start':>15s} {'evader start':>15s} {'outcome':>15s} "
             f"{'T (s)':>7s} {'t_f*':>7s} {'word':>12s} {'ratio':>7s}",
             file=file,
         )
@@ -278,45 +391,35 @@ def print_report(report: dict[str, Any], per_episode: bool = True, file: Any = N
                 p = f"({e.pursuer_start[0]:5.2f},{e.pursuer_start[1]:5.2f})"
                 q = f"({e.evader_start[0]:5.2f},{e.evader_start[1]:5.2f})"
                 print(
-                    f"{name[-16:]:>16s} {p:>15s} {q:>15s} {e.outcome:>15s} "
+                    f"{labels[name]:<{width}s} {p:>15s} {q:>15s} {e.outcome:>15s} "
                     f"{_fmt(e.tracking_time)} {_fmt(e.tf_star)} {word_key(e):>12s} "
                     f"{_fmt(e.ratio)}",
                     file=file,
                 )
-    print(f"\npursuer: {report['pursuer']}", file=file)
-    header = (
-        f"{'evader':>32s} {'episodes':>8s} {'escapes':>7s} {'rated':>5s} {'mean':>7s} "
-        f"{'median':>7s} {'min':>7s} {'max':>7s} {'<=5%':>7s}"
-    )
-    print(header, file=file)
-    for name, s in report["summary"].items():
-        rows = [(name, s)] + [(f"  {w}", b) for w, b in s["by_word"].items()]
-        for label, b in rows:
-            print(
-                f"{label[-32:]:>32s} {b['episodes']:8d} {_fmt(b['escape_rate'])} {b['rated']:5d} "
-                f"{_fmt(b['mean_ratio'])} {_fmt(b['median_ratio'])} {_fmt(b['min_ratio'])} "
-                f"{_fmt(b['max_ratio'])} {_fmt(b['within_5_percent'])}",
-                file=file,
-            )
+        print(file=file)
+    print("\n".join([*evader_table(report, labels), "", *pursuer_table(report, labels)]), file=file)
+
+
+def episode_json(result: EpisodeResult) -> dict[str, Any]:
+    """One episode as strict JSON values: an infinite t_f* is null beside its flag."""
+    record = {k: v for k, v in asdict(result).items() if k != "trajectory" or v}
+    record["tf_star"] = None if result.pursuer_wins_by_value else result.tf_star
+    record["pursuer_wins_by_value"] = result.pursuer_wins_by_value
+    return record
 
 
 def to_json(report: dict[str, Any]) -> dict[str, Any]:
-    """`report` with episodes as plain dicts and inf written as the string "inf" (JSON has none)."""
+    """`report` as strict JSON values (see the module docstring), episodes as plain dicts, with
+    the tables' name of every player under "labels"."""
+    episodes = {n: [episode_json(e) for e in rs] for n, rs in report["episodes"].items()}
+    labels = player_labels([report["pursuer"], *report["evaders"]])
+    return {**report, "labels": labels, "episodes": episodes}
 
-    def clean(value: Any) -> Any:
-        if isinstance(value, float) and not math.isfinite(value):
-            return "inf" if value > 0 else "-inf"
-        if isinstance(value, dict):
-            return {k: clean(v) for k, v in value.items()}
-        if isinstance(value, list | tuple):
-            return [clean(v) for v in value]
-        return value
 
-    episodes = {
-        n: [{k: v for k, v in asdict(e).items() if k != "trajectory" or v} for e in rs]
-        for n, rs in report["episodes"].items()
-    }
-    return clean({**report, "episodes": episodes})
+def write_json(data: Any, path: Path) -> None:
+    """`data` to `path` as strict JSON (a NaN or infinity left in it is a bug: ValueError)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(data, indent=1, allow_nan=False) + "\n")
 
 
 @dataclass
@@ -335,8 +438,8 @@ class EvaluateArgs:
     """JSON file of starts, a list of {"pursuer": [x, y], "evader": [x, y]}, instead of random."""
     json: Path | None = None
     """Where to write the full report as JSON."""
-    per_episode: bool = True
-    """Print the per-episode table, not only the aggregates."""
+    per_episode: bool = False
+    """Also print one line per episode (400 lines for 100 starts and the four evaders)."""
     game: Annotated[GameArgs, tyro.conf.OmitArgPrefixes] = field(default_factory=GameArgs)
 
     def validate(self) -> None:
@@ -365,8 +468,7 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
         fail(str(err))
     print_report(report, per_episode=args.per_episode)
     if args.json is not None:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps(to_json(report), indent=1))
+        write_json(to_json(report), args.json)
         print(f"wrote {args.json}")
     return report
 
