@@ -310,7 +310,8 @@ def player_labels(specs: Sequence[str]) -> dict[str, str]:
     return {s: short[s] if taken.count(short[s]) == 1 else s for s in specs}
 
 
-def _fmt(value: float | None, width: int = 7) -> str:
+def cell(value: float | None, width: int = 7) -> str:
+    """`value` to 3 decimals, right-aligned in `width` ('-' for None, as in the tables)."""
     if value is None:
         return f"{'-':>{width}s}"
     return f"{value:{width}.3f}" if math.isfinite(value) else f"{'inf':>{width}s}"
@@ -338,14 +339,14 @@ def evader_table(report: dict[str, Any], labels: dict[str, str]) -> list[str]:
     for name in report["evaders"]:
         for label, b, long in _rows(labels[name], report["summary"][name]):
             tail = (
-                f" | {'':9s}{long['rated']:5d} {_fmt(long['mean_ratio'])} {_fmt(long[near])}"
+                f" | {'':9s}{long['rated']:5d} {cell(long['mean_ratio'])} {cell(long[near])}"
                 if long is not None
                 else ""
             )
             lines.append(
-                f"{label:<{width}s} {b['episodes']:8d} {_fmt(b['escape_rate'])} {b['rated']:5d} "
-                f"{_fmt(b['mean_ratio'])} {_fmt(b['median_ratio'])} {_fmt(b['p95_ratio'])} "
-                f"{_fmt(b[near])}{tail}"
+                f"{label:<{width}s} {b['episodes']:8d} {cell(b['escape_rate'])} {b['rated']:5d} "
+                f"{cell(b['mean_ratio'])} {cell(b['median_ratio'])} {cell(b['p95_ratio'])} "
+                f"{cell(b[near])}{tail}"
             )
     return lines
 
@@ -359,18 +360,19 @@ def pursuer_table(report: dict[str, Any], labels: dict[str, str]) -> list[str]:
     lines = [
         f"pursuer {labels[report['pursuer']]}: per start the worst ratio T / t_f* over {over}; "
         f"higher is better (>= 1 is the analytic pursuer's guarantee)",
-        f"{'starts':<{WORD_WIDTH}s} {'episodes':>8s} {'rated':>5s} {'worst':>7s} {'p5':>7s} {'>=0.9':>7s} "
-        f"{'>=0.95':>7s} | t_f*>={MIN_VALUE:g}s: {'rated':>5s} {'worst':>7s} {'>=0.9':>7s}",
+        f"{'starts':<{WORD_WIDTH}s} {'episodes':>8s} {'rated':>5s} {'worst':>7s} {'p5':>7s} "
+        f"{'>=0.9':>7s} {'>=0.95':>7s} | t_f*>={MIN_VALUE:g}s: {'rated':>5s} {'worst':>7s} "
+        f"{'>=0.9':>7s}",
     ]
     for label, b, long in _rows("all", summary):
         tail = (
-            f" | {'':9s}{long['rated']:5d} {_fmt(long['min_ratio'])} {_fmt(long[at_09])}"
+            f" | {'':9s}{long['rated']:5d} {cell(long['min_ratio'])} {cell(long[at_09])}"
             if long is not None
             else ""
         )
         lines.append(
-            f"{label:<{WORD_WIDTH}s} {b['episodes']:8d} {b['rated']:5d} {_fmt(b['min_ratio'])} "
-            f"{_fmt(b['p5_ratio'])} {_fmt(b[at_09])} {_fmt(b[at_095])}{tail}"
+            f"{label:<{WORD_WIDTH}s} {b['episodes']:8d} {b['rated']:5d} {cell(b['min_ratio'])} "
+            f"{cell(b['p5_ratio'])} {cell(b[at_09])} {cell(b[at_095])}{tail}"
         )
     return lines
 
@@ -392,8 +394,8 @@ def print_report(report: dict[str, Any], per_episode: bool = False, file: Any = 
                 q = f"({e.evader_start[0]:5.2f},{e.evader_start[1]:5.2f})"
                 print(
                     f"{labels[name]:<{width}s} {p:>15s} {q:>15s} {e.outcome:>15s} "
-                    f"{_fmt(e.tracking_time)} {_fmt(e.tf_star)} {word_key(e):>12s} "
-                    f"{_fmt(e.ratio)}",
+                    f"{cell(e.tracking_time)} {cell(e.tf_star)} {word_key(e):>12s} "
+                    f"{cell(e.ratio)}",
                     file=file,
                 )
         print(file=file)

@@ -13,7 +13,6 @@ worst over the evader suite plus the latest learned evader).
 
 from __future__ import annotations
 
-import json
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -34,7 +33,7 @@ from training.common import (
     pursuer_run_args,
     save_config,
 )
-from training.evaluate import draw_starts, evaluate
+from training.evaluate import cell, draw_starts, evaluate, write_json
 from training.loop import EVAL_SEED_OFFSET, train
 
 ROLES: tuple[Role, Role] = ("evader", "pursuer")  # the order of a round
@@ -140,11 +139,14 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
         rounds.append(
             {"round": k, **{f"{r}_model": str(m[-1]) for r, m in models.items()}, **figures}
         )
-        (root / "rounds.json").write_text(json.dumps(rounds, indent=1))
+        write_json(rounds, root / "rounds.json")
         e, p = figures["evader_vs_analytic"], figures["pursuer_vs_suite"]
         print(
-            f"round {k}: evader mean ratio vs analytic {e['mean_ratio']}, "
-            f"pursuer worst ratio over the suite {p['min_ratio']}"
+            f"round {k}: evader vs the open-loop analytic pursuer: escape rate "
+            f"{cell(e['escape_rate'], 0)}, median ratio {cell(e['median_ratio'], 0)}, mean "
+            f"{cell(e['mean_ratio'], 0)}; pursuer's worst ratio over the suite "
+            f"{cell(p['min_ratio'], 0)}, >= 0.9 on {cell(p['share_at_least_0_9'], 0)} of the "
+            f"starts (all in {root / 'rounds.json'})"
         )
     return {"run_dir": root, "rounds": rounds}
 
