@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+import inspect
 import os
 import sys
+import textwrap
 from collections.abc import Callable, Sequence
+from pathlib import Path
 from typing import TypeVar
 
 import tyro
@@ -18,12 +21,38 @@ def fail(message: str) -> None:
     raise SystemExit(2)
 
 
+def program_name(cls: Callable[..., object]) -> str:
+    """How the user started the script that defines `cls`, for the usage line: `python -m
+    training.train_evader` rather than the absolute path of the file that argv[0] holds."""
+    module = cls.__module__
+    if module == "__main__":  # run with `python -m`: the module's real name is on its spec
+        spec = getattr(sys.modules["__main__"], "__spec__", None)
+        if spec is None:  # run as a file: `python training/train_evader.py`
+            return f"python {Path(sys.argv[0]).name}"
+        module = spec.name
+    return f"python -m {module}"
+
+
+def help_description(docstring: str) -> str:
+    """`docstring` laid out for `--help` as it is in the source, wrapped lines and examples kept.
+
+    tyro joins every line with the one before unless it starts with something other than a
+    letter (so that wrapped field docstrings flow), which runs an example's continuation lines
+    and a docstring's paragraphs together; indenting every line keeps them as written."""
+    return textwrap.indent(inspect.cleandoc(docstring), "  ")
+
+
 def parse(cls: Callable[..., T], argv: Sequence[str] | None, description: str | None) -> T:
     """The dataclass `cls` from the command line (`--help` lists every field's docstring), then
     its `validate()`; a ValueError there exits with status 2 and the message."""
     # Headless: players and envs may import pygame; no window is ever needed here.
     os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
-    args = tyro.cli(cls, args=argv, description=description)
+    args = tyro.cli(
+        cls,
+        args=argv,
+        prog=program_name(cls),
+        description=None if description is None else help_description(description),
+    )
     try:
         args.validate()
     except ValueError as err:

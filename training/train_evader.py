@@ -1,6 +1,6 @@
 """Train an evader against the analytic pursuer (open loop or feedback) or any pursuer pool.
 
-    python -m training.train_evader --total-timesteps 1500000 --winnable-starts \
+    python -m training.train_evader --total-timesteps 1500000 --winnable-starts \\
         --winnable-terminals bar --eval-every 50000 --eval-episodes 60
 
 The evader's reward is minus the time it stays in sight, so the learner looks for the quickest way
