@@ -46,13 +46,15 @@ _FAMILIES: dict[str, tuple[RGB, ...]] = {
 # "word/terminal" as `policies.partition` names a start's optimal plan, for every pair the planner
 # writes, whether or not a given map shows it; a bare terminal where the plan has no word.
 WORD_COLOURS: dict[str, RGB] = {
-    f"{word}/{terminal}": shade
-    for terminal, shades in _FAMILIES.items()
-    for word, shade in zip(WORDS, shades, strict=True)
+    "S*/star": STAR,  # the pursuer starts in S*
+    **{
+        f"{word}/{terminal}": shade
+        for terminal, shades in _FAMILIES.items()
+        for word, shade in zip(WORDS, shades, strict=True)
+    },
+    "bar": (255, 235, 215),  # the evader starts on the corner: caught at once
+    "hidden": (208, 208, 208),  # the evader starts out of sight
 }
-WORD_COLOURS["S*/star"] = STAR  # the pursuer starts in S*
-WORD_COLOURS["bar"] = (255, 235, 215)  # the evader starts on the corner: caught at once
-WORD_COLOURS["hidden"] = (208, 208, 208)  # the evader starts out of sight
 
 
 def word_colour(key: str) -> RGB:

@@ -17,30 +17,54 @@ from pathlib import Path
 
 from gymnasium.error import DependencyNotInstalled
 
-from corner_env.corner_tracking import raw_env
+from corner_env.corner_tracking import raw_env, render_frame, zoom_view
 from corner_env.scripted import CornerRushEvader, StarSeekingPursuer
 
 PAPER_START = {"pursuer": (4.0, -4.0), "evader": (-0.6, 1.0)}  # fourth and second quadrants
-SNAPSHOT_STEPS = 10  # steps between the frames kept for the GIF and the mid-episode picture
+# A GIF shows every step, in real time, up to this many frames; a longer episode shows every k-th
+# step, each for k steps' time, so that the file stays small.
+GIF_MAX_FRAMES = 200
 
 
-def play(out: Path, seed: int, random_start: bool, gif: bool) -> dict[str, object]:
-    """Run the episode; write the last frame, a mid-episode frame and maybe a GIF into `out`."""
+def play(
+    out: Path, seed: int, random_start: bool, gif: bool, zoom: bool = True
+) -> dict[str, object]:
+    """Run the episode; write the last frame, a mid-episode frame and maybe a GIF into `out`.
+
+    With `zoom` every frame shows the part of the arena the whole episode uses (the corner, the
+    evader's start and both paths), else the whole arena. To know that part before drawing, the
+    episode is played once, then replayed with the same actions (the env is deterministic).
+    """
     os.environ.setdefault("SDL_VIDEODRIVER", "dummy")  # draw off-screen, no window needed
     game = raw_env(render_mode="rgb_array")
     pursuer, evader = StarSeekingPursuer(game.config), CornerRushEvader(game.config)
-    observations, info = game.reset(seed=seed, options=None if random_start else PAPER_START)
-    frames = [game.render()]
+    options = None if random_start else PAPER_START
+    observations, info = game.reset(seed=seed, options=options)
+    moves = []
     while game.agents:
         actions = {
             "pursuer": pursuer.act(observations["pursuer"]),
             "evader": evader.act(observations["evader"]),
         }
+        moves.append(actions)
         observations, _, _, _, infos = game.step(actions)
         info = infos["pursuer"]
-        if len(frames) * SNAPSHOT_STEPS <= round(info["time"] / game.config.dt):
-            frames.append(game.render())
-    last = game.render()
+    view = zoom_view(game) if zoom else None
+    end = game.state()
+
+    steps = len(moves)
+    stride = max(1, -(-(steps + 1) // GIF_MAX_FRAMES))
+    # Kept frames: the GIF's, the middle one (the bar still tangent to the evader's reachable
+    # disc) and the last (the outcome and the whole paths).
+    kept = {steps // 2, steps, *(range(0, steps + 1, stride) if gif else ())}
+    game.reset(seed=seed, options=options)
+    frames = {0: render_frame(game, view)} if 0 in kept else {}
+    for step, actions in enumerate(moves, start=1):
+        game.step(actions)
+        if step in kept:
+            frames[step] = render_frame(game, view)
+    if not (game.state() == end).all():
+        raise RuntimeError("the replayed episode differs from the played one")
     game.close()
     # Imported only now: without pygame the first render above has already raised the env's
     # DependencyNotInstalled, which names the extra to install.
@@ -48,20 +72,20 @@ def play(out: Path, seed: int, random_start: bool, gif: bool) -> dict[str, objec
 
     out.mkdir(parents=True, exist_ok=True)
     written = []
-    # The last frame shows the outcome and the whole trails; one from mid-episode shows the bar
-    # still tangent to the evader's reachable disc.
     for name, frame in (
-        ("corner_tracking.png", last),
-        ("corner_tracking_mid.png", frames[len(frames) // 2]),
+        ("corner_tracking.png", frames[steps]),
+        ("corner_tracking_mid.png", frames[steps // 2]),
     ):
         pygame.image.save(pygame.surfarray.make_surface(frame.swapaxes(0, 1)), str(out / name))
         written.append(out / name)
     if gif:
-        written.append(_save_gif(out / "corner_tracking.gif", [*frames, last]))
+        shown = [frames[k] for k in sorted(frames) if k % stride == 0 or k == steps]
+        seconds = stride * game.config.dt
+        written.append(_save_gif(out / "corner_tracking.gif", shown, seconds))
     return {"outcome": info["outcome"], "tracking_time": info["time"], "files": written}
 
 
-def _save_gif(path: Path, frames: list) -> Path:
+def _save_gif(path: Path, frames: list, seconds_per_frame: float) -> Path:
     try:
         from PIL import Image
     except ImportError as exc:
@@ -69,7 +93,9 @@ def _save_gif(path: Path, frames: list) -> Path:
             'writing a GIF needs Pillow; run `pip install "corner-tracking[render]"`'
         ) from exc
     images = [Image.fromarray(frame) for frame in frames]
-    images[0].save(path, save_all=True, append_images=images[1:], duration=150, loop=0)
+    # The last frame holds a second, so that the outcome can be read before the loop restarts.
+    durations = [round(1000 * seconds_per_frame)] * (len(images) - 1) + [1000]
+    images[0].save(path, save_all=True, append_images=images[1:], duration=durations, loop=0)
     return path
 
 
@@ -92,7 +118,15 @@ def main(argv: Sequence[str] | None = None) -> None:
     parser.add_argument(
         "--random-start", action="store_true", help="seeded random start, not the paper's"
     )
-    parser.add_argument("--gif", action="store_true", help="also write an animated GIF")
+    parser.add_argument(
+        "--gif", action="store_true", help="also write an animated GIF, one frame per step"
+    )
+    parser.add_argument(
+        "--no-zoom",
+        dest="zoom",
+        action="store_false",
+        help="draw the whole arena (default: zoom to the part of it the episode uses)",
+    )
     args = parser.parse_args(argv)
     if args.seed is not None and not args.random_start:
         parser.error("--seed picks a random start and needs --random-start")
@@ -100,7 +134,7 @@ def main(argv: Sequence[str] | None = None) -> None:
     if seed < 0:
         parser.error(f"--seed must be a whole number >= 0, got {seed}")
     try:
-        result = play(args.out, seed, args.random_start, args.gif)
+        result = play(args.out, seed, args.random_start, args.gif, args.zoom)
     except DependencyNotInstalled as err:
         parser.exit(1, f"{parser.prog}: error: {err}\n")
     print(f"outcome: {result['outcome']}")
