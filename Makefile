@@ -8,7 +8,7 @@ STAMP := $(VENV)/.installed
 # Headless rendering: pygame draws into an off-screen surface.
 export SDL_VIDEODRIVER ?= dummy
 
-.PHONY: setup demo test lint
+.PHONY: setup demo test lint mutation
 
 setup: $(STAMP)
 
@@ -29,3 +29,7 @@ test: lint
 lint: $(STAMP)
 	$(BIN)/ruff check .
 	$(BIN)/ruff format --check .
+
+# Slow (each mutant runs real tests), so not part of `make test`; see tools/mutation.py.
+mutation: $(STAMP)
+	$(BIN)/python tools/mutation.py --json reports/mutation.json

@@ -1,0 +1,232 @@
+"""Mutation testing of the modules that carry the project's results.
+
+    python tools/mutation.py                       # every module, a sample of mutants each
+    python tools/mutation.py --module policies/planner.py --max-mutants 40 --seed 1
+    python tools/mutation.py --list                # the modules and the tests run for each
+
+A *mutant* is the module with one small fault: a comparison turned (`<` into `<=`, `>` into
+`<`), an arithmetic operator swapped (`+` into `-`, `*` into `/`), a number nudged by 3 %, a
+sign dropped, `min` and `max` exchanged, `and` and `or` exchanged, a `True` made `False`. Each
+mutant is written into a private copy of the repository and the module's tests are run there; a
+mutant is *killed* when some test fails (or errors, or runs past the time limit) and *survives*
+when the tests still pass. The score is killed / tried. A survivor is either a test gap to close
+or a harmless change (an equivalent mutant: `<` against `<=` where the two are never equal, a
+tolerance nudged inside its own margin); the report lists each with its line so a person can
+tell which.
+
+The run is slow (each mutant runs real tests), so it is not part of `make test`;
+`make mutation` runs it. The working tree is never touched: the copy lives in a temporary folder.
+"""
+
+from __future__ import annotations
+
+import argparse
+import ast
+import copy
+import json
+import os
+import random
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+NUDGE = 1.03  # factor a numeric constant is multiplied by
+TEST_TIMEOUT_S = 600  # a mutant whose tests run longer than this counts as killed (a hang)
+
+# Each result-carrying module and the tests that are meant to catch its faults.
+MODULE_TESTS: dict[str, list[str]] = {
+    "policies/planner.py": ["tests/test_planner.py", "tests/test_planner_vs_grid.py"],
+    "policies/spirals.py": ["tests/test_planner.py", "tests/test_planner_vs_grid.py"],
+    "policies/paths.py": ["tests/test_planner.py"],
+    "policies/players.py": ["tests/test_players.py"],
+    "corner_env/corner_tracking.py": ["tests/test_env.py", "tests/test_env_physics.py"],
+    "corner_env/geometry.py": ["tests/test_env_geometry.py", "tests/test_env.py"],
+    "training/evaluate.py": ["tests/test_training.py"],
+    "training/common.py": ["tests/test_training.py"],
+}
+
+_COMPARE_SWAPS: dict[type, type] = {
+    ast.Lt: ast.LtE,
+    ast.LtE: ast.Lt,
+    ast.Gt: ast.GtE,
+    ast.GtE: ast.Gt,
+    ast.Eq: ast.NotEq,
+    ast.NotEq: ast.Eq,
+}
+_BINOP_SWAPS: dict[type, type] = {
+    ast.Add: ast.Sub,
+    ast.Sub: ast.Add,
+    ast.Mult: ast.Div,
+    ast.Div: ast.Mult,
+}
+_NAME_SWAPS = {"min": "max", "max": "min", "minimum": "maximum", "maximum": "minimum"}
+
+
+@dataclass(frozen=True)
+class Mutant:
+    """One fault: the `index`-th mutable place of the module, changed as `description` says."""
+
+    index: int
+    line: int
+    description: str
+
+
+def _places(tree: ast.AST) -> Iterator[tuple[ast.AST, str]]:
+    """Every node a mutation applies to, with what the mutation does, in a fixed order."""
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Compare) and type(node.ops[0]) in _COMPARE_SWAPS:
+            new = _COMPARE_SWAPS[type(node.ops[0])].__name__
+            yield node, f"{type(node.ops[0]).__name__} -> {new}"
+        elif isinstance(node, ast.BinOp) and type(node.op) in _BINOP_SWAPS:
+            yield node, f"{type(node.op).__name__} -> {_BINOP_SWAPS[type(node.op)].__name__}"
+        elif isinstance(node, ast.BoolOp):
+            swapped = "Or" if isinstance(node.op, ast.And) else "And"
+            yield node, f"{type(node.op).__name__} -> {swapped}"
+        elif isinstance(node, ast.UnaryOp) and isinstance(node.op, ast.USub):
+            yield node, "drop unary minus"
+        elif (
+            isinstance(node, ast.Constant)
+            and isinstance(node.value, float)
+            and node.value not in (0.0, 1.0)
+        ):
+            yield node, f"{node.value!r} * {NUDGE}"
+        elif isinstance(node, ast.Constant) and node.value is True:
+            yield node, "True -> False"
+        elif isinstance(node, ast.Name) and node.id in _NAME_SWAPS:
+            yield node, f"{node.id} -> {_NAME_SWAPS[node.id]}"
+        elif isinstance(node, ast.Attribute) and node.attr in _NAME_SWAPS:
+            yield node, f".{node.attr} -> .{_NAME_SWAPS[node.attr]}"
+
+
+def _skip(tree: ast.AST) -> set[int]:
+    """Ids of nodes inside f-strings and raise statements: faults there change no result."""
+    skipped: set[int] = set()
+    for node in ast.walk(tree):
+        if isinstance(node, (ast.JoinedStr, ast.Raise)):
+            skipped.update(id(child) for child in ast.walk(node))
+    return skipped
+
+
+def mutants(source: str) -> list[Mutant]:
+    """The module's mutants, one per mutable place."""
+    tree = ast.parse(source)
+    skipped = _skip(tree)
+    found = []
+    for index, (node, description) in enumerate(_places(tree)):
+        if id(node) not in skipped:
+            found.append(Mutant(index, getattr(node, "lineno", 0), description))
+    return found
+
+
+def apply(source: str, mutant: Mutant) -> str:
+    """The module's source with `mutant`'s one change."""
+    tree = ast.parse(source)
+    for index, (node, _) in enumerate(_places(tree)):
+        if index != mutant.index:
+            continue
+        if isinstance(node, ast.Compare):
+            node.ops[0] = _COMPARE_SWAPS[type(node.ops[0])]()
+        elif isinstance(node, ast.BinOp):
+            node.op = _BINOP_SWAPS[type(node.op)]()
+        elif isinstance(node, ast.BoolOp):
+            node.op = ast.Or() if isinstance(node.op, ast.And) else ast.And()
+        elif isinstance(node, ast.UnaryOp):
+            node.op = ast.UAdd()
+        elif isinstance(node, ast.Constant) and node.value is True:
+            node.value = False
+        elif isinstance(node, ast.Constant):
+            node.value = node.value * NUDGE
+        elif isinstance(node, ast.Name):
+            node.id = _NAME_SWAPS[node.id]
+        elif isinstance(node, ast.Attribute):
+            node.attr = _NAME_SWAPS[node.attr]
+        return ast.unparse(ast.fix_missing_locations(copy.deepcopy(tree)))
+    raise ValueError(f"mutant index {mutant.index} not found")
+
+
+def run_tests(workdir: Path, tests: list[str]) -> tuple[bool, float]:
+    """Whether the tests pass in `workdir`, and how long they took."""
+    start = time.perf_counter()
+    command = [sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider", *tests]
+    env = {**os.environ, "SDL_VIDEODRIVER": "dummy", "PYTHONDONTWRITEBYTECODE": "1"}
+    try:
+        result = subprocess.run(
+            command, cwd=workdir, env=env, capture_output=True, timeout=TEST_TIMEOUT_S, check=False
+        )
+        passed = result.returncode == 0
+    except subprocess.TimeoutExpired:
+        passed = False
+    return passed, time.perf_counter() - start
+
+
+def _copy_tree(target: Path) -> None:
+    ignore = shutil.ignore_patterns(".git", ".venv", "runs", "reports", "__pycache__", "*.egg-info")
+    shutil.copytree(ROOT, target, ignore=ignore)
+
+
+def main(argv: list[str] | None = None) -> dict:
+    summary = __doc__.split("\n\n")[0]
+    parser = argparse.ArgumentParser(prog="python tools/mutation.py", description=summary)
+    parser.add_argument("--module", action="append", help="module path (repeatable; default: all)")
+    parser.add_argument("--max-mutants", type=int, default=25, help="mutants sampled per module")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the mutant sample")
+    parser.add_argument("--json", type=Path, help="write the report here")
+    parser.add_argument("--list", action="store_true", help="list the modules and their tests")
+    args = parser.parse_args(argv)
+    if args.max_mutants < 1:
+        parser.error(f"--max-mutants must be >= 1, got {args.max_mutants}")
+    modules = args.module or list(MODULE_TESTS)
+    unknown = [m for m in modules if m not in MODULE_TESTS]
+    if unknown:
+        parser.error(f"--module must be one of {sorted(MODULE_TESTS)}, got {unknown}")
+    if args.list:
+        for module in modules:
+            print(module, "<-", " ".join(MODULE_TESTS[module]))
+        return {}
+
+    report: dict[str, dict] = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        work = Path(tmp) / "repo"
+        _copy_tree(work)
+        for module in modules:
+            tests = MODULE_TESTS[module]
+            original = (ROOT / module).read_text()
+            passed, seconds = run_tests(work, tests)
+            if not passed:
+                print(f"{module}: its tests fail on the unmutated code; skipped", flush=True)
+                continue
+            found = mutants(original)
+            sample = random.Random(args.seed).sample(found, min(args.max_mutants, len(found)))
+            survivors = []
+            for mutant in sorted(sample, key=lambda m: m.index):
+                (work / module).write_text(apply(original, mutant))
+                survived, _ = run_tests(work, tests)
+                if survived:
+                    survivors.append({"line": mutant.line, "mutation": mutant.description})
+                    print(f"  survived  {module}:{mutant.line}  {mutant.description}", flush=True)
+            (work / module).write_text(original)
+            killed = len(sample) - len(survivors)
+            report[module] = {
+                "mutable_places": len(found),
+                "tried": len(sample),
+                "killed": killed,
+                "score": killed / len(sample) if sample else None,
+                "survivors": survivors,
+                "tests": tests,
+                "seconds_per_run": round(seconds, 1),
+            }
+            print(f"{module}: {killed}/{len(sample)} killed ({len(found)} places)", flush=True)
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(report, indent=2))
+    return report
+
+
+if __name__ == "__main__":
+    main()
