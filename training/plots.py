@@ -7,7 +7,8 @@
 `curve` draws the mean, min and max ratio (and the escape rate) that a training run's evaluations
 wrote to `eval.csv` against training steps, with the optimum, 1, marked. `trajectories` plays a few
 episodes and draws each over the winner map of its evader start (the paper's Fig. 11: green where
-the pursuer wins, red shaded by t_f* where the evader does), with both paths and where sight broke.
+the pursuer wins, red shaded by t_f* where the evader does), with both paths and where sight broke;
+starts with t_f* of at least a second (where one step of dt is at most 5 %) are shown first.
 """
 
 from __future__ import annotations
@@ -23,12 +24,21 @@ from typing import Annotated, Any
 import numpy as np
 import tyro
 
-from policies.partition import compute_partition, draw_winner_map
+from corner_env import GameConfig, colours
+from policies.partition import compute_partition, draw_winner_map, start_marker
+from policies.planner import tracking_time
 from training.cli import fail, parse
 from training.common import GameArgs, check_spec, is_model_spec
-from training.evaluate import EpisodeResult, draw_starts, evaluate, word_key
+from training.evaluate import EpisodeResult, Start, draw_starts, evaluate, word_key
 
 MAP_SIZE = 120  # grid points per side of a trajectory panel's winner map
+SHOWN_FIRST_TF = 1.0  # seconds: starts with at least this t_f* come first in a trajectory figure
+CANDIDATES_PER_PANEL = 4  # random starts drawn per panel, to find starts with such a t_f*
+MAX_PANELS_PER_ROW = 5
+# Ratio ticks on a log axis, most wanted first; a tick is kept if it is far enough from the ones
+# kept before it, so that near 1 the axis reads 1.1 and 1.5, and further up 10 and 100.
+RATIO_TICKS = (1, 10, 100, 1000, 2, 5, 20, 50, 200, 500, 1.5, 3, 0.5, 0.2, 0.1, 1.2, 1.1, 1.05)
+RATIO_TICK_GAP = 1 / 14  # of the axis' span in decades: the least distance between two ticks
 
 
 def _pyplot() -> Any:
@@ -55,7 +65,7 @@ def read_curve(path: Path) -> dict[str, np.ndarray]:
 def plot_curves(paths: Sequence[Path], out: Path, labels: Sequence[str] | None = None) -> Path:
     """Learning curves of one or more runs' `eval.csv` as a PNG at `out`."""
     plt = _pyplot()
-    fig, (ax_r, ax_e) = plt.subplots(1, 2, figsize=(11, 4))
+    fig, (ax_r, ax_e) = plt.subplots(1, 2, figsize=(11, 4.2), layout="constrained")
     for k, path in enumerate(paths):
         c = read_curve(path)
         label = labels[k] if labels else Path(path).parent.name
@@ -71,68 +81,150 @@ def plot_curves(paths: Sequence[Path], out: Path, labels: Sequence[str] | None =
         ax_e.plot(c["timesteps"], c["escape_rate"], color=line.get_color(), label=label)
     ax_r.axhline(1.0, color="k", lw=0.8)
     ax_r.set_yscale("log")
+    ratio_ticks(ax_r)
     ax_r.set_xlabel("training steps")
-    ax_r.set_ylabel("tracking time / t_f*")
+    ax_r.set_ylabel("tracking time / t_f* (log scale)")
     ax_r.set_title(
-        "Ratio to t_f*: mean, dotted median, band min-max (1 = optimal evader)", fontsize=9
+        "Ratio to t_f*: mean, dotted median, dashed min,\nband min to max (1 = optimal evader)"
     )
     ax_r.legend(fontsize=7)
     ax_e.set_xlabel("training steps")
     ax_e.set_ylabel("escape rate")
     ax_e.set_ylim(-0.02, 1.02)
-    ax_e.set_title("Episodes where sight broke")
-    fig.tight_layout()
+    ax_e.set_title("Share of episodes where sight broke")
     out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=90)
+    fig.savefig(out, dpi=80)
     plt.close(fig)
     return out
+
+
+def ratio_ticks(ax: Any) -> list[float]:
+    """Label a log-scaled ratio axis at round ratios (1.1, 1.5, 2, 10, ...) chosen by
+    RATIO_TICKS' order and spacing, instead of powers of ten alone; returns the ticks."""
+    from matplotlib.ticker import FixedLocator, FuncFormatter, NullLocator
+
+    low, high = ax.get_ylim()
+    span = math.log10(high / low)
+    kept: list[float] = []
+    for tick in RATIO_TICKS:
+        far = all(abs(math.log10(tick / other)) >= RATIO_TICK_GAP * span for other in kept)
+        if low <= tick <= high and far:
+            kept.append(tick)
+    kept.sort()
+    ax.yaxis.set_major_locator(FixedLocator(kept))
+    ax.yaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+    ax.yaxis.set_minor_locator(NullLocator())
+    return kept
+
+
+def panel_grid(n: int) -> tuple[int, int]:
+    """Rows and columns for n panels, at most MAX_PANELS_PER_ROW wide and no more rows than
+    columns: the fewest cells left over (none or one up to 12 panels; one holds the legend),
+    then the fewest rows."""
+    if n < 1:
+        raise ValueError(f"n must be a whole number >= 1, got {n}")
+    shapes = [(math.ceil(n / cols), cols) for cols in range(1, MAX_PANELS_PER_ROW + 1)]
+    shapes = [(rows, cols) for rows, cols in shapes if rows <= cols] or [shapes[-1]]
+    return min(shapes, key=lambda shape: (shape[0] * shape[1] - n, shape[0]))
 
 
 def plot_trajectories(
     episodes: Sequence[EpisodeResult], game: dict[str, float], out: Path, title: str = ""
 ) -> Path:
-    """Each episode (recorded) over the winner map of its evader start, as a PNG at `out`."""
+    """Each episode (recorded) over the winner map of its evader start, as a PNG at `out`: the
+    same extent in every panel and one t_f* colour bar for all of them."""
+    from matplotlib.colors import Normalize
+    from matplotlib.lines import Line2D
+    from matplotlib.patheffects import withStroke
+
     plt = _pyplot()
     n = len(episodes)
-    cols = min(n, 3)
-    rows = math.ceil(n / cols)
-    fig, axes = plt.subplots(rows, cols, figsize=(4.6 * cols, 4.4 * rows), squeeze=False)
-    for ax in axes.ravel()[n:]:
-        ax.axis("off")
-    for ax, e in zip(axes.ravel(), episodes, strict=False):
-        path = np.asarray(e.trajectory)
-        extent = max(4.0, float(np.abs(path).max()) + 1.0)
-        part = compute_partition(e.evader_start, **game, extent=extent, size=MAP_SIZE, word_size=2)
-        draw_winner_map(ax, part)
-        # The obstacle: the wedge of polar angles [pi, pi + corner_angle], out past the view.
-        arc = np.linspace(math.pi, math.pi + game["corner_angle"], 16)
-        ax.fill(
-            np.r_[0.0, 2 * extent * np.cos(arc)], np.r_[0.0, 2 * extent * np.sin(arc)], color="0.3"
-        )
-        ax.plot(path[:, 0], path[:, 1], "-", color="navy", lw=1.5, label="pursuer")
-        ax.plot(path[:, 2], path[:, 3], "-", color="crimson", lw=1.5, label="evader")
-        ax.plot(*path[0, :2], "o", color="navy")
-        ax.plot(*path[0, 2:], "o", color="crimson")
+    if n < 1:
+        raise ValueError("episodes must hold at least one recorded episode")
+    rows, cols = panel_grid(n)
+    paths = [np.asarray(e.trajectory) for e in episodes]
+    extent = max(4.0, *(float(np.abs(path).max()) + 1.0 for path in paths))
+    parts = [
+        compute_partition(e.evader_start, **game, extent=extent, size=MAP_SIZE, word_size=0)
+        for e in episodes
+    ]
+    longest = max(
+        float(np.nanmax(np.where(np.isfinite(p.tracking_time), p.tracking_time, 0.0)))
+        for p in parts
+    )
+    norm = Normalize(0.0, max(longest, 1e-9))
+    fig, axes = plt.subplots(
+        rows,
+        cols,
+        figsize=(3.6 * cols + 1.2, 3.9 * rows + 0.6),
+        squeeze=False,
+        layout="constrained",
+    )
+    outline = [withStroke(linewidth=3.5, foreground="white")]  # paths read over any shade
+    pursuer, evader = colours.unit_rgb(colours.PURSUER), colours.unit_rgb(colours.EVADER)
+    mesh = None
+    for k, (ax, e, path, part) in enumerate(
+        zip(axes.ravel(), episodes, paths, parts, strict=False)
+    ):
+        mesh = draw_winner_map(ax, part, norm)
+        for xy, colour in ((path[:, :2], colours.PURSUER), (path[:, 2:], colours.EVADER)):
+            ax.plot(
+                *xy.T, "-", color=colours.unit_rgb(colour), lw=1.6, path_effects=outline, zorder=3
+            )
+            start_marker(ax, xy[0], colour)
+            ax.plot(*xy[-1], "o", color=colours.unit_rgb(colour), mec="white", ms=7, zorder=4)
         if e.outcome == "escaped":
-            ax.plot([path[-1, 0], path[-1, 2]], [path[-1, 1], path[-1, 3]], ":", color="k")
-        ratio = f"{e.ratio:.3f}" if e.ratio is not None else "-"
-        tf = f"{e.tf_star:.2f}" if math.isfinite(e.tf_star) else "inf"
-        ax.set_title(
-            f"{word_key(e)}: T = {e.tracking_time:.2f} s, t_f* = {tf} s, ratio {ratio}\n"
-            f"{e.outcome}",
-            fontsize=8,
-        )
-        ax.set_xlim(-extent, extent)
-        ax.set_ylim(-extent, extent)
+            ax.plot(path[-1, 0::2], path[-1, 1::2], ":", color="k", lw=1.5, zorder=3)
+        ratio = f", ratio {e.ratio:.3f}" if e.ratio is not None else ""
+        tf = f"{e.tf_star:.2f} s" if math.isfinite(e.tf_star) else "inf"
+        if e.outcome == "escaped":
+            ending = f"escaped at {e.tracking_time:.2f} s"
+        else:
+            ending = f"no escape ({e.outcome}): T = {e.tracking_time:.2f} s"
+        ax.set_title(f"{k + 1}. {word_key(e)}, t_f* = {tf}\n{ending}{ratio}", fontsize=9)
         ax.set_aspect("equal")
-    axes.ravel()[0].legend(fontsize=7, loc="upper right")
+        ax.tick_params(labelsize=7)
+    spare = axes.ravel()[n:]
+    for ax in spare:
+        ax.axis("off")
+    handles = [
+        Line2D([], [], color=pursuer, lw=1.6, label="pursuer"),
+        Line2D([], [], color=evader, lw=1.6, label="evader"),
+        Line2D([], [], ls="", marker="o", mfc="white", mec="0.2", mew=2, ms=8, label="start"),
+        Line2D([], [], ls="", marker="o", color="0.2", ms=6, label="end"),
+        Line2D([], [], color="k", ls=":", lw=1.5, label="sight broke"),
+    ]
+    if spare.size:
+        spare[0].legend(handles=handles, loc="center", fontsize=9, frameon=False)
+    else:
+        fig.legend(handles=handles, loc="outside lower center", ncol=len(handles), fontsize=9)
+    fig.colorbar(mesh, ax=axes.ravel().tolist(), label="t_f* (s) where the evader wins", shrink=0.8)
     if title:
-        fig.suptitle(title, fontsize=10)
-    fig.tight_layout()
+        fig.suptitle(title, fontsize=11)
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out, dpi=80)
     plt.close(fig)
     return out
+
+
+def shown_starts(config: GameConfig, starts: Sequence[Start], n: int) -> list[Start]:
+    """n of `starts` for a trajectory figure: those whose t_f* is finite and at least
+    SHOWN_FIRST_TF first (there one step of dt is a small part of the game), each group in the
+    order drawn."""
+    game = _game(config)
+    tf = np.array([float(tracking_time(p0, e0, **game).tracking_time) for p0, e0 in starts])
+    telling = np.isfinite(tf) & (tf >= SHOWN_FIRST_TF)
+    order = [*np.flatnonzero(telling), *np.flatnonzero(~telling)]
+    return [starts[k] for k in order[:n]]
+
+
+def _game(config: GameConfig) -> dict[str, float]:
+    """The parameters of the game's value, as the planner and the partition take them."""
+    return dict(
+        corner_angle=config.corner_angle,
+        pursuer_speed=config.pursuer_speed,
+        evader_speed=config.evader_speed,
+    )
 
 
 @dataclass
@@ -162,11 +254,13 @@ class TrajectoryArgs:
     evader: str = "plan_aware"
     """The evader: plan_aware, shadow_seeking, corner_rush, random, or a saved model (.zip)."""
     episodes: int = 3
-    """Episodes (panels), from seeded random starts."""
+    """Episodes (panels), from seeded random starts; those with t_f* >= 1 s first."""
     seed: int = 0
     """Seed of the starts."""
     out: Path = Path("reports/trajectories.png")
     """Where to write the PNG."""
+    title: str = ""
+    """Title of the figure (default: the two players, a saved model by its run folder)."""
     game: Annotated[GameArgs, tyro.conf.OmitArgPrefixes] = field(default_factory=GameArgs)
 
     def validate(self) -> None:
@@ -181,20 +275,22 @@ class TrajectoryArgs:
 def trajectories(args: TrajectoryArgs) -> Path:
     """Play and draw the episodes `args` asks for."""
     config = args.game.config()
-    starts = draw_starts(config, args.episodes, args.seed, args.game.start_rule())
-    report = evaluate(args.pursuer, [args.evader], config, starts, seed=args.seed, record=True)
-    game = dict(
-        corner_angle=config.corner_angle,
-        pursuer_speed=config.pursuer_speed,
-        evader_speed=config.evader_speed,
+    candidates = draw_starts(
+        config, CANDIDATES_PER_PANEL * args.episodes, args.seed, args.game.start_rule()
     )
-    title = f"pursuer {_label(args.pursuer)} vs evader {_label(args.evader)}"
-    return plot_trajectories(report["episodes"][args.evader], game, args.out, title)
+    starts = shown_starts(config, candidates, args.episodes)
+    report = evaluate(args.pursuer, [args.evader], config, starts, seed=args.seed, record=True)
+    title = (
+        args.title or f"{_label(args.pursuer, 'pursuer')} against {_label(args.evader, 'evader')}"
+    )
+    return plot_trajectories(report["episodes"][args.evader], _game(config), args.out, title)
 
 
-def _label(spec: str) -> str:
-    """A player's name for a title: a saved model is named by its run folder."""
-    return f"{Path(spec).parent.name}/{Path(spec).name}" if is_model_spec(spec) else spec
+def _label(spec: str, role: str) -> str:
+    """A player's name for a title: a saved model by its run folder (the folder, not the path)."""
+    if is_model_spec(spec):
+        return f"learned {role} ({Path(spec).parent.name})"
+    return f"{spec} {role}"
 
 
 def main(argv: Sequence[str] | None = None) -> Path:
