@@ -385,6 +385,27 @@ class OpponentPool:
 # Starts the evader can win
 
 
+def winnable(
+    pursuers: ArrayLike, evader: tuple[float, float], config: GameConfig, rule: WinnableRule
+) -> tuple[np.ndarray, np.ndarray]:
+    """Which of the pursuer starts (shape (n, 2)) make a winnable start with `evader` by `rule`
+    (see `draw_winnable_start`), and their t_f*."""
+    game = dict(
+        corner_angle=config.corner_angle,
+        pursuer_speed=config.pursuer_speed,
+        evader_speed=config.evader_speed,
+    )
+    value = tracking_time(pursuers, evader, **game)
+    t = value.tracking_time
+    accept = (t > 0.0) & (t >= rule.min_value) & (t < config.horizon)
+    accept &= np.isin(value.terminal, list(rule.terminals))
+    if rule.margin_steps and accept.any():
+        back = 1.0 + rule.margin_steps * config.evader_speed * config.dt / math.hypot(*evader)
+        farther = (evader[0] * back, evader[1] * back)
+        accept &= ~tracking_time(pursuers, farther, **game).pursuer_wins
+    return accept, t
+
+
 def draw_winnable_start(
     rng: np.random.Generator, config: GameConfig, rule: WinnableRule | None = None
 ) -> tuple[tuple[float, float], tuple[float, float], float]:
@@ -405,11 +426,6 @@ def draw_winnable_start(
     """
     rule = rule if rule is not None else WinnableRule()
     rule.check_game(config)
-    game = dict(
-        corner_angle=config.corner_angle,
-        pursuer_speed=config.pursuer_speed,
-        evader_speed=config.evader_speed,
-    )
     for _ in range(MAX_START_BATCHES):
         alpha = config.corner_angle
         evaders = draw_positions(rng, alpha, config.evader_distance, 1, outside_star=False)
@@ -417,14 +433,7 @@ def draw_winnable_start(
         if len(evaders) == 0 or len(pursuers) == 0:
             continue
         evader = (float(evaders[0, 0]), float(evaders[0, 1]))
-        value = tracking_time(pursuers, evader, **game)
-        t = value.tracking_time
-        accept = (t > 0.0) & (t >= rule.min_value) & (t < config.horizon)
-        accept &= np.isin(value.terminal, list(rule.terminals))
-        if rule.margin_steps and accept.any():
-            back = 1.0 + rule.margin_steps * config.evader_speed * config.dt / math.hypot(*evader)
-            farther = (evader[0] * back, evader[1] * back)
-            accept &= ~tracking_time(pursuers, farther, **game).pursuer_wins
+        accept, t = winnable(pursuers, evader, config, rule)
         ok = np.flatnonzero(accept)
         if ok.size:
             k = int(rng.choice(ok))
