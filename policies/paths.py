@@ -7,6 +7,7 @@ for (`tracking_time`, math.inf when the pursuer wins) and how the game ends (`te
 
 from __future__ import annotations
 
+import bisect
 import math
 from dataclasses import dataclass, field
 from typing import Literal
@@ -59,47 +60,88 @@ class StraightSegment(_Timed):
         return self.velocity
 
 
+def _sinc(x: float) -> float:
+    return math.sin(x) / x if x != 0.0 else 1.0
+
+
 @dataclass(frozen=True)
 class SpiralSegment(_Timed):
-    """C: the pursuer rides the bar at full speed (eq. (14), corrected).
+    """C: the pursuer rides the bar at full speed (eq. (14), corrected), through tabulated nodes.
 
-    The polar angle follows the bar exactly, phi(t) = bar0 + asin(v_e t / R_e) (mirrored when the
-    game was solved in the reflected frame); the radius is tabulated at `times` from an RK4
-    integration of the spiral and interpolated linearly (the radius is smooth and the samples
-    dense, so the interpolation error is far below a simulation step's travel).
+    The nodes (`times`, `points`) lie on the bar; between two nodes the pursuer runs a circular
+    arc at the constant speed `speeds[i]` <= pursuer_speed, starting with heading `headings[i]`
+    and turning by `turns[i]` radians (`through` builds them). So `position(t)` is a path the
+    pursuer can drive, exactly (no chord of it is longer than pursuer_speed times its duration),
+    `velocity_at(t)` is its derivative, and the arcs follow the spiral to third order in the node
+    spacing (the heading at each node is the spiral's).
     """
 
     t0: float
     duration: float
     times: tuple[float, ...]
-    radii: tuple[float, ...]
-    bar0: float  # canonical polar angle of the bar at t = 0
-    turn_rate: float  # v_e / R_e: the bar is at bar0 + asin(turn_rate * t)
-    mirrored: bool  # the world frame is the canonical one reflected across the bisector of S*
-    corner_angle: float
-    pursuer_speed: float
+    points: tuple[tuple[float, float], ...]
+    headings: tuple[float, ...]
+    turns: tuple[float, ...]
+    speeds: tuple[float, ...]
     kind: Literal["C"] = "C"
 
-    def _polar(self, t: float) -> tuple[float, float]:
-        r = float(np.interp(t, self.times, self.radii))
-        phi = self.bar0 + math.asin(min(1.0, self.turn_rate * t))
-        if self.mirrored:
-            phi = self.corner_angle - phi
-        return r, phi
+    @classmethod
+    def through(
+        cls,
+        times: np.ndarray,
+        points: np.ndarray,
+        node_headings: np.ndarray,
+        pursuer_speed: float,
+    ) -> SpiralSegment:
+        """Arcs through the nodes `points` (n, 2) at `times`, tangent near `node_headings`.
+
+        Each arc's turn is the change of the spiral's heading between its nodes, cut where needed
+        so that the arc is no longer than pursuer_speed times its duration: an arc of chord c and
+        turn 2x is c / sinc(x) long, and sinc(x) >= 1 - x^2 / 6, so |x| <= sqrt(6 (1 - q)) with
+        q = c / (pursuer_speed h) suffices. The nodes must be reachable one from the next
+        (q < 1; `policies.spirals.ride_spiral` makes them so).
+        """
+        dt = np.diff(times)
+        d = np.diff(points, axis=0)
+        chord = np.hypot(d[:, 0], d[:, 1])
+        q = chord / (pursuer_speed * dt)
+        if np.any(q >= 1.0):
+            raise ValueError("spiral nodes farther apart than the pursuer runs between them")
+        bend = 0.5 * np.angle(np.exp(1j * np.diff(node_headings)))
+        half = np.clip(bend, -np.sqrt(6.0 * (1.0 - q)), np.sqrt(6.0 * (1.0 - q)))
+        direction = np.arctan2(d[:, 1], d[:, 0])
+        sinc = np.where(half != 0.0, np.sin(half) / np.where(half != 0.0, half, 1.0), 1.0)
+        return cls(
+            t0=float(times[0]),
+            duration=float(times[-1] - times[0]),
+            times=tuple(times.tolist()),
+            points=tuple(map(tuple, points.tolist())),
+            headings=tuple((direction - half).tolist()),
+            turns=tuple((2.0 * half).tolist()),
+            speeds=tuple((chord / (dt * sinc)).tolist()),
+        )
+
+    def _arc(self, t: float) -> tuple[int, float]:
+        """The arc that holds time t and the fraction of it run by then."""
+        i = min(max(bisect.bisect_right(self.times, t) - 1, 0), len(self.turns) - 1)
+        return i, (t - self.times[i]) / (self.times[i + 1] - self.times[i])
 
     def position(self, t: float) -> tuple[float, float]:
-        r, phi = self._polar(t)
-        return (r * math.cos(phi), r * math.sin(phi))
+        if len(self.times) < 2:
+            return self.points[0]
+        i, f = self._arc(t)
+        half = 0.5 * self.turns[i] * f
+        length = self.speeds[i] * (t - self.times[i]) * _sinc(half)
+        direction = self.headings[i] + half
+        x, y = self.points[i]
+        return (x + length * math.cos(direction), y + length * math.sin(direction))
 
     def velocity_at(self, t: float) -> tuple[float, float]:
-        r, phi = self._polar(t)
-        omega = self.turn_rate / math.sqrt(max(1e-300, 1.0 - (self.turn_rate * t) ** 2))
-        tangential = omega * r  # eq. (14): v_t = omega r, v_r = -sqrt(v_p^2 - v_t^2)
-        radial = -math.sqrt(max(0.0, self.pursuer_speed**2 - tangential**2))
-        if self.mirrored:
-            tangential = -tangential
-        c, s = math.cos(phi), math.sin(phi)
-        return (radial * c - tangential * s, radial * s + tangential * c)
+        if len(self.times) < 2:
+            return (0.0, 0.0)
+        i, f = self._arc(t)
+        heading = self.headings[i] + self.turns[i] * f
+        return (self.speeds[i] * math.cos(heading), self.speeds[i] * math.sin(heading))
 
 
 Segment = StraightSegment | SpiralSegment

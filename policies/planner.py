@@ -18,14 +18,21 @@ How a start is solved
    leave on the
    terminal straight leg (eq. (18), Prop. 2). We search the first contact with the bar over a grid
    of bar angles (every contact is the nearest point of the pursuer's reachable disc on that bar,
-   so Property 4 picks the innermost spiral), refine the best by golden section, and read what
-   follows the contact from the tabulated spiral family.
+   so Property 4 picks the innermost spiral) and refine the innermost one locally; the tabulated
+   spiral family estimates what riding on is worth. Where riding may pay (or may win), that one
+   spiral is then ridden exactly (`policies.spirals.ride_spiral`) and left on the best feasible
+   terminal leg from one of its nodes: the value claimed is what that very path delivers, and the
+   plan's SpiralSegment runs through the same nodes.
 4. *Decide the winner*. If the bar reaches the boundary of S* (goal <= pi/2, the evader starts at
    or beyond the bisector-side of the corner, Algorithm 1), staying ahead of the bar past
    tau = sin(goal) means being inside S*: the pursuer wins iff tau* >= sin(goal). Otherwise
    (Algorithm 2's l_T, or the evader in S*) the bar never sweeps S*'s boundary and the pursuer wins
-   iff some straight leg, from the start or from the spiral it rides, reaches S* in time while
-   staying ahead of the bar. Reaching the corner itself always wins (every bar passes through it).
+   iff some straight leg, from the start or from the innermost spiral, reaches S* in time while
+   staying ahead of the bar. The innermost spiral is the right one to test whatever the values of
+   the contacts (which tie at the corner time when the bar never sweeps S*): on any bar, a rider
+   closer to the corner can follow any path of one farther out, scaled towards the corner (same
+   polar angles, lower speed). Reaching the corner itself always wins (every bar passes through
+   it).
 
 Where the paper is silent or wrong, and what is done here (each is tested):
   * eq. (14)'s typo and eq. (19)'s sign are avoided by integrating the corrected ODE;
@@ -59,10 +66,11 @@ from policies.spirals import (
     FEASIBILITY_TOL,
     HALF_PI,
     bar_rate,
-    integrate_spiral,
     leave_leg,
     line_margin,
+    ride_spiral,
     spiral_family,
+    spiral_heading,
     turn_rate,
 )
 
@@ -82,6 +90,9 @@ CORNER_TOL = 1e-6
 # A pursuer this close to the corner (world units) is treated as already in S*.
 CORNER_RADIUS = 1e-9
 CHUNK = 1024  # pursuer starts processed together by `tracking_time`
+# The innermost spiral is ridden exactly where the table's estimate of riding it comes within
+# this (normalised time) of the best straight leg; the table is good to about 1e-5.
+RIDE_MARGIN = 1e-3
 # A disc that misses a bar by this little (in squared normalised length) still touches it: the
 # direct ST's contact is exactly tangent, and rounding must not lose it.
 TANGENCY_TOL = 1e-12
@@ -170,8 +181,9 @@ class _Contacts:
     feasible: np.ndarray  # reachable, and the straight leg there stays ahead of the bar
     usable: np.ndarray  # inside the usable part: the pursuer can ride on from there
     sigma: np.ndarray  # label of the spiral through the contact (where usable)
-    value: np.ndarray  # normalised tracking time that follows this contact
-    wins: np.ndarray  # the contact leads to the corner
+    value: np.ndarray  # normalised tracking time of running straight there (-inf: infeasible)
+    estimate: np.ndarray  # the spiral table's estimate of riding on from there (where usable)
+    wins: np.ndarray  # the straight leg reaches the corner
 
 
 def _contacts(rho0: np.ndarray, psi0: np.ndarray, edge: np.ndarray, theta: np.ndarray) -> _Contacts:
@@ -208,10 +220,10 @@ def _contacts(rho0: np.ndarray, psi0: np.ndarray, edge: np.ndarray, theta: np.nd
     usable = rho < np.cos(theta)
     sigma = np.where(usable, fam.label(theta, np.where(usable, rho, 0.0)), np.inf)
     ride = fam.value_at(theta, np.where(usable, sigma, 0.0))
-    value = np.where(usable, np.maximum(ride, tau), tau)
-    wins = feasible & ((rho <= 0.0) | (usable & np.isfinite(fam.origin_angle(sigma))))
-    value = np.where(feasible, value, -np.inf)
-    return _Contacts(theta, rho, feasible, usable, sigma, value, wins)
+    estimate = np.where(usable & feasible, np.maximum(ride, tau), -np.inf)
+    wins = feasible & (rho <= 0.0)
+    value = np.where(feasible, tau, -np.inf)
+    return _Contacts(theta, rho, feasible, usable, sigma, value, estimate, wins)
 
 
 def _terminal_contact_angle(rho0: np.ndarray, psi0: np.ndarray) -> np.ndarray:
@@ -231,16 +243,29 @@ def _terminal_contact_angle(rho0: np.ndarray, psi0: np.ndarray) -> np.ndarray:
 
 
 @dataclass(frozen=True)
-class _Best:
-    value: np.ndarray  # tau*, normalised tracking time of the universal problem
-    wins_at_corner: np.ndarray
-    theta: np.ndarray  # contact of the best path
+class _Search:
+    """What the search over first contacts found for a batch of starts (normalised units)."""
+
+    value: np.ndarray  # best tracking time of a straight leg to a contact, caught there
+    theta: np.ndarray  # that contact
     rho: np.ndarray
-    rides: np.ndarray  # the best path rides a spiral after the contact
+    to_corner: np.ndarray  # a straight leg reaches the corner: the pursuer wins
+    inner: np.ndarray  # a usable contact exists: the innermost spiral's contact is below
+    inner_theta: np.ndarray
+    inner_rho: np.ndarray
+    inner_sigma: np.ndarray
+    estimate: np.ndarray  # the table's estimate of riding the innermost spiral
+    bound: np.ndarray  # no path outlasts the direct ST's termination, sin(theta_up)
+    out_of_reach: np.ndarray  # turned past the last bar: the corner escape, whatever it does
 
 
-def _solve_universal(rho0: np.ndarray, psi0: np.ndarray, edge: np.ndarray) -> _Best:
-    """Step 3 of the module doc, for 1-D arrays of normalised starts and their E2 angles."""
+def _search(rho0: np.ndarray, psi0: np.ndarray, edge: np.ndarray) -> _Search:
+    """Step 3 of the module doc, for 1-D arrays of normalised starts and their E2 angles.
+
+    Only the innermost spiral reachable is a candidate for riding: by Property 4 (nested spirals,
+    and a path scaled towards the corner keeps its polar angles at a lower speed) a rider on it
+    can do whatever a rider on an outer spiral can, from the same bar. The caller rides it exactly.
+    """
     grid = np.linspace(0.0, HALF_PI, N_CONTACTS)
     theta_up = _terminal_contact_angle(rho0, psi0)
     # Three contacts beside the grid: the direct ST's termination; the bar reaching the pursuer
@@ -259,36 +284,40 @@ def _solve_universal(rho0: np.ndarray, psi0: np.ndarray, edge: np.ndarray) -> _B
         1,
     )
     c = _contacts(rho0[:, None], psi0[:, None], edge[:, None], thetas)
-    theta, rho, value = c.theta, c.rho, c.value
-    usable, wins = c.usable & c.feasible, c.wins.any(axis=1)
-    rides = np.flatnonzero(usable.any(axis=1))
+    n = rho0.size
+    pick = np.arange(n)
+    best = np.argmax(c.value, axis=1)
+    usable = c.usable & c.feasible
+    inner = usable.any(axis=1)
+    inner_theta, inner_rho = np.zeros(n), np.zeros(n)
+    inner_sigma, estimate = np.full(n, np.inf), np.full(n, -np.inf)
+    rides = np.flatnonzero(inner)
     if rides.size:
         r = _refine_spiral_contact(
             rho0[rides], psi0[rides], edge[rides], thetas[rides], c.sigma[rides], usable[rides]
         )
-        extra = np.full((rho0.size, 1), -np.inf)
-        extra[rides, 0] = r.value
-        theta = np.concatenate([theta, np.zeros_like(extra)], axis=1)
-        rho = np.concatenate([rho, np.zeros_like(extra)], axis=1)
-        usable = np.concatenate([usable, np.zeros(extra.shape, dtype=bool)], axis=1)
-        theta[rides, -1], rho[rides, -1], usable[rides, -1] = r.theta, r.rho, r.usable
-        value = np.concatenate([value, extra], axis=1)
-        wins[rides] |= r.wins
-    best = np.argmax(value, axis=1)
-    pick = np.arange(rho0.size)
-    # A pursuer already turned past the last bar is never reached before the corner escape.
+        ok = r.feasible & r.usable
+        # Where no local contact is usable (float noise at the grid's end) keep the grid's best.
+        m = np.argmin(np.where(usable[rides], c.sigma[rides], np.inf), axis=1)
+        inner_theta[rides] = np.where(ok, r.theta, c.theta[rides, m])
+        inner_rho[rides] = np.where(ok, r.rho, c.rho[rides, m])
+        inner_sigma[rides] = np.where(ok, r.sigma, c.sigma[rides, m])
+        estimate[rides] = np.where(ok, r.estimate, c.estimate[rides, m])
     out_of_reach = psi0 >= HALF_PI
-    # No path outlasts the direct ST's termination (the farthest-turned point the pursuer's disc
-    # reaches falls behind the bar then); clamping removes table interpolation overshoot.
     bound = np.sin(theta_up)
-    value = np.where(out_of_reach, 1.0, np.clip(value[pick, best], 0.0, bound))
-    return _Best(
-        # Within CORNER_TOL of the corner escape the bar turns too fast to tell a catch from it.
-        value=np.where(value >= 1.0 - CORNER_TOL, 1.0, value),
-        wins_at_corner=wins & ~out_of_reach,
-        theta=theta[pick, best],
-        rho=rho[pick, best],
-        rides=usable[pick, best] & ~out_of_reach,
+    value = np.where(out_of_reach, 1.0, np.clip(c.value[pick, best], 0.0, bound))
+    return _Search(
+        value=value,
+        theta=c.theta[pick, best],
+        rho=c.rho[pick, best],
+        to_corner=c.wins.any(axis=1) & ~out_of_reach,
+        inner=inner & ~out_of_reach,
+        inner_theta=inner_theta,
+        inner_rho=inner_rho,
+        inner_sigma=inner_sigma,
+        estimate=estimate,
+        bound=bound,
+        out_of_reach=out_of_reach,
     )
 
 
@@ -363,28 +392,6 @@ def _star_leg_feasible(
     return _star_legs(x0, y0, angle, tau0, goal)[0].any(axis=-1)
 
 
-def _spiral_reaches_star(best: _Best, goal: np.ndarray) -> np.ndarray:
-    """Whether a straight leg into S* leaves the best spiral somewhere."""
-    fam = spiral_family()
-    out = np.zeros(best.theta.shape, dtype=bool)
-    idx = np.flatnonzero(best.rides)
-    if idx.size == 0:
-        return out
-    sigma = fam.label(best.theta[idx], best.rho[idx])
-    j = np.clip(np.interp(sigma, fam.sigma, np.arange(fam.sigma.size)), 0, fam.sigma.size - 1)
-    j0 = np.floor(j).astype(int)
-    j1 = np.minimum(j0 + 1, fam.sigma.size - 1)
-    f = (j - j0)[:, None]
-    theta = fam.theta[::STAR_LEG_STRIDE]
-    rho = (1 - f) * fam.rho[j0, ::STAR_LEG_STRIDE] + f * fam.rho[j1, ::STAR_LEG_STRIDE]
-    valid = ~np.isnan(rho) & (theta[None, :] >= best.theta[idx, None]) & (rho > 0)
-    r = np.where(valid, rho, 1.0)
-    th = np.broadcast_to(theta, r.shape)
-    ok = _star_leg_feasible(r * np.cos(th), r * np.sin(th), th, np.sin(th), goal[idx, None] + 0 * r)
-    out[idx] = (ok & valid).any(axis=1)
-    return out
-
-
 @dataclass(frozen=True)
 class GameValue:
     """Value of the game for a batch of pursuer starts (arrays of the starts' shape)."""
@@ -432,11 +439,55 @@ def tracking_time(
 
 
 @dataclass(frozen=True)
+class _Ride:
+    """The innermost spiral ridden exactly from its contact (one start, normalised units)."""
+
+    theta: np.ndarray  # bar angles of the nodes (`policies.spirals.ride_spiral`)
+    rho: np.ndarray
+    heading: np.ndarray  # of the terminal straight leg from each node
+    tau_end: np.ndarray  # when that leg is caught (eq. (18))
+    leave: int | None  # node of the best feasible terminal leg (None: ride to the BUP)
+    value: float  # tracking time of riding and leaving there: what this path delivers
+    win: int | None  # first node from which the pursuer reaches S* (None: it never does)
+
+
+def _ride(theta1: float, rho1: float, goal: float) -> _Ride:
+    """Ride the spiral from the contact (theta1, rho1); where to leave it, and whether it wins.
+
+    The value is that of the path itself: the terminal leg leaves from a node the plan's
+    SpiralSegment passes through, and its feasibility is checked along the leg (refined). The ride
+    wins from the first node where the pursuer, riding on, is on S*'s boundary (the bar sweeps it,
+    goal <= pi/2), where a straight leg into S* stays ahead of the bar, where the terminal leg
+    crosses into S*, or at the corner.
+    """
+    theta, rho, to_corner = ride_spiral(theta1, rho1, SPIRAL_STEPS)
+    tau = np.sin(theta)
+    tau_end, heading, feasible = leave_leg(theta, rho)
+    leave = int(np.argmax(np.where(feasible, tau_end, -np.inf))) if feasible.any() else None
+    value = float(tau_end[leave]) if leave is not None else float(tau[-1])
+    ends = [theta.size - 1] if to_corner else []
+    x, y = rho * np.cos(theta), rho * np.sin(theta)
+    legs = _star_legs(x, y, theta, tau, np.full(theta.shape, goal))[0].any(axis=1) & (rho > 0)
+    if legs.any():
+        ends.append(int(np.argmax(legs)))
+    if goal <= HALF_PI:
+        on_star = theta >= goal
+        if on_star.any():
+            ends.append(int(np.argmax(on_star)))
+        if leave is not None and value >= math.sin(goal):
+            ends.append(leave)
+    return _Ride(theta, rho, heading, tau_end, leave, value, min(ends) if ends else None)
+
+
+@dataclass(frozen=True)
 class _Decision:
     """The universal solution of a batch of active starts and who wins."""
 
-    best: _Best
+    value: np.ndarray  # tau*, normalised tracking time of the universal problem
     wins: np.ndarray
+    theta: np.ndarray  # first contact of the best path (or of the winning ride)
+    rho: np.ndarray
+    rides: list[_Ride | None]  # the ride behind the value or the win, where the path rides
 
 
 def _decide(rho0: np.ndarray, psi0: np.ndarray, goal: np.ndarray, edge: np.ndarray) -> _Decision:
@@ -445,26 +496,46 @@ def _decide(rho0: np.ndarray, psi0: np.ndarray, goal: np.ndarray, edge: np.ndarr
     A straight leg into S* is tried first: it decides most winning starts at once, and it also
     decides where the bar sweeps S*'s boundary, since the universal search looks at the nearest
     point of each bar only while any point of S*'s boundary reached ahead of the bar wins (which
-    matters where that boundary is swept only at the deadline, goal = pi/2). The universal problem
-    is solved for the other starts; `best` holds placeholders (value 1, no ride) for the first.
+    matters where that boundary is swept only at the deadline, goal = pi/2). The search runs for
+    the other starts; then the innermost spiral is ridden exactly wherever it may beat the best
+    straight leg (by the table's estimate, within RIDE_MARGIN), may reach the corner, or may lead
+    into a S* that the bar never sweeps (goal > pi/2), which only a ride or a straight leg decides.
     """
+    n = rho0.size
     x0, y0 = rho0 * np.cos(psi0), rho0 * np.sin(psi0)
-    wins = _star_leg_feasible(x0, y0, psi0, np.zeros(x0.shape), goal)
+    wins = _star_leg_feasible(x0, y0, psi0, np.zeros(n), goal)
+    value, theta, rho = np.ones(n), np.zeros(n), np.zeros(n)
+    rides: list[_Ride | None] = [None] * n
     rest = np.flatnonzero(~wins)
-    value, theta, rho = np.ones(rho0.shape), np.zeros(rho0.shape), np.zeros(rho0.shape)
-    rides = np.zeros(rho0.shape, dtype=bool)
-    at_corner = np.zeros(rho0.shape, dtype=bool)
     if rest.size:
-        sub = _solve_universal(rho0[rest], psi0[rest], edge[rest])
+        sub = _search(rho0[rest], psi0[rest], edge[rest])
         value[rest], theta[rest], rho[rest] = sub.value, sub.theta, sub.rho
-        rides[rest], at_corner[rest] = sub.rides, sub.wins_at_corner
         g = goal[rest]
-        sweeps = g <= HALF_PI
-        won = sub.wins_at_corner | (sweeps & (sub.value >= np.sin(np.minimum(g, HALF_PI))))
-        won |= _spiral_reaches_star(sub, g) & ~won
+        won = sub.to_corner.copy()
+        corner_label = spiral_family().corner_label
+        worth = sub.inner & ~won
+        worth &= (
+            (g > HALF_PI)
+            | (sub.estimate >= sub.value - RIDE_MARGIN)
+            | (sub.inner_sigma <= corner_label + RIDE_MARGIN)
+        )
+        for k in np.flatnonzero(worth):
+            ride = _ride(float(sub.inner_theta[k]), float(sub.inner_rho[k]), float(g[k]))
+            better = min(ride.value, float(sub.bound[k])) > value[rest[k]]
+            if ride.win is not None or better:
+                rides[rest[k]] = ride
+                theta[rest[k]], rho[rest[k]] = sub.inner_theta[k], sub.inner_rho[k]
+            won[k] |= ride.win is not None
+            if better:
+                value[rest[k]] = min(ride.value, float(sub.bound[k]))
+        won |= (g <= HALF_PI) & (value[rest] >= np.sin(np.minimum(g, HALF_PI)))
         wins[rest] = won
-    best = _Best(value, at_corner, theta, rho, rides)
-    return _Decision(best, wins)
+    return _Decision(value, wins, theta, rho, rides)
+
+
+def _terminal(value: np.ndarray) -> np.ndarray:
+    """How a lost game ends: at the corner when the value is the corner time (to CORNER_TOL)."""
+    return np.where(value >= 1.0 - CORNER_TOL, "corner", "bar")
 
 
 def _value_batch(
@@ -484,9 +555,8 @@ def _value_batch(
         idx = np.flatnonzero(~red.in_star & ~red.hidden)
         if idx.size:
             dec = _decide(red.rho0[idx], red.psi0[idx], red.goal[idx], red.edge[idx])
-            value = dec.best.value
-            times[idx] = np.where(dec.wins, np.inf, value * red.time_unit)
-            terminal[idx] = np.where(dec.wins, "star", np.where(value >= 1.0, "corner", "bar"))
+            times[idx] = np.where(dec.wins, np.inf, dec.value * red.time_unit)
+            terminal[idx] = np.where(dec.wins, "star", _terminal(dec.value))
     times[red.in_star] = np.inf
     terminal[red.in_star] = "star"
     return times, terminal
@@ -510,7 +580,6 @@ class _Frame:
     length_unit: float
     time_unit: float
     pursuer_speed: float
-    turn_rate: float
 
     def point(self, x: float, y: float) -> tuple[float, float]:
         r, phi = math.hypot(x, y) * self.length_unit, math.atan2(y, x) + self.bar0
@@ -535,17 +604,15 @@ class _Frame:
         )
 
     def spiral(self, theta: np.ndarray, rho: np.ndarray) -> SpiralSegment:
-        times = np.sin(theta) * self.time_unit
-        return SpiralSegment(
-            t0=float(times[0]),
-            duration=float(times[-1] - times[0]),
-            times=tuple(times.tolist()),
-            radii=tuple((rho * self.length_unit).tolist()),
-            bar0=self.bar0,
-            turn_rate=self.turn_rate,
-            mirrored=self.mirrored,
-            corner_angle=self.corner_angle,
-            pursuer_speed=self.pursuer_speed,
+        """The ride through the spiral nodes (theta, rho), in world units (see SpiralSegment)."""
+        phi = theta + self.bar0
+        heading = spiral_heading(theta, rho) + self.bar0
+        if self.mirrored:
+            phi, heading = self.corner_angle - phi, self.corner_angle - heading
+        r = rho * self.length_unit
+        points = np.stack([r * np.cos(phi), r * np.sin(phi)], axis=1)
+        return SpiralSegment.through(
+            np.sin(theta) * self.time_unit, points, heading, self.pursuer_speed
         )
 
 
@@ -586,16 +653,6 @@ def _star_leg(x: float, y: float, angle: float, tau0: float, goal: float) -> _Le
     return _Leg(x, y, math.atan2(float(uy[i]), float(ux[i])), tau0, float(length[i]))
 
 
-def _ride(theta1: float, rho1: float) -> tuple[np.ndarray, np.ndarray]:
-    """The spiral through the bar point (theta1, rho1), up to the BUP or the corner."""
-    theta = np.linspace(theta1, HALF_PI, SPIRAL_STEPS + 1)
-    rho = integrate_spiral(theta1, rho1, HALF_PI, SPIRAL_STEPS)
-    inside = (rho < np.cos(theta)) & (rho >= 0.0)
-    inside[0] = True
-    stop = int(np.argmin(inside)) if not inside.all() else inside.size
-    return theta[:stop], rho[:stop]
-
-
 def plan_pursuit(
     pursuer: tuple[float, float],
     evader: tuple[float, float],
@@ -633,16 +690,16 @@ def plan_pursuit(
         length_unit=red.length_unit,
         time_unit=red.time_unit,
         pursuer_speed=pursuer_speed,
-        turn_rate=evader_speed / math.hypot(e[0], e[1]),
     )
     r0, a0, g = float(rho0[0]), float(psi0[0]), float(goal[0])
     x0, y0 = r0 * math.cos(a0), r0 * math.sin(a0)
-    best = dec.best
+    first = _first_leg(x0, y0, float(dec.theta[0]), float(dec.rho[0]))
+    ride = dec.rides[0]
     if dec.wins[0]:
-        return _winning_plan(frame, start, x0, y0, a0, best, g)
-    value = float(best.value[0])
-    terminal = "corner" if value >= 1.0 else "bar"
-    segments, word = _universal_path(frame, x0, y0, best, value)
+        return _winning_plan(frame, start, x0, y0, a0, first, ride, g)
+    value = float(dec.value[0])
+    segments, word = _universal_path(frame, x0, y0, first, ride, value)
+    terminal = "corner" if value >= 1.0 - CORNER_TOL else "bar"
     return PursuitPlan(word, tuple(segments), value * frame.time_unit, terminal, start)
 
 
@@ -655,12 +712,10 @@ def _first_leg(x0: float, y0: float, theta1: float, rho1: float) -> _Leg | None:
 
 
 def _universal_path(
-    frame: _Frame, x0: float, y0: float, best: _Best, value: float
+    frame: _Frame, x0: float, y0: float, first: _Leg | None, ride: _Ride | None, value: float
 ) -> tuple[list[Segment], str]:
     """Segments of the longest-tracking path (the start is not winning)."""
-    theta1, rho1 = float(best.theta[0]), float(best.rho[0])
-    first = _first_leg(x0, y0, theta1, rho1)
-    if not best.rides[0]:
+    if ride is None:
         if first is None:  # out of the bar's reach until the corner escape: hold still
             hold = StraightSegment(0.0, value * frame.time_unit, frame.point(x0, y0), (0.0, 0.0))
             return [hold], "ST"
@@ -669,28 +724,20 @@ def _universal_path(
     segments: list[Segment] = []
     if first is not None:
         segments.append(frame.leg(first.x, first.y, first.heading, 0.0, first.length))
-    theta, rho = _ride(theta1, rho1)
-    tau_end, heading, feasible = leave_leg(theta, rho)
     word = "ST-C" if first is not None else "C"
-    if feasible.any():
-        i = int(np.argmax(np.where(feasible, tau_end, -np.inf)))
-        if first is None and i == 0:  # on the bar, leaving at once: a direct ST from the bar
-            word = "ST"
-        else:  # (a C of zero length when the junction is already the best leave point)
-            segments.append(frame.spiral(theta[: i + 1], rho[: i + 1]))
-            word += "-ST"
-        ts = math.sin(theta[i])
-        segments.append(
-            frame.leg(
-                rho[i] * math.cos(theta[i]),
-                rho[i] * math.sin(theta[i]),
-                float(heading[i]),
-                ts,
-                float(tau_end[i]) - ts,
-            )
-        )
-    else:
-        segments.append(frame.spiral(theta, rho))
+    i = ride.leave
+    if i is None:  # no terminal leg is feasible: ride to the BUP, where the bar catches up
+        segments.append(frame.spiral(ride.theta, ride.rho))
+        return segments, word
+    if first is None and i == 0:  # on the bar, leaving at once: a direct ST from the bar
+        word = "ST"
+    else:  # (a C of zero length when the junction is already the best leave point)
+        segments.append(frame.spiral(ride.theta[: i + 1], ride.rho[: i + 1]))
+        word += "-ST"
+    th, r = float(ride.theta[i]), float(ride.rho[i])
+    ts = math.sin(th)
+    leg = frame.leg(r * math.cos(th), r * math.sin(th), float(ride.heading[i]), ts, value - ts)
+    segments.append(leg)
     return segments, word
 
 
@@ -700,7 +747,8 @@ def _winning_plan(
     x0: float,
     y0: float,
     a0: float,
-    best: _Best,
+    first: _Leg | None,
+    ride: _Ride | None,
     goal: float,
 ) -> PursuitPlan:
     """A path into S* (any feasible one: in the pursuer's winning region there is no optimum).
@@ -709,44 +757,34 @@ def _winning_plan(
     `_entry`), which is not part of the word: the game is won on the boundary.
     """
     direct = _star_leg(x0, y0, a0, 0.0, goal)
-    theta1, rho1 = float(best.theta[0]), float(best.rho[0])
-    first = _first_leg(x0, y0, theta1, rho1)
-    if direct is None and first is not None:
-        s = _crossing(first, goal)  # the first leg itself crosses into S*
-        if s is not None or not best.rides[0]:
-            length = s if s is not None else first.length
-            direct = _Leg(first.x, first.y, first.heading, 0.0, length)
+    if direct is None and first is not None and (ride is None or ride.win is None):
+        s = _crossing(first, goal)  # the first leg itself crosses into S* (or ends at the corner)
+        direct = _Leg(first.x, first.y, first.heading, 0.0, s if s is not None else first.length)
     if direct is not None:
         return _won(frame, start, "ST", [direct], goal)
+    if ride is None or ride.win is None:
+        raise AssertionError("a won start without a winning path")  # _decide's invariant
     segments: list[Segment | _Leg] = []
     word = "C"
     if first is not None:
         segments.append(first)
         word = "ST-C"
-    theta, rho = _ride(theta1, rho1)
-    tau_end, heading, feasible = leave_leg(theta, rho)
-    leave = int(np.argmax(np.where(feasible, tau_end, -np.inf))) if feasible.any() else None
-    for i in range(theta.size):
-        if goal <= HALF_PI and theta[i] >= goal:  # the bar, and the pursuer on it, reach S*
-            segments.append(frame.spiral(theta[: i + 1], rho[: i + 1]))
-            return _won(frame, start, word, segments, goal)
-        x, y, ts = rho[i] * math.cos(theta[i]), rho[i] * math.sin(theta[i]), math.sin(theta[i])
-        leg = None
-        if (i % STAR_LEG_STRIDE == 0 or i == theta.size - 1) and rho[i] > 0:
-            leg = _star_leg(x, y, float(theta[i]), ts, goal)
-        if leg is None and i == leave and goal <= HALF_PI:  # the terminal leg crosses into S*
-            out = _Leg(x, y, float(heading[i]), ts, float(tau_end[i]) - ts)
-            s = _crossing(out, goal)
-            leg = _Leg(x, y, out.heading, ts, s) if s is not None else None
-        if leg is not None:
-            if first is None and i == 0:
-                return _won(frame, start, "ST", [leg], goal)
-            segments.append(frame.spiral(theta[: i + 1], rho[: i + 1]))
-            segments.append(leg)
-            return _won(frame, start, word + "-ST", segments, goal)
-    # The spiral reaches the corner: the pursuer is there, one step from S*.
-    segments.append(frame.spiral(theta, rho))
-    return _won(frame, start, word, segments, goal)
+    i = ride.win
+    th, r = float(ride.theta[i]), float(ride.rho[i])
+    x, y, ts = r * math.cos(th), r * math.sin(th), math.sin(th)
+    leg = _star_leg(x, y, th, ts, goal) if r > 0 else None
+    if leg is None and i == ride.leave and not (goal <= HALF_PI and th >= goal):
+        out = _Leg(x, y, float(ride.heading[i]), ts, float(ride.tau_end[i]) - ts)
+        s = _crossing(out, goal)  # the terminal leg crosses into S*
+        leg = _Leg(x, y, out.heading, ts, s) if s is not None else None
+    if leg is None:  # riding on: the bar and the pursuer on it reach S*, or the corner
+        segments.append(frame.spiral(ride.theta[: i + 1], ride.rho[: i + 1]))
+        return _won(frame, start, word, segments, goal)
+    if first is None and i == 0:
+        return _won(frame, start, "ST", [leg], goal)
+    segments.append(frame.spiral(ride.theta[: i + 1], ride.rho[: i + 1]))
+    segments.append(leg)
+    return _won(frame, start, word + "-ST", segments, goal)
 
 
 def _won(

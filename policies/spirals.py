@@ -36,10 +36,19 @@ HALF_PI = 0.5 * math.pi
 N_LABELS = 513  # spirals, sigma in [0, 1]
 N_THETA = 513  # stored bar angles in [0, pi/2]
 SUBSTEPS = 4  # RK4 substeps between stored bar angles
+# Nodes of a ridden spiral lie at most (1 - NODE_SLACK) times the pursuer's run apart (see
+# `ride_spiral`); 1e-12 is far above float rounding and far below any effect on a plan's value.
+NODE_SLACK = 1e-12
 N_LINE_SAMPLES = 24  # samples along a straight leg when checking that it stays ahead of the bar
 # A straight leg may touch the bar at its ends; in between it may dip behind it by no more than
 # this angle (radians) before it counts as crossing. Absorbs float noise at the tangent points.
 FEASIBILITY_TOL = 1e-9
+# Sampled leads under this (radians) are refined to the leg's true minimum lead: REFINE_ZOOMS
+# times, REFINE_POINTS points across the bracket around the smallest one, then a parabola (the
+# bracket, two sample spacings of the leg at first, shrinks 7.5 times per zoom).
+REFINE_LEAD = 1e-2
+REFINE_POINTS = 16
+REFINE_ZOOMS = 3
 
 
 def spiral_slope(theta: np.ndarray | float, rho: np.ndarray | float) -> np.ndarray:
@@ -76,6 +85,69 @@ def integrate_spiral(theta0: float, rho0: float, theta_stop: float, steps: int) 
         t += h
         out.append(r)
     return np.array(out)
+
+
+def ride_spiral(theta1: float, rho1: float, steps: int) -> tuple[np.ndarray, np.ndarray, bool]:
+    """The nodes of the spiral a pursuer rides from the bar point (theta1, rho1).
+
+    Returns the bar angles and radii of the nodes, at most `steps + 1` of them at even angles from
+    theta1 to pi/2 (RK4 on eq. (14), corrected), up to the last one inside the usable part, and
+    whether the spiral reaches the corner (rho <= 0) right after the last node.
+
+    The nodes are the corners of a path the pursuer can drive: consecutive nodes are never farther
+    apart than the pursuer runs between their times (slightly less: the factor 1 - NODE_SLACK), so
+    a path through them at most at top speed exists (`policies.paths.SpiralSegment` runs circular
+    arcs). The exact spiral passes this test with room to spare (a chord is shorter than its arc),
+    except where it hardly bends (its inflection, eq. (28)), where the room falls to the RK4 error;
+    there a node is moved along its bar onto the circle the pursuer reaches (where the spiral is
+    by Property 4: the innermost reachable point of each bar). Scalar math: one spiral per plan,
+    where numpy's per-call cost would dominate.
+    """
+    theta = np.linspace(theta1, HALF_PI, steps + 1)
+    h = (HALF_PI - theta1) / steps
+    cos_node = np.cos(theta).tolist()
+    cos_mid = np.cos(theta[:-1] + 0.5 * h).tolist()
+    tau = np.sin(theta).tolist()
+    cos_h, sin_h = math.cos(h), math.sin(h)
+    sqrt = math.sqrt
+    out = [rho1]
+    r = rho1
+    to_corner = False
+    for i in range(steps):
+        c0, cm, c1 = cos_node[i], cos_mid[i], cos_node[i + 1]
+        k1 = -sqrt(max(c0 * c0 - r * r, 0.0))
+        q = r + 0.5 * h * k1
+        k2 = -sqrt(max(cm * cm - q * q, 0.0))
+        q = r + 0.5 * h * k2
+        k3 = -sqrt(max(cm * cm - q * q, 0.0))
+        q = r + h * k3
+        k4 = -sqrt(max(c1 * c1 - q * q, 0.0))
+        nxt = r + h * (k1 + 2.0 * k2 + 2.0 * k3 + k4) / 6.0
+        reach = (tau[i + 1] - tau[i]) * (1.0 - NODE_SLACK)
+        off = r * sin_h  # distance from the node to the next bar's line
+        if reach <= off:  # the next bar outruns the pursuer: the spiral has met the BUP
+            break
+        spread = sqrt(reach * reach - off * off)
+        nxt = min(max(nxt, r * cos_h - spread), r * cos_h + spread)
+        if nxt <= 0.0:
+            to_corner = True
+            break
+        if nxt >= c1:
+            break
+        out.append(nxt)
+        r = nxt
+    n = len(out)
+    return theta[:n], np.array(out), to_corner
+
+
+def spiral_heading(theta: np.ndarray, rho: np.ndarray) -> np.ndarray:
+    """Direction of motion on a spiral at the bar point (theta, rho), in the normalised frame.
+
+    Eq. (14): at unit speed the pursuer turns with the bar, tangential speed rho / cos(theta), and
+    spends the rest of its speed going in, radial speed -sqrt(1 - (rho / cos theta)^2).
+    """
+    tangential = np.clip(rho / np.cos(theta), 0.0, 1.0)
+    return theta + np.arctan2(tangential, -np.sqrt(1.0 - tangential**2))
 
 
 def leave_time(theta: np.ndarray, rho: np.ndarray) -> np.ndarray:
@@ -116,6 +188,20 @@ def bar_rate(tau: np.ndarray) -> np.ndarray:
         return 1.0 / np.sqrt(np.maximum(1.0 - np.asarray(tau) ** 2, 0.0))
 
 
+def _lead(
+    x0: np.ndarray,
+    y0: np.ndarray,
+    ux: np.ndarray,
+    uy: np.ndarray,
+    tau0: np.ndarray,
+    base: np.ndarray,
+    s: np.ndarray,
+) -> np.ndarray:
+    """Lead (radians) over the bar of the point `s` along a unit-speed straight leg."""
+    tau = np.minimum(tau0 + s, 1.0)
+    return relative_angle(base, x0 + ux * s, y0 + uy * s) - np.arcsin(tau)
+
+
 def line_margin(
     x0: np.ndarray,
     y0: np.ndarray,
@@ -124,24 +210,55 @@ def line_margin(
     tau0: np.ndarray,
     duration: np.ndarray,
     base: np.ndarray,
+    *,
+    refine: bool = True,
 ) -> np.ndarray:
-    """Smallest lead (radians) of a unit-speed straight leg over the bar, at interior samples.
+    """Smallest lead (radians) of a unit-speed straight leg over the bar, inside the leg.
 
     The leg starts at (x0, y0) at time tau0 and runs for `duration` along (ux, uy); the bar is at
-    angle asin(tau). All arguments broadcast; the sample axis is appended last and reduced.
+    angle asin(tau). All arguments broadcast. The lead is sampled at N_LINE_SAMPLES interior
+    points; with `refine`, where the smallest sample is under REFINE_LEAD (and not already
+    negative) its minimum is then located between the two samples beside it, so that a leg
+    nearly tangent to the bar, whose lead dips below zero between two samples, is not taken for
+    feasible. Without it (the spiral table, an estimate only) the sampled minimum is returned.
     """
-    f = (np.arange(1, N_LINE_SAMPLES + 1) / (N_LINE_SAMPLES + 1)).reshape(
-        (1,) * np.ndim(x0) + (-1,)
-    )
-    s = np.asarray(duration)[..., None] * f
-    px = np.asarray(x0)[..., None] + np.asarray(ux)[..., None] * s
-    py = np.asarray(y0)[..., None] + np.asarray(uy)[..., None] * s
-    tau = np.minimum(np.asarray(tau0)[..., None] + s, 1.0)
-    lead = relative_angle(np.asarray(base)[..., None], px, py) - np.arcsin(tau)
-    return lead.min(axis=-1)
+    legs = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in (x0, y0, ux, uy, tau0, base)))
+    dur = np.broadcast_to(np.asarray(duration, dtype=float), legs[0].shape)
+    f = np.arange(1, N_LINE_SAMPLES + 1) / (N_LINE_SAMPLES + 1)
+    samples = _lead(*(a[..., None] for a in legs), dur[..., None] * f)
+    low = samples.min(axis=-1)
+    if not refine:
+        return low
+    # Legs already behind the bar at a sample need no refinement: they are infeasible anyway.
+    sel = (low < REFINE_LEAD) & (low >= -FEASIBILITY_TOL)
+    if not sel.any():
+        return low
+    sub = [a[sel][:, None] for a in legs]
+    k = np.argmin(samples[sel], axis=-1)
+    d = dur[sel]
+    lo, width = d * (k / (N_LINE_SAMPLES + 1)), d * (2.0 / (N_LINE_SAMPLES + 1))
+    zoom = np.linspace(0.0, 1.0, REFINE_POINTS)
+    rows = np.arange(d.size)
+    for _ in range(REFINE_ZOOMS):
+        s = lo[:, None] + width[:, None] * zoom
+        j = np.clip(np.argmin(_lead(*sub, s), axis=-1), 1, REFINE_POINTS - 2)
+        lo, width = s[rows, j - 1], 2.0 * width / (REFINE_POINTS - 1)
+    # A parabola through the last three points puts the minimum within rounding.
+    s = lo[:, None] + width[:, None] * np.array([0.0, 0.5, 1.0])
+    f = _lead(*sub, s)
+    curve = f[:, 0] - 2.0 * f[:, 1] + f[:, 2]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        shift = np.where(curve > 0, 0.25 * (f[:, 0] - f[:, 2]) / curve, 0.0)
+    vertex = s[:, 1] + np.clip(shift, -0.5, 0.5) * width
+    refined = np.minimum(f.min(axis=-1), _lead(*sub, vertex[:, None])[:, 0])
+    out = np.array(low, copy=True)
+    out[sel] = np.minimum(low[sel], refined)
+    return out
 
 
-def leave_leg(theta: np.ndarray, rho: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def leave_leg(
+    theta: np.ndarray, rho: np.ndarray, *, refine: bool = True
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The terminal straight leg from the bar point (theta, rho): (tau_end, direction, feasible).
 
     Direction is the unit vector's angle: orthogonal to the bar at termination (Prop. 1), turning
@@ -159,7 +276,14 @@ def leave_leg(theta: np.ndarray, rho: np.ndarray) -> tuple[np.ndarray, np.ndarra
     heading = theta2 + HALF_PI
     x0, y0 = rho * np.cos(theta), rho * np.sin(theta)
     margin = line_margin(
-        x0, y0, np.cos(heading), np.sin(heading), tau, tau_end - tau, np.asarray(theta)
+        x0,
+        y0,
+        np.cos(heading),
+        np.sin(heading),
+        tau,
+        tau_end - tau,
+        np.asarray(theta),
+        refine=refine,
     )
     usable = rho < np.cos(theta)
     # The leg starts on the bar, so it must at first turn at least as fast as the bar: exact where
@@ -201,6 +325,12 @@ class SpiralFamily:
             np.minimum(j, self.sigma.size - 1 - 1e-9),
             np.minimum(i, self.theta.size - 1 - 1e-9),
         )
+
+    @property
+    def corner_label(self) -> float:
+        """Largest label whose spiral reaches the corner before the BUP (-inf if none does)."""
+        finite = np.isfinite(self.theta_origin)
+        return float(self.sigma[finite].max()) if finite.any() else -math.inf
 
     def origin_angle(self, sigma: np.ndarray) -> np.ndarray:
         """Bar angle at which spiral sigma reaches the corner (inf if it meets the BUP first)."""
@@ -268,7 +398,7 @@ def _tabulate_values(theta: np.ndarray, rho: np.ndarray, theta_end: np.ndarray) 
     th = np.broadcast_to(theta, rho.shape)
     ok = ~np.isnan(rho)
     r = np.where(ok, rho, 0.0)
-    tau_end, _, feasible = leave_leg(th, r)
+    tau_end, _, feasible = leave_leg(th, r, refine=False)
     leg = np.where(ok & feasible, tau_end, -np.inf)
     suffix = np.maximum.accumulate(leg[:, ::-1], axis=1)[:, ::-1]
     value = np.maximum(suffix, np.sin(theta_end)[:, None])
