@@ -8,7 +8,7 @@ STAMP := $(VENV)/.installed
 # Headless rendering: pygame draws into an off-screen surface.
 export SDL_VIDEODRIVER ?= dummy
 
-.PHONY: setup demo test lint mutation
+.PHONY: setup demo test lint mutation figures
 
 setup: $(STAMP)
 
@@ -29,6 +29,11 @@ test: lint
 lint: $(STAMP)
 	$(BIN)/ruff check .
 	$(BIN)/ruff format --check .
+
+# Every figure in docs/, each by the command its README caption names; trains a 300k-step evader
+# for the last two (about 5 minutes), or draws EVADER_RUN=runs/<run> if given.
+figures: $(STAMP)
+	$(BIN)/python -m training.figures --out docs $(if $(EVADER_RUN),--evader-run $(EVADER_RUN))
 
 # Slow (each mutant runs real tests), so not part of `make test`; see tools/mutation.py.
 mutation: $(STAMP)

@@ -27,6 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from corner_env import GameConfig, raw_env
+from corner_env.corner_tracking import render_frame, zoom_view
 from policies.partition import compute_partition, draw_partition
 from training.common import AlgoArgs, GameArgs, RunArgs, make_player
 from training.evaluate import draw_starts, evaluate, play_episode, print_report, to_json, write_json
@@ -81,7 +82,7 @@ def main(argv: list[str] | None = None) -> None:
         make_player(n, r, config) for n, r in [("analytic", "pursuer"), ("plan_aware", "evader")]
     )
     play_episode(game, pursuer, evader, (shown.pursuer_start, shown.evader_start))
-    _save_png(game.render(), args.out / "episode.png")
+    _save_png(render_frame(game, zoom_view(game)), args.out / "episode.png")
     part = compute_partition((-1.0, math.sqrt(3.0)), size=160, word_size=50)
     draw_partition(part, (-1.0, math.sqrt(3.0)), args.out / "partition.png")
     print(f"wrote {args.out}/summary.json, partition.png, episode.png")
@@ -92,7 +93,7 @@ def main(argv: list[str] | None = None) -> None:
 def learned_evader(out: Path, steps: int, seed: int, episodes: int) -> None:
     """Train a small evader against the open-loop pursuer, evaluate it, draw its figures."""
     from training.loop import train
-    from training.plots import plot_curves, plot_trajectories
+    from training.plots import plot_curves, plot_trajectories, representative
 
     game = GameArgs(winnable_starts=True)
     run = RunArgs(
@@ -117,16 +118,11 @@ def learned_evader(out: Path, steps: int, seed: int, episodes: int) -> None:
     print_report(report)
     write_json(to_json(report), out / "learned_evader.json")
     plot_curves([result.run_dir / "eval.csv"], out / "learning_curve.png", ["PPO evader"])
-    shown = report["episodes"][learned][:3]
     plot_trajectories(
-        shown,
-        dict(
-            corner_angle=config.corner_angle,
-            pursuer_speed=config.pursuer_speed,
-            evader_speed=config.evader_speed,
-        ),
+        representative(report["episodes"][learned], 3),
+        config,
         out / "learned_trajectories.png",
-        f"PPO evader ({steps} steps) against the open-loop analytic pursuer",
+        f"PPO evader ({steps:,} steps) against the open-loop analytic pursuer",
     )
     print(f"wrote {out}/learned_evader.json, learning_curve.png, learned_trajectories.png")
 

@@ -26,14 +26,13 @@ import tyro
 
 from corner_env import GameConfig, colours
 from policies.partition import compute_partition, draw_winner_map, start_marker
-from policies.planner import tracking_time
 from training.cli import fail, parse
 from training.common import GameArgs, check_spec, is_model_spec
-from training.evaluate import EpisodeResult, Start, draw_starts, evaluate, word_key
+from training.evaluate import EpisodeResult, draw_starts, evaluate, word_key
 
 MAP_SIZE = 120  # grid points per side of a trajectory panel's winner map
 SHOWN_FIRST_TF = 1.0  # seconds: starts with at least this t_f* come first in a trajectory figure
-CANDIDATES_PER_PANEL = 4  # random starts drawn per panel, to find starts with such a t_f*
+CANDIDATES_PER_PANEL = 2  # episodes played per panel, to find starts with such a t_f*
 MAX_PANELS_PER_ROW = 5
 # Ratio ticks on a log axis, most wanted first; a tick is kept if it is far enough from the ones
 # kept before it, so that near 1 the axis reads 1.1 and 1.5, and further up 10 and 100.
@@ -129,7 +128,7 @@ def panel_grid(n: int) -> tuple[int, int]:
 
 
 def plot_trajectories(
-    episodes: Sequence[EpisodeResult], game: dict[str, float], out: Path, title: str = ""
+    episodes: Sequence[EpisodeResult], config: GameConfig, out: Path, title: str = ""
 ) -> Path:
     """Each episode (recorded) over the winner map of its evader start, as a PNG at `out`: the
     same extent in every panel and one t_f* colour bar for all of them."""
@@ -144,6 +143,11 @@ def plot_trajectories(
     rows, cols = panel_grid(n)
     paths = [np.asarray(e.trajectory) for e in episodes]
     extent = max(4.0, *(float(np.abs(path).max()) + 1.0 for path in paths))
+    game = dict(
+        corner_angle=config.corner_angle,
+        pursuer_speed=config.pursuer_speed,
+        evader_speed=config.evader_speed,
+    )
     parts = [
         compute_partition(e.evader_start, **game, extent=extent, size=MAP_SIZE, word_size=0)
         for e in episodes
@@ -184,6 +188,8 @@ def plot_trajectories(
         ax.set_title(f"{k + 1}. {word_key(e)}, t_f* = {tf}\n{ending}{ratio}", fontsize=9)
         ax.set_aspect("equal")
         ax.tick_params(labelsize=7)
+        ax.set_xlabel("x", fontsize=8)
+        ax.set_ylabel("y", fontsize=8)
     spare = axes.ravel()[n:]
     for ax in spare:
         ax.axis("off")
@@ -207,24 +213,13 @@ def plot_trajectories(
     return out
 
 
-def shown_starts(config: GameConfig, starts: Sequence[Start], n: int) -> list[Start]:
-    """n of `starts` for a trajectory figure: those whose t_f* is finite and at least
-    SHOWN_FIRST_TF first (there one step of dt is a small part of the game), each group in the
-    order drawn."""
-    game = _game(config)
-    tf = np.array([float(tracking_time(p0, e0, **game).tracking_time) for p0, e0 in starts])
-    telling = np.isfinite(tf) & (tf >= SHOWN_FIRST_TF)
-    order = [*np.flatnonzero(telling), *np.flatnonzero(~telling)]
-    return [starts[k] for k in order[:n]]
-
-
-def _game(config: GameConfig) -> dict[str, float]:
-    """The parameters of the game's value, as the planner and the partition take them."""
-    return dict(
-        corner_angle=config.corner_angle,
-        pursuer_speed=config.pursuer_speed,
-        evader_speed=config.evader_speed,
-    )
+def representative(episodes: Sequence[EpisodeResult], n: int) -> list[EpisodeResult]:
+    """n of `episodes` for a trajectory figure: those whose t_f* is finite and at least
+    SHOWN_FIRST_TF first (there one step of dt is a small part of the game), each group in its
+    order."""
+    telling = [e for e in episodes if math.isfinite(e.tf_star) and e.tf_star >= SHOWN_FIRST_TF]
+    rest = [e for e in episodes if e not in telling]
+    return [*telling, *rest][:n]
 
 
 @dataclass
@@ -275,15 +270,15 @@ class TrajectoryArgs:
 def trajectories(args: TrajectoryArgs) -> Path:
     """Play and draw the episodes `args` asks for."""
     config = args.game.config()
-    candidates = draw_starts(
+    starts = draw_starts(
         config, CANDIDATES_PER_PANEL * args.episodes, args.seed, args.game.start_rule()
     )
-    starts = shown_starts(config, candidates, args.episodes)
     report = evaluate(args.pursuer, [args.evader], config, starts, seed=args.seed, record=True)
+    shown = representative(report["episodes"][args.evader], args.episodes)
     title = (
         args.title or f"{_label(args.pursuer, 'pursuer')} against {_label(args.evader, 'evader')}"
     )
-    return plot_trajectories(report["episodes"][args.evader], _game(config), args.out, title)
+    return plot_trajectories(shown, config, args.out, title)
 
 
 def _label(spec: str, role: str) -> str:
