@@ -111,7 +111,8 @@ def test_sac_pursuer_trains_and_is_loadable(tmp_path: Path) -> None:
     )  # fmt: skip
     assert result.timesteps >= 300
     assert load_model(result.model_path).corner_tracking["algorithm"] == "sac"
-    assert list((result.run_dir / "checkpoints").glob("sac_replay_buffer_*_steps.pkl"))
+    # No replay buffer is saved: SB3 pickles it, and no pickle is ever loaded back.
+    assert not list((result.run_dir / "checkpoints").glob("*.pkl"))
     # A pursuer trains in the canonical frame by default: playing it needs the game's corner angle.
     with pytest.raises(ValueError, match="canonical frame: give the game's corner_angle"):
         ModelPlayer(result.model_path, "pursuer").act(np.zeros(10, np.float32))

@@ -24,7 +24,6 @@ import math
 import os
 import re
 import signal
-import zipfile
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, fields
 from datetime import datetime, timezone
@@ -51,11 +50,18 @@ from policies import (
     plan_pursuit,
     tracking_time,
 )
+from training.model_io import (
+    Algorithm,
+    algorithm_class,
+    load_model,
+    model_algorithm,
+    model_metadata,
+    read_model_data,
+)
 
 Role = Literal["pursuer", "evader"]
 Terminal = Literal["bar", "corner"]
 WINNABLE_TERMINALS: tuple[Terminal, ...] = ("bar", "corner")  # how the evader's wins end
-Algorithm = Literal["ppo", "sac"]
 VecEnvKind = Literal["dummy", "subproc"]
 
 PURSUER_SPECS: dict[str, Callable[[GameConfig, int], Any]] = {
@@ -180,49 +186,6 @@ class WinnableRule:
 # Saved models as players
 
 
-def read_model_data(path: str | Path) -> dict[str, Any]:
-    """The attributes an SB3 model zip saved (ValueError if `path` is no such zip)."""
-    path = Path(path)
-    if not path.is_file():
-        raise ValueError(f"no saved model at {str(path)!r}")
-    try:
-        with zipfile.ZipFile(path) as archive:
-            return json.loads(archive.read("data"))
-    except (zipfile.BadZipFile, KeyError, json.JSONDecodeError):
-        raise ValueError(f"{str(path)!r} is not a stable-baselines3 model zip") from None
-
-
-def model_algorithm(path: str | Path) -> Algorithm:
-    """Which algorithm saved the model at `path` (ValueError if it is not an SB3 PPO/SAC zip)."""
-    data = read_model_data(path)
-    meta = data.get("corner_tracking")
-    if isinstance(meta, dict) and meta.get("algorithm") in ("ppo", "sac"):
-        return meta["algorithm"]
-    # A model saved elsewhere: SAC policies live in stable_baselines3.sac, PPO's in common.
-    module = str(data.get("policy_class", {}).get("__module__", ""))
-    if ".sac." in module:
-        return "sac"
-    if module.startswith("stable_baselines3.common") or ".ppo." in module:
-        return "ppo"
-    raise ValueError(f"{str(path)!r} holds a {module or 'unknown'} policy, not PPO or SAC")
-
-
-def algorithm_class(name: Algorithm) -> type:
-    """The stable-baselines3 class of `name` ('ppo' or 'sac')."""
-    from stable_baselines3 import PPO, SAC
-
-    classes = {"ppo": PPO, "sac": SAC}
-    if name not in classes:
-        raise ValueError(f"algorithm must be one of {sorted(classes)}, got {name!r}")
-    return classes[name]
-
-
-def load_model(path: str | Path, env: Any = None) -> Any:
-    """Load a saved PPO or SAC model on the CPU (`env` attaches an environment for training)."""
-    cls = algorithm_class(model_algorithm(path))
-    return cls.load(str(path), env=env, device="cpu")
-
-
 def as_heading(action: ArrayLike) -> np.ndarray:
     """`action` scaled to unit length (zero stays zero): full speed in the commanded direction."""
     a = np.asarray(action, dtype=np.float32)
@@ -305,19 +268,18 @@ class ModelPlayer(PolicyPlayer):
         self, path: str | Path, role: Role | None = None, corner_angle: float | None = None
     ) -> None:
         self.path = Path(path)
-        model_algorithm(self.path)  # fail now, not in a subprocess, when the file is no model
+        # Fail now, not in a subprocess, when the file is no model or another role's.
+        model_algorithm(self.path)
+        saved_role = model_metadata(read_model_data(self.path)).get("role")
+        if role is not None and saved_role is not None and saved_role != role:
+            raise ValueError(
+                f"{str(self.path)!r} was trained as the {saved_role}, not as the {role}"
+            )
         self.role = role
         super().__init__(None, corner_angle)
 
     def _load(self) -> None:
-        model = load_model(self.path)
-        meta = getattr(model, "corner_tracking", {}) or {}
-        saved_role = meta.get("role")
-        if self.role is not None and saved_role is not None and saved_role != self.role:
-            raise ValueError(
-                f"{str(self.path)!r} was trained as the {saved_role}, not as the {self.role}"
-            )
-        self._adopt(model)
+        self._adopt(load_model(self.path))
 
     def _name(self) -> str:
         return repr(str(self.path))
@@ -343,7 +305,9 @@ def check_spec(spec: str, role: Role) -> str:
     if spec in names:
         return spec
     if is_model_spec(spec):
-        model_algorithm(spec)
+        ModelPlayer(spec, role)
+        # The whole model, so that a file that cannot load fails here, before anything is written.
+        load_model(spec)
         return spec
     raise ValueError(
         f"{role} must be one of {sorted(names)} or a path to a saved model (.zip), got {spec!r}"
@@ -672,6 +636,19 @@ def check_experiment(experiment: str) -> str:
     return experiment
 
 
+def check_creatable_dir(path: str | Path, name: str) -> None:
+    """ValueError (naming the argument `name`) unless `path` is a folder one can write in, or
+    could be made one; checked without making anything, so that a refused run writes nothing."""
+    path = Path(path)
+    nearest = path
+    while not nearest.exists() and nearest != nearest.parent:
+        nearest = nearest.parent
+    if not nearest.is_dir():
+        raise ValueError(f"{name}: cannot create {str(path)!r}: {str(nearest)!r} is not a folder")
+    if not os.access(nearest, os.W_OK | os.X_OK):
+        raise ValueError(f"{name}: cannot create {str(path)!r}: {str(nearest)!r} is not writable")
+
+
 def new_run_dir(root: str | Path, experiment: str, seed: int) -> Path:
     """A fresh `root/<experiment>__<seed>__<UTC timestamp>/`; never one that exists already."""
     check_experiment(experiment)
@@ -836,7 +813,7 @@ class RunArgs:
         if self.resume is not None:
             model_algorithm(self.resume)
             data = read_model_data(self.resume)
-            saved_role = (data.get("corner_tracking") or {}).get("role", role)
+            saved_role = model_metadata(data).get("role", role)
             if saved_role != role:
                 raise ValueError(
                     f"resume: {str(self.resume)!r} was trained as the {saved_role}, not the {role}"
@@ -847,8 +824,10 @@ class RunArgs:
                     f"total_timesteps ({self.total_timesteps}) must exceed the {done} steps the "
                     f"resumed checkpoint already has"
                 )
+            load_model(self.resume)  # all of it: a file that cannot load fails before any output
         if self.experiment:
             check_experiment(self.experiment)
+        check_creatable_dir(self.runs_dir, "runs_dir")
 
 
 def pursuer_run_args() -> RunArgs:

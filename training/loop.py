@@ -5,7 +5,9 @@ what the run learned against), `tb/` (TensorBoard: SB3's `rollout/`, `train/` sc
 module's `eval/`), `eval.csv` (the same evaluations as a table),
 `checkpoints/<algo>_<steps>_steps.zip`
 and, at the end, `model.zip`. Ctrl-C saves `checkpoints/<algo>_<steps>_steps.zip` first and exits
-with status 130; `--resume` that file to go on.
+with status 130; `--resume` that file to go on. A Ctrl-C before training began (workers starting,
+the model loading) exits with status 2 and writes nothing. A resumed SAC starts with an empty
+replay buffer: SB3 stores buffers as pickles, and the project loads no pickle from a file.
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ from typing import Any
 
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList, CheckpointCallback
 
+from training.cli import fail
 from training.common import (
     AlgoArgs,
     GameArgs,
@@ -34,6 +37,7 @@ from training.common import (
 )
 from training.evaluate import draw_starts, evaluate, suite_results, summarize
 
+STARTUP_INTERRUPTED = "interrupted during start-up, before training began: nothing was written"
 EVAL_SEED_OFFSET = 10_000  # evaluation starts are drawn from seed + this, apart from training's
 EVAL_FIELDS = (
     "timesteps",
@@ -181,32 +185,36 @@ def train(
 
     torch.set_num_threads(run.torch_threads)
     seed_everything(run.seed)
-    run_dir = run_dir or new_run_dir(run.runs_dir, run.experiment or experiment, run.seed)
-    save_config(
-        run_dir,
-        args,
-        role=role,
-        opponents=list(opponents),
-        resumed_from=str(run.resume) if run.resume else None,
-    )
-    env = make_vec_env(
-        role,
-        opponents,
-        game,
-        n_envs=run.n_envs,
-        seed=run.seed,
-        vec_env=run.vec_env,
-        heading_actions=run.heading_actions,
-        canonical_frame=run.canonical_frame,
-        shaping_gamma=algo.gamma if run.value_shaping else None,
-    )
+    # Start-up (workers, network) comes before the run folder, so that a Ctrl-C in it leaves
+    # nothing behind.
     try:
-        if run.resume is not None:
-            model = load_model(run.resume, env=env)
-            model.tensorboard_log = str(run_dir / "tb")
-            _load_replay_buffer(model, run.resume)
-        else:
-            model = algo.build(env, run.seed, str(run_dir / "tb"))
+        env = make_vec_env(
+            role,
+            opponents,
+            game,
+            n_envs=run.n_envs,
+            seed=run.seed,
+            vec_env=run.vec_env,
+            heading_actions=run.heading_actions,
+            canonical_frame=run.canonical_frame,
+            shaping_gamma=algo.gamma if run.value_shaping else None,
+        )
+    except KeyboardInterrupt:
+        fail(STARTUP_INTERRUPTED)
+    try:
+        try:
+            model = _start_model(env, algo, run)
+        except KeyboardInterrupt:
+            fail(STARTUP_INTERRUPTED)
+        run_dir = run_dir or new_run_dir(run.runs_dir, run.experiment or experiment, run.seed)
+        save_config(
+            run_dir,
+            args,
+            role=role,
+            opponents=list(opponents),
+            resumed_from=str(run.resume) if run.resume else None,
+        )
+        model.tensorboard_log = str(run_dir / "tb")
         model.corner_tracking = {
             "role": role,
             "algorithm": "sac" if type(model).__name__ == "SAC" else "ppo",
@@ -221,7 +229,6 @@ def train(
                 save_freq=max(run.checkpoint_every // run.n_envs, 1),
                 save_path=str(checkpoints),
                 name_prefix=prefix,
-                save_replay_buffer=prefix == "sac",
             )
         ]
         evaluator = None
@@ -263,13 +270,14 @@ def train(
     )
 
 
-def _load_replay_buffer(model: Any, checkpoint: Path) -> None:
-    """SAC resumes with the replay buffer CheckpointCallback saved beside the checkpoint."""
-    steps = checkpoint_step(checkpoint)
-    if type(model).__name__ != "SAC" or steps is None:
-        return
-    buffer = checkpoint.with_name(
-        checkpoint.name.replace(f"_{steps}_steps.zip", f"_replay_buffer_{steps}_steps.pkl")
-    )
-    if buffer.exists():
-        model.load_replay_buffer(str(buffer))
+def _start_model(env: Any, algo: AlgoArgs, run: RunArgs) -> Any:
+    """The model to train: `run.resume`'s checkpoint on `env`, or a new one."""
+    if run.resume is None:
+        return algo.build(env, run.seed, None)
+    model = load_model(run.resume, env=env)
+    if type(model).__name__ == "SAC":
+        # SB3 keeps replay buffers as pickles, and unpickling a file can run code from it.
+        print(
+            "resume: SAC starts with an empty replay buffer (saved buffers are pickles: not loaded)"
+        )
+    return model

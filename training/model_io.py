@@ -1,0 +1,326 @@
+"""Loading saved stable-baselines3 models without running code from them: `load_model`.
+
+A model zip is data, so reading one must never execute anything it carries. SB3's own loader
+does: every entry of the zip's `data` JSON that was not plain JSON when saved is stored as a
+cloudpickle (`":serialized:"`), and `BaseAlgorithm.load` unpickles it unless `custom_objects`
+supplies it. Here every entry is supplied: the plain ones as the JSON has them, the pickled ones
+rebuilt from what the project knows (the game's spaces, the algorithm's classes, constant
+schedules) and checked against the readable fields SB3 writes beside each pickle. A pickled entry
+that cannot be rebuilt that way is refused with a one-line ValueError naming it. The tensor files
+(`policy.pth`, the optimizers', `pytorch_variables.pth`) load with torch's `weights_only=True`
+(SB3 does so itself); a file that needs more is refused, never retried with `weights_only=False`.
+
+This module is the only place that opens a model zip; every loader of the project (evaluation,
+opponent pools, `--resume`, self-play rounds, plots) goes through `load_model`.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import math
+import pickle
+import re
+import warnings
+import zipfile
+from collections import deque
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any, Literal
+
+import gymnasium
+import numpy as np
+
+Algorithm = Literal["ppo", "sac"]
+SERIALIZED = ":serialized:"  # SB3's mark of a cloudpickled entry in a zip's data JSON
+# Classes a saved `policy_kwargs` may name, by the `str(cls)` SB3 writes beside the pickle.
+POLICY_KWARG_CLASSES = {"<class 'training.features.CornerFeatures'>": "CornerFeatures"}
+CONSTANT_SCHEDULE = re.compile(r"ConstantSchedule\(val=([-+0-9.eE]+|inf|nan)\)")
+
+
+def read_model_data(path: str | Path) -> dict[str, Any]:
+    """The `data` JSON of the SB3 model zip at `path`, unpickled nothing (ValueError if `path` is
+    no such zip)."""
+    return _data_json(_read_zip(path), path)
+
+
+def _read_zip(path: str | Path) -> bytes:
+    path = Path(path)
+    if not path.is_file():
+        raise ValueError(f"no saved model at {str(path)!r}")
+    return path.read_bytes()
+
+
+def _data_json(raw: bytes, path: str | Path) -> dict[str, Any]:
+    try:
+        with zipfile.ZipFile(io.BytesIO(raw)) as archive:
+            data = json.loads(archive.read("data"))
+        if not isinstance(data, dict):
+            raise TypeError("data is no JSON object")
+    except (zipfile.BadZipFile, KeyError, UnicodeDecodeError, json.JSONDecodeError, TypeError):
+        raise ValueError(f"{str(path)!r} is not a stable-baselines3 model zip") from None
+    return data
+
+
+def model_metadata(data: dict[str, Any]) -> dict[str, Any]:
+    """What `training.loop` saved about a model (its `corner_tracking` attribute), or {}."""
+    meta = data.get("corner_tracking")
+    return meta if isinstance(meta, dict) else {}
+
+
+def model_algorithm(path: str | Path) -> Algorithm:
+    """Which algorithm saved the model at `path` (ValueError if it is not an SB3 PPO/SAC zip)."""
+    return _algorithm(read_model_data(path), path)
+
+
+def _algorithm(data: dict[str, Any], path: str | Path) -> Algorithm:
+    algorithm = model_metadata(data).get("algorithm")
+    if algorithm in ("ppo", "sac"):
+        return algorithm
+    # A model saved elsewhere: SAC policies live in stable_baselines3.sac, PPO's in common.
+    policy_class = data.get("policy_class")
+    module = str(policy_class.get("__module__", "")) if isinstance(policy_class, dict) else ""
+    if ".sac." in module:
+        return "sac"
+    if module.startswith("stable_baselines3.common") or ".ppo." in module:
+        return "ppo"
+    raise ValueError(f"{str(path)!r} holds a {module or 'unknown'} policy, not PPO or SAC")
+
+
+def algorithm_class(name: Algorithm) -> type:
+    """The stable-baselines3 class of `name` ('ppo' or 'sac')."""
+    from stable_baselines3 import PPO, SAC
+
+    classes = {"ppo": PPO, "sac": SAC}
+    if name not in classes:
+        raise ValueError(f"algorithm must be one of {sorted(classes)}, got {name!r}")
+    return classes[name]
+
+
+def load_model(path: str | Path, env: Any = None) -> Any:
+    """Load a saved PPO or SAC model on the CPU, running no code from the file (`env` attaches
+    an environment for training: `--resume`).
+
+    ValueError, in one line, when the file is no model, needs something unpickled to load
+    (naming the entry), or holds tensors that torch's weights-only loader refuses or that do not
+    fit the network. The episode statistics (`ep_info_buffer`) and the last observations start
+    empty, as on any reset; SB3 resets the env before training on anyway.
+    """
+    raw = _read_zip(path)  # read once: what is checked is what loads
+    data = _data_json(raw, path)
+    cls = algorithm_class(_algorithm(data, path))
+    objects = {key: _safe_entry(key, value, data, cls, path) for key, value in data.items()}
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        try:
+            model = cls.load(io.BytesIO(raw), env=env, device="cpu", custom_objects=objects)
+        except pickle.UnpicklingError:
+            # torch's message advises weights_only=False: never for a file from elsewhere.
+            raise ValueError(
+                f"{str(path)!r}: its tensor files are not plain tensors (torch's weights-only "
+                f"loader refused them; loading them otherwise could run code from the file)"
+            ) from None
+        except (
+            RuntimeError, ValueError, KeyError, TypeError, AssertionError, EOFError,
+            zipfile.BadZipFile,
+        ) as err:  # fmt: skip
+            raise ValueError(f"{str(path)!r} cannot be loaded: {_one_line(err)}") from None
+    for warning in caught:  # the load went through: its warnings are the user's to see
+        warnings.warn_explicit(warning.message, warning.category, warning.filename, warning.lineno)
+    return model
+
+
+def _one_line(err: BaseException, limit: int = 300) -> str:
+    """An error's message on one line, cut at `limit` characters (state-dict errors list every
+    mismatched tensor)."""
+    text = " ".join(str(err).split()) or type(err).__name__
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
+def _safe_entry(key: str, value: Any, data: dict[str, Any], cls: type, path: str | Path) -> Any:
+    """What `cls.load` gets for the data entry `key` instead of unpickling anything."""
+    if key == "env":
+        # SB3 never saves the env; a string here would go to gymnasium.make, which imports the
+        # module an id names.
+        raise ValueError(f"{str(path)!r} carries an 'env' entry, which SB3 never saves: refused")
+    if not (isinstance(value, dict) and SERIALIZED in value):
+        return value  # plain JSON: numbers, strings, lists, dicts; no code
+    rebuild = REBUILDERS.get(key)
+    if rebuild is None:
+        raise ValueError(
+            f"{str(path)!r} needs its entry {key!r} (a {value.get(':type:', 'pickled object')}) "
+            f"unpickled to load, which could run code from the file: refused"
+        )
+    return rebuild(value, data, cls, path)
+
+
+def _policy_class(value: dict[str, Any], data: dict[str, Any], cls: type, path: str | Path) -> type:
+    policy = cls.policy_aliases["MlpPolicy"]
+    if value.get("__module__") != policy.__module__:
+        raise ValueError(
+            f"{str(path)!r}: its policy_class is from {value.get('__module__')!r}, not SB3's "
+            f"{cls.__name__} MlpPolicy ({policy.__module__}): refused"
+        )
+    return policy
+
+
+def _policy_kwargs(
+    value: dict[str, Any], data: dict[str, Any], cls: type, path: str | Path
+) -> dict[str, Any]:
+    """The policy's keyword arguments from the readable copy SB3 writes beside the pickle: its
+    JSON values as they are, and classes by name from `POLICY_KWARG_CLASSES`."""
+    from training import features
+
+    kwargs = {}
+    for name, item in value.items():
+        if name in (":type:", SERIALIZED):
+            continue
+        if isinstance(item, str):
+            # A string here is the str() of a value that was no JSON, most often a class.
+            if item not in POLICY_KWARG_CLASSES:
+                raise ValueError(
+                    f"{str(path)!r}: its policy_kwargs[{name!r}] is {item}, which only unpickling "
+                    f"could restore: refused"
+                )
+            item = getattr(features, POLICY_KWARG_CLASSES[item])
+        kwargs[name] = item
+    return kwargs
+
+
+def _space(
+    expected: gymnasium.spaces.Box, name: str, value: dict[str, Any], path: str | Path
+) -> gymnasium.spaces.Box:
+    """`expected`, once the readable fields SB3 saved with the pickled space agree with it."""
+    shape = value.get("_shape", value.get("shape"))
+    if shape is not None and tuple(shape) != expected.shape:
+        raise ValueError(
+            f"{str(path)!r}: its {name} has shape {tuple(shape)}, the game's {expected.shape}"
+        )
+    for bound in ("low", "high"):
+        saved = value.get(bound)
+        if saved is None:
+            continue
+        try:
+            numbers = np.array(str(saved).strip("[]").split(), dtype=np.float64)
+        except ValueError:
+            raise ValueError(f"{str(path)!r}: its {name}.{bound} {saved!r} is no array") from None
+        want = getattr(expected, bound).astype(np.float64)
+        if numbers.shape != want.shape or not np.allclose(numbers, want, rtol=1e-6, atol=1e-6):
+            raise ValueError(
+                f"{str(path)!r}: its {name}.{bound} is {' '.join(str(saved).split())}, this "
+                f"model's game has {want.round(7).tolist()}"
+            )
+    return expected
+
+
+def _game(data: dict[str, Any]) -> gymnasium.Env:
+    """The game as the saved model played it (its observation and action spaces): the
+    single-agent env, in the canonical frame if its metadata says so. The spaces do not depend
+    on the game's parameters."""
+    from corner_env import SingleAgentEnv
+    from training.common import CanonicalFrame  # training.common imports this module
+
+    meta = model_metadata(data)
+    role = meta.get("role") if meta.get("role") in ("pursuer", "evader") else "pursuer"
+    env: gymnasium.Env = SingleAgentEnv(role, lambda observation: np.zeros(2, np.float32))
+    return CanonicalFrame(env) if meta.get("canonical_frame") is True else env
+
+
+def _observation_space(
+    value: dict[str, Any], data: dict[str, Any], cls: type, path: str | Path
+) -> gymnasium.spaces.Box:
+    return _space(_game(data).observation_space, "observation_space", value, path)
+
+
+def _action_space(
+    value: dict[str, Any], data: dict[str, Any], cls: type, path: str | Path
+) -> gymnasium.spaces.Box:
+    space = _space(_game(data).action_space, "action_space", value, path)
+    seed = data.get("seed")
+    if isinstance(seed, int) and not isinstance(seed, bool):
+        # SAC samples its first actions from this space: seeded as SB3 seeds it, from the model's
+        # seed, so that a resumed run is the same every time.
+        space.seed(seed)
+    return space
+
+
+def _constant(name: str) -> Callable[..., float]:
+    """A rebuilder of the schedule `name` as the constant its readable copy states."""
+
+    def rebuild(value: dict[str, Any], data: dict[str, Any], cls: type, path: str | Path) -> float:
+        match = CONSTANT_SCHEDULE.fullmatch(str(value.get("value_schedule", "")))
+        if match is None or not math.isfinite(float(match.group(1))):
+            raise ValueError(
+                f"{str(path)!r}: its {name} is no constant schedule, which only unpickling could "
+                f"restore: refused"
+            )
+        return float(match.group(1))  # SB3's _setup_model wraps a number in a FloatSchedule
+
+    return rebuild
+
+
+def _lr_schedule(value: dict[str, Any], data: dict[str, Any], cls: type, path: str | Path) -> Any:
+    from stable_baselines3.common.utils import FloatSchedule
+
+    rate = data.get("learning_rate")
+    if isinstance(rate, bool) or not isinstance(rate, int | float):
+        raise ValueError(f"{str(path)!r}: its learning_rate {rate!r} is no number: refused")
+    # SB3's _setup_model rebuilds lr_schedule from learning_rate all the same.
+    return FloatSchedule(float(rate))
+
+
+def _nothing(value: dict[str, Any], data: dict[str, Any], cls: type, path: str | Path) -> None:
+    # The last observations: SB3 resets the env before it trains on (and never needs them to act).
+    return None
+
+
+def _episode_buffer(
+    value: dict[str, Any], data: dict[str, Any], cls: type, path: str | Path
+) -> deque:
+    window = data.get("_stats_window_size")
+    return deque(maxlen=window if isinstance(window, int) and window > 0 else 100)
+
+
+def _buffer_class(attribute: str) -> Callable[..., type]:
+    """A rebuilder of a buffer class entry as SB3's own `buffers.<attribute>`."""
+
+    def rebuild(value: dict[str, Any], data: dict[str, Any], cls: type, path: str | Path) -> type:
+        from stable_baselines3.common import buffers
+
+        buffer = getattr(buffers, attribute)
+        if value.get("__module__") != buffer.__module__:
+            raise ValueError(
+                f"{str(path)!r}: its buffer class is from {value.get('__module__')!r}, not SB3's "
+                f"{attribute}: refused"
+            )
+        return buffer
+
+    return rebuild
+
+
+def _train_freq(value: dict[str, Any], data: dict[str, Any], cls: type, path: str | Path) -> Any:
+    from stable_baselines3.common.type_aliases import TrainFreq, TrainFrequencyUnit
+
+    # The pickle alone holds the frequency. Every SAC model of this project trains every step
+    # (SAC's default; AlgoArgs has no train_freq), so that is what a resumed one keeps doing.
+    return TrainFreq(1, TrainFrequencyUnit.STEP)
+
+
+# How each pickled entry that SB3 writes for PPO and SAC is rebuilt without unpickling it.
+REBUILDERS: dict[str, Callable[[dict[str, Any], dict[str, Any], type, str | Path], Any]] = {
+    "policy_class": _policy_class,
+    "policy_kwargs": _policy_kwargs,
+    "observation_space": _observation_space,
+    "action_space": _action_space,
+    "lr_schedule": _lr_schedule,
+    "clip_range": _constant("clip_range"),
+    "clip_range_vf": _constant("clip_range_vf"),
+    "_last_obs": _nothing,
+    "_last_episode_starts": _nothing,
+    "_last_original_obs": _nothing,
+    "ep_info_buffer": _episode_buffer,
+    "ep_success_buffer": _episode_buffer,
+    "rollout_buffer_class": _buffer_class("RolloutBuffer"),
+    "replay_buffer_class": _buffer_class("ReplayBuffer"),
+    "train_freq": _train_freq,
+}
