@@ -13,7 +13,7 @@ import pettingzoo
 # The distribution's version (pyproject.toml reads it from here); policies and training share it.
 __version__ = "0.1.0"
 
-from corner_env.config import GameConfig
+from corner_env.config import CONTACT_GAP, GameConfig
 from corner_env.corner_tracking import (
     LOS_TOLERANCE,
     Observation,
@@ -27,6 +27,7 @@ from corner_env.scripted import CornerRushEvader, StarSeekingPursuer
 from corner_env.single_agent import SingleAgentEnv
 
 __all__ = [
+    "CONTACT_GAP",
     "LOS_TOLERANCE",
     "CornerRushEvader",
     "GameConfig",

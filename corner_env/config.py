@@ -1,4 +1,4 @@
-"""The game's parameters, validated once: `GameConfig`."""
+"""The game's parameters, validated once: `GameConfig`, and the limits it enforces."""
 
 from __future__ import annotations
 
@@ -6,65 +6,104 @@ import math
 import numbers
 from dataclasses import dataclass
 
+# Length units an agent keeps from a surface it runs into, and the least distance a start may have
+# from the walls and the obstacle. pymunk's casts and point queries are unreliable on a surface
+# (within about 1e-15 of one they report the point inside, with an arbitrary normal), so the
+# physics never leaves an agent there; far below LOS_TOLERANCE, so that sliding along an edge
+# changes no verdict of the sight line but the exact ones at the edge.
+CONTACT_GAP = 1e-9
+
+# Limits of what `GameConfig` accepts, each for the reason given.
+# Away from 0 and pi the wedge is no sliver: pymunk builds it as a proper polygon, and the sight
+# line's tolerance (LOS_TOLERANCE / sin(corner_angle / 2) at the apex) stays within 0.002.
+MIN_CORNER_ANGLE = 1e-3  # radians; corner_angle lies in [MIN_CORNER_ANGLE, pi - MIN_CORNER_ANGLE]
+# Up to this size float64 resolves CONTACT_GAP at the walls 500 times over (its spacing at 1e4 is
+# 1.8e-12); down to the lower one, LOS_TOLERANCE is at most a thousandth of the arena.
+ARENA_HALF_WIDTH_RANGE = (1e-3, 1e4)  # length units
+# Top speeds and dt: every product below (a move, a reward, the horizon) stays finite and the
+# render frame rate round(1 / dt) an ordinary number. Moves of any length these allow are safe.
+SPEED_RANGE = (1e-6, 1e6)  # length units per second
+DT_RANGE = (1e-6, 1e3)  # seconds per step
+MAX_CYCLES_LIMIT = 10**9  # steps; the horizon max_cycles * dt stays below 1e12 s
+
 
 def _real(name: str, value: object) -> float:
     if isinstance(value, bool) or not isinstance(value, numbers.Real):
         raise ValueError(f"{name} must be a real number, got {value!r}")
-    value = float(value)
+    try:
+        value = float(value)
+    except OverflowError:  # an int beyond float's range, such as 10**400
+        raise ValueError(f"{name} must be finite, got {value!r}") from None
     if not math.isfinite(value):
         raise ValueError(f"{name} must be finite, got {value!r}")
     return value
 
 
-def _positive(name: str, value: object) -> float:
+def _within(name: str, value: object, low: float, high: float, unit: str) -> float:
     value = _real(name, value)
-    if value <= 0.0:
-        raise ValueError(f"{name} must be a positive finite number, got {value!r}")
+    if not low <= value <= high:
+        raise ValueError(f"{name} must lie in [{low:g}, {high:g}] {unit}, got {value!r}")
     return value
 
 
 @dataclass(frozen=True)
 class GameConfig:
-    """Parameters of the corner tracking game (paper section III); lengths in arena units."""
+    """Parameters of the corner tracking game (paper section III); lengths in arena units.
+
+    Each field is checked against the limits named in its docstring; a value outside them raises
+    `ValueError` naming the field and its allowed range.
+    """
 
     corner_angle: float = math.pi / 2
-    """Opening angle of the obstacle wedge at the corner, radians, in (0, pi)."""
+    """Opening angle of the obstacle wedge at the corner, radians, in
+    [MIN_CORNER_ANGLE, pi - MIN_CORNER_ANGLE] (the paper's (0, pi) less 0.001 at each end)."""
     pursuer_speed: float = 1.0
-    """Top speed of the pursuer, length units per second, positive."""
+    """Top speed of the pursuer, length units per second, in SPEED_RANGE = [1e-6, 1e6]."""
     evader_speed: float = 0.6
-    """Top speed of the evader, length units per second, positive (the paper's a = 0.6)."""
+    """Top speed of the evader, length units per second, in SPEED_RANGE (the paper's a = 0.6)."""
     dt: float = 0.05
-    """Seconds of game time per step, positive."""
+    """Seconds of game time per step, in DT_RANGE = [1e-6, 1e3]."""
     max_cycles: int = 400
-    """Steps until the episode is truncated (the horizon), a positive whole number."""
+    """Steps until the episode is truncated (the horizon), a whole number in [1, 10**9]."""
     arena_half_width: float = 10.0
-    """Half the side of the square arena centred on the corner, length units."""
+    """Half the side of the square arena centred on the corner, length units, in
+    ARENA_HALF_WIDTH_RANGE = [1e-3, 1e4]."""
     terminate_in_star: bool = True
     """Whether the episode ends (pursuer wins) as soon as the pursuer enters S*."""
     pursuer_distance: tuple[float, float] = (1.0, 6.0)
-    """(low, high) distance from the corner of a random pursuer start."""
+    """(low, high) distance from the corner of a random pursuer start:
+    0 < low <= high <= arena_half_width and high > CONTACT_GAP."""
     evader_distance: tuple[float, float] = (1.0, 6.0)
-    """(low, high) distance from the corner of a random evader start."""
+    """(low, high) distance from the corner of a random evader start, as `pursuer_distance`."""
 
     def __post_init__(self) -> None:
         # Normalise while validating, so numpy scalars and lists compare and hash like the
         # defaults (object.__setattr__ is the documented way to do that in a frozen dataclass).
         set_field = object.__setattr__
         corner_angle = _real("corner_angle", self.corner_angle)
-        if not 0.0 < corner_angle < math.pi:
-            raise ValueError(f"corner_angle must lie in (0, pi) radians, got {corner_angle!r}")
+        if not MIN_CORNER_ANGLE <= corner_angle <= math.pi - MIN_CORNER_ANGLE:
+            raise ValueError(
+                f"corner_angle must lie in [{MIN_CORNER_ANGLE:g}, pi - {MIN_CORNER_ANGLE:g}] "
+                f"radians, got {corner_angle!r}"
+            )
         set_field(self, "corner_angle", corner_angle)
-        for name in ("pursuer_speed", "evader_speed", "dt", "arena_half_width"):
-            set_field(self, name, _positive(name, getattr(self, name)))
-        if isinstance(self.max_cycles, bool) or not isinstance(self.max_cycles, numbers.Integral):
+        for name in ("pursuer_speed", "evader_speed"):
+            value = _within(name, getattr(self, name), *SPEED_RANGE, "length units per second")
+            set_field(self, name, value)
+        set_field(self, "dt", _within("dt", self.dt, *DT_RANGE, "seconds"))
+        half = _within("arena_half_width", self.arena_half_width, *ARENA_HALF_WIDTH_RANGE, "units")
+        set_field(self, "arena_half_width", half)
+        max_cycles = self.max_cycles
+        if (
+            isinstance(max_cycles, bool)
+            or not isinstance(max_cycles, numbers.Integral)
+            or not 1 <= max_cycles <= MAX_CYCLES_LIMIT
+        ):
             raise ValueError(
-                f"max_cycles must be a positive whole number of steps, got {self.max_cycles!r}"
+                f"max_cycles must be a whole number of steps in [1, {MAX_CYCLES_LIMIT}], "
+                f"got {max_cycles!r}"
             )
-        if self.max_cycles < 1:
-            raise ValueError(
-                f"max_cycles must be a positive whole number of steps, got {self.max_cycles!r}"
-            )
-        set_field(self, "max_cycles", int(self.max_cycles))
+        set_field(self, "max_cycles", int(max_cycles))
         if not isinstance(self.terminate_in_star, bool):
             raise ValueError(
                 f"terminate_in_star must be True or False, got {self.terminate_in_star!r}"
@@ -74,16 +113,20 @@ class GameConfig:
 
     def _distance_range(self, name: str, value: object) -> tuple[float, float]:
         allowed = (
-            f"a pair (low, high) with 0 < low <= high <= arena_half_width = {self.arena_half_width}"
+            f"a pair (low, high) with 0 < low <= high <= arena_half_width = "
+            f"{self.arena_half_width} and high > CONTACT_GAP = {CONTACT_GAP}"
         )
+        if isinstance(value, str | bytes):  # two characters would unpack as a pair
+            raise ValueError(f"{name} must be {allowed}, got {value!r}")
         try:
             low, high = value  # type: ignore[misc]
         except (TypeError, ValueError):
             raise ValueError(f"{name} must be {allowed}, got {value!r}") from None
         low, high = _real(f"{name}[0]", low), _real(f"{name}[1]", high)
         # Zero would allow a start at the corner, which is part of the obstacle; farther than the
-        # arena's half-width would put some directions through a wall.
-        if not 0.0 < low <= high <= self.arena_half_width:
+        # arena's half-width would put some directions through a wall; every start keeps
+        # CONTACT_GAP from the obstacle, so a range closer to the corner than that has none.
+        if not (0.0 < low <= high <= self.arena_half_width and high > CONTACT_GAP):
             raise ValueError(f"{name} must be {allowed}, got {value!r}")
         return (low, high)
 

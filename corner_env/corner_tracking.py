@@ -18,12 +18,21 @@ the bar).
 
 The agents are points, as in the paper, so every place of free space, the corner and the edges
 included, is reachable and the game's value t_f* is what the best evader gets here (up to one step
-of `dt`). pymunk holds the obstacle, the walls and the agents' kinematic bodies. Each step it casts
-every agent's move as a segment query against the obstacle and the walls: continuous collision
+of `dt`). pymunk holds the obstacle and the walls (in its own units, PYMUNK_SCALE = 2**20 per
+length unit: its polygon queries ignore crossings shallower than 1e-5 of its units). Each step it
+casts every agent's move as a segment query against the obstacle and the walls: continuous collision
 detection, so nothing tunnels through the corner's tip, as a discrete contact solver lets thin or
 fast things do. An agent that runs into a surface stops `CONTACT_GAP` in front of it and slides
-along it without friction for the rest of its move; one `space.step(dt)` then moves the bodies
-there. The agents pass through each other. Line of sight is a pymunk segment query between the
+along it without friction for the rest of its move (`slide`, at most `MAX_SLIDES` surfaces a
+step). Every place an agent stops is first checked to lie inside the arena and at least half of
+CONTACT_GAP from every surface (a point less than CONTACT_GAP from one is pushed off it to
+CONTACT_GAP); where no such place is found (in the pocket where an obstacle edge meets a wall at
+an acute angle, the nudge off one surface can land in the other) the agent stays where the last
+check passed. So for every configuration `GameConfig` accepts, however long a step
+`top speed * dt` is, an agent never leaves the arena, never ends a step in the obstacle and never
+ends one farther than `top speed * dt` (plus at most `3 * MAX_SLIDES * CONTACT_GAP`) from where it
+began.
+The agents pass through each other. Line of sight is a pymunk segment query between the
 two agents against the obstacle alone. A sight line that only touches the corner, or passes into
 the obstacle by no more than `LOS_TOLERANCE`, counts as visible: the query runs against the
 obstacle shrunk by that much. An agent sliding along an edge (CONTACT_GAP from it) is therefore
@@ -33,9 +42,11 @@ hidden from every point on the far side of the edge's line, and seen from everyw
 
 Each agent: `Box(-1, 1, (2,), float32)`, its velocity as a fraction of its top speed
 (`pursuer_speed`, `evader_speed`); the agent moves with that velocity for `dt` seconds. A command
-longer than 1 is scaled back to length 1, so any direction gets the full top speed. A non-finite
-value, a shape other than (2,), a missing or unknown agent raise `ValueError` naming the agent, and
-leave the game untouched.
+longer than 1 is scaled back to length 1 (`scale_command`), so any direction, and any finite
+length however large, gets the full top speed. An action is two finite real numbers: a list or
+tuple of two, or a numeric array of shape (2,). Anything else (booleans, strings, None, a masked
+array, another shape, a non-finite value), a missing or an unknown agent raises `ValueError`
+naming the agent, and leaves the game untouched.
 
 ## Observation Space
 
@@ -67,8 +78,10 @@ gets the negative. A pursuer's episode return is therefore its tracking time wit
 (either or both; other keys are ignored). Without them (or for the one left out) a seeded random
 start: distance from the corner uniform in `pursuer_distance` / `evader_distance`, polar angle
 uniform over free space (for the pursuer, over free space outside S*), redrawn until the two
-agents see each other. A given position in the obstacle (its edges and the corner included),
-outside the arena, or not in sight of the other agent raises `ValueError` saying which.
+agents see each other. Every start, given or drawn, keeps `CONTACT_GAP` from the walls and the
+obstacle, as the physics keeps every agent: a given position within CONTACT_GAP of the obstacle
+(its edges and the corner included) or of a wall (on it or outside the arena), one that is not two
+finite real numbers, or one not in sight of the other agent raises `ValueError` saying which.
 
 ## Episode End
 
@@ -110,6 +123,7 @@ Both agents end together and `agents` becomes empty. `infos[agent]` holds `"los"
 from __future__ import annotations
 
 import math
+import numbers
 from collections.abc import Mapping
 from dataclasses import replace
 from typing import Any, NamedTuple
@@ -124,9 +138,10 @@ from pettingzoo import AECEnv, ParallelEnv
 from pettingzoo.utils import parallel_to_aec
 
 from corner_env import colours
-from corner_env.config import GameConfig
+from corner_env.config import CONTACT_GAP, GameConfig
 from corner_env.geometry import (
     bar_angle,
+    distance_to_obstacle,
     in_obstacle,
     in_star_region,
     polar_angle,
@@ -134,13 +149,18 @@ from corner_env.geometry import (
 )
 
 __all__ = [
+    "CONTACT_GAP",
     "LOS_TOLERANCE",
+    "MAX_SLIDES",
     "Observation",
     "decode_observation",
     "env",
     "parallel_env",
     "raw_env",
     "render_frame",
+    "scale_command",
+    "slide",
+    "start_problem",
     "zoom_view",
 ]
 
@@ -149,12 +169,21 @@ EVADER = "evader"
 OBSERVATION_SIZE = 10  # entries, laid out as in the module docstring's table
 
 LOS_TOLERANCE = 1e-6  # length units a sight line may cut into the obstacle and still count as clear
-# Length units an agent keeps from a surface it runs into. A cast that starts on a surface has no
-# defined normal in pymunk, so the next move must start off it; far below LOS_TOLERANCE, so that
-# sliding along an edge changes no verdict of the sight line but the exact ones at the edge.
-CONTACT_GAP = 1e-9
+# CONTACT_GAP (from corner_env.config, where the starts' rule needs it): length units an agent keeps
+# from a surface it runs into.
 MAX_SLIDES = 3  # casts per move: into an edge, along it into a wall, along that into the next
 WALL_THICKNESS = 1.0  # length units of the walls outside the arena
+# A cast longer than the diagonal of the walls' outer square certainly hits a wall before its end,
+# so casts stop there: pymunk places a hit to about 1e-16 of the cast's length, and a cast of the
+# longest move GameConfig allows (1e9) would miss CONTACT_GAP by far.
+CAST_REACH = 3.0  # in units of (arena_half_width + WALL_THICKNESS); 2 sqrt 2 would do
+# pymunk lengths per arena length unit. pymunk 7's polygon segment query skips every face that the
+# segment crosses by less than 1e-5 of pymunk's units along the face's normal (Munk2D's
+# cpPolyShape.c: `if (an - bn < 10e-6 && an - bn > -10e-6) continue;`): unscaled, a sight line
+# cutting the obstacle 1e-5 deep, or a move 1e-5 into a wall, would pass unseen. Scaled by 2**20
+# (exact in floating point) that blind spot shrinks to below 1e-11 arena units, under
+# CONTACT_GAP and LOS_TOLERANCE.
+PYMUNK_SCALE = 2.0**20
 _ANY_SHAPE = pymunk.ShapeFilter()  # motion queries see every shape: the obstacle and the walls
 MAX_START_DRAWS = 10_000  # random start candidates tried before giving up
 
@@ -285,9 +314,7 @@ class raw_env(ParallelEnv, EzPickle):
             self.np_random, _ = seeding.np_random(seed)
         pursuer_start, evader_start = self._draw_starts(*given)
 
-        self._space, self._pursuer_body, self._evader_body = _build_space(
-            self._config, pursuer_start, evader_start
-        )
+        self._space = _build_space(self._config)
         self.agents = self.possible_agents[:]
         self._steps = 0
         self._outcome: str | None = None
@@ -329,21 +356,20 @@ class raw_env(ParallelEnv, EzPickle):
         if len(actions) != 2 or PURSUER not in actions or EVADER not in actions:
             self._reject_agent_set(actions)
         # Both commands are checked before either is applied, so a bad one leaves no trace.
-        pvx, pvy = _velocity(PURSUER, actions[PURSUER], self._top_speed[PURSUER])
-        evx, evy = _velocity(EVADER, actions[EVADER], self._top_speed[EVADER])
-
-        dt = self._config.dt
-        for body, (x, y), vx, vy in (
-            (self._pursuer_body, self._pursuer, pvx, pvy),
-            (self._evader_body, self._evader, evx, evy),
-        ):
-            end_x, end_y = _slide(self._space, x, y, vx * dt, vy * dt)
-            body.velocity = ((end_x - x) / dt, (end_y - y) / dt)
-        self._space.step(dt)
-        self._steps += 1
-        px, py = self._pursuer = tuple(self._pursuer_body.position)
-        self._evader = tuple(self._evader_body.position)
+        commands = [
+            scale_command(*_two_numbers(f"action for {agent!r}", actions[agent]))
+            for agent in (PURSUER, EVADER)
+        ]
         config = self._config
+        ends = []
+        for agent, (x, y), (cx, cy) in zip(
+            (PURSUER, EVADER), (self._pursuer, self._evader), commands, strict=True
+        ):
+            reach = self._top_speed[agent] * config.dt
+            ends.append(slide(self._space, config, x, y, cx * reach, cy * reach))
+        self._steps += 1
+        px, py = self._pursuer = ends[0]
+        self._evader = ends[1]
 
         self._los = los = self._sees(self._pursuer, self._evader)
         terminated = truncated = False
@@ -479,25 +505,10 @@ class raw_env(ParallelEnv, EzPickle):
     def _given_position(self, agent: str, value: Any) -> tuple[float, float] | None:
         if value is None:
             return None
-        try:
-            x, y = (float(entry) for entry in np.asarray(value, dtype=float).reshape(2))
-        except (TypeError, ValueError):
-            raise ValueError(
-                f"options[{agent!r}] must be a pair of numbers (x, y), got {value!r}"
-            ) from None
-        if not (math.isfinite(x) and math.isfinite(y)):
-            raise ValueError(f"options[{agent!r}] must be finite, got {value!r}")
-        half = self._config.arena_half_width
-        if abs(x) > half or abs(y) > half:
-            raise ValueError(
-                f"options[{agent!r}] = ({x}, {y}) is outside the arena: it needs "
-                f"|x| and |y| <= arena_half_width = {half}"
-            )
-        if in_obstacle(x, y, self._config.corner_angle):
-            raise ValueError(
-                f"options[{agent!r}] = ({x}, {y}) is in the obstacle (polar angles "
-                "[pi, pi + corner_angle], its edges and the corner included)"
-            )
+        x, y = _two_numbers(f"options[{agent!r}], a position (x, y),", value)
+        problem = start_problem(x, y, self._config)
+        if problem is not None:
+            raise ValueError(f"options[{agent!r}] = ({x}, {y}) {problem}")
         return (x, y)
 
     def _draw_starts(
@@ -528,12 +539,16 @@ class raw_env(ParallelEnv, EzPickle):
     def _draw_position(
         self, distance: tuple[float, float], outside_star: bool
     ) -> tuple[float, float] | None:
-        """One candidate start, or None where it fell in the obstacle or, for the pursuer, in S*."""
+        """One candidate start, or None where it broke the starts' rule or (pursuer) lay in S*."""
         xy = draw_positions(self.np_random, self._config.corner_angle, distance, 1, outside_star)
-        return (float(xy[0, 0]), float(xy[0, 1])) if len(xy) else None
+        if not len(xy):
+            return None
+        x, y = float(xy[0, 0]), float(xy[0, 1])
+        return (x, y) if start_problem(x, y, self._config) is None else None
 
     def _sees(self, pursuer: tuple[float, float], evader: tuple[float, float]) -> bool:
-        return self._sight_blocker.segment_query(pursuer, evader) is None
+        blocked = self._sight_blocker.segment_query(_to_pymunk(*pursuer), _to_pymunk(*evader))
+        return blocked is None
 
     def _frame(self) -> _Frame:
         return _Frame(
@@ -577,8 +592,11 @@ def draw_positions(
 
     Distance from the corner uniform in `distance`, polar angle uniform over free space (outside
     S* when `outside_star`: the wedges (alpha - pi, 0) and (alpha, pi), both pi - alpha wide, laid
-    end to end). Candidates in the obstacle (only its edges can be drawn), or in S* when
-    `outside_star`, are dropped, so m <= n. Batch samplers (training's winnable starts) use it too.
+    end to end). Candidates in the obstacle or within CONTACT_GAP of it (only its edges can be
+    drawn in it), or in S* when `outside_star`, are dropped, so m <= n. Batch samplers (training's
+    winnable starts) use it too. It does not know the arena: a candidate of a range that reaches
+    the arena's half-width can lie within CONTACT_GAP of a wall, which `reset` refuses
+    (`start_problem` says whether a start is allowed).
     """
     radius = rng.uniform(distance[0], distance[1], n)
     if outside_star:
@@ -590,7 +608,7 @@ def draw_positions(
     else:
         angle = rng.uniform(corner_angle - math.pi, math.pi, n)
     xy = np.stack([radius * np.cos(angle), radius * np.sin(angle)], axis=-1)
-    keep = ~in_obstacle(xy[:, 0], xy[:, 1], corner_angle)
+    keep = distance_to_obstacle(xy[:, 0], xy[:, 1], corner_angle) >= CONTACT_GAP
     if outside_star:
         keep &= ~in_star_region(xy[:, 0], xy[:, 1], corner_angle)
     return xy[keep]
@@ -618,25 +636,77 @@ def decode_observation(observation: ArrayLike, config: GameConfig) -> Observatio
     )
 
 
-def _velocity(agent: str, action: ArrayLike, top_speed: float) -> tuple[float, float]:
-    """The velocity an action commands: a fraction of top speed, longer than 1 scaled to 1."""
+def scale_command(x: float, y: float) -> tuple[float, float]:
+    """A velocity command (fractions of top speed) scaled into the unit disc.
+
+    A command longer than 1 keeps its direction at length 1. Dividing by the larger entry first
+    keeps the squares inside `hypot` from overflowing, so every finite command, 1e300 long or
+    not, gets the full top speed.
+    """
+    largest = max(abs(x), abs(y))
+    if largest > 1.0:
+        x, y = x / largest, y / largest
+    length = math.hypot(x, y)
+    if length > 1.0:
+        x, y = x / length, y / length
+    return x, y
+
+
+def _two_numbers(name: str, value: object) -> tuple[float, float]:
+    """`value` as two finite floats: an action or a start position; `name` says which, for errors.
+
+    Two real numbers only: a list or tuple of two, or a numeric (integer or float) array of shape
+    (2,). Booleans, strings, None, dicts, other objects, masked arrays (their mask would be
+    ignored) and non-finite or overflowing values raise ValueError.
+    """
+    expected = f"{name} must be 2 finite real numbers (a list, tuple or array of shape (2,))"
+    entries: Any = None
+    if isinstance(value, list | tuple):
+        if len(value) == 2 and all(
+            isinstance(entry, numbers.Real) and not isinstance(entry, bool) for entry in value
+        ):
+            entries = value
+    elif not (value is None or isinstance(value, str | bytes | Mapping | np.ma.MaskedArray)):
+        try:
+            array = np.asarray(value)
+        except (TypeError, ValueError):
+            array = np.asarray(None)
+        if array.dtype.kind in "iuf" and array.shape == (2,):
+            entries = array.tolist()
+        elif array.dtype.kind in "iuf":
+            raise ValueError(f"{expected}, got shape {array.shape}: {value!r}")
+    if entries is None:
+        raise ValueError(f"{expected}, got {value!r}")
     try:
-        command = np.asarray(action)
-        if command.shape == (2,):
-            first, second = command.tolist()
-            x, y = float(first), float(second)
-    except (TypeError, ValueError):  # ragged sequences, strings, complex numbers, ...
-        raise ValueError(f"action for {agent!r} must be 2 numbers, got {action!r}") from None
-    if command.shape != (2,):
-        raise ValueError(f"action for {agent!r} must have shape (2,), got shape {command.shape}")
+        x, y = float(entries[0]), float(entries[1])
+    except OverflowError:  # an integer beyond float's range, such as 10**400
+        x = y = math.inf
     if not (math.isfinite(x) and math.isfinite(y)):
-        raise ValueError(f"action for {agent!r} must be finite, got {action!r}")
-    length_squared = x * x + y * y
-    if length_squared > 1.0:
-        shrink = 1.0 / math.sqrt(length_squared)
-        x *= shrink
-        y *= shrink
-    return top_speed * x, top_speed * y
+        raise ValueError(f"{name} must be finite, got {value!r}")
+    return x, y
+
+
+def start_problem(x: float, y: float, config: GameConfig) -> str | None:
+    """Why (x, y) cannot be a start (a phrase), or None if it can.
+
+    A start keeps CONTACT_GAP from the walls and from the obstacle, as the physics keeps every
+    agent: pymunk cannot tell which side of a surface a point closer than about 1e-15 lies on, and
+    an agent there could be stuck for good.
+    """
+    half = config.arena_half_width
+    if max(abs(x), abs(y)) > half - CONTACT_GAP:
+        return (
+            f"is on a wall or outside the arena: it needs |x| and |y| <= arena_half_width - "
+            f"CONTACT_GAP = {half} - {CONTACT_GAP}"
+        )
+    if in_obstacle(x, y, config.corner_angle):
+        return (
+            "is in the obstacle (polar angles [pi, pi + corner_angle], its edges and the corner "
+            "included)"
+        )
+    if distance_to_obstacle(x, y, config.corner_angle) < CONTACT_GAP:
+        return f"is within CONTACT_GAP = {CONTACT_GAP} of the obstacle's edges or corner"
+    return None
 
 
 def _wedge_vertices(
@@ -672,76 +742,105 @@ def _sight_blocker(config: GameConfig) -> pymunk.Poly:
     bisector = math.pi + alpha / 2.0
     apex = (shift * math.cos(bisector), shift * math.sin(bisector))
     reach = config.arena_half_width + WALL_THICKNESS
-    shape = pymunk.Poly(
-        pymunk.Body(body_type=pymunk.Body.STATIC), _wedge_vertices(alpha, reach, apex)
-    )
+    vertices = [_to_pymunk(x, y) for x, y in _wedge_vertices(alpha, reach, apex)]
+    shape = pymunk.Poly(pymunk.Body(body_type=pymunk.Body.STATIC), vertices)
     shape.cache_bb()  # a shape outside a space must place its vertices itself
     return shape
 
 
-def _build_space(
-    config: GameConfig,
-    pursuer_start: tuple[float, float],
-    evader_start: tuple[float, float],
-) -> tuple[pymunk.Space, pymunk.Body, pymunk.Body]:
-    """A fresh physics world: the obstacle, the walls and the two agents' bodies at their starts.
+def _to_pymunk(x: float, y: float) -> tuple[float, float]:
+    """World coordinates in pymunk's units (see PYMUNK_SCALE); exact, a power of two."""
+    return (x * PYMUNK_SCALE, y * PYMUNK_SCALE)
 
-    The bodies are kinematic and have no shapes: `_slide` decides where they go, so pymunk's
-    contact solver has nothing to do, and the agents pass through each other.
+
+def _build_space(config: GameConfig) -> pymunk.Space:
+    """The physics world, in pymunk's units: the obstacle and the walls, static shapes.
+
+    The agents have no bodies in it: `slide` decides where they go by casting against these
+    shapes, so pymunk's contact solver has nothing to do, and the agents pass through each other.
     """
     space = pymunk.Space()
     half, thick = config.arena_half_width, WALL_THICKNESS
-    shapes = [pymunk.Poly(space.static_body, _wedge_vertices(config.corner_angle, half + thick))]
+    wedge = _wedge_vertices(config.corner_angle, half + thick)
+    shapes = [pymunk.Poly(space.static_body, [_to_pymunk(x, y) for x, y in wedge])]
     for left, bottom, right, top in (
         (-half - thick, -half - thick, -half, half + thick),
         (half, -half - thick, half + thick, half + thick),
         (-half - thick, -half - thick, half + thick, -half),
         (-half - thick, half, half + thick, half + thick),
     ):
-        wall = pymunk.BB(left, bottom, right, top)
+        wall = pymunk.BB(*_to_pymunk(left, bottom), *_to_pymunk(right, top))
         shapes.append(pymunk.Poly.create_box_bb(space.static_body, wall))
-    bodies = []
-    for start in (pursuer_start, evader_start):
-        body = pymunk.Body(body_type=pymunk.Body.KINEMATIC)
-        body.position = start
-        bodies.append(body)
-    space.add(*bodies, *shapes)
-    return space, bodies[0], bodies[1]
+    space.add(*shapes)
+    return space
 
 
-def _slide(space: pymunk.Space, x: float, y: float, dx: float, dy: float) -> tuple[float, float]:
-    """Where a point agent at (x, y) ends when it tries to move by (dx, dy).
+def slide(
+    space: pymunk.Space, config: GameConfig, x: float, y: float, dx: float, dy: float
+) -> tuple[float, float]:
+    """Where a point agent at (x, y) ends when it tries to move by (dx, dy) in `space`.
 
     The move is cast as a segment query against the obstacle and the walls (the only shapes in
-    the space). At the first surface hit the agent stops CONTACT_GAP in front of it, drops the
+    the space), at most CAST_REACH * (arena_half_width + WALL_THICKNESS) long. At the first
+    surface hit the agent stops CONTACT_GAP in front of it (along the surface's normal), drops the
     part of the rest of its move that points into the surface, and goes on along it: frictionless
-    sliding, one cast per surface met. A cast misses a crossing shallower than pymunk's rounding
-    (about 1e-12); a point query then sets such an end back CONTACT_GAP outside. Where two
-    surfaces meet (the obstacle's tip, an arena corner) pymunk's normals can be undefined; a
-    move whose end cannot be shown clear of every shape is not made (the agent stays put).
+    sliding, one cast per surface met, at most MAX_SLIDES. Each stop, and the end of a cast that
+    hits nothing, goes through `_settle`; where that finds no clear place, the agent stays at the
+    last stop that had one (at worst the leg's start). That happens within a few CONTACT_GAP of
+    where an obstacle edge meets a wall at an acute angle, where the nudge off one surface lands
+    in the other. (x, y) must itself be clear, as every start and every earlier end is. The end
+    lies at most dx, dy's length plus 3 * MAX_SLIDES * CONTACT_GAP from (x, y).
     """
-    start = (x, y)
+    reach = CAST_REACH * (config.arena_half_width + WALL_THICKNESS)
     for _ in range(MAX_SLIDES):
-        hit = space.segment_query_first((x, y), (x + dx, y + dy), 0.0, _ANY_SHAPE)
+        length = math.hypot(dx, dy)
+        if length == 0.0:
+            break
+        shorten = min(1.0, reach / length)
+        hit = space.segment_query_first(
+            _to_pymunk(x, y), _to_pymunk(x + dx * shorten, y + dy * shorten), 0.0, _ANY_SHAPE
+        )
         if hit is None:
-            x, y = x + dx, y + dy
+            end = _settle(space, config, x + dx, y + dy)
+            if end is not None:
+                x, y = end
             break
         (nx, ny), (hx, hy) = hit.normal, hit.point
-        if not (math.isfinite(nx) and math.isfinite(ny)):  # the cast began on a surface
+        hx, hy = hx / PYMUNK_SCALE, hy / PYMUNK_SCALE
+        stop = _settle(space, config, hx + CONTACT_GAP * nx, hy + CONTACT_GAP * ny)
+        if stop is None:  # also a NaN normal
             break
         rest_x, rest_y = x + dx - hx, y + dy - hy
         into = min(0.0, rest_x * nx + rest_y * ny)
-        x, y = hx + CONTACT_GAP * nx, hy + CONTACT_GAP * ny
+        x, y = stop
         dx, dy = rest_x - into * nx, rest_y - into * ny
-    nearest = space.point_query_nearest((x, y), CONTACT_GAP, _ANY_SHAPE)
-    if nearest is not None:
-        # The gradient points out of the shape; the nearest point itself is NaN on its surface.
-        push = CONTACT_GAP - nearest.distance
-        x, y = x + push * nearest.gradient.x, y + push * nearest.gradient.y
-        clear = math.isfinite(x) and math.isfinite(y)
-        if not clear or space.point_query_nearest((x, y), 0.5 * CONTACT_GAP, _ANY_SHAPE):
-            return start
     return x, y
+
+
+def _settle(
+    space: pymunk.Space, config: GameConfig, x: float, y: float
+) -> tuple[float, float] | None:
+    """(x, y) if an agent may stop there, else a place at most 2 CONTACT_GAP away, else None.
+
+    An agent may stop inside the arena, at least half of CONTACT_GAP off every shape. A point
+    nearer than that to one surface, or less than CONTACT_GAP inside it (a cast that just
+    missed a crossing, a nudge off one surface towards another), is pushed along the nearest
+    surface's outward gradient to CONTACT_GAP off it, and taken if that place is clear. pymunk's
+    point query cannot tell a point beyond the walls' outer face from one in the arena, hence the
+    arena test; NaN coordinates fail it.
+    """
+    probe = 0.5 * CONTACT_GAP * PYMUNK_SCALE
+    half = config.arena_half_width
+    nearest = space.point_query_nearest(_to_pymunk(x, y), probe, _ANY_SHAPE)
+    if nearest is not None:
+        depth = -nearest.distance / PYMUNK_SCALE  # positive inside the shape
+        if depth > CONTACT_GAP:
+            return None
+        push = CONTACT_GAP + depth
+        x, y = x + push * nearest.gradient.x, y + push * nearest.gradient.y
+        if space.point_query_nearest(_to_pymunk(x, y), probe, _ANY_SHAPE) is not None:
+            return None
+    return (x, y) if max(abs(x), abs(y)) < half else None  # False for NaN too
 
 
 class _Frame(NamedTuple):

@@ -274,3 +274,132 @@ def test_agents_pass_through_each_other():
     # Head-on for 2 s: each went its full way, as if the other were not there.
     np.testing.assert_allclose(infos["pursuer"]["pursuer_position"], (1.0, 1.0), atol=1e-9)
     np.testing.assert_allclose(infos["pursuer"]["evader_position"], (2.2, 1.0), atol=1e-9)
+
+
+# --- long moves, huge commands, starts by the walls (issue 9, items 1 to 3) -----------------------
+
+
+def _pocket(alpha, half):
+    """Where edge E2 meets the arena's wall: the pocket of free space between them is acute."""
+    c, s = math.cos(math.pi + alpha), math.sin(math.pi + alpha)
+    reach = half / max(abs(c), abs(s))
+    return np.array([reach * c, reach * s])
+
+
+@pytest.mark.parametrize("alpha", [0.3, 1.0, 2.0, 2.9])
+@pytest.mark.parametrize("move", [0.05, 0.75, 4.0, 60.0])
+def test_long_moves_into_the_pockets_stay_in_the_arena_and_out_of_the_obstacle(alpha, move):
+    """Regression: with a move of 0.65 or more, an agent pushed into the pocket where E2 meets a
+    wall left the arena (the nudge off E2 put it inside the wall, and the next cast started there).
+    Here it is driven at the pocket, along the wall into it and into the wall beside it."""
+    half = 10.0
+    game = parallel_env(
+        corner_angle=alpha, terminate_in_star=False, evader_speed=move / 0.5, dt=0.5
+    )
+    pocket = _pocket(alpha, half)
+    inward = -pocket / np.hypot(*pocket)  # from the pocket towards the corner, along E2
+    axis = int(np.argmax(np.abs(pocket)))  # the wall E2 meets: x = +-half or y = +-half
+    wall_normal = np.zeros(2)
+    wall_normal[axis] = -np.sign(pocket[axis])  # into the arena
+    away = np.array([wall_normal[1], -wall_normal[0]])  # along the wall, out of the obstacle
+    if _clearance(pocket + 1e-3 * away, alpha) <= 0.0:
+        away = -away
+    into_pocket = (inward + away) / np.hypot(*(inward + away))
+    headings = [
+        _towards(pocket),
+        lambda _: -away - 0.2 * wall_normal,  # sliding along the wall into the pocket
+        lambda _: -wall_normal - 0.05 * away,  # into the wall beside the pocket
+    ]
+    for start_offset in (0.3, 3.0):
+        start = pocket + start_offset * into_pocket
+        for heading in headings:
+            previous = start
+            for position in _drive(game, start, heading, 30, "evader"):
+                assert np.max(np.abs(position)) < half
+                assert _clearance(position, alpha) > 0.0
+                assert np.hypot(*(position - previous)) <= move + 9 * CONTACT_GAP
+                previous = position
+
+
+@pytest.mark.parametrize(
+    "command",
+    [[1.35e154, 0.0], [-1.7e308, 1.7e308], [3e-300, -1.7976931348623157e308], [1e200, 1e-200]],
+)
+def test_huge_finite_commands_move_at_full_speed(command):
+    """Regression: x * x + y * y overflowed and [1.35e154, 0] did not move at all."""
+    game = parallel_env()
+    game.reset(options={"pursuer": (4.0, -1.0), "evader": (-1.0, 4.0)})
+    _, _, _, _, infos = game.step({"pursuer": command, "evader": [0.0, 0.0]})
+    moved = np.array(infos["pursuer"]["pursuer_position"]) - (4.0, -1.0)
+    x, y = command
+    largest = max(abs(x), abs(y))
+    direction = np.array([x / largest, y / largest])  # the direction, without overflow
+    np.testing.assert_allclose(moved, 0.05 * direction / np.hypot(*direction), atol=1e-15)
+
+
+def test_an_integer_command_beyond_float_is_refused_by_name():
+    game = parallel_env()
+    game.reset(seed=0)
+    with pytest.raises(ValueError, match=r"'pursuer'.*finite"):
+        game.step({"pursuer": [10**400, 0], "evader": [0.0, 0.0]})
+
+
+@pytest.mark.parametrize(
+    "start",
+    [(10.0, 0.0), (10.0, 10.0), (-10.0, -10.0), (3.0, -10.0), (-4.0, 10.0 - 0.5e-9), (0.0, 11.0)],
+)
+def test_starts_on_a_wall_or_within_contact_gap_of_it_are_refused(start):
+    """Regression: an agent started on an arena corner was stuck for ever, one on a wall lost its
+    first step. Starts keep CONTACT_GAP from the walls, as they do from the obstacle."""
+    game = parallel_env()
+    with pytest.raises(ValueError, match=r"'evader'.*on a wall or outside the arena"):
+        game.reset(options={"pursuer": (4.0, 1.0), "evader": start})
+
+
+@pytest.mark.parametrize("start", [(-1.0, 1e-12), (-3.0, 0.5e-9), (1e-10, 1e-10)])
+def test_starts_within_contact_gap_of_the_obstacle_are_refused(start):
+    game = parallel_env()
+    with pytest.raises(ValueError, match=r"'evader'.*CONTACT_GAP.*obstacle"):
+        game.reset(options={"pursuer": (4.0, 1.0), "evader": start})
+
+
+@pytest.mark.parametrize(
+    ("start", "away"),
+    [
+        ((10.0 - 2 * CONTACT_GAP, 3.0), (-1.0, 0.0)),
+        ((10.0 - 2 * CONTACT_GAP, 10.0 - 2 * CONTACT_GAP), (-1.0, -1.0)),
+        ((-3.0, 2 * CONTACT_GAP), (0.0, 1.0)),
+    ],
+)
+def test_agents_started_just_off_a_surface_move_from_the_first_step(start, away):
+    game = parallel_env(terminate_in_star=False, pursuer_distance=(1.0, 9.0))
+    reach = 0.05 * 0.6
+    heading = np.array(away) / np.hypot(*away)
+    positions = np.array(list(_drive(game, start, lambda _: heading, 3, "evader")))
+    expected = np.array(start) + reach * np.outer([1, 2, 3], heading)
+    np.testing.assert_allclose(positions, expected, atol=1e-12)
+
+
+def test_a_sight_line_cutting_the_obstacle_shallowly_is_blocked():
+    """Regression: pymunk's polygon segment query skips a face the segment crosses by less than
+    1e-5 along the face's normal, so a sight line from E1's side to just behind E1's line, 5e-6
+    deep, was seen through the obstacle."""
+    game = parallel_env()
+    p, e = np.array([-3.0, 2e-6]), np.array([0.5, -4e-6])  # e in free space, below E1's line
+    depth = _depth(p, e, math.pi / 2)
+    assert 2 * LOS_TOLERANCE < depth < 1e-5
+    assert not _env_sees(game, p, e)
+    assert _env_sees(game, p, np.array([0.5, -0.2e-6]))  # within the tolerance: seen
+
+
+def test_an_agent_pressing_into_a_wall_at_a_grazing_angle_slides_along_it():
+    """The same blind spot for moves: a step 5e-6 into the wall was not seen by the cast."""
+    game = parallel_env(terminate_in_star=False, max_cycles=100)
+    reach = 0.05 * 0.6
+    heading = np.array([-1.0, 5e-6 / reach])  # leftwards, 5e-6 per step into the top wall
+    heading /= np.hypot(*heading)
+    start = (3.0, 10.0 - 1e-5)
+    positions = np.array(list(_drive(game, start, lambda _: heading, 20, "evader")))
+    np.testing.assert_allclose(np.diff(positions[:, 0]), reach * heading[0], rtol=1e-9)
+    assert np.all(positions[:, 1] < 10.0)
+    np.testing.assert_allclose(positions[5:, 1], 10.0 - CONTACT_GAP, atol=1e-12)
