@@ -308,8 +308,9 @@ def _search(rho0: np.ndarray, psi0: np.ndarray, edge: np.ndarray) -> _Search:
     value = np.where(out_of_reach, 1.0, np.clip(c.value[pick, best], 0.0, bound))
     return _Search(
         value=value,
-        theta=c.theta[pick, best],
-        rho=c.rho[pick, best],
+        # Out of reach the pursuer holds still: its "contact" is where it stands.
+        theta=np.where(out_of_reach, psi0, c.theta[pick, best]),
+        rho=np.where(out_of_reach, rho0, c.rho[pick, best]),
         to_corner=c.wins.any(axis=1) & ~out_of_reach,
         inner=inner & ~out_of_reach,
         inner_theta=inner_theta,
@@ -693,8 +694,10 @@ def plan_pursuit(
     )
     r0, a0, g = float(rho0[0]), float(psi0[0]), float(goal[0])
     x0, y0 = r0 * math.cos(a0), r0 * math.sin(a0)
-    first = _first_leg(x0, y0, float(dec.theta[0]), float(dec.rho[0]))
     ride = dec.rides[0]
+    # A start on the bar up to float noise boards the spiral at once; a straight leg is kept
+    # however short (dropping it would leave the pursuer to be caught where it stands).
+    first = _first_leg(x0, y0, float(dec.theta[0]), float(dec.rho[0]), MIN_LEG if ride else 0.0)
     if dec.wins[0]:
         return _winning_plan(frame, start, x0, y0, a0, first, ride, g)
     value = float(dec.value[0])
@@ -703,10 +706,10 @@ def plan_pursuit(
     return PursuitPlan(word, tuple(segments), value * frame.time_unit, terminal, start)
 
 
-def _first_leg(x0: float, y0: float, theta1: float, rho1: float) -> _Leg | None:
+def _first_leg(x0: float, y0: float, theta1: float, rho1: float, min_length: float) -> _Leg | None:
     tx, ty = rho1 * math.cos(theta1), rho1 * math.sin(theta1)
     length = math.hypot(tx - x0, ty - y0)
-    if length < MIN_LEG:
+    if length <= min_length:
         return None
     return _Leg(x0, y0, math.atan2(ty - y0, tx - x0), 0.0, length)
 

@@ -116,6 +116,10 @@ _EDGE_OFFSET = 1e-6
 # inside the thinnest shadow tabulated (_EDGE_OFFSET wide), yet wide enough that the probe's
 # overlap with the obstacle (of the order of this angle) exceeds _OVERLAP_TOL.
 _PROBE_ANGLE = 1e-7
+# Angle beside a candidate ray at which `exact_deadline` probes the shadow's closure: the segment
+# between two unit vectors this far from opposite overlaps even a 0.3 rad obstacle by far more
+# than _OVERLAP_TOL in its parameter.
+_CLOSURE_PROBE = 1e-6
 # Relative rounding slack of the side-of-border test for points on S*'s border.
 _BORDER_SLACK = 1e-12
 # Minimum length (in segment parameter) of an overlap with the open obstacle that
@@ -305,6 +309,46 @@ def deadline(
     theta = np.arctan2(points[..., 1], points[..., 0])
     values = _interpolate_deadline(theta_table, deadline_table, theta)
     return np.where((points[..., 0] == 0) & (points[..., 1] == 0), np.inf, values)
+
+
+def exact_deadline(
+    points: np.ndarray,
+    evader: tuple[float, float],
+    *,
+    corner_angle: float = math.pi / 2,
+    evader_speed: float = 0.6,
+) -> np.ndarray:
+    """S(x) at an (..., 2) array of free points without the table: exact up to rounding.
+
+    The shadow of x is one sector of rays (cone lemma), and d_geo(e0, ray) grows as the ray turns
+    away from e0's direction (it is |e0| sin of the angle between them, then |e0|), so its least
+    value over the sector's closure is at the ray nearest e0's direction: e0's own direction if it
+    is in the shadow, else one of the sector's two sides, the ray opposite x or an obstacle edge.
+    Those rays are tested with the exact segment test from x's direction (cone lemma), the ray
+    opposite x also _CLOSURE_PROBE either side of it, for the closure (the shadow is open there);
+    the least distance over the hidden ones is S(x) (inf in S*, where none is). Shadows thinner
+    than the probe (x that close to S*) may be missed.
+    """
+    points = np.asarray(points, dtype=float)
+    norm = np.hypot(points[..., 0], points[..., 1])
+    safe = np.where(norm > 0, norm, 1.0)
+    x, y = points[..., 0] / safe, points[..., 1] / safe
+    lo, hi = corner_angle - math.pi, math.pi
+    opposite = np.mod(np.arctan2(y, x) + math.pi - lo, 2.0 * math.pi) + lo
+    result = np.full(x.shape, np.inf)
+    for ray in (opposite, np.full(x.shape, lo), np.full(x.shape, hi)):
+        hidden = _hidden(x, y, np.cos(ray), np.sin(ray), corner_angle)
+        if ray is opposite:  # a side of the open shadow: in its closure if just beside it is
+            for side in (-1.0, 1.0):
+                probe = np.clip(ray + side * _CLOSURE_PROBE, lo, hi)
+                hidden |= _hidden(x, y, np.cos(probe), np.sin(probe), corner_angle)
+            hidden &= ray <= hi  # from S* the opposite ray points into the obstacle
+        distance = _ray_distance(evader[0], evader[1], ray, corner_angle) / evader_speed
+        result = np.where(hidden, np.minimum(result, distance), result)
+    # e0 itself in the shadow: hidden from the start.
+    e0_hidden = _hidden(x, y, evader[0], evader[1], corner_angle)
+    result = np.where(e0_hidden, 0.0, result)
+    return np.where(norm == 0, np.inf, result)
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,183 @@
+"""Plans as paths: drivable on every word, out of the obstacle, and worth what they claim.
+
+Issue 8, items 2 and 3, and issue 15's check from above: `plan.position(t)` is never faster than
+the pursuer, is the integral of `plan.velocity(t)`, stays out of the obstacle, and along it the
+evader's reachable set stays in view until `tracking_time` (judged by the grid oracle's exact
+deadline, `grid_value.exact_deadline`, which shares nothing with the planner).
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from collections import Counter
+
+import numpy as np
+import pytest
+from grid_value import exact_deadline
+
+from corner_env.geometry import in_obstacle
+from policies import PursuitPlan, plan_pursuit
+
+ANGLES = (0.4, 0.7, math.pi / 2, 2 * math.pi / 3, 2.6)
+# Along a plan, S(p(t)) >= t - VALUE_TOL * tracking_time (issue 8, item 3: 1e-7 relative).
+VALUE_TOL = 1e-7
+
+
+def reflect(q: tuple[float, float], alpha: float) -> tuple[float, float]:
+    """Reflection across the bisector of S* (maps the obstacle and S* onto themselves)."""
+    c, s = math.cos(alpha), math.sin(alpha)
+    return (c * q[0] + s * q[1], s * q[0] - c * q[1])
+
+
+def near_bar_start(rng: np.random.Generator, alpha: float):
+    """A start with the pursuer just ahead of the evader's initial bar (or on it), where every
+    word occurs; mirrored half of the time, so that pursuers above the corner are covered."""
+    while True:
+        ve = rng.uniform(0.2, 1.6)
+        fe, re = rng.uniform(alpha - math.pi, math.pi), rng.uniform(0.5, 4.0)
+        bar = fe - math.pi
+        if bar <= alpha - math.pi:
+            continue
+        ahead = 1e-9 if rng.random() < 0.3 else rng.uniform(0.0, 0.3)
+        fp, rp = bar + ahead, re / ve * rng.uniform(0.3, 1.1)
+        p = (rp * math.cos(fp), rp * math.sin(fp))
+        e = (re * math.cos(fe), re * math.sin(fe))
+        if rng.random() < 0.5:
+            p, e = reflect(p, alpha), reflect(e, alpha)
+        return p, e, ve
+
+
+def plans_of_every_word(per_kind: int = 2, tries: int = 120) -> list[tuple]:
+    """Up to `per_kind` plans of each (word, terminal) at each angle of ANGLES, seeded."""
+    rng = np.random.default_rng(80)
+    out = []
+    for alpha in ANGLES:
+        seen: Counter = Counter()
+        for _ in range(tries):
+            p, e, ve = near_bar_start(rng, alpha)
+            plan = plan_pursuit(p, e, corner_angle=alpha, evader_speed=ve)
+            key = (plan.word, plan.terminal)
+            if plan.segments and seen[key] < per_kind:
+                seen[key] += 1
+                out.append((alpha, p, e, ve, plan))
+    return out
+
+
+PLANS = plans_of_every_word()
+
+
+def test_the_plans_cover_every_word_at_every_angle():
+    words = Counter(plan.word for *_, plan in PLANS)
+    assert {"ST", "C-ST", "ST-C-ST"} <= set(words), words
+    for alpha in ANGLES:
+        here = {plan.word for a, *_, plan in PLANS if a == alpha}
+        assert "ST-C-ST" in here or "C-ST" in here, (alpha, here)
+    assert {plan.terminal for *_, plan in PLANS} == {"bar", "corner", "star"}
+
+
+def _times(plan: PursuitPlan, step: float, rng: np.random.Generator) -> np.ndarray:
+    """Random times over the plan and a little past its end (where it keeps going), with the
+    segments' ends, where a finite difference straddles two segments."""
+    ends = [seg.t1 for seg in plan.segments]
+    return np.concatenate(
+        [rng.uniform(0.0, plan.duration + 0.05, 200), ends, np.subtract(ends, step / 2)]
+    ).clip(0.0)
+
+
+def test_position_is_never_faster_than_the_pursuer():
+    """A chord is never longer than its arc, so an exact path passes at any step; rounding of
+    the positions is allowed (a few ulps), nothing else."""
+    rng = np.random.default_rng(1)
+    for alpha, p, e, ve, plan in PLANS:
+        for step in (1e-2, 1e-4, 1e-6):
+            t = _times(plan, step, rng)
+            a = np.array([plan.position(float(s)) for s in t])
+            b = np.array([plan.position(float(s + step)) for s in t])
+            travel = np.hypot(*(b - a).T)
+            rounding = 8 * np.finfo(float).eps * np.abs(a).max()
+            assert np.all(travel <= 1.0 * step + rounding), (
+                alpha,
+                p,
+                e,
+                ve,
+                plan.word,
+                step,
+                (travel / step).max(),
+            )
+
+
+def test_position_is_the_integral_of_velocity():
+    """Over every segment, position moves by the integral of velocity (Gauss-Legendre on each
+    piece where velocity is smooth: a straight leg, or one arc between two spiral nodes)."""
+    nodes, weights = np.polynomial.legendre.leggauss(8)
+    for alpha, _p, _e, _ve, plan in PLANS:
+        for seg in plan.segments:
+            if seg.duration <= 0:
+                continue
+            breaks = getattr(seg, "times", (seg.t0, seg.t1))
+            moved = np.zeros(2)
+            for a, b in itertools.pairwise(breaks):
+                t = 0.5 * (a + b) + 0.5 * (b - a) * nodes
+                v = np.array([seg.velocity_at(float(s)) for s in t])
+                moved += 0.5 * (b - a) * (weights[:, None] * v).sum(0)
+                assert np.all(np.hypot(*v.T) <= 1.0 * (1 + 1e-12))
+            expected = np.subtract(seg.position(seg.t1), seg.position(seg.t0))
+            assert moved == pytest.approx(expected, abs=1e-12), (alpha, plan.word, seg.kind)
+            # and plan.velocity is the segment's inside it
+            mid = 0.5 * (seg.t0 + seg.t1)
+            assert plan.velocity(mid) == seg.velocity_at(mid)
+
+
+def test_paths_stay_out_of_the_obstacle():
+    for alpha, p, e, _ve, plan in PLANS:
+        t = np.linspace(0.0, plan.duration, 3001)
+        pos = np.array([plan.position(float(s)) for s in t])
+        r = np.hypot(*pos.T)
+        # Points of the obstacle's closure count only where they are off its boundary.
+        inside = in_obstacle(pos[:, 0], pos[:, 1], alpha)
+        depth = np.minimum(-pos[:, 1], pos[:, 0] * math.sin(alpha) - pos[:, 1] * math.cos(alpha))
+        assert not np.any(inside & (r > 1e-9) & (np.abs(depth) > 1e-9)), (alpha, p, e, plan.word)
+
+
+def _deadline_along(plan: PursuitPlan, e, alpha, ve, until: float, n: int = 600):
+    t = np.concatenate([np.linspace(0.0, until, n), until * (1 - np.logspace(-9, -2, 40))])
+    pos = np.array([plan.position(float(s)) for s in t])
+    return t, exact_deadline(pos, e, corner_angle=alpha, evader_speed=ve)
+
+
+def test_the_claimed_value_is_achieved_along_the_plan():
+    """Along its own path every plan keeps the reachable set in view until tracking_time (to
+    VALUE_TOL relative), and a winning plan until it is in S*."""
+    checked = Counter()
+    for alpha, p, e, ve, plan in PLANS:
+        until = plan.tracking_time if math.isfinite(plan.tracking_time) else plan.duration
+        t, deadline = _deadline_along(plan, e, alpha, ve, until)
+        late = t - deadline
+        assert late.max() <= VALUE_TOL * until, (alpha, p, e, ve, plan.word, late.max() / until)
+        checked[plan.word] += 1
+    assert checked["ST-C-ST"] >= 5 and checked["C-ST"] >= 5
+
+
+def test_regression_st_c_st_claimed_more_than_its_path():
+    """Issue 8, item 3: the planner claimed 2.6428502 s from its spiral table while its own path
+    let the reachable set out of view at 2.6427290 s (the paper's semi-analytic value 2.6427292).
+    """
+    alpha = 2 * math.pi / 3
+    e = (0.717424, -0.152093)
+    plan = plan_pursuit((-3.667396, 0.902057), e, corner_angle=alpha, evader_speed=0.2)
+    assert plan.word == "ST-C-ST"
+    assert plan.tracking_time == pytest.approx(2.6427292, abs=1e-6)
+    t, deadline = _deadline_along(plan, e, alpha, 0.2, plan.tracking_time)
+    assert np.all(t - deadline <= VALUE_TOL * plan.tracking_time)
+
+
+def test_regression_spiral_faster_than_the_pursuer():
+    """Issue 8, item 2: finite differences of position at 1e-4 s were 0.5 % over the speed."""
+    plan = plan_pursuit(
+        (-5.299452, 1.629361), (2.806016, -0.834492), corner_angle=0.7, evader_speed=0.45
+    )
+    assert "C" in plan.word
+    t = np.arange(0.0, plan.duration - 1e-4, 1e-4)
+    pos = np.array([plan.position(float(s)) for s in np.append(t, t[-1] + 1e-4)])
+    assert np.hypot(*np.diff(pos, axis=0).T).max() <= 1e-4 + 1e-14
