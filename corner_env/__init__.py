@@ -47,9 +47,15 @@ pettingzoo.register(
     "parallel", PETTINGZOO_ID, entry_point="corner_env.corner_tracking:parallel_env"
 )
 pettingzoo.register("aec", PETTINGZOO_ID, entry_point="corner_env.corner_tracking:env")
+# Without Gymnasium's passive env checker: it marks its first reset() as checked before calling
+# it, so a first reset that raises (a refused start) left the made env unusable ("TypeError:
+# cannot unpack non-iterable NoneType object" at the next step). The suite runs Gymnasium's full
+# check_env on both views instead; `gymnasium.make(..., disable_env_checker=False)` brings the
+# passive checker back, with that trap.
 for _role in ("pursuer", "evader"):
     gymnasium.register(
         f"corner_env/CornerTracking{_role.capitalize()}-v1",
-        entry_point="corner_env.single_agent:SingleAgentEnv",
+        entry_point="corner_env.single_agent:single_agent_env",
         kwargs={"role": _role},
+        disable_env_checker=True,
     )

@@ -135,7 +135,8 @@ from gymnasium.error import DependencyNotInstalled
 from gymnasium.utils import EzPickle, seeding
 from numpy.typing import ArrayLike
 from pettingzoo import AECEnv, ParallelEnv
-from pettingzoo.utils import parallel_to_aec
+from pettingzoo.utils.conversions import parallel_to_aec_wrapper
+from pettingzoo.utils.wrappers import OrderEnforcingWrapper
 
 from corner_env import colours
 from corner_env.config import CONTACT_GAP, GameConfig
@@ -200,12 +201,25 @@ OUTCOME_TIMEOUT = "timeout"
 
 
 def env(**kwargs: Any) -> AECEnv:
-    """The AEC form: `raw_env` through PettingZoo's standard conversion.
+    """The AEC form: `raw_env` through PettingZoo's conversion, each action checked as it comes.
 
-    `parallel_to_aec` adds the OrderEnforcingWrapper. No out-of-bounds wrapper: clipping or
-    rejecting actions outside the box would contradict the documented scaling of long commands.
+    PettingZoo's `parallel_to_aec` holds the first agent's action until the last agent's step,
+    so a bad one was refused only there (and then at every step until reset); `_AECGame`
+    refuses it at the step that gives it, leaving the game as it was. The OrderEnforcingWrapper
+    is the one `parallel_to_aec` adds. No out-of-bounds wrapper: clipping or rejecting actions
+    outside the box would contradict the documented scaling of long commands.
     """
-    return parallel_to_aec(raw_env(**kwargs))
+    return OrderEnforcingWrapper(_AECGame(raw_env(**kwargs)))
+
+
+class _AECGame(parallel_to_aec_wrapper):
+    """PettingZoo's parallel-to-AEC conversion; each live agent's action checked at its step."""
+
+    def step(self, action: ArrayLike | None) -> None:
+        agent = self.agent_selection
+        if not (self.terminations[agent] or self.truncations[agent]):
+            _two_numbers(f"action for {agent!r}", action)  # raises before anything is stored
+        super().step(action)
 
 
 def parallel_env(**kwargs: Any) -> raw_env:
@@ -424,6 +438,28 @@ class raw_env(ParallelEnv, EzPickle):
         self._clock.tick(self.metadata["render_fps"])
         return None
 
+    def __getstate__(self) -> dict[str, Any]:
+        """What a pickle or a deep copy keeps: the arguments, the generator and the episode.
+
+        A copy rebuilt from the construction arguments alone (EzPickle's way) would start
+        afresh; this one goes on with the episode (positions, starts, steps, agents, outcome,
+        trails) and draws the same random starts next. pymunk's shapes are rebuilt from the
+        configuration, a render window is not carried over.
+        """
+        state = EzPickle.__getstate__(self)
+        state["np_random"] = self.np_random
+        if self._space is not None:
+            state["episode"] = {name: getattr(self, name) for name in _EPISODE_FIELDS}
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        """Rebuild from the arguments (EzPickle), then restore the generator and the episode."""
+        EzPickle.__setstate__(self, state)
+        self.np_random = state["np_random"]
+        if "episode" in state:
+            self.__dict__.update(state["episode"])
+            self._space = _build_space(self._config)
+
     def close(self) -> None:
         """Close the render window, if one is open."""
         if self._window is not None:
@@ -562,6 +598,20 @@ class raw_env(ParallelEnv, EzPickle):
             los=self._los,
             outcome=self._outcome,
         )
+
+
+# What reset() sets and step() changes, the episode a pickle or a deep copy carries on.
+_EPISODE_FIELDS = (
+    "agents",
+    "_steps",
+    "_outcome",
+    "_los",
+    "_pursuer",
+    "_evader",
+    "_evader_start",
+    "_start_entries",
+    "_trails",
+)
 
 
 class Observation(NamedTuple):

@@ -6,6 +6,7 @@ from collections.abc import Callable
 from dataclasses import asdict
 from typing import Any, Literal, Protocol, runtime_checkable
 
+import cloudpickle
 import gymnasium
 import numpy as np
 from gymnasium.utils import EzPickle
@@ -124,6 +125,30 @@ class SingleAgentEnv(gymnasium.Env, EzPickle):
             infos[self.role],
         )
 
+    def __getstate__(self) -> dict[str, Any]:
+        """What a pickle or a deep copy keeps: the arguments, the opponent and the episode.
+
+        The copy goes on with the episode (the game pickles its own). The opponent goes through
+        cloudpickle (a Gymnasium dependency), so a lambda or a local function pickles too, as
+        SubprocVecEnv and plain `pickle` users need; unpickling runs its code, as loading any
+        pickle may.
+        """
+        return {
+            "role": self.role,
+            "opponent": cloudpickle.dumps(self.opponent),
+            "kwargs": self._ezpickle_kwargs,
+            "game": self.game,
+            "opponent_observation": self._opponent_observation,
+            "np_random": (self._np_random, self._np_random_seed),
+        }
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        """Rebuild with the same arguments and opponent, then put the episode back."""
+        self.__init__(state["role"], cloudpickle.loads(state["opponent"]), **state["kwargs"])
+        self.game = state["game"]
+        self._opponent_observation = state["opponent_observation"]
+        self._np_random, self._np_random_seed = state["np_random"]
+
     def render(self) -> np.ndarray | None:
         """Render the game (see `raw_env.render`)."""
         return self.game.render()
@@ -131,3 +156,14 @@ class SingleAgentEnv(gymnasium.Env, EzPickle):
     def close(self) -> None:
         """Close the game's render window, if any."""
         self.game.close()
+
+
+def single_agent_env(role: Role, **kwargs: Any) -> SingleAgentEnv:
+    """`SingleAgentEnv(role, **kwargs)`: the entry point `gymnasium.make` builds the views with.
+
+    A function, not the class: for a class `gymnasium.make` reads `render_modes` from its
+    metadata and, given a render_mode not among them, calls string methods on it (`render_mode=1`
+    gave an AttributeError). Through a function SingleAgentEnv gets the render_mode and refuses
+    a bad one with a ValueError naming the allowed ones.
+    """
+    return SingleAgentEnv(role, **kwargs)

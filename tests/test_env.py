@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import copy
 import doctest
 import functools
 import math
 import pickle
 import types
 import warnings
+from pathlib import Path
 
 import gymnasium
 import numpy as np
@@ -357,6 +359,23 @@ def test_different_seeds_differ():
         ({"evader_distance": 3.0}, "evader_distance"),
         ({"evader_distance": (1.0, float("nan"))}, "evader_distance"),
         ({"render_mode": "ansi"}, "render_mode"),
+        ({"render_mode": 1}, "render_mode"),
+        # Accepted once and broken later (issue 9, item 6): each now names its allowed range.
+        ({"dt": 5e-324}, r"dt must lie in \[1e-06, 1000\] seconds"),
+        ({"dt": 1e307}, r"dt must lie in \[1e-06, 1000\] seconds"),
+        ({"arena_half_width": 1e300}, r"arena_half_width must lie in \[0.001, 10000\]"),
+        ({"arena_half_width": 1e-4}, r"arena_half_width must lie in \[0.001, 10000\]"),
+        ({"corner_angle": 1e-9}, r"corner_angle must lie in \[0.001, pi - 0.001\]"),
+        ({"corner_angle": math.pi - 1e-9}, r"corner_angle must lie in \[0.001, pi - 0.001\]"),
+        ({"pursuer_speed": 1e7}, r"pursuer_speed must lie in \[1e-06, 1e\+06\]"),
+        ({"evader_speed": 1e-7}, r"evader_speed must lie in \[1e-06, 1e\+06\]"),
+        ({"dt": 10**400}, "dt must be finite"),
+        (
+            {"max_cycles": 10**10},
+            r"max_cycles must be a whole number.*\[1, 1000000000\]",
+        ),
+        ({"evader_distance": (1e-12, 1e-10)}, "evader_distance.*high > CONTACT_GAP"),
+        ({"evader_distance": "ab"}, "evader_distance must be a pair"),
     ],
 )
 def test_bad_construction_arguments(kwargs, name):
@@ -394,6 +413,21 @@ def _snapshot(game):
         ({"evader": [0.0, 0.0]}, "'pursuer'"),
         ({"pursuer": [0.0, 0.0], "evader": [0.0, 0.0], "referee": [0.0, 0.0]}, "referee"),
         ([[0.0, 0.0], [0.0, 0.0]], "dict"),
+        # Taken before as numbers (issue 9, item 5): only real numbers are actions.
+        ({"pursuer": ["1", "2"], "evader": [0.0, 0.0]}, "'pursuer'.*2 finite real numbers"),
+        ({"pursuer": [True, False], "evader": [0.0, 0.0]}, "'pursuer'.*2 finite real numbers"),
+        ({"pursuer": [0.5, True], "evader": [0.0, 0.0]}, "'pursuer'.*2 finite real numbers"),
+        ({"pursuer": np.array([True, False]), "evader": STILL["evader"]}, "'pursuer'.*2 finite"),
+        ({"pursuer": np.array(["1", "2"]), "evader": STILL["evader"]}, "'pursuer'.*2 finite"),
+        (
+            {"pursuer": np.ma.masked_array([1.0, 0.0], mask=[True, False]), "evader": [0, 0]},
+            "'pursuer'.*2 finite real numbers",
+        ),
+        ({"pursuer": [0.0, 0.0], "evader": None}, "'evader'.*2 finite real numbers.*got None"),
+        ({"pursuer": {"x": 1.0, "y": 0.0}, "evader": [0, 0]}, "'pursuer'.*2 finite real numbers"),
+        ({"pursuer": object(), "evader": [0.0, 0.0]}, "'pursuer'.*2 finite real numbers"),
+        ({"pursuer": np.zeros(3), "evader": [0.0, 0.0]}, r"'pursuer'.*got shape \(3,\)"),
+        ({"pursuer": [10**400, 0], "evader": [0.0, 0.0]}, "'pursuer'.*finite"),
     ],
 )
 def test_bad_actions_raise_and_leave_state_untouched(actions, message):
@@ -422,6 +456,13 @@ def test_bad_actions_raise_and_leave_state_untouched(actions, message):
         ({"pursuer": (1.0, 2.0, 3.0)}, "'pursuer'.*2 finite real numbers"),
         ({"evader": "corner"}, "'evader'.*2 finite real numbers"),
         ("pursuer at (1, 2)", "options must be a dict"),
+        ({"pursuer": ("1", "-2")}, "'pursuer'.*2 finite real numbers"),
+        ({"pursuer": (True, -2.0)}, "'pursuer'.*2 finite real numbers"),
+        ({"evader": {"x": -1.0, "y": 2.0}}, "'evader'.*2 finite real numbers"),
+        ({"evader": np.ma.masked_array([-1.0, 2.0], mask=[False, True])}, "'evader'.*2 finite"),
+        ({"evader": (-1.0, 10**400)}, "'evader'.*finite"),
+        ({"evader": (-10.0, 2.0)}, "'evader'.*on a wall"),
+        ({"evader": (-2.0, 1e-10)}, "'evader'.*within CONTACT_GAP"),
     ],
 )
 def test_bad_reset_options_raise_and_leave_state_untouched(options, message):
@@ -595,3 +636,83 @@ def _signed_distance_to_obstacle(point, alpha):
 
 def _in_closed_star(point, alpha):
     return point[1] >= 0 and math.sin(alpha) * point[0] - math.cos(alpha) * point[1] >= 0
+
+
+# --- issue 9: the AEC form's checks, copies mid-episode, the documented constants -----------
+
+
+@pytest.mark.parametrize("bad", [[float("nan"), 0.0], None, "up", [True, False]])
+@pytest.mark.parametrize("who", ["pursuer", "evader"])
+def test_aec_refuses_a_bad_action_at_the_step_that_gives_it(bad, who):
+    """Regression: a bad action from the first agent of a cycle was refused only at the next
+    agent's step, and then at every step until reset()."""
+    game, reference = env(), env()
+    for g in (game, reference):
+        g.reset(seed=4)
+    good = {"pursuer": [0.2, 0.1], "evader": [-0.3, 0.4]}
+    if who == "evader":
+        for g in (game, reference):
+            g.step(good["pursuer"])
+    with pytest.raises(ValueError, match=f"action for '{who}'"):
+        game.step(bad)
+    assert game.agent_selection == who
+    for agent in ("pursuer", "evader")[(who == "evader") :]:
+        for g in (game, reference):
+            g.step(good[agent])
+    assert game.unwrapped.state().tobytes() == reference.unwrapped.state().tobytes()
+    assert game.rewards == reference.rewards
+
+
+def _copy_by_pickle(game):
+    return pickle.loads(pickle.dumps(game))
+
+
+@pytest.mark.parametrize("copier", [_copy_by_pickle, copy.deepcopy], ids=["pickle", "deepcopy"])
+def test_a_copy_made_mid_episode_goes_on_with_it(copier):
+    """Regression: pickle or deepcopy gave a fresh env, whose state() raised."""
+    game = parallel_env(corner_angle=1.1, max_cycles=60, terminate_in_star=False)
+    game.reset(seed=8)
+    rng = np.random.default_rng(0)
+    for _ in range(5):
+        game.step({agent: rng.uniform(-1, 1, 2) for agent in game.agents})
+    twin = copier(game)
+    assert twin.state().tobytes() == game.state().tobytes()
+    assert twin.agents == game.agents
+    while game.agents:
+        actions = {agent: rng.uniform(-1, 1, 2) for agent in game.agents}
+        (seen, *rest), (seen_twin, *rest_twin) = game.step(actions), twin.step(actions)
+        assert seen_twin["pursuer"].tobytes() == seen["pursuer"].tobytes()
+        assert rest_twin == rest  # rewards, terminations, truncations, infos
+    assert twin.agents == [] and twin._outcome == game._outcome
+    # The generator came along too: the next random starts are the same.
+    assert twin.reset()[1] == game.reset()[1]
+    assert copier(parallel_env()).agents == []  # a copy before any reset is a fresh env
+
+
+def test_an_aec_copy_made_between_two_agents_steps_goes_on_with_the_cycle():
+    game = env(corner_angle=1.3)
+    game.reset(seed=2)
+    game.step([0.5, -0.5])  # the pursuer's action, held until the evader's
+    twin = _copy_by_pickle(game)
+    for g in (game, twin):
+        g.step([0.1, 0.9])
+    assert twin.agent_selection == game.agent_selection
+    assert twin.unwrapped.state().tobytes() == game.unwrapped.state().tobytes()
+
+
+def test_documented_constants_keep_their_documented_values():
+    """The tests read LOS_TOLERANCE and CONTACT_GAP from the code; the README and the module
+    docstring state their values, and these pin them (issue 15)."""
+    assert corner_env.LOS_TOLERANCE == 1e-6
+    assert corner_env.CONTACT_GAP == 1e-9
+    assert module.MAX_SLIDES == 3
+    assert module.PYMUNK_SCALE == 2.0**20
+    from corner_env import config
+
+    assert config.MIN_CORNER_ANGLE == 1e-3
+    assert config.ARENA_HALF_WIDTH_RANGE == (1e-3, 1e4)
+    assert config.SPEED_RANGE == (1e-6, 1e6)
+    assert config.DT_RANGE == (1e-6, 1e3)
+    assert config.MAX_CYCLES_LIMIT == 10**9
+    readme = (Path(__file__).parent.parent / "README.md").read_text()
+    assert "`CONTACT_GAP = 1e-9`" in readme and "`LOS_TOLERANCE = 1e-6`" in readme

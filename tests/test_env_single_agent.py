@@ -174,3 +174,36 @@ def test_scripted_evader_escapes_a_still_pursuer(pursuer):
         if terminated or truncated:
             break
     assert info["outcome"] == "escaped"
+
+
+def test_pickles_mid_episode_with_a_lambda_opponent():
+    """Regression: a lambda opponent could not be pickled (SubprocVecEnv users hit it), and a
+    copy lost the episode."""
+    turn = np.array([0.3, -0.8], dtype=np.float32)
+    single = SingleAgentEnv("pursuer", lambda observation: turn, corner_angle=1.4)
+    single.reset(seed=5)
+    for _ in range(3):
+        single.step(np.array([0.0, 1.0], np.float32))
+    twin = pickle.loads(pickle.dumps(single))
+    assert twin.game.state().tobytes() == single.game.state().tobytes()
+    for _ in range(10):
+        mine, theirs = single.step([0.5, 0.5]), twin.step([0.5, 0.5])
+        assert mine[0].tobytes() == theirs[0].tobytes()
+        assert mine[1:] == theirs[1:]
+
+
+def test_made_view_survives_a_refused_first_reset():
+    """Regression: through gymnasium.make, a first reset() that raised left the env unusable
+    (Gymnasium's passive checker: TypeError at the next step)."""
+    single = gymnasium.make("corner_env/CornerTrackingPursuer-v1")
+    with pytest.raises(ValueError, match="in the obstacle"):
+        single.reset(seed=0, options={"pursuer": (-2.0, -2.0)})
+    single.reset(seed=0, options=SAFE_START)
+    *_, info = single.step(np.zeros(2, np.float32))
+    assert info["time"] == pytest.approx(0.05)
+
+
+def test_make_with_a_render_mode_that_is_no_string_names_the_allowed_ones():
+    """Regression: gymnasium.make(..., render_mode=1) raised AttributeError inside Gymnasium."""
+    with pytest.raises(ValueError, match=r"render_mode must be None or one of \['human'"):
+        gymnasium.make("corner_env/CornerTrackingEvader-v1", render_mode=1)
