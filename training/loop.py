@@ -57,7 +57,8 @@ class RatioEvalCallback(BaseCallback):
     The learner plays deterministically against each of `opponents`; with several, the figures are
     the per-start worst for the learner (smallest ratio for a pursuer, largest for an evader).
     Logs `eval/tracking_ratio_mean`, `_median`, `_min`, `_max` and `eval/escape_rate` to
-    TensorBoard and the same to `csv_path`.
+    TensorBoard and the same to `csv_path` (set before training starts: drawing the starts is
+    part of a run's start-up, which comes before its folder exists).
     """
 
     def __init__(
@@ -69,7 +70,7 @@ class RatioEvalCallback(BaseCallback):
         eval_every: int,
         episodes: int,
         seed: int,
-        csv_path: Path,
+        csv_path: Path | None = None,
     ) -> None:
         super().__init__()
         self.role = role
@@ -84,6 +85,8 @@ class RatioEvalCallback(BaseCallback):
         self.history: list[dict[str, Any]] = []
 
     def _on_training_start(self) -> None:
+        if self.csv_path is None:
+            raise ValueError("RatioEvalCallback needs its csv_path before training starts")
         self._last = self.num_timesteps
         if not self.csv_path.exists():
             with self.csv_path.open("w", newline="") as f:
@@ -204,6 +207,16 @@ def train(
     try:
         try:
             model = _start_model(env, algo, run)
+            evaluator = None
+            if run.eval_every:
+                evaluator = RatioEvalCallback(
+                    role,
+                    eval_opponents or opponents,
+                    game,
+                    eval_every=run.eval_every,
+                    episodes=run.eval_episodes,
+                    seed=run.seed,
+                )
         except KeyboardInterrupt:
             fail(STARTUP_INTERRUPTED)
         run_dir = run_dir or new_run_dir(run.runs_dir, run.experiment or experiment, run.seed)
@@ -231,17 +244,8 @@ def train(
                 name_prefix=prefix,
             )
         ]
-        evaluator = None
-        if run.eval_every:
-            evaluator = RatioEvalCallback(
-                role,
-                eval_opponents or opponents,
-                game,
-                eval_every=run.eval_every,
-                episodes=run.eval_episodes,
-                seed=run.seed,
-                csv_path=run_dir / "eval.csv",
-            )
+        if evaluator is not None:
+            evaluator.csv_path = run_dir / "eval.csv"
             callbacks.append(evaluator)
         try:
             model.learn(

@@ -1,0 +1,200 @@
+"""The command-line tools end in a one-line error with exit status 2, and write nothing, on bad
+model files, unusable folders and a Ctrl-C during start-up (issue 9, item 9). Each case runs the
+real `main(argv)` on real files in tmp_path."""
+
+from __future__ import annotations
+
+import io
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from training import evaluate, loop, self_play, train_evader, train_pursuer
+
+REPO = Path(__file__).resolve().parents[1]
+TINY = [
+    "--n-envs", "2", "--n-steps", "128", "--batch-size", "64", "--n-epochs", "2",
+    "--eval-every", "0", "--no-progress-bar", "--checkpoint-every", "256",
+]  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def evader_model(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    root = tmp_path_factory.mktemp("evader")
+    return train_evader.main(
+        [*TINY, "--total-timesteps", "256", "--runs-dir", str(root)]
+    ).model_path
+
+
+def files_under(folder: Path) -> list[Path]:
+    return sorted(p for p in folder.rglob("*"))
+
+
+def one_line_error(capsys: pytest.CaptureFixture, call, *args) -> str:
+    """Run `call(*args)`, which must exit with status 2; its stderr, checked to be one line."""
+    with pytest.raises(SystemExit) as exited:
+        try:
+            call(*args)
+        except KeyboardInterrupt:  # would end the whole test session
+            pytest.fail("a Ctrl-C escaped as KeyboardInterrupt")
+    assert exited.value.code == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: ") and err.count("\n") == 1, err
+    return err
+
+
+def with_member(source: Path, target: Path, name: str, content: bytes) -> Path:
+    with zipfile.ZipFile(source) as old, zipfile.ZipFile(target, "w") as new:
+        for member in old.namelist():
+            new.writestr(member, content if member == name else old.read(member))
+    return target
+
+
+def wrong_shapes(source: Path) -> bytes:
+    """policy.pth of `source` with every tensor one row longer: well-formed, but not this net."""
+    with zipfile.ZipFile(source) as archive:
+        state = torch.load(io.BytesIO(archive.read("policy.pth")), weights_only=True)
+    buffer = io.BytesIO()
+    torch.save({k: torch.cat([v, v[:1]]) if v.ndim else v for k, v in state.items()}, buffer)
+    return buffer.getvalue()
+
+
+@pytest.mark.parametrize("weights", ["garbage", "truncated", "wrong_shapes", "missing"])
+def test_evaluate_refuses_garbage_weights(evader_model, tmp_path, capsys, weights) -> None:
+    original = zipfile.ZipFile(evader_model).read("policy.pth")
+    contents = {
+        "garbage": np.random.default_rng(0).bytes(len(original)),
+        "truncated": original[: len(original) // 2],
+        "wrong_shapes": wrong_shapes(evader_model),
+        "missing": b"",
+    }
+    bad = tmp_path / "bad.zip"
+    if weights == "missing":
+        with zipfile.ZipFile(evader_model) as old, zipfile.ZipFile(bad, "w") as new:
+            for member in old.namelist():
+                if member != "policy.pth":
+                    new.writestr(member, old.read(member))
+    else:
+        with_member(evader_model, bad, "policy.pth", contents[weights])
+    report = tmp_path / "out" / "eval.json"
+    argv = ["--pursuer", "analytic", "--evader", str(bad), "--episodes", "1", "--json", str(report)]
+    err = one_line_error(capsys, evaluate.main, argv)
+    assert str(bad) in err
+    assert "weights_only" not in err  # torch's advice to unpickle anyway is never passed on
+    assert files_under(tmp_path) == [bad]
+
+
+def test_train_evader_refuses_a_runs_dir_that_cannot_be_made(tmp_path, capsys) -> None:
+    blocker = tmp_path / "a_file"
+    blocker.write_text("not a folder")
+    for runs in (blocker, blocker / "runs"):
+        argv = [*TINY, "--total-timesteps", "256", "--runs-dir", str(runs)]
+        err = one_line_error(capsys, train_evader.main, argv)
+        assert f"runs_dir: cannot create {str(runs)!r}: {str(blocker)!r} is not a folder" in err
+    assert files_under(tmp_path) == [blocker] and blocker.read_text() == "not a folder"
+
+
+@pytest.mark.skipif(os.geteuid() == 0, reason="root may write in any folder")
+def test_train_evader_refuses_a_runs_dir_it_may_not_write_in(tmp_path, capsys) -> None:
+    locked = tmp_path / "locked"
+    locked.mkdir(mode=0o500)
+    argv = [*TINY, "--total-timesteps", "256", "--runs-dir", str(locked / "runs")]
+    err = one_line_error(capsys, train_evader.main, argv)
+    assert "is not writable" in err and not list(locked.iterdir())
+
+
+@pytest.mark.parametrize(
+    ("module", "option"),
+    [(train_evader, "--pursuer"), (self_play, "--scripted-pursuer")],
+)
+def test_an_evaders_model_is_refused_as_a_pursuer(evader_model, tmp_path, capsys, module, option):
+    argv = [
+        *TINY,
+        "--total-timesteps",
+        "256",
+        "--runs-dir",
+        str(tmp_path),
+        option,
+        str(evader_model),
+    ]
+    err = one_line_error(capsys, module.main, argv)
+    assert f"{str(evader_model)!r} was trained as the evader, not as the pursuer" in err
+    assert files_under(tmp_path) == []
+
+
+def test_a_pursuers_pool_refuses_a_model_saved_without_sb3s_data(tmp_path, capsys) -> None:
+    # A zip, but not a model: its data entry is no JSON object.
+    bad = tmp_path / "bad.zip"
+    with zipfile.ZipFile(bad, "w") as archive:
+        archive.writestr("data", json.dumps([1, 2, 3]))
+    argv = [
+        *TINY,
+        "--total-timesteps",
+        "256",
+        "--runs-dir",
+        str(tmp_path / "runs"),
+        "--evader",
+        str(bad),
+    ]
+    err = one_line_error(capsys, train_pursuer.main, argv)
+    assert "is not a stable-baselines3 model zip" in err and files_under(tmp_path) == [bad]
+
+
+def interrupt_after(monkeypatch: pytest.MonkeyPatch, name: str) -> None:
+    """Make loop's `name` deliver a real SIGINT (what Ctrl-C sends) as soon as it has run."""
+    real = getattr(loop, name)
+
+    def then_ctrl_c(*args, **kwargs):
+        result = real(*args, **kwargs)
+        signal.raise_signal(signal.SIGINT)
+        return result
+
+    monkeypatch.setattr(loop, name, then_ctrl_c)
+
+
+@pytest.mark.parametrize("stage", ["make_vec_env", "_start_model", "RatioEvalCallback"])
+def test_ctrl_c_during_start_up_writes_nothing(evader_model, tmp_path, capsys, monkeypatch, stage):
+    interrupt_after(monkeypatch, stage)
+    runs = tmp_path / "runs"
+    for resume in ([], ["--resume", str(evader_model)]):
+        argv = [
+            *TINY, "--total-timesteps", "512", "--runs-dir", str(runs), *resume,
+            "--eval-every", "256", "--eval-episodes", "2",
+        ]  # fmt: skip
+        err = one_line_error(capsys, train_evader.main, argv)
+        assert "interrupted during start-up, before training began: nothing was written" in err
+    assert not runs.exists()
+
+
+def test_ctrl_c_to_the_whole_group_during_start_up(tmp_path: Path) -> None:
+    # As in a terminal: SIGINT to the trainer and its subprocess workers while they start.
+    command = [
+        sys.executable, "-m", "training.train_evader", *TINY, "--total-timesteps", "100000",
+        "--runs-dir", str(tmp_path / "runs"), "--vec-env", "subproc",
+    ]  # fmt: skip
+    env = {**os.environ, "SDL_VIDEODRIVER": "dummy"}
+    proc = subprocess.Popen(
+        command, cwd=REPO, env=env, stderr=subprocess.PIPE, text=True, start_new_session=True
+    )
+    children = Path(f"/proc/{proc.pid}/task/{proc.pid}/children")
+    deadline = time.monotonic() + 60
+    while not children.read_text().split() and time.monotonic() < deadline:
+        time.sleep(0.02)  # until the workers are being started
+    os.killpg(proc.pid, signal.SIGINT)
+    try:
+        _, err = proc.communicate(timeout=60)
+    except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, signal.SIGKILL)
+        raise
+    assert proc.returncode == 2, err
+    assert err.strip().splitlines()[-1].startswith("error: interrupted during start-up"), err
+    assert not (tmp_path / "runs").exists()
