@@ -12,7 +12,7 @@
   steps (about 5 minutes on 2 cores for the default), into `--runs-dir`. Models are not kept in
   the repository: pass `--evader-run` to draw a run of your own (its `eval.csv` and `model.zip`).
 
-`--small` draws everything at a tiny size (coarse maps, a 2,000-step evader), to check that the
+`--small` draws everything at a tiny size (coarse maps, a 512-step evader), to check that the
 command runs.
 """
 
@@ -29,7 +29,10 @@ import numpy as np
 
 PAPER_EXAMPLE = {"pursuer": (1.66, -2.85), "evader": (-1.0, 1.732)}  # the README's plan_pursuit
 FIGURE_TRAIN_STEPS = 300_000  # the demo's evader: the curve has 8 evaluations, 5 minutes
-SMALL_TRAIN_STEPS = 2_000
+SMALL_TRAIN_STEPS = 512
+# With --small: PPO rollouts and updates as small as they go, so that the check takes seconds.
+SMALL_PPO = ["--n-envs", "2", "--n-steps", "128", "--batch-size", "64", "--n-epochs", "2"]
+SMALL_GAME = ["--max-cycles", "100"]  # 5-s episodes: an untrained evader plays the horizon out
 EVAL_SEED = 20_000  # the README's evaluation starts: the trajectories are some of them
 FIGURES = (
     "environment_frame.png",
@@ -82,7 +85,7 @@ def partition(out: Path, small: bool) -> Path:
 
 def train_evader(steps: int, runs_dir: Path, small: bool) -> Path:
     """`python -m training.train_evader` for `steps` steps, evaluated 8 times on 20 starts (twice
-    on 4 when `small`); returns the run folder."""
+    on 4, with SMALL_PPO, when `small`); returns the run folder."""
     from training import train_evader as command
 
     result = command.main(
@@ -97,6 +100,7 @@ def train_evader(steps: int, runs_dir: Path, small: bool) -> Path:
             str(max(steps // (2 if small else 8), 1)),
             "--eval-episodes",
             "4" if small else "20",
+            *(SMALL_PPO + SMALL_GAME if small else []),
         ]
     )
     return result.run_dir
@@ -126,6 +130,7 @@ def learned_evader(run_dir: Path, out: Path, small: bool) -> list[Path]:
             f"PPO evader after {steps:,} steps against the open-loop analytic pursuer",
             "--out",
             str(out / "evader_trajectories.png"),
+            *(SMALL_GAME if small else []),
         ]
     )
     return [curve, paths]

@@ -19,7 +19,7 @@ import sys
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Annotated, Any
+from typing import TYPE_CHECKING, Annotated, Any
 
 import numpy as np
 import tyro
@@ -29,6 +29,9 @@ from policies.partition import compute_partition, draw_winner_map, start_marker
 from training.cli import fail, parse
 from training.common import GameArgs, check_spec, is_model_spec
 from training.evaluate import EpisodeResult, draw_starts, evaluate, word_key
+
+if TYPE_CHECKING:  # matplotlib is the render extra's, imported only to draw
+    from matplotlib.figure import Figure
 
 MAP_SIZE = 120  # grid points per side of a trajectory panel's winner map
 SHOWN_FIRST_TF = 1.0  # seconds: starts with at least this t_f* come first in a trajectory figure
@@ -130,8 +133,19 @@ def panel_grid(n: int) -> tuple[int, int]:
 def plot_trajectories(
     episodes: Sequence[EpisodeResult], config: GameConfig, out: Path, title: str = ""
 ) -> Path:
-    """Each episode (recorded) over the winner map of its evader start, as a PNG at `out`: the
-    same extent in every panel and one t_f* colour bar for all of them."""
+    """`trajectory_figure` as a PNG at `out`."""
+    fig = trajectory_figure(episodes, config, title)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=80)
+    _pyplot().close(fig)
+    return out
+
+
+def trajectory_figure(
+    episodes: Sequence[EpisodeResult], config: GameConfig, title: str = ""
+) -> Figure:
+    """Each episode (recorded) over the winner map of its evader start: the same extent in every
+    panel and one t_f* colour bar for all of them."""
     from matplotlib.colors import Normalize
     from matplotlib.lines import Line2D
     from matplotlib.patheffects import withStroke
@@ -207,10 +221,7 @@ def plot_trajectories(
     fig.colorbar(mesh, ax=axes.ravel().tolist(), label="t_f* (s) where the evader wins", shrink=0.8)
     if title:
         fig.suptitle(title, fontsize=11)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=80)
-    plt.close(fig)
-    return out
+    return fig
 
 
 def representative(episodes: Sequence[EpisodeResult], n: int) -> list[EpisodeResult]:

@@ -1,0 +1,239 @@
+"""The figures: fixed colours, what the maps and renders draw, and the command behind docs/."""
+
+from __future__ import annotations
+
+import math
+import re
+from pathlib import Path
+
+import matplotlib
+import numpy as np
+import pytest
+from PIL import Image
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+from matplotlib.quiver import Quiver
+
+from corner_env import GameConfig, colours, parallel_env
+from corner_env import corner_tracking as module
+from corner_env import play as play_command
+from corner_env.corner_tracking import render_frame, zoom_view
+from corner_env.geometry import in_obstacle, in_star_region
+from policies.partition import compute_partition, draw_strategy_map, draw_winner_map
+from training import figures, plots
+from training.evaluate import EpisodeResult, draw_starts, evaluate
+
+ROOT = Path(__file__).resolve().parents[1]
+STILL = {"pursuer": [0.0, 0.0], "evader": [0.0, 0.0]}
+
+
+def _rgba(colour: colours.RGB) -> np.ndarray:
+    return np.array([*colours.unit_rgb(colour), 1.0])
+
+
+# --- maps of starts ----------------------------------------------------------------------------
+
+
+def test_a_word_has_one_colour_whichever_words_a_map_shows() -> None:
+    # Two evader starts whose maps show different sets of words: a colour map resampled to the
+    # words present would give a word shared by both two different colours.
+    parts = [
+        compute_partition((-1.0, 1.732), extent=6.0, size=8, word_size=14),
+        compute_partition((-4.0, 3.0), evader_speed=0.3, extent=6.0, size=8, word_size=14),
+    ]
+    shown = []
+    for part in parts:
+        fig, ax = plt.subplots()
+        shown.append(draw_strategy_map(ax, part))
+        fig.canvas.draw()
+        faces = ax.collections[0].get_facecolors()
+        words = part.words.ravel()
+        for key in set(words) - {""}:
+            assert np.allclose(faces[words == key], _rgba(colours.word_colour(key)), atol=1e-3)
+        plt.close(fig)
+    assert set(shown[0]) != set(shown[1]) and set(shown[0]) & set(shown[1])
+
+
+def test_every_plan_the_planner_writes_has_a_distinct_colour() -> None:
+    assert len(set(colours.WORD_COLOURS.values())) == len(colours.WORD_COLOURS)
+    part = compute_partition((-1.0, 1.732), evader_speed=1.2, extent=6.0, size=4, word_size=20)
+    for key in set(part.words.ravel()) - {""}:
+        colours.word_colour(key)  # raises for a key without a colour
+    with pytest.raises(ValueError, match="key must be one of"):
+        colours.word_colour("ST-ST/bar")
+
+
+def test_heading_arrows_only_where_the_pursuer_moves() -> None:
+    part = compute_partition((-1.0, 1.732), extent=6.0, size=4, word_size=24)
+    fig, ax = plt.subplots()
+    draw_strategy_map(ax, part)
+    (quiver,) = [c for c in ax.collections if isinstance(c, Quiver)]
+    x, y = np.asarray(quiver.X), np.asarray(quiver.Y)
+    plt.close(fig)
+    assert x.size > 100
+    assert not in_obstacle(x, y, math.pi / 2).any()
+    assert not in_star_region(x, y, math.pi / 2).any()
+    assert np.all(np.hypot(quiver.U, quiver.V) > 0.5)  # unit headings, no zero-length arrows
+    # Where the evader starts hidden, nothing moves either (t_f* = 0 there).
+    keys = part.words[
+        np.abs(part.word_xs[:, None] - y[None, :]).argmin(axis=0),
+        np.abs(part.word_xs[:, None] - x[None, :]).argmin(axis=0),
+    ]
+    assert (part.words == "hidden").sum() > 10
+    assert not np.isin(keys, ["hidden", "S*/star", ""]).any()
+
+
+def test_long_escapes_are_not_drawn_white_like_empty_space() -> None:
+    part = compute_partition((-1.0, 1.732), extent=8.0, size=60, word_size=0)
+    fig, ax = plt.subplots()
+    mesh = draw_winner_map(ax, part)
+    longest = float(np.nanmax(np.where(np.isfinite(part.tracking_time), part.tracking_time, 0)))
+    late = np.array(mesh.cmap(mesh.norm(longest))[:3])
+    soon = np.array(mesh.cmap(mesh.norm(0.0))[:3])
+    plt.close(fig)
+    assert longest > 3.0  # the map has late escapes: R_e / v_e = 3.33 s
+    for other in ((1.0, 1.0, 1.0), colours.unit_rgb(colours.BACKGROUND)):
+        assert np.abs(late - other).max() > 0.25
+    assert late.sum() > soon.sum() + 1.0  # late escapes light, quick ones dark
+
+
+# --- renders ------------------------------------------------------------------------------------
+
+
+def _drawn(frame: np.ndarray, colour: colours.RGB) -> np.ndarray:
+    """Where `frame` has `colour`, but for the legend's sample lines (top left)."""
+    mask = np.all(frame == colour, axis=-1)
+    mask[: module.LEGEND_HEIGHT, :40] = False
+    return mask
+
+
+def _bar_pixels(frame: np.ndarray) -> int:
+    return int(_drawn(frame, colours.BAR).sum())
+
+
+def test_bar_is_drawn_until_the_reachable_disc_covers_the_corner() -> None:
+    game = parallel_env(render_mode="rgb_array")
+    game.reset(options={"pursuer": (4.0, -1.0), "evader": (-2.0, 1.0)})
+    deadline = math.hypot(-2.0, 1.0) / game.config.evader_speed  # 3.73 s: the disc reaches O
+    steps = math.floor(deadline / game.config.dt)
+    for _ in range(steps):
+        game.step(STILL)
+    assert _bar_pixels(game.render()) > 100
+    game.step(STILL)
+    assert game.agents  # still in sight: only the bar's meaning ended
+    assert _bar_pixels(game.render()) == 0
+
+
+def _scale_bar_pixels(frame: np.ndarray) -> int:
+    row = frame[module.WINDOW_SIZE - 16]
+    return int(np.all(row == colours.TEXT, axis=-1).sum())
+
+
+def test_zoomed_render_frames_the_agents_with_a_round_scale_bar() -> None:
+    game = parallel_env(render_mode="rgb_array")
+    game.reset(options={"pursuer": (1.5, -1.5), "evader": (-1.0, 1.0)})
+    for _ in range(10):
+        game.step({"pursuer": [0.0, 1.0], "evader": [1.0, 0.0]})
+    view = zoom_view(game)
+    arena = render_frame(game)
+    zoomed = render_frame(game, view)
+    assert np.array_equal(arena, game.render())  # the default is what render() draws
+    assert view.pixels_per_unit > 2 * module.WINDOW_SIZE / (2 * game.config.arena_half_width)
+    # The pursuer's dot, found by its colour, sits where the view puts the pursuer.
+    rows, cols = np.nonzero(_drawn(zoomed, colours.PURSUER))
+    p = game.state()[0:2] * game.config.arena_half_width
+    expected = ((p[0] - view.left) * view.pixels_per_unit, (view.top - p[1]) * view.pixels_per_unit)
+    assert abs(cols.mean() - expected[0]) < 2 and abs(rows.mean() - expected[1]) < 2
+    assert rows.min() > module.LEGEND_HEIGHT  # below the legend
+    # The whole arena: 32 pixels a unit; 120 pixels is 3.75 units, the nearest round length is 5.
+    assert abs(_scale_bar_pixels(arena) - 5 * 32) <= 3
+    length = _scale_bar_pixels(zoomed) / view.pixels_per_unit
+    assert any(abs(length - m * 10.0**k) < 0.03 * length for m in (1, 2, 5) for k in (-1, 0, 1))
+
+
+def test_render_frame_rejects_bad_input() -> None:
+    game = parallel_env(render_mode="rgb_array")
+    with pytest.raises(ValueError, match="reset"):
+        render_frame(game)
+    game.reset(seed=0)
+    with pytest.raises(TypeError, match="view must be None or a RenderView"):
+        render_frame(game, (0.0, 0.0, 1.0))
+    with pytest.raises(TypeError, match="game must be"):
+        zoom_view(object())
+    plain = parallel_env()
+    plain.reset(seed=0)
+    with pytest.raises(ValueError, match="render_mode"):
+        render_frame(plain)
+
+
+def test_play_gif_has_a_frame_per_step_and_zooms_by_default(tmp_path: Path) -> None:
+    result = play_command.play(tmp_path, seed=0, random_start=False, gif=True)
+    steps = round(result["tracking_time"] / GameConfig().dt)
+    with Image.open(tmp_path / "corner_tracking.gif") as gif:
+        assert gif.n_frames == steps + 1
+        assert gif.info["duration"] == 50  # ms: one step of dt, real time
+    zoomed = np.asarray(Image.open(tmp_path / "corner_tracking.png").convert("RGB"))
+    play_command.play(tmp_path / "arena", seed=0, random_start=False, gif=False, zoom=False)
+    arena = np.asarray(Image.open(tmp_path / "arena" / "corner_tracking.png").convert("RGB"))
+    # The same episode; zoomed in, the agents' trails take more pixels.
+    trail = lambda f: np.all(f == colours.PURSUER_TRAIL, axis=-1).sum()  # noqa: E731
+    assert trail(zoomed) > 1.5 * trail(arena)
+
+
+# --- learned players' figures -------------------------------------------------------------------
+
+
+def test_ratio_axis_reads_round_ratios_near_one() -> None:
+    fig, ax = plt.subplots()
+    ax.set_yscale("log")
+    ax.set_ylim(0.95, 40.0)
+    ticks = plots.ratio_ticks(ax)
+    fig.canvas.draw()
+    labels = [t.get_text() for t in ax.get_yticklabels()]
+    plt.close(fig)
+    assert {1, 1.5, 2, 5, 10, 20} <= set(ticks)
+    assert "1.5" in labels and "10" in labels and not any("^" in label for label in labels)
+
+
+@pytest.mark.parametrize("n", range(1, 13))
+def test_trajectory_panels_leave_at_most_the_legend_cell_empty(n: int) -> None:
+    rows, cols = plots.panel_grid(n)
+    assert rows * cols - n in (0, 1) and rows <= cols <= plots.MAX_PANELS_PER_ROW
+
+
+def test_trajectory_figure_panels_share_extent_and_colour_bar() -> None:
+    config = GameConfig()
+    starts = draw_starts(config, 3, 0, None)
+    report = evaluate("analytic", ["plan_aware"], config, starts, record=True)
+    episodes = report["episodes"]["plan_aware"]
+    quick = EpisodeResult(**{**vars(episodes[0]), "tf_star": 0.03})
+    shown = plots.representative([quick, *episodes], 3)
+    assert shown[0] is not quick and quick not in shown[:2]
+    fig = plots.trajectory_figure(shown, config, "title")
+    panels = [ax for ax in fig.axes if ax.get_title()]
+    colour_bars = [ax for ax in fig.axes if ax.get_label() == "<colorbar>"]
+    assert len(panels) == 3 and len(colour_bars) == 1
+    assert len({(ax.get_xlim(), ax.get_ylim()) for ax in panels}) == 1
+    legend = fig.legends[0] if fig.legends else next(ax.get_legend() for ax in fig.axes)
+    assert "sight broke" in [t.get_text() for t in legend.get_texts()]
+    plt.close(fig)
+
+
+# --- the command behind docs/ -------------------------------------------------------------------
+
+
+def test_readme_shows_exactly_the_figures_the_command_writes() -> None:
+    readme = (ROOT / "README.md").read_text()
+    assert set(re.findall(r"docs/([\w.-]+\.png)", readme)) == set(figures.FIGURES)
+    assert {p.name for p in (ROOT / "docs").glob("*.png")} == set(figures.FIGURES)
+    for name in figures.FIGURES:
+        assert (ROOT / "docs" / name).stat().st_size < 200_000
+
+
+def test_figures_command_writes_every_docs_figure(tmp_path: Path) -> None:
+    written = figures.main(["--small", "--out", str(tmp_path), "--runs-dir", str(tmp_path / "r")])
+    assert sorted(p.name for p in written) == sorted(figures.FIGURES)
+    for path in written:
+        assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+        assert path.stat().st_size < 200_000
