@@ -19,7 +19,7 @@ import pytest
 import torch
 from stable_baselines3 import PPO, SAC
 
-from training import evaluate, plots, self_play, train_evader, train_pursuer
+from training import benchmark, evaluate, plots, self_play, train_evader, train_pursuer
 from training.model_io import load_model
 
 # 2 envs x 128 steps per PPO rollout: each model trains in a second or two.
@@ -194,6 +194,7 @@ def entry_points(evil: Path, runs: Path, role: str) -> list[tuple[object, list[s
         (train_pursuer, [*train, "--resume", str(evil)]),
         (self_play, [*train, "--rounds", "1", "--scripted-pursuer", str(evil)]),
         (plots, ["trajectories", "--pursuer", str(evil), "--episodes", "1"]),
+        (benchmark, ["--pursuer", str(evil), "--first", "1"]),
     ]
     evader_side = [
         (evaluate, ["--pursuer", "analytic", "--evader", str(evil), "--episodes", "1"]),
@@ -201,6 +202,8 @@ def entry_points(evil: Path, runs: Path, role: str) -> list[tuple[object, list[s
         (train_evader, [*train, "--resume", str(evil)]),
         (self_play, [*train, "--rounds", "1", "--scripted-evader", str(evil)]),
         (plots, ["trajectories", "--evader", str(evil), "--episodes", "1"]),
+        (benchmark, ["--evader", str(evil), "--first", "1"]),
+        (benchmark, ["--pursuer", "analytic", "--opponents", str(evil), "--first", "1"]),
     ]
     return pursuer_side if role == "pursuer" else evader_side
 
@@ -239,4 +242,5 @@ def test_every_entry_point_plays_a_model_whose_rebuilt_entry_carries_the_payload
     out = tmp_path / "trajectories.png"
     plots.main(["trajectories", "--evader", str(evil), "--episodes", "1", "--out", str(out)])
     assert out.exists() and len(list(runs.iterdir())) == 2
+    benchmark.main(["--evader", str(evil), "--first", "1"])
     assert not marker.exists()
