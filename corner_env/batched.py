@@ -1,0 +1,836 @@
+"""Many corner tracking games at once: `BatchedGame`, the physics of `corner_tracking_v1` in arrays.
+
+## Description
+
+N games of `corner_env.corner_tracking` (same physics, line of sight, rewards, outcomes,
+observations and start distribution), stepped together: `step` takes an (N, 2) array of pursuer
+commands and one of evader commands and returns (N, 10) observations, the pursuer's rewards and the
+terminated and truncated flags of every game. Each game is reset on its own (`reset(games=...)`),
+so a vector env can restart the games that ended while the others go on.
+
+The pymunk env is the reference: its segment casts, point queries and sight test are
+Chipmunk's (pymunk's Munk2D) polygon queries, and this module repeats them operation for
+operation in float64 (Munk2D src/cpPolyShape.c, cpShape.c, cpSpaceQuery.c), in pymunk's units
+(PYMUNK_SCALE times the world's), on the very polygons the env builds (`_build_space`,
+`_sight_blocker`), then the env's `slide` and `_settle` on top. So each game follows the env's
+trajectory bit for bit (tests/test_batched.py checks it step by step), Chipmunk's quirks
+included: a face that a cast crosses by less than 1e-5 pymunk units along its normal is skipped,
+a cast that starts on a surface has no normal, a point query's gradient within 1e-5 of a surface
+is the nearest face's normal. Where a point is equally near two shapes, both take the first
+shape in the order pymunk's bounding-box tree visits them. One tie is not repeated: a cast that
+hits two shapes at exactly the same point (straight into an arena corner) takes, in pymunk, the
+shape whose box the tree meets first along the cast, here the first in that fixed order; the
+stop can then differ in the last bit (about 1e-15), far inside the 1e-9 the tests allow.
+
+The kernel is plain Python over floats, compiled by numba when it is installed (the `train`
+extra brings it) and run as it is otherwise: the same code either way, numba only makes it fast.
+
+## Arguments
+
+`BatchedGame(n_games, config=None, *, seed=None)`: `config` is a `GameConfig` (default: the
+game's defaults); `seed` seeds the generator that draws the random starts (`reset(seed=...)` too).
+
+>>> import numpy as np
+>>> from corner_env.batched import BatchedGame
+>>> games = BatchedGame(3, seed=0)
+>>> observations = games.reset()
+>>> result = games.step(np.zeros((3, 2)), np.zeros((3, 2)))
+>>> result.observations.shape, result.rewards.tolist()
+((3, 10), [0.05, 0.05, 0.05])
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, NamedTuple
+
+import numpy as np
+import pymunk
+from numpy.typing import ArrayLike
+
+from corner_env.config import CONTACT_GAP, GameConfig
+from corner_env.corner_tracking import (
+    CAST_REACH,
+    EVADER,
+    MAX_SLIDES,
+    MAX_START_DRAWS,
+    OBSERVATION_SIZE,
+    OUTCOME_ESCAPED,
+    OUTCOME_PURSUER_IN_STAR,
+    OUTCOME_TIMEOUT,
+    PURSUER,
+    PYMUNK_SCALE,
+    WALL_THICKNESS,
+    _build_space,
+    _sight_blocker,
+    draw_positions,
+    start_problem,
+)
+from corner_env.geometry import in_star_region
+
+try:
+    import numba
+except ImportError:  # the kernel runs as plain Python: the same results, much slower
+    numba = None
+
+__all__ = ["OUTCOMES", "BatchedGame", "BatchedStep", "numba_enabled"]
+
+# Outcome codes of `BatchedGame.outcome`: the index into this tuple (0 while the game runs).
+OUTCOMES: tuple[str | None, ...] = (
+    None,
+    OUTCOME_ESCAPED,
+    OUTCOME_PURSUER_IN_STAR,
+    OUTCOME_TIMEOUT,
+)
+RUNNING, ESCAPED, PURSUER_IN_STAR, TIMEOUT = range(4)
+
+# Munk2D's cpPolyShapeSegmentQuery skips a face when the cast's length along its normal is
+# below this (its guard against dividing by almost zero).
+FACE_PARALLEL = 10e-6
+DBL_MIN = 2.2250738585072014e-308  # Chipmunk's CPFLOAT_MIN, added to lengths before dividing
+# Chipmunk's distance (in pymunk's units) below which a point query's gradient is the nearest
+# face's normal rather than the direction from the nearest point.
+MAGIC_EPSILON = 1e-5
+PLANE_FIELDS = 4  # v0x, v0y, nx, ny per face, as Chipmunk's cpSplittingPlane
+# A fraction of the longest cast: a point this much beyond a face's line is certainly beyond it,
+# whatever the rounding of the sums that say so (about 1e-16 of the coordinates). The queries use
+# it only to skip work whose answer is known.
+MARGIN = 1e-9
+# x * x + y * y and hypot(x, y) ** 2 differ by a few ulps; commands with a square length this far
+# below 1 are certainly no longer than 1.
+HYPOT_MARGIN = 1e-9
+_python_hypot = np.frompyfunc(math.hypot, 2, 1)
+
+
+def numba_enabled() -> bool:
+    """Whether the kernel is compiled by numba (else it runs as plain Python)."""
+    return numba is not None
+
+
+def _kernel(function: Any) -> Any:
+    """Compile `function` with numba where it is installed; nopython mode, cached on disk."""
+    if numba is None:
+        return function
+    return numba.njit(cache=True)(function)
+
+
+class BatchedStep(NamedTuple):
+    """What `BatchedGame.step` returns, one entry per game."""
+
+    observations: np.ndarray
+    """(N, 10) float32, the observation both agents get (the env's layout)."""
+    rewards: np.ndarray
+    """(N,) float64, the pursuer's reward; the evader's is 0.0 - this."""
+    terminated: np.ndarray
+    """(N,) bool: sight broken or the pursuer in S*."""
+    truncated: np.ndarray
+    """(N,) bool: the horizon reached without a termination."""
+
+
+# --------------------------------------------------------------------------------------------
+# The kernel: Chipmunk's polygon queries (Munk2D src/cpPolyShape.c, cpShape.c, cpSpaceQuery.c),
+# repeated operation for operation; then the env's `slide` and `_settle` on top of them. Lengths
+# are in pymunk's units inside the queries, in the world's outside, as in the env. `rules` holds
+# the scalars of the game: RULE_HALF_WIDTH, RULE_REACH, RULE_CONTACT_GAP, RULE_MARGIN.
+
+RULE_HALF_WIDTH, RULE_REACH, RULE_CONTACT_GAP, RULE_MARGIN = range(4)
+
+
+@_kernel
+def _point_query(planes: np.ndarray, count: int, px: float, py: float) -> tuple:
+    """PolyPointQuery with radius 0: (distance, nearest point x, y, gradient x, y).
+
+    The distance is negative inside. As Chipmunk's: the nearest point is NaN when p lies on the
+    surface (Chipmunk divides by the zero distance), and the gradient is the nearest face's
+    normal within MAGIC_EPSILON of the surface, else the unit vector from the nearest point to p.
+    """
+    v0x, v0y = planes[count - 1, 0], planes[count - 1, 1]
+    min_dist = math.inf
+    min_dist_sq = math.inf
+    closest_x = closest_y = 0.0
+    normal_x = normal_y = 0.0
+    outside = False
+    for i in range(count):
+        v1x, v1y, nx, ny = planes[i, 0], planes[i, 1], planes[i, 2], planes[i, 3]
+        outside = outside or (nx * (px - v1x) + ny * (py - v1y) > 0.0)
+        # cpClosetPointOnSegment(p, v0, v1), with cpfclamp01
+        delta_x, delta_y = v0x - v1x, v0y - v1y
+        t = (delta_x * (px - v1x) + delta_y * (py - v1y)) / (delta_x * delta_x + delta_y * delta_y)
+        t = t if t < 1.0 else 1.0  # cpfmin(t, 1)
+        t = 0.0 if 0.0 > t else t  # cpfmax(0, t)
+        qx, qy = v1x + delta_x * t, v1y + delta_y * t
+        gap_x, gap_y = px - qx, py - qy
+        dist_sq = gap_x * gap_x + gap_y * gap_y
+        if dist_sq < min_dist_sq:
+            min_dist_sq = dist_sq
+            dist = math.sqrt(dist_sq)
+            if dist < min_dist:
+                min_dist = dist
+                closest_x, closest_y = qx, qy
+                normal_x, normal_y = nx, ny
+        v0x, v0y = v1x, v1y
+    distance = min_dist if outside else -min_dist
+    if min_dist > MAGIC_EPSILON:
+        inverse = 1.0 / distance
+        return (
+            distance,
+            closest_x,
+            closest_y,
+            (px - closest_x) * inverse,
+            (py - closest_y) * inverse,
+        )
+    if distance == 0.0:  # Chipmunk: closest + (p - closest) / 0 * radius 0, a NaN
+        closest_x = closest_y = math.nan
+    return distance, closest_x, closest_y, normal_x, normal_y
+
+
+@_kernel
+def _beyond(planes: np.ndarray, count: int, px: float, py: float) -> float:
+    """How far p lies beyond the farthest of the polygon's face lines (negative inside)."""
+    farthest = -math.inf
+    for i in range(count):
+        nx, ny = planes[i, 2], planes[i, 3]
+        farthest = max(farthest, px * nx + py * ny - (planes[i, 0] * nx + planes[i, 1] * ny))
+    return farthest
+
+
+@_kernel
+def _segment_query(
+    planes: np.ndarray, count: int, ax: float, ay: float, bx: float, by: float, margin: float
+) -> tuple:
+    """cpShapeSegmentQuery of one polygon, radius 0: (hit, alpha, point x, y, normal x, y).
+
+    `margin` (pymunk units, far above the rounding of these sums) only saves work: where both
+    ends lie beyond one face's line by more than it, Chipmunk's answer is a miss, and where the
+    start lies beyond one, Chipmunk's start-point test (distance <= 0) fails; both are then
+    known without computing them.
+    """
+    start_beyond = -math.inf
+    for i in range(count):
+        nx, ny = planes[i, 2], planes[i, 3]
+        v0n = planes[i, 0] * nx + planes[i, 1] * ny
+        a_beyond = ax * nx + ay * ny - v0n
+        if a_beyond > margin and bx * nx + by * ny - v0n > margin:
+            return False, 1.0, bx, by, 0.0, 0.0
+        start_beyond = max(start_beyond, a_beyond)
+    if start_beyond <= margin:
+        distance, qx, qy, _, _ = _point_query(planes, count, ax, ay)
+        if distance <= 0.0:  # the cast starts on or in the shape
+            sx, sy = ax - qx, ay - qy
+            inverse = 1.0 / (math.sqrt(sx * sx + sy * sy) + DBL_MIN)
+            return True, 0.0, bx, by, sx * inverse, sy * inverse
+    hit = False
+    alpha, hx, hy, hit_nx, hit_ny = 1.0, bx, by, 0.0, 0.0
+    for i in range(count):
+        v0x, v0y, nx, ny = planes[i, 0], planes[i, 1], planes[i, 2], planes[i, 3]
+        an = ax * nx + ay * ny
+        d = an - (v0x * nx + v0y * ny) - 0.0
+        if d < 0.0:
+            continue
+        bn = bx * nx + by * ny
+        if an - bn < FACE_PARALLEL and an - bn > -FACE_PARALLEL:
+            continue
+        t = d / (an - bn)
+        if t < 0.0 or 1.0 < t:
+            continue
+        point_x = ax * (1.0 - t) + bx * t
+        point_y = ay * (1.0 - t) + by * t
+        along = nx * point_y - ny * point_x
+        j = (i - 1 + count) % count
+        along_min = nx * planes[j, 1] - ny * planes[j, 0]
+        along_max = nx * v0y - ny * v0x
+        if along_min <= along and along <= along_max:  # the last face that passes wins
+            hit = True
+            alpha, hx, hy, hit_nx, hit_ny = t, point_x, point_y, nx, ny
+    return hit, alpha, hx, hy, hit_nx, hit_ny
+
+
+@_kernel
+def _segment_query_first(
+    planes: np.ndarray,
+    counts: np.ndarray,
+    ax: float,
+    ay: float,
+    bx: float,
+    by: float,
+    margin: float,
+) -> tuple:
+    """cpSpaceSegmentQueryFirst, radius 0: the hit of smallest alpha < 1 over all shapes."""
+    found = False
+    best, hx, hy, hit_nx, hit_ny = 1.0, bx, by, 0.0, 0.0
+    for s in range(counts.shape[0]):
+        hit, alpha, px, py, nx, ny = _segment_query(planes[s], counts[s], ax, ay, bx, by, margin)
+        if hit and alpha < best:
+            found = True
+            best, hx, hy, hit_nx, hit_ny = alpha, px, py, nx, ny
+    return found, hx, hy, hit_nx, hit_ny
+
+
+@_kernel
+def _point_query_nearest(
+    planes: np.ndarray,
+    counts: np.ndarray,
+    boxes: np.ndarray,
+    px: float,
+    py: float,
+    within: float,
+    margin: float,
+) -> tuple:
+    """cpSpacePointQueryNearest(p, within): (found, distance, gradient x, y) of the nearest
+    shape closer than `within` (or around p, a negative distance). Shapes whose bounding box
+    misses the query's box are skipped, as the spatial index skips them, and so are shapes
+    whose face lines p lies beyond by more than `within + margin` (none of them can be nearer)."""
+    found = False
+    best, gradient_x, gradient_y = within, 0.0, 0.0
+    left, bottom, right, top = px - within, py - within, px + within, py + within
+    for s in range(counts.shape[0]):
+        # cpBBIntersects(query box, shape box)
+        if not (
+            left <= boxes[s, 2]
+            and boxes[s, 0] <= right
+            and bottom <= boxes[s, 3]
+            and boxes[s, 1] <= top
+        ):
+            continue
+        if _beyond(planes[s], counts[s], px, py) > within + margin:
+            continue
+        distance, _, _, gx, gy = _point_query(planes[s], counts[s], px, py)
+        if distance < best:
+            found = True
+            best, gradient_x, gradient_y = distance, gx, gy
+    return found, best, gradient_x, gradient_y
+
+
+@_kernel
+def _settle(
+    planes: np.ndarray, counts: np.ndarray, boxes: np.ndarray, rules: np.ndarray, x: float, y: float
+) -> tuple:
+    """corner_tracking._settle: (ok, x, y), the place an agent may stop at or near (x, y)."""
+    gap, margin = rules[RULE_CONTACT_GAP], rules[RULE_MARGIN]
+    probe = 0.5 * gap * PYMUNK_SCALE
+    found, distance, gx, gy = _point_query_nearest(
+        planes, counts, boxes, x * PYMUNK_SCALE, y * PYMUNK_SCALE, probe, margin
+    )
+    if found:
+        depth = -distance / PYMUNK_SCALE  # positive inside the shape
+        if depth > gap:
+            return False, x, y
+        push = gap + depth
+        x, y = x + push * gx, y + push * gy
+        again = _point_query_nearest(
+            planes, counts, boxes, x * PYMUNK_SCALE, y * PYMUNK_SCALE, probe, margin
+        )
+        if again[0]:
+            return False, x, y
+    return max(abs(x), abs(y)) < rules[RULE_HALF_WIDTH], x, y  # False for NaN too
+
+
+@_kernel
+def _slide(
+    planes: np.ndarray,
+    counts: np.ndarray,
+    boxes: np.ndarray,
+    rules: np.ndarray,
+    x: float,
+    y: float,
+    dx: float,
+    dy: float,
+) -> tuple:
+    """corner_tracking.slide: where a point agent at (x, y) ends when it tries to move by
+    (dx, dy), sliding along what it runs into, each stop placed by `_settle` (see there)."""
+    gap, reach, margin = rules[RULE_CONTACT_GAP], rules[RULE_REACH], rules[RULE_MARGIN]
+    for _ in range(MAX_SLIDES):
+        length = math.hypot(dx, dy)
+        if length == 0.0:
+            break
+        shorten = min(1.0, reach / length)
+        hit, hx, hy, nx, ny = _segment_query_first(
+            planes,
+            counts,
+            x * PYMUNK_SCALE,
+            y * PYMUNK_SCALE,
+            (x + dx * shorten) * PYMUNK_SCALE,
+            (y + dy * shorten) * PYMUNK_SCALE,
+            margin,
+        )
+        if not hit:
+            ok, end_x, end_y = _settle(planes, counts, boxes, rules, x + dx, y + dy)
+            if ok:
+                x, y = end_x, end_y
+            break
+        hx, hy = hx / PYMUNK_SCALE, hy / PYMUNK_SCALE
+        ok, stop_x, stop_y = _settle(planes, counts, boxes, rules, hx + gap * nx, hy + gap * ny)
+        if not ok:  # also a NaN normal: the cast began on a surface
+            break
+        rest_x, rest_y = x + dx - hx, y + dy - hy
+        into = rest_x * nx + rest_y * ny
+        into = into if into < 0.0 else 0.0  # Python's min(0.0, into)
+        x, y = stop_x, stop_y
+        dx, dy = rest_x - into * nx, rest_y - into * ny
+    return x, y
+
+
+@_kernel
+def _sees(
+    blocker: np.ndarray, rules: np.ndarray, px: float, py: float, ex: float, ey: float
+) -> bool:
+    """The env's `_sees`: the sight line misses the obstacle shrunk by LOS_TOLERANCE (the
+    query in pymunk's units, as the env's)."""
+    scale = PYMUNK_SCALE
+    hit = _segment_query(
+        blocker,
+        blocker.shape[0],
+        px * scale,
+        py * scale,
+        ex * scale,
+        ey * scale,
+        rules[RULE_MARGIN],
+    )[0]
+    return not hit
+
+
+@_kernel
+def _sees_all(
+    blocker: np.ndarray, rules: np.ndarray, pursuer: np.ndarray, evader: np.ndarray
+) -> np.ndarray:
+    """`_sees` for each row of the (m, 2) arrays `pursuer` and `evader`."""
+    visible = np.empty(pursuer.shape[0], dtype=np.bool_)
+    for k in range(pursuer.shape[0]):
+        visible[k] = _sees(blocker, rules, pursuer[k, 0], pursuer[k, 1], evader[k, 0], evader[k, 1])
+    return visible
+
+
+@_kernel
+def _move_all(
+    planes: np.ndarray,
+    counts: np.ndarray,
+    boxes: np.ndarray,
+    blocker: np.ndarray,
+    rules: np.ndarray,
+    positions: np.ndarray,
+    moves: np.ndarray,
+    los: np.ndarray,
+) -> None:
+    """One step of every game, in place: positions (N, 2 agents, 2) slide by `moves` (same
+    shape), as the env moves its agents, and `los` gets the new line of sight."""
+    for game in range(positions.shape[0]):
+        for agent in range(2):
+            positions[game, agent, 0], positions[game, agent, 1] = _slide(
+                planes,
+                counts,
+                boxes,
+                rules,
+                positions[game, agent, 0],
+                positions[game, agent, 1],
+                moves[game, agent, 0],
+                moves[game, agent, 1],
+            )
+        los[game] = _sees(
+            blocker,
+            rules,
+            positions[game, 0, 0],
+            positions[game, 0, 1],
+            positions[game, 1, 0],
+            positions[game, 1, 1],
+        )
+
+
+# --------------------------------------------------------------------------------------------
+# The geometry, read from the polygons the env itself builds
+
+
+def _planes(vertices: list[tuple[float, float]]) -> np.ndarray:
+    """Chipmunk's splitting planes of a polygon (SetVerts): each vertex with the outward normal
+    of the face that ends at it, normalised as cpvnormalize does."""
+    count = len(vertices)
+    planes = np.empty((count, PLANE_FIELDS))
+    for i in range(count):
+        ax, ay = vertices[(i - 1 + count) % count]
+        bx, by = vertices[i]
+        vx, vy = by - ay, -(bx - ax)  # cpvrperp(b - a)
+        inverse = 1.0 / (math.sqrt(vx * vx + vy * vy) + DBL_MIN)
+        planes[i] = (bx, by, vx * inverse, vy * inverse)
+    return planes
+
+
+class _Geometry(NamedTuple):
+    planes: np.ndarray  # (shapes, most faces, 4), padded
+    counts: np.ndarray  # (shapes,) faces of each
+    boxes: np.ndarray  # (shapes, 4) bounding boxes: left, bottom, right, top
+    blocker: np.ndarray  # (faces, 4) the sight blocker's planes
+    rules: np.ndarray  # the game's scalars, indexed by the RULE_ constants
+
+
+def _geometry(config: GameConfig) -> _Geometry:
+    """The obstacle, the walls and the sight blocker of the env with this config, as planes in
+    pymunk's units (PYMUNK_SCALE times the world's), read from the very shapes the env builds."""
+    space = _build_space(config)
+    # The order pymunk's bounding-box tree visits its shapes in a point query (a box query over
+    # everything walks the same tree the same way): where two shapes are equally near, the
+    # first visited gives the nudge's direction, here as there.
+    everything = pymunk.BB(-math.inf, -math.inf, math.inf, math.inf)
+    shapes = space.bb_query(everything, pymunk.ShapeFilter())
+    tables = [_planes([(v.x, v.y) for v in shape.get_vertices()]) for shape in shapes]
+    most = max(len(table) for table in tables)
+    planes = np.zeros((len(tables), most, PLANE_FIELDS))
+    for s, table in enumerate(tables):
+        planes[s, : len(table)] = table
+    counts = np.array([len(table) for table in tables], dtype=np.int64)
+    boxes = np.array([(s.bb.left, s.bb.bottom, s.bb.right, s.bb.top) for s in shapes])
+    blocker = _planes([(v.x, v.y) for v in _sight_blocker(config).get_vertices()])
+    reach = CAST_REACH * (config.arena_half_width + WALL_THICKNESS)
+    rules = np.empty(4)
+    rules[RULE_HALF_WIDTH] = config.arena_half_width
+    rules[RULE_REACH] = reach
+    rules[RULE_CONTACT_GAP] = CONTACT_GAP
+    rules[RULE_MARGIN] = MARGIN * reach * PYMUNK_SCALE
+    return _Geometry(planes, counts, boxes, blocker, rules)
+
+
+# --------------------------------------------------------------------------------------------
+# The engine
+
+
+class BatchedGame:
+    """N games of corner tracking in arrays, stepped at once; see the module docstring.
+
+    State, one row per game (read-only views; change it through `reset` and `step`):
+    `pursuer`, `evader`, `pursuer_start`, `evader_start` ((N, 2) world positions), `steps`
+    (steps since the game's reset), `los` (line of sight after the last step) and `outcome`
+    (an index into `OUTCOMES`: 0 while the game runs).
+    """
+
+    def __init__(
+        self, n_games: int, config: GameConfig | None = None, *, seed: int | None = None
+    ) -> None:
+        if isinstance(n_games, bool) or not isinstance(n_games, (int, np.integer)) or n_games < 1:
+            raise ValueError(f"n_games must be a whole number >= 1, got {n_games!r}")
+        if config is not None and not isinstance(config, GameConfig):
+            raise ValueError(f"config must be a GameConfig or None, got {config!r}")
+        self._config = config if config is not None else GameConfig()
+        self._n = int(n_games)
+        self._geometry = _geometry(self._config)
+        self._rng = np.random.default_rng(seed)
+        n = self._n
+        self._positions = np.zeros((n, 2, 2))  # game, agent (pursuer, evader), x / y
+        self._starts = np.zeros((n, 2, 2))
+        self._steps = np.zeros(n, dtype=np.int64)
+        self._los = np.ones(n, dtype=bool)
+        self._outcome = np.zeros(n, dtype=np.int8)
+        self._was_reset = np.zeros(n, dtype=bool)
+
+    @property
+    def config(self) -> GameConfig:
+        """The games' parameters (one `GameConfig` for all)."""
+        return self._config
+
+    @property
+    def n_games(self) -> int:
+        """How many games are stepped at once."""
+        return self._n
+
+    @property
+    def pursuer(self) -> np.ndarray:
+        """(N, 2) pursuer positions, world coordinates."""
+        return _read_only(self._positions[:, 0])
+
+    @property
+    def evader(self) -> np.ndarray:
+        """(N, 2) evader positions, world coordinates."""
+        return _read_only(self._positions[:, 1])
+
+    @property
+    def pursuer_start(self) -> np.ndarray:
+        """(N, 2) pursuer start positions."""
+        return _read_only(self._starts[:, 0])
+
+    @property
+    def evader_start(self) -> np.ndarray:
+        """(N, 2) evader start positions."""
+        return _read_only(self._starts[:, 1])
+
+    @property
+    def steps(self) -> np.ndarray:
+        """(N,) steps since each game's reset."""
+        return _read_only(self._steps)
+
+    @property
+    def los(self) -> np.ndarray:
+        """(N,) line of sight after each game's last step (True after a reset)."""
+        return _read_only(self._los)
+
+    @property
+    def outcome(self) -> np.ndarray:
+        """(N,) outcome codes, indices into `OUTCOMES` (0, None, while the game runs)."""
+        return _read_only(self._outcome)
+
+    @property
+    def running(self) -> np.ndarray:
+        """(N,) whether each game has been reset and has not ended since."""
+        return self._was_reset & (self._outcome == RUNNING)
+
+    def reset(
+        self,
+        games: ArrayLike | None = None,
+        *,
+        seed: int | None = None,
+        pursuer: ArrayLike | None = None,
+        evader: ArrayLike | None = None,
+    ) -> np.ndarray:
+        """Start new episodes in `games` (indices or a boolean mask; all games if None).
+
+        `pursuer` and `evader` ((k, 2) world positions, one row per reset game) fix the starts as
+        the env's reset options do; without them (or for the one left out) the starts are drawn
+        from the env's distribution with this engine's generator, reseeded by `seed`. A bad
+        start raises ValueError naming the game, and nothing changes. Returns the observations
+        of all games, (N, 10).
+        """
+        index = self._game_index(games)
+        given_pursuer = self._given(PURSUER, pursuer, index)
+        given_evader = self._given(EVADER, evader, index)
+        if given_pursuer is not None and given_evader is not None:
+            visible = self._sees(given_pursuer, given_evader)
+            if not visible.all():
+                k = int(np.flatnonzero(~visible)[0])
+                raise ValueError(
+                    f"game {int(index[k])}: pursuer {tuple(given_pursuer[k].tolist())} and "
+                    f"evader {tuple(given_evader[k].tolist())} do not see each other (the "
+                    "obstacle blocks the line between them)"
+                )
+        if seed is not None:
+            self._rng = np.random.default_rng(seed)
+        starts = self._draw_starts(len(index), given_pursuer, given_evader)
+        self._positions[index] = starts
+        self._starts[index] = starts
+        self._steps[index] = 0
+        self._los[index] = True
+        self._outcome[index] = RUNNING
+        self._was_reset[index] = True
+        return self.observations()
+
+    def step(self, pursuer_actions: ArrayLike, evader_actions: ArrayLike) -> BatchedStep:
+        """Move both agents of every game for dt with the commanded velocities, score the step.
+
+        Each action array is (N, 2), velocities as fractions of top speed (longer than 1 scaled
+        to 1), as the env's actions. Every game must be running; a game that has ended needs a
+        `reset` first. Bad input raises ValueError naming the game and agent, and nothing moves.
+        """
+        not_running = np.flatnonzero(~self.running)
+        if not_running.size:
+            game = int(not_running[0])
+            state = "was never reset" if not self._was_reset[game] else "is over"
+            raise ValueError(f"game {game} {state}; reset it before stepping")
+        dt = self._config.dt
+        moves = np.stack(
+            [
+                _commands(PURSUER, pursuer_actions, self._n) * (self._config.pursuer_speed * dt),
+                _commands(EVADER, evader_actions, self._n) * (self._config.evader_speed * dt),
+            ],
+            axis=1,
+        )
+        config, geometry = self._config, self._geometry
+        _move_all(
+            geometry.planes,
+            geometry.counts,
+            geometry.boxes,
+            geometry.blocker,
+            geometry.rules,
+            self._positions,
+            moves,
+            self._los,
+        )
+        self._steps += 1
+        los = self._los
+        in_star = in_star_region(
+            self._positions[:, 0, 0], self._positions[:, 0, 1], config.corner_angle
+        )
+        entered = los & in_star if config.terminate_in_star else np.zeros(self._n, dtype=bool)
+        # As the env: this step's dt plus the rest of the horizon on entering S*, 0 on escaping.
+        rewards = np.where(
+            entered,
+            (config.max_cycles - self._steps + 1) * config.dt,
+            np.where(los, config.dt, 0.0),
+        )
+        timeout = los & ~entered & (self._steps >= config.max_cycles)
+        self._outcome[~los] = ESCAPED
+        self._outcome[entered] = PURSUER_IN_STAR
+        self._outcome[timeout] = TIMEOUT
+        return BatchedStep(self.observations(), rewards, ~los | entered, timeout)
+
+    def observations(self) -> np.ndarray:
+        """(N, 10) float32: each game's observation, laid out as the env's (module table there)."""
+        config = self._config
+        scale = 1.0 / config.arena_half_width
+        observations = np.empty((self._n, OBSERVATION_SIZE))
+        observations[:, 0:4] = self._positions.reshape(self._n, 4) * scale
+        observations[:, 4:8] = self._starts.reshape(self._n, 4) * scale
+        observations[:, 8] = self._steps / config.max_cycles
+        observations[:, 9] = self._los
+        return observations.astype(np.float32)
+
+    def infos(self, games: ArrayLike | None = None) -> list[dict[str, Any]]:
+        """The env's info dict of each game in `games` (all if None), as plain Python values."""
+        index = self._game_index(games)
+        dt = self._config.dt
+        return [
+            {
+                "los": bool(self._los[g]),
+                "time": int(self._steps[g]) * dt,
+                "outcome": OUTCOMES[int(self._outcome[g])],
+                "pursuer_position": (
+                    float(self._positions[g, 0, 0]),
+                    float(self._positions[g, 0, 1]),
+                ),
+                "evader_position": (
+                    float(self._positions[g, 1, 0]),
+                    float(self._positions[g, 1, 1]),
+                ),
+            }
+            for g in index
+        ]
+
+    # ----------------------------------------------------------------------------------------
+
+    def _game_index(self, games: ArrayLike | None) -> np.ndarray:
+        if games is None:
+            return np.arange(self._n)
+        index = np.asarray(games)
+        if index.dtype == bool:
+            if index.shape != (self._n,):
+                raise ValueError(
+                    f"games as a mask must have shape ({self._n},), got shape {index.shape}"
+                )
+            return np.flatnonzero(index)
+        if index.ndim != 1 or (index.size and not np.issubdtype(index.dtype, np.integer)):
+            raise ValueError(f"games must be game indices or a boolean mask, got {games!r}")
+        index = index.astype(np.int64)
+        if index.size and (index.min() < 0 or index.max() >= self._n):
+            raise ValueError(f"games must be indices in [0, {self._n - 1}], got {games!r}")
+        if np.unique(index).size != index.size:
+            raise ValueError(f"games must not repeat a game, got {games!r}")
+        return index
+
+    def _given(self, agent: str, value: ArrayLike | None, index: np.ndarray) -> np.ndarray | None:
+        """Given start positions, (k, 2) float64, checked as the env checks its reset options."""
+        if value is None:
+            return None
+        try:
+            xy = np.array(value, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise ValueError(f"{agent} starts must be numbers, got {value!r}") from None
+        if xy.shape != (len(index), 2):
+            raise ValueError(
+                f"{agent} starts must have shape ({len(index)}, 2), one row per reset game, "
+                f"got shape {xy.shape}"
+            )
+        if not np.isfinite(xy).all():
+            k = int(np.flatnonzero(~np.isfinite(xy).all(axis=1))[0])
+            raise ValueError(f"game {int(index[k])}: {agent} start {xy[k].tolist()} must be finite")
+        for k, (x, y) in enumerate(xy.tolist()):
+            problem = start_problem(x, y, self._config)
+            if problem is not None:
+                raise ValueError(f"game {int(index[k])}: {agent} start ({x}, {y}) {problem}")
+        return xy
+
+    def _sees(self, pursuer: np.ndarray, evader: np.ndarray) -> np.ndarray:
+        geometry = self._geometry
+        return _sees_all(
+            geometry.blocker,
+            geometry.rules,
+            np.ascontiguousarray(pursuer),
+            np.ascontiguousarray(evader),
+        )
+
+    def _draw_starts(
+        self, k: int, pursuer: np.ndarray | None, evader: np.ndarray | None
+    ) -> np.ndarray:
+        """(k, 2, 2) starts: the given ones, the rest drawn as the env draws them (a pursuer
+        outside S*, an evader anywhere in free space, redrawn until they see each other)."""
+        starts = np.empty((k, 2, 2))
+        if pursuer is not None:
+            starts[:, 0] = pursuer
+        if evader is not None:
+            starts[:, 1] = evader
+        if pursuer is not None and evader is not None:
+            return starts
+        config = self._config
+        missing = np.arange(k)
+        for _ in range(MAX_START_DRAWS):
+            if not missing.size:
+                return starts
+            m = missing.size
+            candidates = starts[missing]
+            # draw_positions drops the candidates that fell in the obstacle (or S*): keep the
+            # first m that remain of each, pair them in order, redraw the games short of one.
+            usable = m
+            if pursuer is None:
+                drawn = draw_positions(
+                    self._rng, config.corner_angle, config.pursuer_distance, m, True
+                )
+                usable = min(usable, len(drawn))
+                candidates[: len(drawn[:m]), 0] = drawn[:m]
+            if evader is None:
+                drawn = draw_positions(
+                    self._rng, config.corner_angle, config.evader_distance, m, False
+                )
+                usable = min(usable, len(drawn))
+                candidates[: len(drawn[:m]), 1] = drawn[:m]
+            accepted = np.zeros(m, dtype=bool)
+            accepted[:usable] = self._sees(candidates[:usable, 0], candidates[:usable, 1])
+            # The env also refuses drawn starts within CONTACT_GAP of a wall (`start_problem`);
+            # only candidates that close to the arena's edge can break that rule.
+            half = config.arena_half_width
+            for k in np.flatnonzero(accepted & (np.abs(candidates).max(axis=(1, 2)) > half - 1e-6)):
+                for x, y in candidates[k].tolist():
+                    accepted[k] &= start_problem(x, y, config) is None
+            starts[missing[accepted]] = candidates[accepted]
+            missing = missing[~accepted]
+        raise ValueError(
+            f"no random start found in {MAX_START_DRAWS} draws of pursuer_distance = "
+            f"{config.pursuer_distance} and evader_distance = {config.evader_distance}: no pair "
+            "saw each other; widen them or give starts to reset"
+        )
+
+
+def _commands(agent: str, actions: ArrayLike, n_games: int) -> np.ndarray:
+    """`scale_command` of every game's action: (n_games, 2) float64 in the unit disc.
+
+    The actions must be a real (integer or float) array of shape (n_games, 2), finite; else
+    ValueError naming the agent and the first bad game.
+    """
+    command = np.asarray(actions)
+    if command.dtype.kind not in "iuf" or isinstance(command, np.ma.MaskedArray):
+        raise ValueError(
+            f"{agent} actions must be a real array of shape ({n_games}, 2), got {actions!r}"
+        )
+    if command.shape != (n_games, 2):
+        raise ValueError(
+            f"{agent} actions must have shape ({n_games}, 2), one row per game, got shape "
+            f"{command.shape}"
+        )
+    command = command.astype(np.float64)
+    finite = np.isfinite(command).all(axis=1)
+    if not finite.all():
+        game = int(np.flatnonzero(~finite)[0])
+        raise ValueError(f"action for {agent!r} in game {game} must be finite, got {command[game]}")
+    x, y = command[:, 0], command[:, 1]
+    # scale_command, elementwise: divide by the larger entry first, then by the length.
+    largest = np.maximum(np.abs(x), np.abs(y))
+    over = largest > 1.0
+    x = np.where(over, x / np.where(over, largest, 1.0), x)
+    y = np.where(over, y / np.where(over, largest, 1.0), y)
+    # Python's math.hypot, not numpy's: they can differ in the last bit, and the env uses the
+    # former. Only commands of length near 1 or more (x, y are within [-1, 1] here) can need it.
+    length = np.zeros_like(x)
+    near = x * x + y * y > 1.0 - HYPOT_MARGIN
+    length[near] = _python_hypot(x[near], y[near])
+    over = length > 1.0
+    x = np.where(over, x / np.where(over, length, 1.0), x)
+    y = np.where(over, y / np.where(over, length, 1.0), y)
+    return np.stack([x, y], axis=1)
+
+
+def _read_only(array: np.ndarray) -> np.ndarray:
+    view = array.view()
+    view.flags.writeable = False
+    return view

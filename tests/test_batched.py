@@ -1,0 +1,321 @@
+"""The batched engine against the pymunk env, game by game and step by step.
+
+Every scenario plays N games in `BatchedGame` and N pymunk envs from the same starts with the same
+actions, and compares after every step: positions (bit for bit; the engine repeats pymunk's
+arithmetic), observations, rewards, terminations, truncations and outcomes. Games that end are
+restarted in both from the engine's next drawn start.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import subprocess
+import sys
+from collections.abc import Callable
+
+import numpy as np
+import pytest
+from scipy import stats
+
+from corner_env import GameConfig, parallel_env
+from corner_env.batched import OUTCOMES, BatchedGame, _commands
+from corner_env.config import CONTACT_GAP
+from corner_env.corner_tracking import scale_command
+
+# The issue's bound. Positions agree bit for bit, except after a move that hits two shapes at
+# exactly the same point (a cast straight into an arena corner): pymunk takes the shape its
+# bounding-box tree visits first along the cast, the engine the first in the tree's fixed order,
+# and the stop differs in the last bit (seen: 2e-15), which that game then carries until reset.
+POSITION_TOLERANCE = 1e-9
+
+Policy = Callable[[BatchedGame, np.random.Generator], tuple[np.ndarray, np.ndarray]]
+
+
+def play_side_by_side(
+    config: GameConfig, policy: Policy, n_games: int, n_steps: int, seed: int
+) -> dict[str, int]:
+    """Play both engines; assert agreement after every step; count what happened."""
+    games = BatchedGame(n_games, config, seed=seed)
+    games.reset()
+    envs = [parallel_env(**config.__dict__) for _ in range(n_games)]
+
+    def restart(game: int) -> None:
+        envs[game].reset(
+            options={
+                "pursuer": tuple(games.pursuer[game].tolist()),
+                "evader": tuple(games.evader[game].tolist()),
+            }
+        )
+
+    for game in range(n_games):
+        restart(game)
+    rng = np.random.default_rng(seed)
+    counts = dict.fromkeys([*OUTCOMES[1:], "exact"], 0)
+    for _ in range(n_steps):
+        ended = np.flatnonzero(~games.running)
+        if ended.size:
+            games.reset(ended)
+            for game in ended:
+                restart(int(game))
+        pursuer_actions, evader_actions = policy(games, rng)
+        result = games.step(pursuer_actions, evader_actions)
+        for game, env in enumerate(envs):
+            actions = {"pursuer": pursuer_actions[game], "evader": evader_actions[game]}
+            observations, rewards, terminations, truncations, infos = env.step(actions)
+            info = infos["pursuer"]
+            where = f"game {game} at step {info['time'] / config.dt:.0f}"
+            ours = np.array([games.pursuer[game], games.evader[game]])
+            theirs = np.array([info["pursuer_position"], info["evader_position"]])
+            assert np.abs(ours - theirs).max() <= POSITION_TOLERANCE, where
+            counts["exact"] += int(np.array_equal(ours, theirs))
+            assert np.abs(observations["pursuer"] - result.observations[game]).max() <= 1e-6
+            assert observations["pursuer"][8:].tolist() == result.observations[game, 8:].tolist()
+            assert rewards["pursuer"] == result.rewards[game], where
+            assert terminations["pursuer"] == result.terminated[game], where
+            assert truncations["pursuer"] == result.truncated[game], where
+            assert info["outcome"] == OUTCOMES[games.outcome[game]], where
+            assert games.infos([game])[0].keys() == info.keys(), where
+            if info["outcome"] is not None:
+                counts[info["outcome"]] += 1
+    return counts
+
+
+def uniform_actions(games: BatchedGame, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """Random commands up to twice the unit box: many longer than 1, so scaled back."""
+    n = games.n_games
+    return rng.uniform(-2.0, 2.0, (n, 2)), rng.uniform(-2.0, 2.0, (n, 2)).astype(np.float32)
+
+
+def toward(points: np.ndarray, targets: np.ndarray, gain: float = 5.0) -> np.ndarray:
+    """Commands from points to targets, usually much longer than 1 (scaled back by the game)."""
+    return gain * (targets - points)
+
+
+def into_the_tip(games: BatchedGame, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """Both agents aim at the corner, or a hair beside it: onto the tip, then along the edges."""
+    n = games.n_games
+    jitter = rng.choice([0.0, 1e-12, -1e-12, 1e-9, 1e-7], (n, 2))
+    return toward(games.pursuer, jitter), toward(games.evader, jitter)
+
+
+def along_the_edges(games: BatchedGame, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """Agents run along an edge's direction with a tiny component into the obstacle (down to
+    below Munk2D's parallel-face guard), or straight at the edge."""
+    alpha = games.config.corner_angle
+    edges = np.array([[-1.0, 0.0], [math.cos(math.pi + alpha), math.sin(math.pi + alpha)]])
+    inward = np.array([[0.0, -1.0], [-edges[1, 1], edges[1, 0]]])  # normals into the obstacle
+    n = games.n_games
+    which = rng.integers(0, 2, (2, n))
+    tilt = rng.choice([0.0, 1e-8, 1e-4, 1e-2, 0.3, 10.0], (2, n, 1))
+    sign = rng.choice([-1.0, 1.0], (2, n, 1))
+    commands = sign * edges[which] + tilt * inward[which]
+    return commands[0], commands[1]
+
+
+def into_the_walls(games: BatchedGame, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """Aim at the arena's corners, exactly diagonal, and at points just beyond the walls."""
+    half = games.config.arena_half_width
+    n = games.n_games
+    corners = half * rng.choice([-1.0, 1.0], (2, n, 2))
+    beyond = rng.uniform(-1.5 * half, 1.5 * half, (2, n, 2))
+    targets = np.where(rng.random((2, n, 1)) < 0.5, corners, beyond)
+    return toward(games.pursuer, targets[0], 100.0), toward(games.evader, targets[1], 100.0)
+
+
+CONFIGS = {
+    "default": GameConfig(max_cycles=150),
+    "narrow": GameConfig(corner_angle=0.3, evader_speed=0.9, max_cycles=150),
+    "wide": GameConfig(corner_angle=2.8, pursuer_speed=2.0, evader_speed=1.5, dt=0.2),
+    "no_star_end": GameConfig(corner_angle=1.2, terminate_in_star=False, max_cycles=120),
+    # Moves of 7.5 and 6 units a step: casts that cross the arena and slide along three surfaces.
+    "long_moves": GameConfig(
+        corner_angle=2.0, pursuer_speed=15.0, evader_speed=12.0, dt=0.5, terminate_in_star=False
+    ),
+}
+POLICIES = {
+    "uniform": uniform_actions,
+    "tip": into_the_tip,
+    "edges": along_the_edges,
+    "walls": into_the_walls,
+}
+
+
+@pytest.mark.parametrize("config_name", sorted(CONFIGS))
+@pytest.mark.parametrize("policy_name", sorted(POLICIES))
+def test_every_step_matches_the_pymunk_env(config_name: str, policy_name: str) -> None:
+    config = CONFIGS[config_name]
+    seed = sorted(CONFIGS).index(config_name) * 10 + sorted(POLICIES).index(policy_name)
+    counts = play_side_by_side(config, POLICIES[policy_name], n_games=24, n_steps=120, seed=seed)
+    assert counts["exact"] >= 0.95 * 24 * 120  # all but the games after a tie, bit for bit
+    assert sum(counts[outcome] for outcome in OUTCOMES[1:]) > 0  # games ended, were restarted
+
+
+def test_the_scenarios_reach_the_surfaces() -> None:
+    """The adversarial scenarios do put agents on the obstacle's edges and the walls (else the
+    equivalence above would not test the sliding)."""
+    config = CONFIGS["long_moves"]
+    games = BatchedGame(32, config, seed=5)
+    games.reset()
+    rng = np.random.default_rng(5)
+    half, alpha = config.arena_half_width, config.corner_angle
+    on_wall = on_edge = 0
+    for policy in (into_the_walls, along_the_edges, into_the_tip):
+        for _ in range(20):
+            games.reset(np.flatnonzero(~games.running))
+            games.step(*policy(games, rng))
+            xy = np.concatenate([games.pursuer, games.evader])
+            on_wall += int((np.abs(xy).max(axis=1) > half - 2 * CONTACT_GAP).sum())
+            e1 = np.abs(xy[:, 1])
+            e2 = np.abs(math.sin(alpha) * xy[:, 0] - math.cos(alpha) * xy[:, 1])
+            on_edge += int((np.minimum(e1, e2) < 2 * CONTACT_GAP).sum())
+    assert on_wall > 20
+    assert on_edge > 20
+
+
+def test_commands_are_the_envs_scaled_commands_bit_for_bit() -> None:
+    rng = np.random.default_rng(0)
+    scale = rng.choice([1e-300, 1e-5, 0.5, 1.0, 1.0 + 1e-12, 3.0, 1e10, 1e300], (20000, 1))
+    special = [[1e300, 1e300], [-1e308, 1e308], [0.0, -0.0], [1.0, 0.0], [0.6, 0.8], [3.0, 4.0]]
+    commands = np.concatenate([rng.normal(size=(20000, 2)) * scale, special])
+    expected = [scale_command(float(x), float(y)) for x, y in commands]
+    assert _commands("pursuer", commands, len(commands)).tolist() == [list(e) for e in expected]
+
+
+def test_same_seed_same_games_bit_for_bit() -> None:
+    runs = []
+    for _ in range(2):
+        games = BatchedGame(16, GameConfig(), seed=3)
+        observations = [games.reset()]
+        rng = np.random.default_rng(1)
+        for _ in range(60):
+            games.reset(np.flatnonzero(~games.running))
+            observations.append(games.step(*uniform_actions(games, rng)).observations)
+        runs.append(np.stack(observations))
+    assert np.array_equal(runs[0], runs[1])
+    other = BatchedGame(16, GameConfig(), seed=4)
+    assert not np.array_equal(other.reset(), runs[0][0])
+
+
+def test_reset_of_some_games_leaves_the_others() -> None:
+    games = BatchedGame(6, GameConfig(), seed=0)
+    games.reset()
+    games.step(np.ones((6, 2)), np.ones((6, 2)))
+    before = games.observations()
+    games.reset([1, 4])
+    after = games.observations()
+    untouched = [0, 2, 3, 5]
+    assert np.array_equal(before[untouched], after[untouched])
+    assert np.array_equal(games.steps, [1, 0, 1, 1, 0, 1])
+    assert not np.array_equal(before[[1, 4], 4:8], after[[1, 4], 4:8])  # new starts drawn
+
+
+def test_given_starts_and_reseeding() -> None:
+    games = BatchedGame(3, GameConfig(), seed=0)
+    games.reset(pursuer=[[3.0, -1.0], [1.0, 2.0], [4.0, -0.5]], evader=[[-2, 2], [2, 2], [-1, 1]])
+    assert games.pursuer.tolist() == [[3.0, -1.0], [1.0, 2.0], [4.0, -0.5]]
+    assert games.evader_start.tolist() == [[-2.0, 2.0], [2.0, 2.0], [-1.0, 1.0]]
+    first = games.reset(seed=11)
+    assert np.array_equal(first, BatchedGame(3, GameConfig()).reset(seed=11))
+
+
+def test_start_distribution_is_the_envs() -> None:
+    """Radius and polar angle of both agents' starts, against the env's own draws (KS tests)."""
+    config = GameConfig(corner_angle=1.0)
+    games = BatchedGame(3000, config, seed=0)
+    games.reset()
+    env = parallel_env(corner_angle=1.0)
+    env_starts = []
+    for seed in range(1500):
+        _, infos = env.reset(seed=seed)
+        env_starts.append(
+            (infos["pursuer"]["pursuer_position"], infos["pursuer"]["evader_position"])
+        )
+    reference = np.array(env_starts)
+    for agent, ours in ((0, games.pursuer_start), (1, games.evader_start)):
+        theirs = reference[:, agent]
+        for measure in (
+            lambda xy: np.hypot(xy[:, 0], xy[:, 1]),
+            lambda xy: np.arctan2(xy[:, 1], xy[:, 0]),
+        ):
+            assert stats.ks_2samp(measure(ours), measure(theirs)).pvalue > 1e-3
+
+
+def test_bad_actions_name_the_game_and_agent_and_change_nothing() -> None:
+    games = BatchedGame(5, GameConfig(), seed=0)
+    games.reset()
+    before = games.observations()
+    good = np.zeros((5, 2))
+    bad = good.copy()
+    bad[3, 1] = np.nan
+    with pytest.raises(ValueError, match=r"'evader' in game 3 must be finite"):
+        games.step(good, bad)
+    with pytest.raises(ValueError, match=r"pursuer actions must have shape \(5, 2\)"):
+        games.step(np.zeros((4, 2)), good)
+    with pytest.raises(ValueError, match="real array"):
+        games.step(good, np.full((5, 2), "a"))
+    with pytest.raises(ValueError, match="real array"):
+        games.step(np.zeros((5, 2), dtype=bool), good)
+    assert np.array_equal(games.observations(), before)
+    assert np.array_equal(games.steps, np.zeros(5))
+
+
+def test_bad_starts_name_the_game_and_change_nothing() -> None:
+    games = BatchedGame(3, GameConfig(), seed=0)
+    games.reset()
+    before = games.observations()
+    with pytest.raises(
+        ValueError, match=r"game 2: pursuer start \(-1.0, -1.0\) is in the obstacle"
+    ):
+        games.reset(pursuer=[[3, -1], [1, 2], [-1, -1]])
+    with pytest.raises(ValueError, match=r"game 1: evader start .* on a wall or outside"):
+        games.reset([0, 1], evader=[[-2, 2], [10.0, 0.0]])
+    with pytest.raises(ValueError, match=r"game 0: pursuer .* do not see each other"):
+        games.reset([0], pursuer=[[0.5, -3.0]], evader=[[-3.0, 0.5]])
+    with pytest.raises(ValueError, match=r"one row per reset game"):
+        games.reset([0, 1], pursuer=[[3, -1]])
+    with pytest.raises(ValueError, match=r"indices in \[0, 2\]"):
+        games.reset([3])
+    assert np.array_equal(games.observations(), before)
+
+
+def test_stepping_an_ended_game_asks_for_its_reset() -> None:
+    games = BatchedGame(2, GameConfig(max_cycles=1), seed=0)
+    with pytest.raises(ValueError, match="game 0 was never reset"):
+        games.step(np.zeros((2, 2)), np.zeros((2, 2)))
+    games.reset()
+    result = games.step(np.zeros((2, 2)), np.zeros((2, 2)))
+    assert result.truncated.all()
+    with pytest.raises(ValueError, match="game 0 is over"):
+        games.step(np.zeros((2, 2)), np.zeros((2, 2)))
+
+
+def test_the_plain_python_kernel_gives_the_same_games() -> None:
+    """Without numba the same kernel runs as Python: the same games, bit for bit."""
+    script = (
+        "import json\n"
+        "import numpy as np\n"
+        "from corner_env import GameConfig\n"
+        "from corner_env.batched import BatchedGame\n"
+        "games = BatchedGame(8, GameConfig(corner_angle=0.7), seed=2)\n"
+        "games.reset()\n"
+        "rng = np.random.default_rng(2)\n"
+        "out = []\n"
+        "for _ in range(40):\n"
+        "    games.reset(np.flatnonzero(~games.running))\n"
+        "    tip = rng.uniform(-1e-9, 1e-9, (8, 2))\n"
+        "    r = games.step(rng.uniform(-2, 2, (8, 2)), 5 * (tip - games.evader))\n"
+        "    out.append(r.observations.tobytes().hex())\n"
+        "print(json.dumps(out))\n"
+    )
+    results = []
+    for disable in ("0", "1"):
+        env = {**os.environ, "NUMBA_DISABLE_JIT": disable}
+        run = subprocess.run(
+            [sys.executable, "-c", script], env=env, capture_output=True, text=True, check=True
+        )
+        results.append(json.loads(run.stdout))
+    compiled, plain = results
+    assert len(compiled) == 40
+    assert compiled == plain
