@@ -1,6 +1,6 @@
 """Fuzz the corner tracking env over every configuration `GameConfig` accepts; count failures.
 
-    python benchmarks/fuzz_env.py --seconds 600 [--seed 0] [--show 5]
+    python benchmarks/fuzz_env.py --seconds 600 [--seed 0] [--show 5] [--report-every 60]
 
 Each episode draws a configuration from the whole accepted space (every parameter somewhere in
 its allowed range, log-uniform where the range spans decades, often at its ends), a start (a
@@ -101,6 +101,8 @@ class StepChecker:
         self.config = game.config
         self.failures: list[str] = []
         self.steps = 0
+        space = game.observation_space("pursuer")
+        self.low, self.high = space.low.tolist(), space.high.tolist()
 
     def fail(self, message: str) -> None:
         self.failures.append(f"step {self.steps}: {message}")
@@ -169,16 +171,25 @@ class StepChecker:
         return {agent: infos["pursuer"][f"{agent}_position"] for agent in ("pursuer", "evader")}
 
     def _check_observations(self, observations: dict, infos: dict) -> None:
+        # Plain floats, not numpy calls: this runs twice a step. A NaN fails every comparison,
+        # so the bounds check covers finiteness; both agents get the same observation.
+        observation = observations["pursuer"]
+        space = self.game.observation_space("pursuer")
+        if observation.shape != space.shape or observation.dtype != space.dtype:
+            self.fail(f"observation {observation!r} is not of the Box's shape and dtype")
+        values = observation.tolist()
+        bounds = zip(values, self.low, self.high, strict=True)
+        if not all(low <= value <= high for value, low, high in bounds):
+            self.fail(f"observation {values} outside its Box or not finite")
+        if observations["evader"].tobytes() != observation.tobytes():
+            self.fail("the two agents' observations differ")
         for agent in ("pursuer", "evader"):
-            observation = observations[agent]
-            values = [*observation.tolist(), *infos[agent]["pursuer_position"]]
-            values += [*infos[agent]["evader_position"], infos[agent]["time"]]
-            if not all(math.isfinite(v) for v in values):
-                self.fail(f"{agent}: non-finite observation or info {values}")
-            if not self.game.observation_space(agent).contains(observation):
-                self.fail(f"{agent}: observation {observation} outside its Box")
-            if float(observation[9]) != float(infos[agent]["los"]):
-                self.fail(f"{agent}: observed sight {observation[9]} but info los {infos[agent]}")
+            info = infos[agent]
+            numbers = (*info["pursuer_position"], *info["evader_position"], info["time"])
+            if not all(math.isfinite(v) for v in numbers):
+                self.fail(f"{agent}: non-finite info {info}")
+            if values[9] != float(info["los"]):
+                self.fail(f"{agent}: observed sight {values[9]} but info {info}")
 
     def _check_places(self) -> None:
         half, alpha = self.config.arena_half_width, self.config.corner_angle
@@ -357,14 +368,19 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seconds", type=float, default=60.0, help="how long to fuzz")
     parser.add_argument("--seed", type=int, default=0, help="seed of everything drawn")
     parser.add_argument("--show", type=int, default=5, help="failures printed in full")
+    parser.add_argument("--report-every", type=float, default=60.0, help="seconds between tallies")
     args = parser.parse_args(argv)
     if not args.seconds > 0:
         parser.error(f"--seconds must be positive, got {args.seconds}")
     rng = np.random.default_rng(args.seed)
     tally = Tally()
     begin = time.perf_counter()
+    next_report = begin + args.report_every
     while time.perf_counter() - begin < args.seconds:
         run_episode(rng, tally, int(rng.integers(2**31)))
+        if time.perf_counter() > next_report:
+            next_report += args.report_every
+            print(f"  {tally.steps} steps, {len(tally.failures)} failures so far", flush=True)
     elapsed = time.perf_counter() - begin
     print(
         f"fuzz_env seed {args.seed}: {tally.steps} steps in {tally.episodes} episodes "
