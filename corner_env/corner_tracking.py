@@ -116,7 +116,12 @@ Both agents end together and `agents` becomes empty. `infos[agent]` holds `"los"
 - v1: the agents are points moved by pymunk's segment casts. v0's agents were discs of radius
   0.05 under pymunk's contact solver: they could not get within a radius of the obstacle, so the
   evader's best attacks near the corner came late or not at all, and t_f* was out of its reach
-  on most starts the evader can win.
+  on most starts the evader can win. Since its first release it no longer lets a long step carry
+  an agent through a wall (out of the arena, into the obstacle beyond), moves at full speed on a
+  command too long to square, refuses starts within CONTACT_GAP of a wall (an agent started on an
+  arena corner stayed there), scales pymunk's world so that its queries see crossings shallower
+  than 1e-5, and validates every parameter's range; play away from walls and pockets is as
+  before, up to rounding.
 - v0: initial release.
 """
 
