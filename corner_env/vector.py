@@ -1,0 +1,299 @@
+"""Vector APIs on the batched engine: both roles at once, one role for Gymnasium, one for SB3.
+
+Three faces of `corner_env.batched.BatchedGame`, each restarting a game as soon as it ends
+("same-step" autoreset: the observation returned for an ended game is its new start's, and the
+ended episode's last observation and info come in the infos):
+
+| class                 | API                                      | actions in                 |
+|-----------------------|------------------------------------------|----------------------------|
+| `TwoRoleVectorEnv`    | both roles, dicts of arrays by role      | pursuer's and evader's     |
+| `RoleVectorEnv`       | `gymnasium.vector.VectorEnv`, one role   | the learner's; an opponent |
+|                       | (metadata["autoreset_mode"] = SAME_STEP) | plays the other            |
+| `RoleVecEnv`          | `stable_baselines3` `VecEnv`, one role   | as RoleVectorEnv           |
+|                       | (`corner_env.vector_sb3`, needs SB3)     |                            |
+
+An opponent is a *batched player*: `act(observations)` maps the (N, 10) observations to (N, 2)
+actions, and `reset(games, observations)` (optional) is called with the indices of the games that
+have just started and all games' observations, before its first action in them.
+`PerGamePlayers` turns any single-game player of the project (`DominantPursuer`, the scripted
+evaders, a callable) into one, a player per game; `policies.batched_players` has batched ones.
+
+>>> import numpy as np
+>>> from corner_env import CornerRushEvader, GameConfig
+>>> from corner_env.vector import PerGamePlayers, RoleVectorEnv
+>>> envs = RoleVectorEnv("pursuer", PerGamePlayers(CornerRushEvader, 4), n_games=4, seed=0)
+>>> observations, infos = envs.reset()
+>>> observations.shape, envs.metadata["autoreset_mode"].value
+((4, 10), 'SameStep')
+>>> observations, rewards, terminations, truncations, infos = envs.step(np.zeros((4, 2)))
+>>> rewards.tolist()
+[0.05, 0.05, 0.05, 0.05]
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any, Literal, Protocol, runtime_checkable
+
+import gymnasium
+import numpy as np
+from gymnasium.vector import AutoresetMode
+from numpy.typing import ArrayLike
+
+from corner_env.batched import OUTCOMES, BatchedGame
+from corner_env.config import GameConfig
+from corner_env.corner_tracking import EVADER, PURSUER, raw_env
+
+Role = Literal["pursuer", "evader"]
+
+__all__ = [
+    "BatchedPlayer",
+    "PerGamePlayers",
+    "RoleVectorEnv",
+    "TwoRoleVectorEnv",
+]
+
+
+@runtime_checkable
+class BatchedPlayer(Protocol):
+    """A player of N games at once: (N, 10) observations to (N, 2) actions."""
+
+    def act(self, observations: np.ndarray) -> ArrayLike: ...
+
+
+class PerGamePlayers:
+    """A batched player made of one single-game player per game (any player of the project).
+
+    `make_player(config)` builds one; it is called once per game with the games' `GameConfig`
+    when `config` is given, else with none (`make_player()`), so a class such as
+    `CornerRushEvader` or a `functools.partial` both do. Each player's `reset()` (if it has one)
+    is called when its game starts; `act` calls every player on its game's observation, in
+    Python: as fast as the players themselves, which is why `policies.batched_players` exists.
+    """
+
+    def __init__(
+        self,
+        make_player: Callable[..., Any],
+        n_games: int,
+        config: GameConfig | None = None,
+    ) -> None:
+        players = [
+            make_player(config) if config is not None else make_player() for _ in range(n_games)
+        ]
+        self.players = players
+        self._acts = [player.act if hasattr(player, "act") else player for player in players]
+        if not all(callable(act) for act in self._acts):
+            raise ValueError(
+                f"make_player must build players with act(observation) or callables, got "
+                f"{players[0]!r}"
+            )
+
+    def reset(self, games: np.ndarray, observations: np.ndarray) -> None:
+        for game in games:
+            reset = getattr(self.players[game], "reset", None)
+            if callable(reset):
+                reset()
+
+    def act(self, observations: np.ndarray) -> np.ndarray:
+        return np.array(
+            [act(observation) for act, observation in zip(self._acts, observations, strict=True)],
+            dtype=np.float64,
+        )
+
+
+def _reset_player(player: Any, games: np.ndarray, observations: np.ndarray) -> None:
+    reset = getattr(player, "reset", None)
+    if callable(reset) and games.size:
+        reset(games, observations)
+
+
+def _role(role: str) -> Role:
+    if role not in (PURSUER, EVADER):
+        raise ValueError(f"role must be 'pursuer' or 'evader', got {role!r}")
+    return role  # type: ignore[return-value]
+
+
+def _step_infos(games: BatchedGame, indices: np.ndarray | None = None) -> dict[str, np.ndarray]:
+    """The env's info entries as arrays, of all games or of `indices`."""
+    pick = slice(None) if indices is None else indices
+    return {
+        "los": games.los[pick].copy(),
+        "time": games.steps[pick] * games.config.dt,
+        "outcome": np.array([OUTCOMES[code] for code in games.outcome[pick]], dtype=object),
+        "pursuer_position": games.pursuer[pick].copy(),
+        "evader_position": games.evader[pick].copy(),
+    }
+
+
+class TwoRoleVectorEnv:
+    """N games for two learners (self-play, your own multi-agent code): both roles' actions in,
+    both roles' observations, rewards and flags out, ended games restarted at once.
+
+    `step(actions)` takes {"pursuer": (N, 2), "evader": (N, 2)} and returns `(observations,
+    rewards, terminations, truncations, infos)`: observations and rewards are dicts by role of
+    (N, 10) and (N,) arrays (the observation is the same for both roles, as in the env; the
+    evader's reward is the negative of the pursuer's), the flags (N,) arrays for both roles, and
+    infos a dict of arrays: "los", "time", "outcome", "pursuer_position", "evader_position" after
+    the step, and for the games that ended "final_obs" ((N, 10), rows of the other games are
+    zero), the mask "_final_obs", and "final_info" (the same entries, of the ended episodes).
+    """
+
+    possible_agents = (PURSUER, EVADER)
+
+    def __init__(
+        self, n_games: int, config: GameConfig | None = None, *, seed: int | None = None
+    ) -> None:
+        self.games = BatchedGame(n_games, config, seed=seed)
+        self.n_games = self.games.n_games
+        game = raw_env(**_game_kwargs(self.games.config))
+        self.single_observation_space = game.observation_space(PURSUER)
+        self.single_action_space = game.action_space(PURSUER)
+
+    @property
+    def config(self) -> GameConfig:
+        return self.games.config
+
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+        """Start all games; `options` may give (N, 2) "pursuer" and "evader" starts."""
+        options = options or {}
+        observations = self.games.reset(
+            seed=seed, pursuer=options.get(PURSUER), evader=options.get(EVADER)
+        )
+        return observations, _step_infos(self.games)
+
+    def step(
+        self, actions: dict[str, ArrayLike]
+    ) -> tuple[
+        dict[str, np.ndarray], dict[str, np.ndarray], np.ndarray, np.ndarray, dict[str, Any]
+    ]:
+        """One step of every game (see the class docstring)."""
+        if not isinstance(actions, dict) or set(actions) != {PURSUER, EVADER}:
+            raise ValueError(
+                f"actions must be a dict with 'pursuer' and 'evader' arrays, got {actions!r}"
+            )
+        result = self.games.step(actions[PURSUER], actions[EVADER])
+        infos = _step_infos(self.games)
+        ended = result.terminated | result.truncated
+        observations = result.observations
+        if ended.any():
+            index = np.flatnonzero(ended)
+            infos["final_obs"] = np.where(ended[:, None], observations, 0.0).astype(np.float32)
+            infos["_final_obs"] = ended
+            infos["final_info"] = _step_infos(self.games, index) | {"games": index}
+            infos["_final_info"] = ended
+            observations = self.games.reset(index)
+            for key in ("los", "time", "outcome", "pursuer_position", "evader_position"):
+                infos[key][index] = _step_infos(self.games, index)[key]
+        rewards = {PURSUER: result.rewards, EVADER: 0.0 - result.rewards}
+        return (
+            {PURSUER: observations, EVADER: observations.copy()},
+            rewards,
+            result.terminated,
+            result.truncated,
+            infos,
+        )
+
+
+def _game_kwargs(config: GameConfig) -> dict[str, Any]:
+    return {name: getattr(config, name) for name in config.__dataclass_fields__}
+
+
+class RoleVectorEnv(gymnasium.vector.VectorEnv):
+    """N games seen by one role (`role`, "pursuer" or "evader"), a batched `opponent` playing
+    the other: a Gymnasium `VectorEnv` with same-step autoreset.
+
+    Observations, actions and rewards are those of the single-agent `corner_env.SingleAgentEnv`
+    for `role`, stacked; `infos` as `TwoRoleVectorEnv`'s, in Gymnasium's layout ("final_obs" an
+    object array with None for games that did not end, "final_info" a dict of arrays with
+    "_"-masks). The opponent acts on the same observation the learner sees, before the step.
+    """
+
+    metadata = {"autoreset_mode": AutoresetMode.SAME_STEP}  # noqa: RUF012 (Gymnasium's layout)
+
+    def __init__(
+        self,
+        role: Role,
+        opponent: BatchedPlayer,
+        *,
+        n_games: int,
+        config: GameConfig | None = None,
+        seed: int | None = None,
+    ) -> None:
+        self.role = _role(role)
+        self.opponent_role: Role = EVADER if role == PURSUER else PURSUER
+        if not callable(getattr(opponent, "act", None)):
+            raise ValueError(f"opponent must have act(observations), got {opponent!r}")
+        self.opponent = opponent
+        self.game = TwoRoleVectorEnv(n_games, config, seed=seed)
+        self.num_envs = self.game.n_games
+        self.single_observation_space = self.game.single_observation_space
+        self.single_action_space = self.game.single_action_space
+        self.observation_space = gymnasium.vector.utils.batch_space(
+            self.single_observation_space, self.num_envs
+        )
+        self.action_space = gymnasium.vector.utils.batch_space(
+            self.single_action_space, self.num_envs
+        )
+        self._observations: np.ndarray | None = None
+
+    @property
+    def config(self) -> GameConfig:
+        return self.game.config
+
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        observations, infos = self.game.reset(seed=seed, options=options)
+        _reset_player(self.opponent, np.arange(self.num_envs), observations)
+        self._observations = observations
+        return observations, infos
+
+    def step(
+        self, actions: ArrayLike
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
+        if self._observations is None:
+            raise ValueError("call reset() before step()")
+        opponent_actions = self.opponent.act(self._observations)
+        observations, rewards, terminations, truncations, infos = self.game.step(
+            {self.role: actions, self.opponent_role: opponent_actions}
+        )
+        observations = observations[self.role]
+        if "final_obs" in infos:
+            ended = infos["_final_obs"]
+            final = np.full(self.num_envs, None, dtype=object)
+            for game in np.flatnonzero(ended):
+                final[game] = infos["final_obs"][game]
+            infos["final_obs"] = final
+            infos["final_info"] = _masked_infos(infos["final_info"], ended)
+            _reset_player(self.opponent, np.flatnonzero(ended), observations)
+        self._observations = observations
+        return observations, rewards[self.role], terminations, truncations, infos
+
+    def close_extras(self, **kwargs: Any) -> None:
+        """Nothing to close: no render window, no subprocesses."""
+
+
+def _masked_infos(final: dict[str, Any], ended: np.ndarray) -> dict[str, Any]:
+    """The ended games' info entries as full-length arrays with Gymnasium's "_key" masks."""
+    index = final.pop("games")
+    out: dict[str, Any] = {}
+    for key, values in final.items():
+        full = np.zeros((len(ended), *values.shape[1:]), dtype=values.dtype)
+        if values.dtype == object:
+            full = np.full(len(ended), None, dtype=object)
+        full[index] = values
+        out[key] = full
+        out[f"_{key}"] = ended.copy()
+    return out
+
+
+def __getattr__(name: str) -> Any:
+    """`RoleVecEnv` on first use: it needs stable-baselines3 (the `train` extra), which this
+    module otherwise does without."""
+    if name == "RoleVecEnv":
+        from corner_env.vector_sb3 import RoleVecEnv
+
+        return RoleVecEnv
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -1,0 +1,110 @@
+"""`RoleVecEnv`: the batched engine as a stable-baselines3 `VecEnv`, for one role.
+
+A module of its own because it needs stable-baselines3 (the `train` extra);
+`corner_env.vector.RoleVecEnv` imports it on first use.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium
+import numpy as np
+from stable_baselines3.common.vec_env import VecEnv
+from stable_baselines3.common.vec_env.base_vec_env import VecEnvIndices, VecEnvStepReturn
+
+from corner_env.config import GameConfig
+from corner_env.vector import BatchedPlayer, Role, RoleVectorEnv
+
+
+class RoleVecEnv(VecEnv):
+    """N games for one learning `role` against a batched `opponent`, as SB3 expects a VecEnv.
+
+    `PPO("MlpPolicy", RoleVecEnv(...))` trains on it directly. As SB3's own `DummyVecEnv`: a game
+    that ends is reset at once, its last observation is in `infos[i]["terminal_observation"]` and
+    `infos[i]["TimeLimit.truncated"]` says whether the horizon ended it; such an info also holds
+    the env's last "los", "time", "outcome" and positions. The infos of games that go on are
+    empty. `seed(s)` seeds the next `reset()` (one
+    generator for all games, seeded with s). Wrap it in SB3's `VecMonitor` for episode returns.
+    """
+
+    def __init__(
+        self,
+        role: Role,
+        opponent: BatchedPlayer,
+        *,
+        n_games: int,
+        config: GameConfig | None = None,
+        seed: int | None = None,
+    ) -> None:
+        self.vector = RoleVectorEnv(role, opponent, n_games=n_games, config=config, seed=seed)
+        self.render_mode = None
+        super().__init__(
+            self.vector.num_envs,
+            self.vector.single_observation_space,
+            self.vector.single_action_space,
+        )
+        self._actions: np.ndarray | None = None
+
+    @property
+    def config(self) -> GameConfig:
+        return self.vector.config
+
+    def reset(self) -> np.ndarray:
+        seed = self._seeds[0]
+        observations, _ = self.vector.reset(seed=seed)
+        self._reset_seeds()
+        self._reset_options()
+        return observations
+
+    def step_async(self, actions: np.ndarray) -> None:
+        self._actions = actions
+
+    def step_wait(self) -> VecEnvStepReturn:
+        observations, rewards, terminations, truncations, infos = self.vector.step(self._actions)
+        dones = terminations | truncations
+        # Empty dicts for the games that go on: SB3 reads infos only where a game ended (and
+        # VecMonitor adds its "episode" there); thousands of full dicts a step would cost more
+        # than the step itself.
+        game_infos: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]
+        if "final_obs" in infos:
+            final = infos["final_info"]
+            for game in np.flatnonzero(dones):
+                game_infos[game] = {
+                    "los": bool(final["los"][game]),
+                    "time": float(final["time"][game]),
+                    "outcome": final["outcome"][game],
+                    "pursuer_position": tuple(final["pursuer_position"][game].tolist()),
+                    "evader_position": tuple(final["evader_position"][game].tolist()),
+                    "TimeLimit.truncated": bool(truncations[game] and not terminations[game]),
+                    "terminal_observation": infos["final_obs"][game],
+                }
+        return observations, rewards.astype(np.float32), dones, game_infos
+
+    def close(self) -> None:
+        """Nothing to close."""
+
+    def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
+        """The attribute of the vector env, once per game asked for (the games share it)."""
+        return [getattr(self.vector, attr_name) for _ in self._get_indices(indices)]
+
+    def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
+        """Set an attribute of the vector env (shared by every game)."""
+        setattr(self.vector, attr_name, value)
+
+    def env_method(
+        self,
+        method_name: str,
+        *method_args: Any,
+        indices: VecEnvIndices = None,
+        **method_kwargs: Any,
+    ) -> list[Any]:
+        """Call a method of the vector env once per game asked for."""
+        method = getattr(self.vector, method_name)
+        return [method(*method_args, **method_kwargs) for _ in self._get_indices(indices)]
+
+    def env_is_wrapped(
+        self, wrapper_class: type[gymnasium.Wrapper], indices: VecEnvIndices = None
+    ) -> list[bool]:
+        """No game is wrapped: there are no single envs inside."""
+        return [False for _ in self._get_indices(indices)]

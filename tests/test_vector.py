@@ -1,0 +1,182 @@
+"""The vector APIs on the batched engine against the libraries' own vector envs.
+
+SB3's `DummyVecEnv` and Gymnasium's `SyncVectorEnv` (same-step autoreset) of single-agent pymunk
+envs are the references: each sub-env replays the starts the batched engine drew, in order, so
+both sides play the same episodes with the same learner actions and the same opponent, and must
+give the same observations, rewards, flags, final observations and infos.
+"""
+
+from __future__ import annotations
+
+import doctest
+from collections import deque
+from typing import Any
+
+import gymnasium
+import numpy as np
+import pytest
+from gymnasium.vector import AutoresetMode, SyncVectorEnv
+from stable_baselines3 import PPO
+from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor
+
+from corner_env import CornerRushEvader, GameConfig, SingleAgentEnv, StarSeekingPursuer
+from corner_env.vector import PerGamePlayers, RoleVectorEnv, TwoRoleVectorEnv
+from corner_env.vector_sb3 import RoleVecEnv
+
+CONFIG = GameConfig(corner_angle=1.3, max_cycles=40)
+N_GAMES = 6
+N_STEPS = 150
+SCRIPTED = {"pursuer": CornerRushEvader, "evader": StarSeekingPursuer}  # the opponent of a role
+
+
+class ReplayStarts(gymnasium.Wrapper):
+    """Starts every episode from the next (pursuer, evader) of `starts`."""
+
+    def __init__(self, env: gymnasium.Env, starts: list[tuple[tuple, tuple]]) -> None:
+        super().__init__(env)
+        self.starts = deque(starts)
+
+    def reset(self, **kwargs: Any) -> tuple[np.ndarray, dict[str, Any]]:
+        pursuer, evader = self.starts.popleft()
+        return self.env.reset(options={"pursuer": pursuer, "evader": evader})
+
+
+def batched_run(role: str, make: Any) -> tuple[list, list[list]]:
+    """Step a batched vector env; return its step results and every game's starts in order."""
+    venv = make(
+        role,
+        PerGamePlayers(SCRIPTED[role], N_GAMES, CONFIG),
+        n_games=N_GAMES,
+        config=CONFIG,
+        seed=7,
+    )
+    vector = venv.vector if isinstance(venv, RoleVecEnv) else venv
+    games = vector.game.games
+    first = venv.reset() if isinstance(venv, RoleVecEnv) else venv.reset()[0]
+
+    def starts_now(index: np.ndarray) -> list:
+        return [
+            (tuple(games.pursuer_start[g].tolist()), tuple(games.evader_start[g].tolist()))
+            for g in index
+        ]
+
+    starts = [[start] for start in starts_now(np.arange(N_GAMES))]
+    rng = np.random.default_rng(3)
+    results = [first]
+    for _ in range(N_STEPS):
+        actions = rng.uniform(-1.5, 1.5, (N_GAMES, 2)).astype(np.float32)
+        result = venv.step(actions)
+        results.append((actions, result))
+        restarted = np.flatnonzero(games.steps == 0)
+        for game, start in zip(restarted, starts_now(restarted), strict=True):
+            starts[game].append(start)
+    return results, starts
+
+
+def single_envs(role: str, starts: list[list]) -> list:
+    return [
+        lambda g=g: ReplayStarts(
+            SingleAgentEnv(role, SCRIPTED[role](CONFIG), config=CONFIG), starts[g]
+        )
+        for g in range(N_GAMES)
+    ]
+
+
+@pytest.mark.parametrize("role", ["pursuer", "evader"])
+def test_sb3_vec_env_plays_as_dummy_vec_env(role: str) -> None:
+    results, starts = batched_run(role, RoleVecEnv)
+    reference = DummyVecEnv(single_envs(role, starts))
+    assert np.array_equal(reference.reset(), results[0])
+    ended = 0
+    for actions, (observations, rewards, dones, infos) in results[1:]:
+        ref_observations, ref_rewards, ref_dones, ref_infos = reference.step(actions)
+        assert np.array_equal(observations, ref_observations)
+        assert np.array_equal(rewards, ref_rewards)
+        assert np.array_equal(dones, ref_dones)
+        for game in np.flatnonzero(dones):
+            ended += 1
+            ours, theirs = infos[game], ref_infos[game]
+            assert np.array_equal(ours["terminal_observation"], theirs["terminal_observation"])
+            for key in ("TimeLimit.truncated", "los", "time", "outcome"):
+                assert ours[key] == theirs[key], key
+            assert ours["pursuer_position"] == theirs["pursuer_position"]
+    assert ended >= N_GAMES  # every game ended at least once, and was restarted
+
+
+@pytest.mark.parametrize("role", ["pursuer", "evader"])
+def test_gymnasium_vector_env_plays_as_sync_vector_env(role: str) -> None:
+    results, starts = batched_run(role, RoleVectorEnv)
+    reference = SyncVectorEnv(single_envs(role, starts), autoreset_mode=AutoresetMode.SAME_STEP)
+    ref_observations, _ = reference.reset()
+    assert np.array_equal(ref_observations, results[0])
+    ended = 0
+    for actions, (observations, rewards, terminations, truncations, infos) in results[1:]:
+        ref = reference.step(actions)
+        for ours, theirs in zip(
+            (observations, rewards, terminations, truncations), ref[:4], strict=True
+        ):
+            assert np.array_equal(ours, theirs)
+        ref_infos = ref[4]
+        assert np.array_equal(infos["los"], ref_infos["los"])
+        assert np.array_equal(infos["time"], ref_infos["time"])
+        if "final_obs" in ref_infos:
+            assert np.array_equal(infos["_final_obs"], ref_infos["_final_obs"])
+            for game in np.flatnonzero(ref_infos["_final_obs"]):
+                ended += 1
+                assert np.array_equal(infos["final_obs"][game], ref_infos["final_obs"][game])
+                for key in ("los", "time", "outcome"):
+                    assert infos["final_info"][key][game] == ref_infos["final_info"][key][game]
+        else:
+            assert "final_obs" not in infos
+    assert ended >= N_GAMES
+
+
+def test_ppo_trains_on_the_sb3_vec_env() -> None:
+    venv = VecMonitor(
+        RoleVecEnv(
+            "evader",
+            PerGamePlayers(StarSeekingPursuer, 32, CONFIG),
+            n_games=32,
+            config=CONFIG,
+            seed=0,
+        )
+    )
+    model = PPO("MlpPolicy", venv, n_steps=16, batch_size=128, n_epochs=1, seed=0, device="cpu")
+    model.learn(total_timesteps=1024)
+    assert model.num_timesteps >= 1024
+    assert len(model.ep_info_buffer) > 0  # episodes ended, were reported, and restarted
+
+
+def test_two_roles_zero_sum_and_restarted() -> None:
+    envs = TwoRoleVectorEnv(4, GameConfig(max_cycles=3), seed=0)
+    observations, _ = envs.reset()
+    for _ in range(3):
+        actions = {"pursuer": np.zeros((4, 2)), "evader": np.zeros((4, 2))}
+        observations, rewards, terminations, truncations, infos = envs.step(actions)
+        assert np.array_equal(rewards["evader"], -rewards["pursuer"])
+        assert np.array_equal(observations["pursuer"], observations["evader"])
+    # Standing still for 3 steps: every game times out and starts again.
+    assert truncations.all() and not terminations.any()
+    assert infos["_final_obs"].all()
+    assert np.allclose(infos["final_obs"][:, 8], 1.0)  # the horizon's observation
+    assert np.array_equal(observations["pursuer"][:, 8], np.zeros(4))  # the new start's
+    assert list(infos["final_info"]["outcome"]) == ["timeout"] * 4
+
+
+def test_bad_arguments() -> None:
+    with pytest.raises(ValueError, match="role must be"):
+        RoleVectorEnv("observer", PerGamePlayers(CornerRushEvader, 2), n_games=2)
+    with pytest.raises(ValueError, match="opponent must have act"):
+        RoleVectorEnv("pursuer", object(), n_games=2)
+    envs = TwoRoleVectorEnv(2, seed=0)
+    envs.reset()
+    with pytest.raises(ValueError, match="'pursuer' and 'evader'"):
+        envs.step({"pursuer": np.zeros((2, 2))})
+
+
+def test_the_modules_examples_run() -> None:
+    import corner_env.batched
+    import corner_env.vector
+
+    for module in (corner_env.batched, corner_env.vector):
+        assert doctest.testmod(module).failed == 0
