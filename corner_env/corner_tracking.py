@@ -972,10 +972,13 @@ def zoom_view(game: raw_env) -> RenderView:
 
     ZOOM_MARGIN of free space is kept around them, at least ZOOM_MIN_WIDTH is shown, and the top
     LEGEND_HEIGHT pixels stay clear of them for the legend. Taken at the end of an episode it
-    frames the whole episode (`corner_env.play` replays the episode in it).
+    frames the whole episode (`corner_env.play` replays the episode in it). The env must have a
+    render_mode, as for `render_frame`: only then does it keep the trails.
     """
     if not isinstance(game, raw_env):
         raise TypeError(f"game must be a corner_env raw_env (parallel_env()), got {type(game)}")
+    if game.render_mode is None:
+        raise ValueError('zoom_view needs an env made with render_mode="rgb_array" or "human"')
     if game._space is None:
         raise ValueError("call reset() before zoom_view()")
     frame = game._frame()

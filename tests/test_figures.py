@@ -165,6 +165,8 @@ def test_render_frame_rejects_bad_input() -> None:
     plain.reset(seed=0)
     with pytest.raises(ValueError, match="render_mode"):
         render_frame(plain)
+    with pytest.raises(ValueError, match="render_mode"):
+        zoom_view(plain)
 
 
 def test_play_gif_has_a_frame_per_step_and_zooms_by_default(tmp_path: Path) -> None:
