@@ -11,11 +11,18 @@ that cannot be rebuilt that way is refused with a one-line ValueError naming it.
 (SB3 does so itself); a file that needs more is refused, never retried with `weights_only=False`.
 
 This module is the only place that opens a model zip; every loader of the project (evaluation,
-opponent pools, `--resume`, self-play rounds, plots) goes through `load_model`.
+opponent pools, `--resume`, self-play rounds, plots, the benchmark) goes through `load_model`.
+
+What a model loaded here lacks, next to SB3's own load: the episode statistics of its last
+rollouts (`ep_info_buffer` starts empty, so a resumed run's first `rollout/ep_rew_mean` values
+cover its new episodes only) and its last observations (SB3 resets the env before training on
+anyway). SAC's `train_freq` is taken as every step, which every model of this project uses; its
+replay buffer, a pickle in SB3's format, is never loaded (`training.loop`).
 """
 
 from __future__ import annotations
 
+import functools
 import io
 import json
 import math
@@ -213,29 +220,38 @@ def _space(
     return expected
 
 
-def _game(data: dict[str, Any]) -> gymnasium.Env:
-    """The game as the saved model played it (its observation and action spaces): the
-    single-agent env, in the canonical frame if its metadata says so. The spaces do not depend
-    on the game's parameters."""
+def _game_spaces(data: dict[str, Any]) -> tuple[gymnasium.spaces.Box, gymnasium.spaces.Box]:
+    """New copies of the observation and action spaces of the game as the saved model played it:
+    the single-agent env, in the canonical frame if its metadata says so (the spaces do not
+    depend on the game's parameters)."""
+    meta = model_metadata(data)
+    role = meta.get("role") if meta.get("role") in ("pursuer", "evader") else "pursuer"
+    spaces = _played_spaces(role, meta.get("canonical_frame") is True)
+    # Copies: a model seeds its action space, which must not seed another model's.
+    return tuple(gymnasium.spaces.Box(s.low, s.high, dtype=s.dtype) for s in spaces)
+
+
+@functools.cache
+def _played_spaces(role: str, canonical: bool) -> tuple[gymnasium.spaces.Box, gymnasium.spaces.Box]:
     from corner_env import SingleAgentEnv
     from training.common import CanonicalFrame  # training.common imports this module
 
-    meta = model_metadata(data)
-    role = meta.get("role") if meta.get("role") in ("pursuer", "evader") else "pursuer"
     env: gymnasium.Env = SingleAgentEnv(role, lambda observation: np.zeros(2, np.float32))
-    return CanonicalFrame(env) if meta.get("canonical_frame") is True else env
+    if canonical:
+        env = CanonicalFrame(env)
+    return env.observation_space, env.action_space
 
 
 def _observation_space(
     value: dict[str, Any], data: dict[str, Any], cls: type, path: str | Path
 ) -> gymnasium.spaces.Box:
-    return _space(_game(data).observation_space, "observation_space", value, path)
+    return _space(_game_spaces(data)[0], "observation_space", value, path)
 
 
 def _action_space(
     value: dict[str, Any], data: dict[str, Any], cls: type, path: str | Path
 ) -> gymnasium.spaces.Box:
-    space = _space(_game(data).action_space, "action_space", value, path)
+    space = _space(_game_spaces(data)[1], "action_space", value, path)
     seed = data.get("seed")
     if isinstance(seed, int) and not isinstance(seed, bool):
         # SAC samples its first actions from this space: seeded as SB3 seeds it, from the model's
