@@ -194,28 +194,27 @@ def draw_partition(part: Partition, evader: tuple[float, float], path: Path) -> 
     import matplotlib.pyplot as plt
     from matplotlib.patches import Patch
 
-    fig, (ax_w, ax_s) = plt.subplots(1, 2, figsize=(12, 6.2), layout="constrained")
+    fig, (ax_w, ax_s) = plt.subplots(1, 2, figsize=(12, 6.6), layout="constrained")
     mesh = draw_winner_map(ax_w, part)
     fig.colorbar(mesh, ax=ax_w, label="t_f* (s) where the evader wins", shrink=0.8)
     ax_w.set_title("Who wins: green = pursuer reaches S* (yellow),\nred = evader, shaded by t_f*")
     shown = draw_strategy_map(ax_s, part)
-    ax_s.set_title("Optimal word / how the game ends;\narrows: the pursuer's initial heading")
+    ax_s.set_title(
+        "Optimal word / how the game ends;\narrows: the pursuer's initial heading (none: it waits)"
+    )
     for ax in (ax_w, ax_s):
         start_marker(ax, evader, colours.EVADER, "evader start")
         ax.set_aspect("equal")
         ax.set_xlabel("pursuer start x")
         ax.set_ylabel("pursuer start y")
     handles = [
-        Patch(color=colours.unit_rgb(colours.word_colour(k)), label=word_label(k)) for k in shown
+        *ax_s.get_legend_handles_labels()[0],
+        *(
+            Patch(color=colours.unit_rgb(colours.word_colour(k)), label=word_label(k))
+            for k in shown
+        ),
     ]
-    ax_s.legend(
-        handles=handles,
-        fontsize=8,
-        loc="upper center",
-        bbox_to_anchor=(0.5, -0.12),
-        ncol=2,
-        frameon=False,
-    )
+    fig.legend(handles=handles, fontsize=8, loc="outside lower center", ncol=4, frameon=False)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=80)
     plt.close(fig)
