@@ -329,9 +329,16 @@ class raw_env(ParallelEnv, EzPickle):
     ) -> tuple[dict[str, np.ndarray], dict[str, dict[str, Any]]]:
         """Start an episode; `options` may fix the start positions (see the module docstring)."""
         given = self._given_starts(options)  # validated before anything changes
+        generator = self.np_random
+        saved = generator.bit_generator.state
         if seed is not None:
             self.np_random, _ = seeding.np_random(seed)
-        pursuer_start, evader_start = self._draw_starts(*given)
+        try:
+            pursuer_start, evader_start = self._draw_starts(*given)
+        except ValueError:  # no random start found: the env stays as it was, generator included
+            self.np_random = generator
+            generator.bit_generator.state = saved
+            raise
 
         self._space = _build_space(self._config)
         self.agents = self.possible_agents[:]

@@ -716,3 +716,16 @@ def test_documented_constants_keep_their_documented_values():
     assert config.MAX_CYCLES_LIMIT == 10**9
     readme = (Path(__file__).parent.parent / "README.md").read_text()
     assert "`CONTACT_GAP = 1e-9`" in readme and "`LOS_TOLERANCE = 1e-6`" in readme
+
+
+@pytest.mark.parametrize("seed", [None, 3])
+def test_a_reset_with_no_random_start_to_be_found_changes_nothing(seed):
+    """Pursuer starts within 2e-9 of the corner, outside S*, of a wedge this wide: none keeps
+    CONTACT_GAP from the obstacle, so reset gives up; the episode and the generator stay."""
+    game = parallel_env(corner_angle=3.0, pursuer_distance=(1.5e-9, 2e-9))
+    game.reset(seed=5, options={"pursuer": (4.0, 1.0), "evader": (-1.0, 4.0)})
+    game.step({"pursuer": [0.5, 0.5], "evader": [-0.5, 0.2]})
+    before = _snapshot(game)
+    with pytest.raises(ValueError, match="no random start found"):
+        game.reset(seed=seed)
+    assert _snapshot(game) == before
