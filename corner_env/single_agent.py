@@ -41,7 +41,8 @@ class SingleAgentEnv(gymnasium.Env, EzPickle):
 
     Spaces, observations, rewards and `reset(seed, options)` are the parallel env's for `role`.
     A line of sight that breaks or a pursuer entering S* is `terminated`; the horizon is
-    `truncated`.
+    `truncated`. A pickle or a deep copy goes on with the episode; the opponent travels by
+    cloudpickle, so a lambda is fine.
     """
 
     metadata = {"render_modes": raw_env.metadata["render_modes"], "render_fps": 20}  # noqa: RUF012
