@@ -1,28 +1,199 @@
-"""The README's examples run as written and print what it says."""
+"""The README's code blocks, registry forms and commands run as written, each in a fresh
+interpreter (as a new user's would), and print what the README says they print.
+
+Conventions the README keeps so that this test can read it: ```python blocks are programs (or
+doctests, if they start with `>>>`), ```sh blocks are commands, and a ```text block right after
+a code block, with one line of prose between them, is what that block prints. Commands run at
+small sizes: the step and episode counts are cut (`small`), nothing else of the command changes.
+"""
 
 from __future__ import annotations
 
-import doctest
+import math
+import os
 import re
+import shlex
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
 
 README = (Path(__file__).resolve().parents[1] / "README.md").read_text()
-BLOCKS = re.findall(r"```python\n(.*?)```", README, flags=re.S)
+FENCE = re.compile(r"^```(\w*)\n(.*?)^```$", flags=re.S | re.M)
+BLOCKS = [(m.group(1), m.group(2), m.start(), m.end()) for m in FENCE.finditer(README)]
 
 
-@pytest.mark.parametrize("index", range(len(BLOCKS)))
-def test_readme_python_block_runs(index):
-    block = BLOCKS[index]
-    if block.lstrip().startswith(">>>"):
-        test = doctest.DocTestParser().get_doctest(block, {}, f"README block {index}", None, 0)
-        runner = doctest.DocTestRunner(optionflags=doctest.NORMALIZE_WHITESPACE)
-        runner.run(test)
-        assert runner.failures == 0
+def _expected_output(index: int) -> str | None:
+    """The ```text block printed by block `index`, if the README gives one."""
+    if index + 1 >= len(BLOCKS):
+        return None
+    lang, body, start, _ = BLOCKS[index + 1]
+    between = README[BLOCKS[index][3] : start].strip()
+    return body if lang == "text" and between and "\n\n" not in between else None
+
+
+PYTHON = [i for i, block in enumerate(BLOCKS) if block[0] == "python"]
+SHELL = [i for i, block in enumerate(BLOCKS) if block[0] == "sh"]
+
+# Lines of ```sh blocks this test does not run, and why.
+NOT_RUN = {
+    "make ": "make test is this suite; tests/test_training.py runs the demo at a small size",
+    "pip install": "changes the environment; `make` installs from a fresh clone",
+}
+# Options that set how long a command runs, and the small value a test uses instead.
+STEP_OPTIONS = ("--total-timesteps", "--eval-every", "--steps-per-round")
+EPISODE_OPTIONS = ("--episodes", "--eval-episodes")
+SMALL_EPISODES = 2
+# Options added at small sizes where the command leaves a long default (self_play evaluates
+# each round's models, and each training periodically, on 50 and 30 starts).
+SMALL_EXTRAS = {
+    "training.self_play": [
+        *("--final-episodes", str(SMALL_EPISODES)),
+        *("--eval-episodes", str(SMALL_EPISODES)),
+    ]
+}
+
+
+def _env() -> dict[str, str]:
+    return {**os.environ, "SDL_VIDEODRIVER": "dummy", "COLUMNS": "100"}
+
+
+def run_fresh(argv: list[str], cwd: Path, timeout: float = 600) -> subprocess.CompletedProcess:
+    """`argv` in a new process in `cwd`; fails the test, with its output, unless it succeeds."""
+    done = subprocess.run(
+        argv, cwd=cwd, env=_env(), capture_output=True, text=True, timeout=timeout, check=False
+    )
+    shown = "python -c <a README block>" if argv[1] == "-c" else shlex.join(argv)
+    assert done.returncode == 0, f"{shown} failed:\n{done.stdout}\n{done.stderr}"
+    return done
+
+
+def small(command: str) -> list[str]:
+    """`command` (one README line) as argv at small sizes: every step count divided by 1000 and
+    rounded up to whole PPO rollouts of 2048 steps (so that a resumed run still has more steps to
+    go than its checkpoint), every episode count cut to SMALL_EPISODES."""
+    argv = shlex.split(command)
+    assert argv[0] == "python", f"README command {command!r} does not start with python"
+    argv[0] = sys.executable
+    for k, word in enumerate(argv[:-1]):
+        if word in STEP_OPTIONS:
+            argv[k + 1] = str(2048 * math.ceil(int(argv[k + 1]) / 1000 / 2048))
+        elif word in EPISODE_OPTIONS:
+            argv[k + 1] = str(SMALL_EPISODES)
+    module = argv[2] if argv[1] == "-m" else argv[1]
+    return [*argv, *SMALL_EXTRAS.get(module, [])]
+
+
+def shell_commands(body: str) -> list[str]:
+    """The commands of a ```sh block: continuation lines joined, comments dropped."""
+    joined = re.sub(r"\\\n\s*", " ", body)
+    return [line.split("  #")[0].strip() for line in joined.splitlines() if line.strip()]
+
+
+def with_run_folders(command: str, cwd: Path) -> str:
+    """`command` with each `runs/<name>__<seed>__<stamp>/...` placeholder replaced by the latest
+    run folder of that name that an earlier command of its block made."""
+
+    def folder(match: re.Match) -> str:
+        found = sorted(cwd.glob(match.group(1) + "*"))
+        assert found, f"no earlier command made {match.group(0)}"
+        return str(found[-1].relative_to(cwd))
+
+    return re.sub(r"(runs/[\w.-]+__\d+__)<stamp>", folder, command)
+
+
+@pytest.mark.parametrize("index", PYTHON)
+def test_python_block_runs_and_prints_what_the_readme_says(index: int, tmp_path: Path) -> None:
+    body = BLOCKS[index][1]
+    if body.lstrip().startswith(">>>"):
+        runner = (
+            "import doctest, sys\n"
+            "test = doctest.DocTestParser().get_doctest(sys.argv[1], {}, 'README', None, 0)\n"
+            "runner = doctest.DocTestRunner(optionflags=doctest.NORMALIZE_WHITESPACE)\n"
+            "runner.run(test)\n"
+            "sys.exit(min(runner.failures, 1))\n"
+        )
+        run_fresh([sys.executable, "-c", runner, body], tmp_path)
+        return
+    printed = run_fresh([sys.executable, "-c", body], tmp_path).stdout
+    expected = _expected_output(index)
+    if expected is not None:
+        assert printed == expected
+
+
+def test_readme_has_blocks_of_each_kind_and_stated_outputs() -> None:
+    assert len(PYTHON) >= 3 and len(SHELL) >= 3
+    assert sum(_expected_output(i) is not None for i in PYTHON + SHELL) >= 3
+    # A block of another language would be neither run nor compared.
+    assert {lang for lang, *_ in BLOCKS} <= {"python", "sh", "text", "bibtex"}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("index", SHELL)
+def test_shell_block_runs_at_small_sizes(index: int, tmp_path: Path) -> None:
+    commands = shell_commands(BLOCKS[index][1])
+    skipped = [c for c in commands if any(c.startswith(prefix) for prefix in NOT_RUN)]
+    printed = ""
+    for command in commands:
+        if command not in skipped:
+            printed += run_fresh(small(with_run_folders(command, tmp_path)), tmp_path).stdout
+    if len(skipped) == len(commands):
+        pytest.skip("; ".join(NOT_RUN[p] for p in NOT_RUN if any(c.startswith(p) for c in skipped)))
+    expected = _expected_output(index)
+    if expected is not None:
+        assert printed == expected
+
+
+def test_small_sizes_cut_counts_and_keep_resumes_ahead_of_their_checkpoint() -> None:
+    argv = small("python -m training.train_evader --total-timesteps 2000000 --eval-episodes 60")
+    assert argv[3:] == ["--total-timesteps", "2048", "--eval-episodes", "2"]
+    assert small("python x.py --total-timesteps 3000000")[-1] == "4096"  # resumes past 2048
+    assert small("python -m training.self_play --steps-per-round 150000")[3:] == [
+        *("--steps-per-round", "2048"),
+        *("--final-episodes", "2", "--eval-episodes", "2"),
+    ]
+
+
+# The registry forms of the README's table (its rows start with "|"), exactly as it writes them.
+TABLE = "\n".join(line for line in README.splitlines() if line.startswith("|"))
+MAKE_FORMS = re.findall(r"`((?:pettingzoo|gymnasium)\.make\([^`]*\))`", TABLE)
+
+
+@pytest.mark.parametrize("form", MAKE_FORMS)
+def test_registry_form_works_in_a_fresh_interpreter(form: str, tmp_path: Path) -> None:
+    if form.startswith("pettingzoo"):
+        # The README asks for `import corner_env` first, on the same table row.
+        (row,) = [line for line in TABLE.splitlines() if form in line]
+        assert f"after `import corner_env`, `{form}`" in row
+        program = f"import corner_env\nimport pettingzoo\nenv = {form}\n"
+        kind = "AECEnv" if '"aec"' in form else "ParallelEnv"
+        program += f"assert isinstance(env, pettingzoo.{kind}), type(env)\nenv.reset(seed=0)\n"
     else:
-        exec(compile(block, f"README block {index}", "exec"), {})
+        # Nothing but gymnasium imported: the id's module prefix must bring the game in.
+        program = f"import gymnasium\nenv = {form}\nobservation, info = env.reset(seed=0)\n"
+        program += "assert env.observation_space.contains(observation)\n"
+    run_fresh([sys.executable, "-c", program], tmp_path)
 
 
-def test_readme_has_examples():
-    assert len(BLOCKS) >= 3
+def test_the_table_gives_every_registered_form() -> None:
+    assert len(MAKE_FORMS) == 4
+    assert sum(f.startswith("gymnasium") for f in MAKE_FORMS) == 2
+
+
+# Commands the README's prose names (not in a block), with the options that make them small.
+INLINE_COMMANDS = re.findall(r"`(python [^`]*)`", README)
+INLINE_SMALL = {
+    "benchmarks/bench_env.py": ["--seconds", "0.01"],
+    "benchmarks/bench_planner.py": ["--starts", "5"],
+    "policies.partition": ["--size", "20", "--word-size", "6"],
+}
+
+
+@pytest.mark.parametrize("command", INLINE_COMMANDS)
+def test_command_in_the_prose_runs_at_small_size(command: str, tmp_path: Path) -> None:
+    argv = small(command)
+    module = argv[2] if argv[1] == "-m" else argv[1]
+    if module.startswith("benchmarks/"):  # a script of the clone, not an installed module
+        argv[1] = str(Path(__file__).resolve().parents[1] / module)
+    run_fresh([*argv, *INLINE_SMALL.get(module, [])], tmp_path)
