@@ -186,7 +186,7 @@ def word_label(key: str) -> str:
     return f"{key}: {TERMINAL_MEANING[terminal]}"
 
 
-def draw_partition(part: Partition, evader: tuple[float, float], path: Path) -> None:
+def draw_partition(part: Partition, path: Path) -> None:
     """Write the two maps side by side as a PNG."""
     import matplotlib
 
@@ -203,7 +203,7 @@ def draw_partition(part: Partition, evader: tuple[float, float], path: Path) -> 
         "Optimal word / how the game ends;\narrows: the pursuer's initial heading (none: it waits)"
     )
     for ax in (ax_w, ax_s):
-        start_marker(ax, evader, colours.EVADER, "evader start")
+        start_marker(ax, part.evader, colours.EVADER, "evader start")
         ax.set_aspect("equal")
         ax.set_xlabel("pursuer start x")
         ax.set_ylabel("pursuer start y")
@@ -308,7 +308,7 @@ def main(argv: list[str] | None = None) -> None:
         )
     except ValueError as err:
         parser.error(str(err))
-    draw_partition(part, evader, args.out)
+    draw_partition(part, args.out)
     print(f"wrote {args.out}")
 
 

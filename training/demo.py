@@ -84,7 +84,7 @@ def main(argv: list[str] | None = None) -> None:
     play_episode(game, pursuer, evader, (shown.pursuer_start, shown.evader_start))
     _save_png(render_frame(game, zoom_view(game)), args.out / "episode.png")
     part = compute_partition((-1.0, math.sqrt(3.0)), size=160, word_size=50)
-    draw_partition(part, (-1.0, math.sqrt(3.0)), args.out / "partition.png")
+    draw_partition(part, args.out / "partition.png")
     print(f"wrote {args.out}/summary.json, partition.png, episode.png")
     if args.train_steps:
         learned_evader(args.out, args.train_steps, args.seed, args.learned_episodes)
