@@ -14,6 +14,7 @@ import zipfile
 from pathlib import Path
 from typing import NamedTuple
 
+import gymnasium
 import numpy as np
 import pytest
 import torch
@@ -152,9 +153,7 @@ def test_a_rebuilt_entry_carrying_the_payload_loads_without_running_it(models, t
     ("key", "value", "message"),
     [
         ("surprise", None, "needs its entry 'surprise' (a <class 'function'>) unpickled"),
-        ("learning_rate", None, "needs its entry 'learning_rate' (a <class 'function'>)"),
         ("learning_rate", PLAIN("fast"), "its learning_rate 'fast' is no number"),
-        ("clip_range", None, "its clip_range is no constant schedule"),
         ("env", PLAIN("os:system"), "carries an 'env' entry"),
         (
             "policy_kwargs",
@@ -183,6 +182,50 @@ def test_tampered_weights_are_refused(models, tmp_path: Path) -> None:
             load_model(evil)
         assert "weights_only=False" not in str(err.value)
     assert not marker.exists()
+
+
+def test_a_schedule_only_unpickling_could_restore_is_refused_for_training_only(
+    models, tmp_path, capsys
+) -> None:
+    marker = tmp_path / "PWNED"
+    obs = observations()
+    expected, _ = load_model(models["ppo"]).predict(obs, deterministic=True)
+    for key in ("learning_rate", "clip_range"):
+        evil = with_entry(models["ppo"], tmp_path / f"{key}.zip", key, serialized(marker))
+        # Acting never reads a schedule: a placeholder stands in, and the model plays the same.
+        actions, _ = load_model(evil).predict(obs, deterministic=True)
+        np.testing.assert_array_equal(actions, expected)
+        # Training on would: --resume refuses the file, before anything is written.
+        runs = tmp_path / "runs"
+        argv = [*TINY, "--total-timesteps", "512", "--runs-dir", str(runs), "--resume", str(evil)]
+        with pytest.raises(SystemExit) as err:
+            train_evader.main(argv)
+        assert err.value.code == 2 and not runs.exists()
+        message = capsys.readouterr().err
+        assert f"its {key} is no constant schedule" in message and "training on needs it" in message
+    assert not marker.exists()
+
+
+def test_a_model_trained_elsewhere_loads_and_acts_as_sb3_loads_it(tmp_path: Path) -> None:
+    # Someone else's models, made with plain SB3 on the registered Gymnasium env: a ReLU
+    # network with a learning-rate schedule (a function, pickled), and a default SAC.
+    env = gymnasium.make("corner_env/CornerTrackingEvader-v1")
+    made = [
+        PPO(
+            "MlpPolicy", env, n_steps=64, batch_size=32, learning_rate=lambda f: 3e-4 * f,
+            policy_kwargs={"net_arch": [16], "activation_fn": torch.nn.ReLU}, seed=1, device="cpu",
+        ),
+        SAC("MlpPolicy", env, seed=1, device="cpu"),
+    ]  # fmt: skip
+    obs = observations()
+    for k, model in enumerate(made):
+        path = tmp_path / f"model_{k}.zip"
+        model.save(path)
+        loaded = load_model(path)
+        assert type(loaded) is type(model)
+        expected, _ = model.predict(obs, deterministic=True)
+        np.testing.assert_array_equal(loaded.predict(obs, deterministic=True)[0], expected)
+        assert loaded.policy_kwargs == model.policy_kwargs
 
 
 def entry_points(evil: Path, runs: Path, role: str) -> list[tuple[object, list[str]]]:

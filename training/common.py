@@ -28,10 +28,11 @@ from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, fields
 from datetime import datetime, timezone
 from pathlib import Path
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
 import gymnasium
 import numpy as np
+import tyro
 from numpy.typing import ArrayLike
 
 from corner_env import (
@@ -777,15 +778,16 @@ class RunArgs:
     runs_dir: Path = Path("runs")
     """Folder under which each run gets its own folder."""
     experiment: str = ""
-    """Name of the run folder's first part (default: the script's name)."""
+    """Name of the run folder's first part; '' names it after the script (evader, pursuer,
+    selfplay)."""
     checkpoint_every: int = 50_000
     """Save a checkpoint every this many environment steps."""
     eval_every: int = 20_000
     """Evaluate the ratios to t_f* every this many environment steps (0: never)."""
     eval_episodes: int = 30
     """Episodes per evaluation (fixed seeded starts)."""
-    resume: Path | None = None
-    """Checkpoint (.zip) to continue from; its hyperparameters and step count are kept."""
+    resume: Annotated[Path | None, tyro.conf.arg(metavar="PATH")] = None
+    """Checkpoint (.zip) to continue from, with its hyperparameters and step count."""
     progress_bar: bool = True
     """Show a progress bar (tqdm + rich)."""
     torch_threads: int = 1
@@ -824,7 +826,8 @@ class RunArgs:
                     f"total_timesteps ({self.total_timesteps}) must exceed the {done} steps the "
                     f"resumed checkpoint already has"
                 )
-            load_model(self.resume)  # all of it: a file that cannot load fails before any output
+            # All of it: a file that cannot load, or not train on, fails before any output.
+            load_model(self.resume, for_training=True)
         if self.experiment:
             check_experiment(self.experiment)
         check_creatable_dir(self.runs_dir, "runs_dir")

@@ -32,6 +32,7 @@ import warnings
 import zipfile
 from collections import deque
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
 
@@ -40,8 +41,6 @@ import numpy as np
 
 Algorithm = Literal["ppo", "sac"]
 SERIALIZED = ":serialized:"  # SB3's mark of a cloudpickled entry in a zip's data JSON
-# Classes a saved `policy_kwargs` may name, by the `str(cls)` SB3 writes beside the pickle.
-POLICY_KWARG_CLASSES = {"<class 'training.features.CornerFeatures'>": "CornerFeatures"}
 CONSTANT_SCHEDULE = re.compile(r"ConstantSchedule\(val=([-+0-9.eE]+|inf|nan)\)")
 
 
@@ -104,9 +103,10 @@ def algorithm_class(name: Algorithm) -> type:
     return classes[name]
 
 
-def load_model(path: str | Path, env: Any = None) -> Any:
+def load_model(path: str | Path, env: Any = None, *, for_training: bool = False) -> Any:
     """Load a saved PPO or SAC model on the CPU, running no code from the file (`env` attaches
-    an environment for training: `--resume`).
+    an environment for training: `--resume`; `for_training` checks, without one, that the model
+    could train on).
 
     ValueError, in one line, when the file is no model, needs something unpickled to load
     (naming the entry), or holds tensors that torch's weights-only loader refuses or that do not
@@ -116,7 +116,8 @@ def load_model(path: str | Path, env: Any = None) -> Any:
     raw = _read_zip(path)  # read once: what is checked is what loads
     data = _data_json(raw, path)
     cls = algorithm_class(_algorithm(data, path))
-    objects = {key: _safe_entry(key, value, data, cls, path) for key, value in data.items()}
+    saved = Saved(data, cls, str(path), training=for_training or env is not None)
+    objects = {key: _safe_entry(key, value, saved) for key, value in data.items()}
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         try:
@@ -137,6 +138,20 @@ def load_model(path: str | Path, env: Any = None) -> Any:
     return model
 
 
+@dataclass(frozen=True)
+class Saved:
+    """What the rebuilders of pickled entries know about the model being loaded."""
+
+    data: dict[str, Any]
+    """The zip's data JSON."""
+    cls: type
+    """PPO or SAC."""
+    path: str
+    """The file, for messages."""
+    training: bool
+    """Whether the model will train on (`--resume`), or only act."""
+
+
 def _one_line(err: BaseException, limit: int = 300) -> str:
     """An error's message on one line, cut at `limit` characters (state-dict errors list every
     mismatched tensor)."""
@@ -144,77 +159,85 @@ def _one_line(err: BaseException, limit: int = 300) -> str:
     return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
-def _safe_entry(key: str, value: Any, data: dict[str, Any], cls: type, path: str | Path) -> Any:
+def _safe_entry(key: str, value: Any, saved: Saved) -> Any:
     """What `cls.load` gets for the data entry `key` instead of unpickling anything."""
     if key == "env":
         # SB3 never saves the env; a string here would go to gymnasium.make, which imports the
         # module an id names.
-        raise ValueError(f"{str(path)!r} carries an 'env' entry, which SB3 never saves: refused")
+        raise ValueError(f"{saved.path!r} carries an 'env' entry, which SB3 never saves: refused")
     if not (isinstance(value, dict) and SERIALIZED in value):
         return value  # plain JSON: numbers, strings, lists, dicts; no code
     rebuild = REBUILDERS.get(key)
     if rebuild is None:
         raise ValueError(
-            f"{str(path)!r} needs its entry {key!r} (a {value.get(':type:', 'pickled object')}) "
+            f"{saved.path!r} needs its entry {key!r} (a {value.get(':type:', 'pickled object')}) "
             f"unpickled to load, which could run code from the file: refused"
         )
-    return rebuild(value, data, cls, path)
+    return rebuild(value, saved)
 
 
-def _policy_class(value: dict[str, Any], data: dict[str, Any], cls: type, path: str | Path) -> type:
-    policy = cls.policy_aliases["MlpPolicy"]
+def _policy_class(value: dict[str, Any], saved: Saved) -> type:
+    policy = saved.cls.policy_aliases["MlpPolicy"]
     if value.get("__module__") != policy.__module__:
         raise ValueError(
-            f"{str(path)!r}: its policy_class is from {value.get('__module__')!r}, not SB3's "
-            f"{cls.__name__} MlpPolicy ({policy.__module__}): refused"
+            f"{saved.path!r}: its policy_class is from {value.get('__module__')!r}, not SB3's "
+            f"{saved.cls.__name__} MlpPolicy ({policy.__module__}): refused"
         )
     return policy
 
 
-def _policy_kwargs(
-    value: dict[str, Any], data: dict[str, Any], cls: type, path: str | Path
-) -> dict[str, Any]:
-    """The policy's keyword arguments from the readable copy SB3 writes beside the pickle: its
-    JSON values as they are, and classes by name from `POLICY_KWARG_CLASSES`."""
-    from training import features
+def _policy_kwarg_classes() -> dict[str, type]:
+    """The classes a saved `policy_kwargs` may name, by the `str(cls)` SB3 writes beside the
+    pickle: the project's features extractor and torch's usual activations."""
+    from torch import nn
 
+    from training.features import CornerFeatures
+
+    classes = [CornerFeatures, nn.ReLU, nn.Tanh, nn.ELU, nn.LeakyReLU, nn.SiLU, nn.GELU]
+    return {str(c): c for c in classes}
+
+
+def _policy_kwargs(value: dict[str, Any], saved: Saved) -> dict[str, Any]:
+    """The policy's keyword arguments from the readable copy SB3 writes beside the pickle: its
+    JSON values as they are, and classes by name from `_policy_kwarg_classes`."""
+    classes = _policy_kwarg_classes()
     kwargs = {}
     for name, item in value.items():
         if name in (":type:", SERIALIZED):
             continue
         if isinstance(item, str):
             # A string here is the str() of a value that was no JSON, most often a class.
-            if item not in POLICY_KWARG_CLASSES:
+            if item not in classes:
                 raise ValueError(
-                    f"{str(path)!r}: its policy_kwargs[{name!r}] is {item}, which only unpickling "
-                    f"could restore: refused"
+                    f"{saved.path!r}: its policy_kwargs[{name!r}] is {item}, which only "
+                    f"unpickling could restore: refused"
                 )
-            item = getattr(features, POLICY_KWARG_CLASSES[item])
+            item = classes[item]
         kwargs[name] = item
     return kwargs
 
 
 def _space(
-    expected: gymnasium.spaces.Box, name: str, value: dict[str, Any], path: str | Path
+    expected: gymnasium.spaces.Box, name: str, value: dict[str, Any], saved: Saved
 ) -> gymnasium.spaces.Box:
     """`expected`, once the readable fields SB3 saved with the pickled space agree with it."""
     shape = value.get("_shape", value.get("shape"))
     if shape is not None and tuple(shape) != expected.shape:
         raise ValueError(
-            f"{str(path)!r}: its {name} has shape {tuple(shape)}, the game's {expected.shape}"
+            f"{saved.path!r}: its {name} has shape {tuple(shape)}, the game's {expected.shape}"
         )
     for bound in ("low", "high"):
-        saved = value.get(bound)
-        if saved is None:
+        text = value.get(bound)
+        if text is None:
             continue
         try:
-            numbers = np.array(str(saved).strip("[]").split(), dtype=np.float64)
+            numbers = np.array(str(text).strip("[]").split(), dtype=np.float64)
         except ValueError:
-            raise ValueError(f"{str(path)!r}: its {name}.{bound} {saved!r} is no array") from None
+            raise ValueError(f"{saved.path!r}: its {name}.{bound} {text!r} is no array") from None
         want = getattr(expected, bound).astype(np.float64)
         if numbers.shape != want.shape or not np.allclose(numbers, want, rtol=1e-6, atol=1e-6):
             raise ValueError(
-                f"{str(path)!r}: its {name}.{bound} is {' '.join(str(saved).split())}, this "
+                f"{saved.path!r}: its {name}.{bound} is {' '.join(str(text).split())}, this "
                 f"model's game has {want.round(7).tolist()}"
             )
     return expected
@@ -226,9 +249,12 @@ def _game_spaces(data: dict[str, Any]) -> tuple[gymnasium.spaces.Box, gymnasium.
     depend on the game's parameters)."""
     meta = model_metadata(data)
     role = meta.get("role") if meta.get("role") in ("pursuer", "evader") else "pursuer"
-    spaces = _played_spaces(role, meta.get("canonical_frame") is True)
+    observation, action = _played_spaces(role, meta.get("canonical_frame") is True)
     # Copies: a model seeds its action space, which must not seed another model's.
-    return tuple(gymnasium.spaces.Box(s.low, s.high, dtype=s.dtype) for s in spaces)
+    return (
+        gymnasium.spaces.Box(observation.low, observation.high, dtype=observation.dtype),
+        gymnasium.spaces.Box(action.low, action.high, dtype=action.dtype),
+    )
 
 
 @functools.cache
@@ -242,17 +268,13 @@ def _played_spaces(role: str, canonical: bool) -> tuple[gymnasium.spaces.Box, gy
     return env.observation_space, env.action_space
 
 
-def _observation_space(
-    value: dict[str, Any], data: dict[str, Any], cls: type, path: str | Path
-) -> gymnasium.spaces.Box:
-    return _space(_game_spaces(data)[0], "observation_space", value, path)
+def _observation_space(value: dict[str, Any], saved: Saved) -> gymnasium.spaces.Box:
+    return _space(_game_spaces(saved.data)[0], "observation_space", value, saved)
 
 
-def _action_space(
-    value: dict[str, Any], data: dict[str, Any], cls: type, path: str | Path
-) -> gymnasium.spaces.Box:
-    space = _space(_game_spaces(data)[1], "action_space", value, path)
-    seed = data.get("seed")
+def _action_space(value: dict[str, Any], saved: Saved) -> gymnasium.spaces.Box:
+    space = _space(_game_spaces(saved.data)[1], "action_space", value, saved)
+    seed = saved.data.get("seed")
     if isinstance(seed, int) and not isinstance(seed, bool):
         # SAC samples its first actions from this space: seeded as SB3 seeds it, from the model's
         # seed, so that a resumed run is the same every time.
@@ -260,61 +282,65 @@ def _action_space(
     return space
 
 
-def _constant(name: str) -> Callable[..., float]:
-    """A rebuilder of the schedule `name` as the constant its readable copy states."""
+def _schedule(name: str, placeholder: float | None) -> Callable[[dict[str, Any], Saved], Any]:
+    """A rebuilder of the hyperparameter `name`, a schedule over training progress: the constant
+    its readable copy states; else, for a model that only acts (which never reads it),
+    `placeholder`; a model to train on is refused."""
 
-    def rebuild(value: dict[str, Any], data: dict[str, Any], cls: type, path: str | Path) -> float:
+    def rebuild(value: dict[str, Any], saved: Saved) -> float | None:
         match = CONSTANT_SCHEDULE.fullmatch(str(value.get("value_schedule", "")))
-        if match is None or not math.isfinite(float(match.group(1))):
-            raise ValueError(
-                f"{str(path)!r}: its {name} is no constant schedule, which only unpickling could "
-                f"restore: refused"
-            )
-        return float(match.group(1))  # SB3's _setup_model wraps a number in a FloatSchedule
+        if match is not None and math.isfinite(float(match.group(1))):
+            return float(match.group(1))  # SB3's _setup_model makes a number a FloatSchedule
+        if not saved.training:
+            return placeholder
+        raise ValueError(
+            f"{saved.path!r}: its {name} is no constant schedule, which only unpickling could "
+            f"restore, and training on needs it: refused"
+        )
 
     return rebuild
 
 
-def _lr_schedule(value: dict[str, Any], data: dict[str, Any], cls: type, path: str | Path) -> Any:
+def _lr_schedule(value: dict[str, Any], saved: Saved) -> Any:
     from stable_baselines3.common.utils import FloatSchedule
 
-    rate = data.get("learning_rate")
+    # SB3's _setup_model rebuilds lr_schedule from learning_rate (rebuilt first if pickled).
+    rate = saved.data.get("learning_rate")
+    if isinstance(rate, dict):
+        rate = REBUILDERS["learning_rate"](rate, saved)
     if isinstance(rate, bool) or not isinstance(rate, int | float):
-        raise ValueError(f"{str(path)!r}: its learning_rate {rate!r} is no number: refused")
-    # SB3's _setup_model rebuilds lr_schedule from learning_rate all the same.
+        raise ValueError(f"{saved.path!r}: its learning_rate {rate!r} is no number: refused")
     return FloatSchedule(float(rate))
 
 
-def _nothing(value: dict[str, Any], data: dict[str, Any], cls: type, path: str | Path) -> None:
+def _nothing(value: dict[str, Any], saved: Saved) -> None:
     # The last observations: SB3 resets the env before it trains on (and never needs them to act).
     return None
 
 
-def _episode_buffer(
-    value: dict[str, Any], data: dict[str, Any], cls: type, path: str | Path
-) -> deque:
-    window = data.get("_stats_window_size")
+def _episode_buffer(value: dict[str, Any], saved: Saved) -> deque:
+    window = saved.data.get("_stats_window_size")
     return deque(maxlen=window if isinstance(window, int) and window > 0 else 100)
 
 
-def _buffer_class(attribute: str) -> Callable[..., type]:
+def _buffer_class(attribute: str) -> Callable[[dict[str, Any], Saved], type]:
     """A rebuilder of a buffer class entry as SB3's own `buffers.<attribute>`."""
 
-    def rebuild(value: dict[str, Any], data: dict[str, Any], cls: type, path: str | Path) -> type:
+    def rebuild(value: dict[str, Any], saved: Saved) -> type:
         from stable_baselines3.common import buffers
 
         buffer = getattr(buffers, attribute)
         if value.get("__module__") != buffer.__module__:
             raise ValueError(
-                f"{str(path)!r}: its buffer class is from {value.get('__module__')!r}, not SB3's "
-                f"{attribute}: refused"
+                f"{saved.path!r}: its buffer class is from {value.get('__module__')!r}, not "
+                f"SB3's {attribute}: refused"
             )
         return buffer
 
     return rebuild
 
 
-def _train_freq(value: dict[str, Any], data: dict[str, Any], cls: type, path: str | Path) -> Any:
+def _train_freq(value: dict[str, Any], saved: Saved) -> Any:
     from stable_baselines3.common.type_aliases import TrainFreq, TrainFrequencyUnit
 
     # The pickle alone holds the frequency. Every SAC model of this project trains every step
@@ -323,14 +349,15 @@ def _train_freq(value: dict[str, Any], data: dict[str, Any], cls: type, path: st
 
 
 # How each pickled entry that SB3 writes for PPO and SAC is rebuilt without unpickling it.
-REBUILDERS: dict[str, Callable[[dict[str, Any], dict[str, Any], type, str | Path], Any]] = {
+REBUILDERS: dict[str, Callable[[dict[str, Any], Saved], Any]] = {
     "policy_class": _policy_class,
     "policy_kwargs": _policy_kwargs,
     "observation_space": _observation_space,
     "action_space": _action_space,
+    "learning_rate": _schedule("learning_rate", 0.0),
     "lr_schedule": _lr_schedule,
-    "clip_range": _constant("clip_range"),
-    "clip_range_vf": _constant("clip_range_vf"),
+    "clip_range": _schedule("clip_range", 0.0),
+    "clip_range_vf": _schedule("clip_range_vf", None),
     "_last_obs": _nothing,
     "_last_episode_starts": _nothing,
     "_last_original_obs": _nothing,
