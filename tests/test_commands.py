@@ -210,3 +210,33 @@ def test_wheel_holds_the_three_packages_and_the_license(source_copy: Path, tmp_p
         "training",
     }
     assert any(name.endswith(".dist-info/licenses/LICENSE") for name in names)
+
+
+def test_self_play_help_offers_no_option_it_sets_per_round(tmp_path: Path) -> None:
+    done = run(["-m", "training.self_play", "--help"], tmp_path)
+    assert done.returncode == 0, done.stderr
+    assert "--steps-per-round" in done.stdout
+    assert "--total-timesteps" not in done.stdout and "--resume" not in done.stdout
+
+
+def test_a_field_docstring_of_several_lines_is_one_paragraph_of_help(tmp_path: Path) -> None:
+    """On a terminal wide enough for each help text to fit one line, every multi-line docstring
+    of the run options is one line of help: no break where the source wrapped it."""
+    import docstring_parser
+
+    from training.common import RunArgs
+
+    env = {**os.environ, "COLUMNS": "300"}
+    done = subprocess.run(
+        [sys.executable, "-m", "training.train_evader", "--help"],
+        cwd=tmp_path,
+        env=env,
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    wrapped = [p.description for p in docstring_parser.parse_from_object(RunArgs).params]
+    wrapped = [" ".join(text.split()) for text in wrapped if text and "\n" in text]
+    assert len(wrapped) >= 3
+    for text in wrapped:
+        assert any(text in line for line in done.stdout.splitlines()), text

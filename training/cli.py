@@ -42,11 +42,33 @@ def help_description(docstring: str) -> str:
     return textwrap.indent(inspect.cleandoc(docstring), "  ")
 
 
+def _dedent_field_docstrings() -> None:
+    """Make tyro dedent a field's docstring before it joins the docstring's lines.
+
+    tyro (1.0) joins the lines of a field's docstring first and dedents them after, and it keeps
+    a line break before every line that starts with something other than a letter, so the
+    indentation of each continuation line broke the help mid-sentence. Its docstrings come from
+    `tyro._docstrings.parse_docstring_from_object`; this wraps that function once so that what
+    it returns is dedented as `inspect.cleandoc` does (tests/test_commands.py checks the help)."""
+    from tyro import _docstrings
+
+    parse_docstrings = _docstrings.parse_docstring_from_object
+    if getattr(parse_docstrings, "dedents", False):
+        return
+
+    def dedented(obj: object) -> dict[str, str]:
+        return {name: inspect.cleandoc(text) for name, text in parse_docstrings(obj).items()}
+
+    dedented.dedents = True  # type: ignore[attr-defined]
+    _docstrings.parse_docstring_from_object = dedented
+
+
 def parse(cls: Callable[..., T], argv: Sequence[str] | None, description: str | None) -> T:
     """The dataclass `cls` from the command line (`--help` lists every field's docstring), then
     its `validate()`; a ValueError there exits with status 2 and the message."""
     # Headless: players and envs may import pygame; no window is ever needed here.
     os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
+    _dedent_field_docstrings()
     args = tyro.cli(
         cls,
         args=argv,

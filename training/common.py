@@ -772,8 +772,8 @@ class RunArgs:
     """Parallel copies of the game (4 trained faster than 2 on 2 cores: the network acts on
     all copies in one batch; benchmarks/bench_training.py)."""
     vec_env: VecEnvKind = "dummy"
-    """dummy (one process) or subproc (a process per env). PPO steps/s on 2 cores, 4 envs
-    (benchmarks/bench_training.py): dummy 2969 vs subproc 1792 unshaped, 944 vs 1052 with value
+    """dummy (one process) or subproc (a process per env). PPO steps/s on 2 cores, 4 envs, in
+    benchmarks/bench_training.py: dummy 2969 vs subproc 1792 unshaped, 944 vs 1052 with value
     shaping (one plan per step), so dummy unless the env's own work dominates."""
     runs_dir: Path = Path("runs")
     """Folder under which each run gets its own folder."""
@@ -795,8 +795,8 @@ class RunArgs:
     heading_actions: bool = False
     """Actions are headings at top speed (`HeadingActions`); saved with the model."""
     canonical_frame: bool = False
-    """The learner plays every game mirrored so that the pursuer is below the corner
-    (`CanonicalFrame`, the planner's reduction); saved with the model."""
+    """The learner plays every game mirrored so that the pursuer is below the corner: the
+    planner's reduction, done by `CanonicalFrame`; saved with the model."""
     value_shaping: bool = False
     """Add potential-based shaping with the game's value to the rewards (`ValueShaping`)."""
 

@@ -14,7 +14,7 @@ worst over the evader suite plus the latest learned evader).
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, field, replace
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -40,6 +40,15 @@ ROLES: tuple[Role, Role] = ("evader", "pursuer")  # the order of a round
 
 
 @dataclass
+class SelfPlayRunArgs(RunArgs):
+    """Bookkeeping shared by the training scripts, less what self_play sets per round itself (so
+    `--help` offers neither): the steps to train to and the model to go on from."""
+
+    total_timesteps: tyro.conf.Suppress[int] = RunArgs.total_timesteps
+    resume: tyro.conf.Suppress[Path | None] = None
+
+
+@dataclass
 class SelfPlayArgs:
     """Alternate evader and pursuer training, each against the other's latest snapshots."""
 
@@ -55,17 +64,19 @@ class SelfPlayArgs:
     """Scripted evaders always in the pursuer's pool (empty: none)."""
     final_episodes: int = 50
     """Starts of each round's closing evaluation (rounds.json)."""
-    run: Annotated[RunArgs, tyro.conf.OmitArgPrefixes] = field(default_factory=pursuer_run_args)
+    run: Annotated[SelfPlayRunArgs, tyro.conf.OmitArgPrefixes] = field(
+        default_factory=lambda: SelfPlayRunArgs(**asdict(pursuer_run_args()))
+    )
     """The pursuer's run options (`train_pursuer`'s defaults); the evader's rounds take them too,
-    but for --evader-heading-actions and --evader-value-shaping."""
+    but for the evader's own heading actions and value shaping options below."""
     algo: Annotated[AlgoArgs, tyro.conf.OmitArgPrefixes] = field(default_factory=AlgoArgs)
     game: Annotated[GameArgs, tyro.conf.OmitArgPrefixes] = field(default_factory=GameArgs)
     evader_heading_actions: bool = True
-    """The evader picks headings at top speed (`HeadingActions`); the pursuer follows
-    --heading-actions."""
+    """The evader picks headings at top speed (`HeadingActions`); the pursuer does so with the
+    option --heading-actions."""
     evader_value_shaping: bool = True
     """The evader's rewards are shaped with the game's value (`ValueShaping`), as in
-    train_evader; the pursuer follows --value-shaping."""
+    train_evader; the pursuer's are with the option --value-shaping."""
 
     def validate(self) -> None:
         """ValueError naming the first bad argument."""
