@@ -59,3 +59,20 @@ for _role in ("pursuer", "evader"):
         kwargs={"role": _role},
         disable_env_checker=True,
     )
+
+# The batched engine and its vector envs load on first use: they bring numba (a quarter of a second
+# to import), which the pymunk env does without.
+_BATCHED = {
+    "BatchedGame": "corner_env.batched",
+    "PerGamePlayers": "corner_env.vector",
+    "RoleVectorEnv": "corner_env.vector",
+    "TwoRoleVectorEnv": "corner_env.vector",
+}
+
+
+def __getattr__(name: str) -> object:
+    if name in _BATCHED:
+        import importlib
+
+        return getattr(importlib.import_module(_BATCHED[name]), name)
+    raise AttributeError(f"module 'corner_env' has no attribute {name!r}")

@@ -180,3 +180,23 @@ def test_the_modules_examples_run() -> None:
 
     for module in (corner_env.batched, corner_env.vector):
         assert doctest.testmod(module).failed == 0
+
+
+def test_the_package_exports_the_batched_api_on_first_use() -> None:
+    import corner_env
+    import corner_env.batched
+    import corner_env.vector
+
+    assert corner_env.BatchedGame is corner_env.batched.BatchedGame
+    assert corner_env.TwoRoleVectorEnv is corner_env.vector.TwoRoleVectorEnv
+    with pytest.raises(AttributeError, match="no attribute 'Batched'"):
+        _ = corner_env.Batched
+
+
+def test_the_benchmark_prints_its_table(capsys: pytest.CaptureFixture[str]) -> None:
+    from benchmarks import bench_batched
+
+    bench_batched.main(["--seconds", "0.01", "--sizes", "2", "--ppo-steps", "0"])
+    table = capsys.readouterr().out
+    assert "| BatchedGame | 2 |" in table
+    assert "| pymunk env (parallel API) | 1 |" in table

@@ -1,0 +1,181 @@
+"""The batched engine's speed beside the pymunk env's and MPE2's, and PPO's training speed on it.
+
+    python -m benchmarks.bench_batched [--seconds 3] [--sizes 1 64 1024 4096] [--ppo-steps 20000]
+
+Everything is measured in one run, one after the other on the same machine, so the ratios hold
+even where other jobs share the cores (the absolute figures then drop).
+
+Game steps per second (random actions, games restarted as they end, observations included):
+- the pymunk env through its parallel API, and MPE2's simple_tag (continuous actions), one
+  game per step (`benchmarks/bench_env.py`'s measure);
+- the batched engine (`corner_env.batched.BatchedGame`) at each of `--sizes` games per step;
+- the evader's Gymnasium vector env (`RoleVectorEnv`) at the same sizes with the batched
+  open-loop analytic pursuer as the opponent, which plans once per game start.
+
+PPO training steps per second (`--ppo-steps` timed steps after a warm-up), the evader against the
+open-loop analytic pursuer, the network and PPO settings of `training.common.AlgoArgs`:
+- today's default: `make_vec_env` DummyVecEnv x 4 with winnable starts, heading actions and the
+  value shaping (a plan per step), as `train_evader` runs;
+- the same without shaping and winnable starts (the env's own start distribution);
+- the batched SB3 VecEnv (`RoleVecEnv`) with 4 games and the same PPO settings;
+- the batched SB3 VecEnv with 256 games, 32 steps per rollout and minibatches of 2048.
+`--ppo-steps 0` skips this part.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from collections.abc import Callable
+
+import numpy as np
+
+from benchmarks.bench_env import steps_per_second
+from corner_env import GameConfig, parallel_env
+from corner_env.batched import BatchedGame, numba_enabled
+from corner_env.vector import RoleVectorEnv
+from policies.batched_players import BatchedDominantPursuer
+
+ACTION_BANK = 64  # pre-drawn action arrays per size, cycled through
+
+
+def _timed(step: Callable[[int], None], games_per_call: int, seconds: float) -> float:
+    """Call step(k) for k = 0, 1, ... for at least `seconds`; game steps per second."""
+    step(0)  # warm-up: numba's first call loads the compiled kernel
+    calls = 0
+    start = time.perf_counter()
+    while True:
+        step(calls)
+        calls += 1
+        elapsed = time.perf_counter() - start
+        if elapsed >= seconds:
+            return calls * games_per_call / elapsed
+
+
+def engine_rate(n_games: int, seconds: float) -> float:
+    """Game steps per second of BatchedGame alone, both roles random."""
+    games = BatchedGame(n_games, GameConfig(), seed=0)
+    games.reset()
+    rng = np.random.default_rng(0)
+    bank = rng.uniform(-1.0, 1.0, (ACTION_BANK, 2, n_games, 2)).astype(np.float32)
+
+    def step(k: int) -> None:
+        ended = ~games.running
+        if ended.any():
+            games.reset(ended)
+        games.step(*bank[k % ACTION_BANK])
+
+    return _timed(step, n_games, seconds)
+
+
+def vector_rate(n_games: int, seconds: float) -> float:
+    """Game steps per second of the evader's vector env against the batched analytic pursuer."""
+    config = GameConfig()
+    envs = RoleVectorEnv(
+        "evader", BatchedDominantPursuer(config, n_games), n_games=n_games, config=config, seed=0
+    )
+    envs.reset()
+    rng = np.random.default_rng(0)
+    bank = rng.uniform(-1.0, 1.0, (ACTION_BANK, n_games, 2)).astype(np.float32)
+    return _timed(lambda k: envs.step(bank[k % ACTION_BANK]), n_games, seconds)
+
+
+def ppo_rate(case: str, steps: int, seed: int = 0) -> float:
+    """PPO training steps per second for one of the cases in the module docstring."""
+    import torch
+    from stable_baselines3.common.vec_env import VecMonitor
+
+    from corner_env.vector_sb3 import RoleVecEnv
+    from training.common import AlgoArgs, GameArgs, make_vec_env
+
+    torch.set_num_threads(1)
+    algo = AlgoArgs()
+    if case == "dummy_default":
+        env = make_vec_env(
+            "evader", ["analytic"], GameArgs(winnable_starts=True), n_envs=4, seed=seed,
+            heading_actions=True, shaping_gamma=algo.gamma,
+        )  # fmt: skip
+    elif case == "dummy_plain":
+        env = make_vec_env(
+            "evader", ["analytic"], GameArgs(winnable_starts=False), n_envs=4, seed=seed
+        )
+    else:
+        n_games = 4 if case == "batched_4" else 256
+        config = GameConfig()
+        env = VecMonitor(
+            RoleVecEnv(
+                "evader",
+                BatchedDominantPursuer(config, n_games),
+                n_games=n_games,
+                config=config,
+                seed=seed,
+            )
+        )
+        if case == "batched_256":
+            algo = AlgoArgs(n_steps=32, batch_size=2048)
+    model = algo.build(env, seed, None)
+    warm_up = algo.n_steps * env.num_envs
+    model.learn(warm_up)
+    start = time.perf_counter()
+    model.learn(steps, reset_num_timesteps=False)
+    return steps / (time.perf_counter() - start)
+
+
+PPO_CASES = {
+    "dummy_default": "DummyVecEnv x 4, today's default (winnable starts, shaping)",
+    "dummy_plain": "DummyVecEnv x 4, unshaped, env's starts",
+    "batched_4": "batched RoleVecEnv, 4 games, same PPO settings",
+    "batched_256": "batched RoleVecEnv, 256 games, n_steps 32, batch 2048",
+}
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument("--seconds", type=float, default=3.0, help="least time per measure, > 0")
+    parser.add_argument(
+        "--sizes", type=int, nargs="+", default=[1, 64, 1024, 4096], help="games per step, >= 1"
+    )
+    parser.add_argument(
+        "--ppo-steps", type=int, default=20_000, help="timed PPO steps per case, >= 0 (0: skip)"
+    )
+    args = parser.parse_args(argv)
+    if not args.seconds > 0:  # also rejects nan
+        parser.error(f"--seconds must be > 0, got {args.seconds}")
+    if min(args.sizes) < 1:
+        parser.error(f"--sizes must be >= 1, got {args.sizes}")
+    if args.ppo_steps < 0:
+        parser.error(f"--ppo-steps must be >= 0, got {args.ppo_steps}")
+
+    from mpe2 import simple_tag_v4
+
+    print(f"numba: {'on' if numba_enabled() else 'off (plain Python kernel)'}")
+    pymunk = steps_per_second(parallel_env, -1.0, args.seconds)
+    mpe = steps_per_second(
+        lambda: simple_tag_v4.parallel_env(continuous_actions=True), 0.0, args.seconds
+    )
+    print("| env | games per step | game steps/s | x pymunk env |")
+    print("|---|---|---|---|")
+    print(f"| pymunk env (parallel API) | 1 | {pymunk:,.0f} | 1.0 |")
+    print(f"| MPE2 simple_tag | 1 | {mpe:,.0f} | {mpe / pymunk:.2f} |")
+    for n in args.sizes:
+        rate = engine_rate(n, args.seconds)
+        print(f"| BatchedGame | {n} | {rate:,.0f} | {rate / pymunk:.1f} |")
+    for n in args.sizes:
+        rate = vector_rate(n, args.seconds)
+        label = "RoleVectorEnv, evader vs analytic pursuer"
+        print(f"| {label} | {n} | {rate:,.0f} | {rate / pymunk:.1f} |")
+    if args.ppo_steps:
+        print()
+        print("| PPO, evader vs open-loop analytic pursuer | steps/s | x today's default |")
+        print("|---|---|---|")
+        base = None
+        for case, label in PPO_CASES.items():
+            rate = ppo_rate(case, args.ppo_steps)
+            base = base or rate
+            print(f"| {label} | {rate:,.0f} | {rate / base:.1f} |")
+
+
+if __name__ == "__main__":
+    main()
