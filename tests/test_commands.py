@@ -71,6 +71,7 @@ MODULES = [
     "training.train_pursuer",
     "training.self_play",
     "training.evaluate",
+    "training.demo",
 ]
 
 
@@ -113,6 +114,13 @@ def test_play_seed_picks_the_random_start(tmp_path: Path) -> None:
         assert done.returncode == 0, done.stderr
         outputs.append((tmp_path / seed / "corner_tracking.png").read_bytes())
     assert outputs[0] == outputs[1] != outputs[2]
+
+
+def test_demo_rejects_a_negative_seed_before_writing(tmp_path: Path) -> None:
+    done = run(["-m", "training.demo", "--out", str(tmp_path / "demo"), "--seed", "-2"], tmp_path)
+    assert done.returncode == 2
+    assert done.stderr.strip().endswith("error: --seed must be a whole number >= 0, got -2")
+    assert not (tmp_path / "demo").exists()
 
 
 def test_bench_env_rejects_a_run_time_that_is_not_positive(tmp_path: Path) -> None:

@@ -1,6 +1,6 @@
 """The main job: the analytic dominant pursuer against the scripted evaders, with a report folder.
 
-    python -m training.demo [--episodes 40] [--seed 0] [--out reports/demo]
+    python -m training.demo [--episodes 40] [--seed 0] [--out reports/demo] [--train-steps 300000]
 
 Plays seeded random starts of the default game (the env's own, `reset(seed=seed + k)`), each
 against the plan-aware, shadow-seeking and random evaders, and writes `summary.json` (the JSON of
@@ -14,7 +14,8 @@ Then it trains a small PPO evader against the open-loop pursuer (`--train-steps`
 starts the evader can win (`--winnable-starts` of the training scripts), evaluates it against the
 plan-aware evader on fresh starts of that kind, and adds `learned_evader.json` (the evaluation of
 `training.evaluate`), `learning_curve.png` (its ratio to t_f* over training) and
-`learned_trajectories.png` (its episodes over the partition map); the run folder is `runs/`.
+`learned_trajectories.png` (its episodes over the partition map); its training run's folder is
+`runs/` inside the output folder (`reports/demo/runs/demo_evader__<seed>__<UTC time>/`).
 """
 
 from __future__ import annotations
@@ -43,26 +44,40 @@ EVADERS = ("plan_aware", "shadow_seeking", "random")  # the scripted evaders the
 
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(
-        description=__doc__, formatter_class=argparse.RawTextHelpFormatter
+        prog="python -m training.demo",
+        description=__doc__,
+        formatter_class=argparse.RawTextHelpFormatter,
     )
-    parser.add_argument("--episodes", type=int, default=40, help="random starts (>= 1)")
-    parser.add_argument("--seed", type=int, default=0, help="seed of the first start")
-    parser.add_argument("--out", type=Path, default=Path("reports/demo"))
+    parser.add_argument(
+        "--episodes", type=int, default=40, help="random starts, >= 1 (default: 40)"
+    )
+    parser.add_argument(
+        "--seed", type=int, default=0, help="seed of the first start, >= 0 (default: 0)"
+    )
+    parser.add_argument(
+        "--out",
+        type=Path,
+        default=Path("reports/demo"),
+        help="output folder; the training run goes to its runs/ (default: reports/demo)",
+    )
     parser.add_argument(
         "--learned-episodes",
         type=int,
         default=DEMO_EVAL_EPISODES,
-        help=f"starts the learned evader is evaluated on (>= 1; {DEMO_EVAL_EPISODES})",
+        help=f"starts the learned evader is evaluated on, >= 1 (default: {DEMO_EVAL_EPISODES})",
     )
     parser.add_argument(
         "--train-steps",
         type=int,
         default=DEMO_TRAIN_STEPS,
-        help=f"steps of the learned evader's training (>= 0, 0 skips it; {DEMO_TRAIN_STEPS})",
+        help=f"steps of the learned evader's training, >= 0, 0 skips it "
+        f"(default: {DEMO_TRAIN_STEPS})",
     )
     args = parser.parse_args(argv)
     if args.episodes < 1:
         parser.error("--episodes must be a whole number >= 1")
+    if args.seed < 0:
+        parser.error(f"--seed must be a whole number >= 0, got {args.seed}")
     if args.learned_episodes < 1:
         parser.error("--learned-episodes must be a whole number >= 1")
     if args.train_steps < 0:
