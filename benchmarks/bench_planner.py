@@ -65,9 +65,18 @@ def time_env_step(steps: int = 2000) -> float:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--starts", type=int, default=400)
-    parser.add_argument("--seed", type=int, default=0)
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument(
+        "--starts",
+        type=int,
+        default=400,
+        help="random starts timed, of each kind (any start, evader wins), >= 1 (default: 400)",
+    )
+    parser.add_argument(
+        "--seed", type=int, default=0, help="seed of the random starts, >= 0 (default: 0)"
+    )
     args = parser.parse_args()
     t0 = time.perf_counter()
     spiral_family()
