@@ -42,7 +42,9 @@ def _real(name: str, value: object) -> float:
 def _within(name: str, value: object, low: float, high: float, unit: str) -> float:
     value = _real(name, value)
     if not low <= value <= high:
-        raise ValueError(f"{name} must lie in [{low:g}, {high:g}] {unit}, got {value!r}")
+        raise ValueError(
+            f"{name} must be a positive number in [{low:g}, {high:g}] {unit}, got {value!r}"
+        )
     return value
 
 
@@ -83,15 +85,17 @@ class GameConfig:
         corner_angle = _real("corner_angle", self.corner_angle)
         if not MIN_CORNER_ANGLE <= corner_angle <= math.pi - MIN_CORNER_ANGLE:
             raise ValueError(
-                f"corner_angle must lie in [{MIN_CORNER_ANGLE:g}, pi - {MIN_CORNER_ANGLE:g}] "
-                f"radians, got {corner_angle!r}"
+                f"corner_angle must lie in (0, pi), at least {MIN_CORNER_ANGLE:g} from either end: "
+                f"[{MIN_CORNER_ANGLE:g}, pi - {MIN_CORNER_ANGLE:g}] radians, got {corner_angle!r}"
             )
         set_field(self, "corner_angle", corner_angle)
         for name in ("pursuer_speed", "evader_speed"):
             value = _within(name, getattr(self, name), *SPEED_RANGE, "length units per second")
             set_field(self, name, value)
         set_field(self, "dt", _within("dt", self.dt, *DT_RANGE, "seconds"))
-        half = _within("arena_half_width", self.arena_half_width, *ARENA_HALF_WIDTH_RANGE, "units")
+        half = _within(
+            "arena_half_width", self.arena_half_width, *ARENA_HALF_WIDTH_RANGE, "length units"
+        )
         set_field(self, "arena_half_width", half)
         max_cycles = self.max_cycles
         if (

@@ -361,14 +361,26 @@ def test_different_seeds_differ():
         ({"render_mode": "ansi"}, "render_mode"),
         ({"render_mode": 1}, "render_mode"),
         # Accepted once and broken later (issue 9, item 6): each now names its allowed range.
-        ({"dt": 5e-324}, r"dt must lie in \[1e-06, 1000\] seconds"),
-        ({"dt": 1e307}, r"dt must lie in \[1e-06, 1000\] seconds"),
-        ({"arena_half_width": 1e300}, r"arena_half_width must lie in \[0.001, 10000\]"),
-        ({"arena_half_width": 1e-4}, r"arena_half_width must lie in \[0.001, 10000\]"),
-        ({"corner_angle": 1e-9}, r"corner_angle must lie in \[0.001, pi - 0.001\]"),
-        ({"corner_angle": math.pi - 1e-9}, r"corner_angle must lie in \[0.001, pi - 0.001\]"),
-        ({"pursuer_speed": 1e7}, r"pursuer_speed must lie in \[1e-06, 1e\+06\]"),
-        ({"evader_speed": 1e-7}, r"evader_speed must lie in \[1e-06, 1e\+06\]"),
+        ({"dt": 5e-324}, r"dt must be a positive number in \[1e-06, 1000\] seconds"),
+        ({"dt": 1e307}, r"dt must be a positive number in \[1e-06, 1000\] seconds"),
+        (
+            {"arena_half_width": 1e300},
+            r"arena_half_width must be a positive number in \[0.001, 10000\]",
+        ),
+        (
+            {"arena_half_width": 1e-4},
+            r"arena_half_width must be a positive number in \[0.001, 10000\]",
+        ),
+        (
+            {"corner_angle": 1e-9},
+            r"corner_angle must lie in \(0, pi\), at least 0.001 from.*\[0.001, pi - 0.001\]",
+        ),
+        (
+            {"corner_angle": math.pi - 1e-9},
+            r"corner_angle must lie in \(0, pi\), at least 0.001 from.*\[0.001, pi - 0.001\]",
+        ),
+        ({"pursuer_speed": 1e7}, r"pursuer_speed must be a positive number in \[1e-06, 1e\+06\]"),
+        ({"evader_speed": 1e-7}, r"evader_speed must be a positive number in \[1e-06, 1e\+06\]"),
         ({"dt": 10**400}, "dt must be finite"),
         (
             {"max_cycles": 10**10},
