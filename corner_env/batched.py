@@ -249,16 +249,30 @@ def _segment_query(
 def _segment_query_first(
     planes: np.ndarray,
     counts: np.ndarray,
+    boxes: np.ndarray,
     ax: float,
     ay: float,
     bx: float,
     by: float,
     margin: float,
 ) -> tuple:
-    """cpSpaceSegmentQueryFirst, radius 0: the hit of smallest alpha < 1 over all shapes."""
+    """cpSpaceSegmentQueryFirst, radius 0: the hit of smallest alpha < 1 over all shapes.
+
+    A shape whose bounding box lies more than `margin` off the segment's can neither be hit nor
+    hold the start, so it is skipped unasked (pymunk's tree skips it too).
+    """
     found = False
     best, hx, hy, hit_nx, hit_ny = 1.0, bx, by, 0.0, 0.0
+    low_x, high_x = min(ax, bx) - margin, max(ax, bx) + margin
+    low_y, high_y = min(ay, by) - margin, max(ay, by) + margin
     for s in range(counts.shape[0]):
+        if (
+            high_x < boxes[s, 0]
+            or low_x > boxes[s, 2]
+            or high_y < boxes[s, 1]
+            or low_y > boxes[s, 3]
+        ):
+            continue
         hit, alpha, px, py, nx, ny = _segment_query(planes[s], counts[s], ax, ay, bx, by, margin)
         if hit and alpha < best:
             found = True
@@ -347,6 +361,7 @@ def _slide(
         hit, hx, hy, nx, ny = _segment_query_first(
             planes,
             counts,
+            boxes,
             x * PYMUNK_SCALE,
             y * PYMUNK_SCALE,
             (x + dx * shorten) * PYMUNK_SCALE,
