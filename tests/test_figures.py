@@ -210,8 +210,10 @@ def test_trajectory_figure_panels_share_extent_and_colour_bar() -> None:
     report = evaluate("analytic", ["plan_aware"], config, starts, record=True)
     episodes = report["episodes"]["plan_aware"]
     quick = EpisodeResult(**{**vars(episodes[0]), "tf_star": 0.03})
-    shown = plots.representative([quick, *episodes], 3)
-    assert shown[0] is not quick and quick not in shown[:2]
+    stuck = EpisodeResult(**{**vars(episodes[0]), "ratio": 9.95})  # never got out of sight
+    shown = plots.representative([quick, stuck, *episodes], 3)
+    assert shown[0] in episodes and quick not in shown  # the typical episode first
+    assert stuck is shown[1]  # then the others in their order
     fig = plots.trajectory_figure(shown, config, "title")
     panels = [ax for ax in fig.axes if ax.get_title()]
     colour_bars = [ax for ax in fig.axes if ax.get_label() == "<colorbar>"]

@@ -113,7 +113,14 @@ def learned_evader(run_dir: Path, out: Path, small: bool) -> list[Path]:
     model = run_dir / "model.zip"
     steps = int(plots.read_curve(run_dir / "eval.csv")["timesteps"][-1])
     curve = plots.main(
-        ["curve", str(run_dir / "eval.csv"), "--out", str(out / "evader_learning_curve.png")]
+        [
+            "curve",
+            str(run_dir / "eval.csv"),
+            "--labels",
+            "PPO evader",
+            "--out",
+            str(out / "evader_learning_curve.png"),
+        ]
     )
     paths = plots.main(
         [

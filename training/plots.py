@@ -227,9 +227,15 @@ def trajectory_figure(
 def representative(episodes: Sequence[EpisodeResult], n: int) -> list[EpisodeResult]:
     """n of `episodes` for a trajectory figure: those whose t_f* is finite and at least
     SHOWN_FIRST_TF first (there one step of dt is a small part of the game), each group in its
-    order."""
+    order, but for the first panel: the telling episode whose ratio is nearest (in log) to their
+    median ratio, the typical episode."""
     telling = [e for e in episodes if math.isfinite(e.tf_star) and e.tf_star >= SHOWN_FIRST_TF]
     rest = [e for e in episodes if e not in telling]
+    rated = [e for e in telling if e.ratio is not None and e.ratio > 0]
+    if rated:
+        middle = math.log(float(np.median([e.ratio for e in rated])))
+        typical = min(rated, key=lambda e: abs(math.log(e.ratio) - middle))
+        telling = [typical, *(e for e in telling if e is not typical)]
     return [*telling, *rest][:n]
 
 
@@ -241,11 +247,17 @@ class CurveArgs:
     """One or more eval.csv files (from runs/<run>/eval.csv)."""
     out: Path = Path("reports/curve.png")
     """Where to write the PNG."""
+    labels: tuple[str, ...] = ()
+    """The runs' names in the legend, one per file (default: each file's run folder)."""
 
     def validate(self) -> None:
-        """ValueError unless every file exists."""
+        """ValueError unless every file exists and labels, if given, name each."""
         if not self.csv:
             raise ValueError("csv needs at least one eval.csv file")
+        if self.labels and len(self.labels) != len(self.csv):
+            raise ValueError(
+                f"labels must name each of the {len(self.csv)} files, got {len(self.labels)}"
+            )
         for path in self.csv:
             if not path.is_file():
                 raise ValueError(f"csv: no file at {str(path)!r}")
@@ -311,7 +323,7 @@ def main(argv: Sequence[str] | None = None) -> Path:
     args = parse(commands[command], rest, __doc__)
     try:
         if command == "curve":
-            out = plot_curves(args.csv, args.out)
+            out = plot_curves(args.csv, args.out, args.labels or None)
         else:
             out = trajectories(args)
     except ValueError as err:
