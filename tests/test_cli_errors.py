@@ -175,6 +175,23 @@ def test_ctrl_c_during_start_up_writes_nothing(evader_model, tmp_path, capsys, m
     assert not runs.exists()
 
 
+def forkserver_started(pid: int) -> bool:
+    """Whether process `pid` has started multiprocessing's forkserver (SubprocVecEnv's first
+    step: the trainer's imports and argument checks are behind it)."""
+    children = Path(f"/proc/{pid}/task/{pid}/children").read_text().split()
+    for child in children:
+        try:
+            if b"forkserver" in Path(f"/proc/{child}/cmdline").read_bytes():
+                return True
+        except OSError:  # it ended meanwhile
+            continue
+    return False
+
+
+@pytest.mark.skipif(
+    not Path(f"/proc/{os.getpid()}/task/{os.getpid()}/children").exists(),
+    reason="needs Linux's /proc/<pid>/task/<pid>/children",
+)
 def test_ctrl_c_to_the_whole_group_during_start_up(tmp_path: Path) -> None:
     # As in a terminal: SIGINT to the trainer and its subprocess workers while they start.
     command = [
@@ -185,10 +202,9 @@ def test_ctrl_c_to_the_whole_group_during_start_up(tmp_path: Path) -> None:
     proc = subprocess.Popen(
         command, cwd=REPO, env=env, stderr=subprocess.PIPE, text=True, start_new_session=True
     )
-    children = Path(f"/proc/{proc.pid}/task/{proc.pid}/children")
     deadline = time.monotonic() + 60
-    while not children.read_text().split() and time.monotonic() < deadline:
-        time.sleep(0.02)  # until the workers are being started
+    while not forkserver_started(proc.pid) and time.monotonic() < deadline:
+        time.sleep(0.02)
     os.killpg(proc.pid, signal.SIGINT)
     try:
         _, err = proc.communicate(timeout=60)
@@ -196,5 +212,5 @@ def test_ctrl_c_to_the_whole_group_during_start_up(tmp_path: Path) -> None:
         os.killpg(proc.pid, signal.SIGKILL)
         raise
     assert proc.returncode == 2, err
-    assert err.strip().splitlines()[-1].startswith("error: interrupted during start-up"), err
+    assert err.startswith("error: interrupted during start-up") and err.count("\n") == 1, err
     assert not (tmp_path / "runs").exists()
