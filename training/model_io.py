@@ -41,12 +41,12 @@ import numpy as np
 
 Algorithm = Literal["ppo", "sac"]
 SERIALIZED = ":serialized:"  # SB3's mark of a cloudpickled entry in a zip's data JSON
-CONSTANT_SCHEDULE = re.compile(r"ConstantSchedule\(val=([-+0-9.eE]+|inf|nan)\)")
+CONSTANT_SCHEDULE = re.compile(r"ConstantSchedule\(val=([^()]+)\)")  # how SB3 prints one
 
 
 def read_model_data(path: str | Path) -> dict[str, Any]:
-    """The `data` JSON of the SB3 model zip at `path`, unpickled nothing (ValueError if `path` is
-    no such zip)."""
+    """The `data` JSON of the SB3 model zip at `path`, as JSON (nothing in it is unpickled);
+    ValueError if `path` is no such zip."""
     return _data_json(_read_zip(path), path)
 
 
@@ -288,9 +288,9 @@ def _schedule(name: str, placeholder: float | None) -> Callable[[dict[str, Any],
     `placeholder`; a model to train on is refused."""
 
     def rebuild(value: dict[str, Any], saved: Saved) -> float | None:
-        match = CONSTANT_SCHEDULE.fullmatch(str(value.get("value_schedule", "")))
-        if match is not None and math.isfinite(float(match.group(1))):
-            return float(match.group(1))  # SB3's _setup_model makes a number a FloatSchedule
+        constant = _constant(str(value.get("value_schedule", "")))
+        if constant is not None:
+            return constant  # SB3's _setup_model makes a number a FloatSchedule again
         if not saved.training:
             return placeholder
         raise ValueError(
@@ -299,6 +299,16 @@ def _schedule(name: str, placeholder: float | None) -> Callable[[dict[str, Any],
         )
 
     return rebuild
+
+
+def _constant(text: str) -> float | None:
+    """The finite value of a schedule SB3 printed as `ConstantSchedule(val=...)`, else None."""
+    match = CONSTANT_SCHEDULE.fullmatch(text)
+    try:
+        value = float(match.group(1)) if match else math.nan
+    except ValueError:
+        return None
+    return value if math.isfinite(value) else None
 
 
 def _lr_schedule(value: dict[str, Any], saved: Saved) -> Any:
