@@ -1,4 +1,5 @@
-"""`RoleVecEnv`: the batched engine as a stable-baselines3 `VecEnv`, for one role.
+"""`RoleVecEnv`: the batched engine as a stable-baselines3 `VecEnv`, for one role; and
+`VecHeadingActions`, heading actions for it.
 
 A module of its own because it needs stable-baselines3 (the `train` extra);
 `corner_env.vector.RoleVecEnv` imports it on first use.
@@ -10,7 +11,7 @@ from typing import Any
 
 import gymnasium
 import numpy as np
-from stable_baselines3.common.vec_env import VecEnv
+from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
 from stable_baselines3.common.vec_env.base_vec_env import VecEnvIndices, VecEnvStepReturn
 
 from corner_env.config import GameConfig
@@ -108,3 +109,22 @@ class RoleVecEnv(VecEnv):
     ) -> list[bool]:
         """No game is wrapped: there are no single envs inside."""
         return [False for _ in self._get_indices(indices)]
+
+
+class VecHeadingActions(VecEnvWrapper):
+    """Every game's action scaled to unit length (zero stays zero): the learner picks a heading
+    and its agent runs at top speed. `training.common.as_heading` of each row, for a VecEnv."""
+
+    def step_async(self, actions: np.ndarray) -> None:
+        actions = np.asarray(actions, dtype=np.float32)
+        length = np.hypot(actions[:, 0], actions[:, 1])
+        moving = length > 0.0
+        headings = actions.copy()
+        headings[moving] = actions[moving] / length[moving, None]
+        self.venv.step_async(headings)
+
+    def reset(self) -> np.ndarray:
+        return self.venv.reset()
+
+    def step_wait(self) -> VecEnvStepReturn:
+        return self.venv.step_wait()

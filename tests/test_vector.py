@@ -200,3 +200,39 @@ def test_the_benchmark_prints_its_table(capsys: pytest.CaptureFixture[str]) -> N
     table = capsys.readouterr().out
     assert "| BatchedGame | 2 |" in table
     assert "| pymunk env (parallel API) | 1 |" in table
+
+
+def test_training_factory_makes_the_batched_vec_env() -> None:
+    from training.common import AlgoArgs, GameArgs, as_heading, make_vec_env
+
+    game = GameArgs(winnable_starts=False, max_cycles=40)
+
+    def batched(heading_actions: bool) -> Any:
+        return make_vec_env(
+            "evader", ["analytic"], game, n_envs=16, seed=0, vec_env="batched",
+            heading_actions=heading_actions,
+        )  # fmt: skip
+
+    venv = batched(heading_actions=True)
+    model = AlgoArgs(n_steps=16, batch_size=64, n_epochs=1).build(venv, 0, None)
+    model.learn(512)
+    assert model.num_timesteps >= 512
+    # Heading actions: the same games as plain ones given as_heading of each action.
+    headed, plain = batched(heading_actions=True), batched(heading_actions=False)
+    assert np.array_equal(headed.reset(), plain.reset())
+    rng = np.random.default_rng(0)
+    for _ in range(30):
+        actions = rng.uniform(-2.0, 2.0, (16, 2)).astype(np.float32)
+        actions[0] = 0.0
+        ours = headed.step(actions)
+        theirs = plain.step(np.array([as_heading(a) for a in actions]))
+        assert all(np.array_equal(a, b) for a, b in zip(ours[:3], theirs[:3], strict=True))
+    for missing, option in (
+        ({"game": GameArgs(winnable_starts=True)}, "--no-winnable-starts"),
+        ({"shaping_gamma": 0.99}, "--no-value-shaping"),
+        ({"canonical_frame": True}, "--no-canonical-frame"),
+        ({"opponents": ["analytic", "star_seeking"]}, "a pool of opponents"),
+    ):
+        kwargs = {"game": game, "opponents": ["analytic"], **missing}
+        with pytest.raises(ValueError, match=option):
+            make_vec_env("evader", n_envs=2, seed=0, vec_env="batched", **kwargs)

@@ -63,7 +63,7 @@ from training.model_io import (
 Role = Literal["pursuer", "evader"]
 Terminal = Literal["bar", "corner"]
 WINNABLE_TERMINALS: tuple[Terminal, ...] = ("bar", "corner")  # how the evader's wins end
-VecEnvKind = Literal["dummy", "subproc"]
+VecEnvKind = Literal["dummy", "subproc", "batched"]
 
 PURSUER_SPECS: dict[str, Callable[[GameConfig, int], Any]] = {
     "analytic": lambda config, seed: DominantPursuer(config),
@@ -589,11 +589,23 @@ def make_vec_env(
 
     Each copy has its own opponent pool (seeded like the copy). `vec_env` is "dummy" (all in this
     process) or "subproc" (one process each); see benchmarks/bench_training.py for which is faster.
+    "batched" plays the n_envs games in the batched engine instead (`make_batched_vec_env`).
     """
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 
     if n_envs < 1:
         raise ValueError(f"n_envs must be a whole number >= 1, got {n_envs}")
+    if vec_env == "batched":
+        return make_batched_vec_env(
+            role,
+            opponents,
+            game,
+            n_games=n_envs,
+            seed=seed,
+            heading_actions=heading_actions,
+            canonical_frame=canonical_frame,
+            shaping_gamma=shaping_gamma,
+        )
     factories = [
         make_env_factory(
             role,
@@ -611,9 +623,64 @@ def make_vec_env(
     elif vec_env == "dummy":
         venv = DummyVecEnv(factories)
     else:
-        raise ValueError(f"vec_env must be 'dummy' or 'subproc', got {vec_env!r}")
+        raise ValueError(f"vec_env must be 'dummy', 'subproc' or 'batched', got {vec_env!r}")
     venv.seed(seed)
     return venv
+
+
+def batched_player(spec: str, role: Role, config: GameConfig, n_games: int, seed: int) -> Any:
+    """The player named by `spec` in `n_games` games at once (`corner_env.vector`'s opponents):
+    its batched twin where `policies.batched_players` has one, else one `make_player` per game.
+    Game g's random evader is seeded seed + g, as env g's of `make_vec_env`."""
+    from corner_env.vector import PerGamePlayers
+    from policies import batched_players
+
+    check_spec(spec, role)
+    twins = {
+        "analytic": batched_players.BatchedDominantPursuer,
+        "plan_aware": batched_players.BatchedPlanAwareEvader,
+        "corner_rush": batched_players.BatchedCornerRushEvader,
+    }
+    if spec in twins:
+        return twins[spec](config, n_games)
+    if spec == "random":
+        return batched_players.BatchedRandomEvader(config, n_games, seeds=seed + np.arange(n_games))
+    return PerGamePlayers(lambda: make_player(spec, role, config, seed), n_games)
+
+
+def make_batched_vec_env(
+    role: Role,
+    opponents: Sequence[str],
+    game: GameArgs,
+    *,
+    n_games: int,
+    seed: int,
+    heading_actions: bool = False,
+    canonical_frame: bool = False,
+    shaping_gamma: float | None = None,
+) -> Any:
+    """`n_games` games for `role` in the batched engine, as one SB3 VecEnv (`RoleVecEnv` under
+    `VecMonitor`), against one opponent spec. What it cannot do yet raises ValueError naming the
+    option to turn off: opponent pools, winnable starts, the canonical frame, value shaping."""
+    from stable_baselines3.common.vec_env import VecMonitor
+
+    from corner_env.vector_sb3 import RoleVecEnv, VecHeadingActions
+
+    missing = [
+        (len(opponents) != 1, f"a pool of opponents ({list(opponents)}): give one"),
+        (game.start_rule() is not None, "winnable starts: pass --no-winnable-starts"),
+        (canonical_frame, "the canonical frame: pass --no-canonical-frame"),
+        (shaping_gamma is not None, "value shaping: pass --no-value-shaping"),
+    ]
+    for lacking, what in missing:
+        if lacking:
+            raise ValueError(f"vec_env 'batched' does not do {what}")
+    config = game.config()
+    opponent = batched_player(opponents[0], other_role(role), config, n_games, seed)
+    venv: Any = RoleVecEnv(role, opponent, n_games=n_games, config=config, seed=seed)
+    if heading_actions:
+        venv = VecHeadingActions(venv)
+    return VecMonitor(venv)
 
 
 # --------------------------------------------------------------------------------------------
@@ -774,7 +841,10 @@ class RunArgs:
     vec_env: VecEnvKind = "dummy"
     """dummy (one process) or subproc (a process per env). PPO steps/s on 2 cores, 4 envs, in
     benchmarks/bench_training.py: dummy 2969 vs subproc 1792 unshaped, 944 vs 1052 with value
-    shaping (one plan per step), so dummy unless the env's own work dominates."""
+    shaping (one plan per step), so dummy unless the env's own work dominates. batched: the
+    batched engine, n_envs games in one process (`make_batched_vec_env`: one opponent, no
+    winnable starts, canonical frame or value shaping yet; PPO settings for many games, such as
+    --n-steps 32 --batch-size 2048 with 256 games, in benchmarks/bench_batched.py)."""
     runs_dir: Path = Path("runs")
     """Folder under which each run gets its own folder."""
     experiment: str = ""
@@ -810,8 +880,10 @@ class RunArgs:
                 raise ValueError(f"{name} must be a whole number >= 0, got {getattr(self, name)}")
         if self.eval_every and not self.eval_episodes:
             raise ValueError("eval_episodes must be >= 1 when eval_every > 0")
-        if self.vec_env not in ("dummy", "subproc"):
-            raise ValueError(f"vec_env must be 'dummy' or 'subproc', got {self.vec_env!r}")
+        if self.vec_env not in ("dummy", "subproc", "batched"):
+            raise ValueError(
+                f"vec_env must be 'dummy', 'subproc' or 'batched', got {self.vec_env!r}"
+            )
         if self.resume is not None:
             model_algorithm(self.resume)
             data = read_model_data(self.resume)
