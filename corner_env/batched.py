@@ -92,6 +92,9 @@ DBL_MIN = 2.2250738585072014e-308  # Chipmunk's CPFLOAT_MIN, added to lengths be
 # face's normal rather than the direction from the nearest point.
 MAGIC_EPSILON = 1e-5
 PLANE_FIELDS = 4  # v0x, v0y, nx, ny per face, as Chipmunk's cpSplittingPlane
+# Candidate start pairs drawn at once for each game still without one (MAX_START_DRAWS in all,
+# as the env tries before giving up).
+START_CANDIDATES = 16
 # A fraction of the longest cast: a point this much beyond a face's line is certainly beyond it,
 # whatever the rounding of the sums that say so (about 1e-16 of the coordinates). The queries use
 # it only to skip work whose answer is known.
@@ -612,9 +615,16 @@ class BatchedGame:
                     f"evader {tuple(given_evader[k].tolist())} do not see each other (the "
                     "obstacle blocks the line between them)"
                 )
+        generator = self._rng
+        saved = generator.bit_generator.state
         if seed is not None:
             self._rng = np.random.default_rng(seed)
-        starts = self._draw_starts(len(index), given_pursuer, given_evader)
+        try:
+            starts = self._draw_starts(len(index), given_pursuer, given_evader)
+        except ValueError:  # no random start found: the games stay as they were, generator too
+            self._rng = generator
+            generator.bit_generator.state = saved
+            raise
         self._positions[index] = starts
         self._starts[index] = starts
         self._steps[index] = 0
@@ -769,37 +779,45 @@ class BatchedGame:
         if pursuer is not None and evader is not None:
             return starts
         config = self._config
+        half = config.arena_half_width
         missing = np.arange(k)
-        for _ in range(MAX_START_DRAWS):
+        for _ in range(0, MAX_START_DRAWS, START_CANDIDATES):
             if not missing.size:
                 return starts
-            m = missing.size
-            candidates = starts[missing]
-            # draw_positions drops the candidates that fell in the obstacle (or S*): keep the
-            # first m that remain of each, pair them in order, redraw the games short of one.
-            usable = m
-            if pursuer is None:
-                drawn = draw_positions(
-                    self._rng, config.corner_angle, config.pursuer_distance, m, True
-                )
-                usable = min(usable, len(drawn))
-                candidates[: len(drawn[:m]), 0] = drawn[:m]
-            if evader is None:
-                drawn = draw_positions(
-                    self._rng, config.corner_angle, config.evader_distance, m, False
-                )
-                usable = min(usable, len(drawn))
-                candidates[: len(drawn[:m]), 1] = drawn[:m]
-            accepted = np.zeros(m, dtype=bool)
-            accepted[:usable] = self._sees(candidates[:usable, 0], candidates[:usable, 1])
+            # START_CANDIDATES candidate pairs per game still without a start: the given
+            # position where there is one, draws elsewhere. draw_positions drops the candidates
+            # in the obstacle (or S*), so the slots it leaves short are no candidates.
+            candidates = np.repeat(starts[missing], START_CANDIDATES, axis=0)
+            usable = np.ones(len(candidates), dtype=bool)
+            for agent, given, distance, outside_star in (
+                (0, pursuer, config.pursuer_distance, True),
+                (1, evader, config.evader_distance, False),
+            ):
+                if given is None:
+                    drawn = draw_positions(
+                        self._rng, config.corner_angle, distance, len(candidates), outside_star
+                    )
+                    candidates[: len(drawn), agent] = drawn
+                    usable[len(drawn) :] = False
+            accepted = usable.copy()
+            accepted[usable] = self._sees(candidates[usable, 0], candidates[usable, 1])
             # The env also refuses drawn starts within CONTACT_GAP of a wall (`start_problem`);
             # only candidates that close to the arena's edge can break that rule.
-            half = config.arena_half_width
-            for k in np.flatnonzero(accepted & (np.abs(candidates).max(axis=(1, 2)) > half - 1e-6)):
-                for x, y in candidates[k].tolist():
-                    accepted[k] &= start_problem(x, y, config) is None
-            starts[missing[accepted]] = candidates[accepted]
-            missing = missing[~accepted]
+            near_wall = accepted & (np.abs(candidates).max(axis=(1, 2)) > half - 1e-6)
+            for candidate in np.flatnonzero(near_wall):
+                for x, y in candidates[candidate].tolist():
+                    accepted[candidate] &= start_problem(x, y, config) is None
+            # Each game takes the first of its candidates that passed.
+            accepted = accepted.reshape(len(missing), START_CANDIDATES)
+            found = accepted.any(axis=1)
+            first = np.argmax(accepted, axis=1)
+            chosen = candidates.reshape(len(missing), START_CANDIDATES, 2, 2)[
+                np.flatnonzero(found), first[found]
+            ]
+            starts[missing[found]] = chosen
+            missing = missing[~found]
+        if not missing.size:
+            return starts
         raise ValueError(
             f"no random start found in {MAX_START_DRAWS} draws of pursuer_distance = "
             f"{config.pursuer_distance} and evader_distance = {config.evader_distance}: no pair "

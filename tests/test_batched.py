@@ -319,3 +319,19 @@ def test_the_plain_python_kernel_gives_the_same_games() -> None:
     compiled, plain = results
     assert len(compiled) == 40
     assert compiled == plain
+
+
+def test_a_reset_that_finds_no_start_changes_nothing() -> None:
+    """Pursuer starts within 2e-9 of the corner of a wedge this wide, outside S*: none keeps
+    CONTACT_GAP from the obstacle, so reset gives up; the games and the generator stay."""
+    config = GameConfig(corner_angle=3.0, pursuer_distance=(1.5e-9, 2e-9))
+    games = BatchedGame(2, config, seed=0)
+    games.reset(pursuer=[[4.0, 1.0], [3.0, 2.0]], evader=[[-1.0, 4.0], [2.0, 2.0]])
+    games.step(np.full((2, 2), 0.5), np.full((2, 2), -0.3))
+    before = games.observations()
+    state = games._rng.bit_generator.state
+    for seed in (None, 5):
+        with pytest.raises(ValueError, match="no random start found"):
+            games.reset([1], seed=seed)
+        assert np.array_equal(games.observations(), before)
+        assert games._rng.bit_generator.state == state
