@@ -25,8 +25,11 @@ universal too and are tabulated with the spirals.
 from __future__ import annotations
 
 import functools
+import hashlib
 import math
+import os
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -35,10 +38,14 @@ HALF_PI = 0.5 * math.pi
 # tests against a direct high-resolution integration of a single spiral).
 N_LABELS = 513  # spirals, sigma in [0, 1]
 N_THETA = 513  # stored bar angles in [0, pi/2]
+N_LABEL_GRID = 257  # points of rho / cos(theta) in [0, 1] in the label look-up grid
 SUBSTEPS = 4  # RK4 substeps between stored bar angles
 # Nodes of a ridden spiral lie at most (1 - NODE_SLACK) times the pursuer's run apart (see
 # `ride_spiral`); 1e-12 is far above float rounding and far below any effect on a plan's value.
 NODE_SLACK = 1e-12
+# Bump when the tabulation changes, so that a cached family of an older version is not read.
+CACHE_VERSION = 1
+CHECK_ANGLES = 32  # stored angles over which a loaded family's spirals are integrated again
 N_LINE_SAMPLES = 24  # samples along a straight leg when checking that it stays ahead of the bar
 # A straight leg may touch the bar at its ends; in between it may dip behind it by no more than
 # this angle (radians) before it counts as crossing. Absorbs float noise at the tangent points.
@@ -353,17 +360,103 @@ def _bilinear(table: np.ndarray, i: np.ndarray, j: np.ndarray) -> np.ndarray:
 
 @functools.lru_cache(maxsize=1)
 def spiral_family() -> SpiralFamily:
-    """Integrate and tabulate the universal spiral family (about a second, once per process)."""
+    """The universal spiral family, tabulated once per machine and loaded once per process.
+
+    Built in about a second, it is kept in `cache_path()` (a .npz of plain float arrays and
+    their SHA-256, read with allow_pickle=False: reading it runs no code). A loaded file is used
+    only if its digest, its shapes and its stored angles are right and three of its spirals,
+    integrated again, match it to rounding; otherwise (or when the cache cannot be read or
+    written) the family is built here.
+    """
+    path = cache_path()
+    family = _load(path)
+    if family is None:
+        family = build_spiral_family()
+        _save(family, path)
+    return family
+
+
+def cache_path() -> Path:
+    """Where the tabulated family is kept: $CORNER_TRACKING_CACHE, else the user cache dir."""
+    root = os.environ.get("CORNER_TRACKING_CACHE")
+    if root is None:
+        base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+        root = os.path.join(base, "corner-tracking")
+    return Path(root) / f"spirals-v{CACHE_VERSION}-{N_LABELS}x{N_THETA}x{SUBSTEPS}.npz"
+
+
+_FIELDS = ("sigma", "theta", "rho", "theta_end", "theta_origin", "value", "label_grid")
+
+
+def _digest(arrays: dict[str, np.ndarray]) -> str:
+    sha = hashlib.sha256()
+    for f in _FIELDS:
+        sha.update(np.ascontiguousarray(arrays[f], dtype=float).tobytes())
+    return sha.hexdigest()
+
+
+def _save(family: SpiralFamily, path: Path) -> None:
+    arrays = {f: getattr(family, f) for f in _FIELDS}
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        partial = path.with_name(f"{path.name}.{os.getpid()}.tmp.npz")
+        np.savez(partial, digest=np.array(_digest(arrays)), **arrays)
+        os.replace(partial, path)  # atomic: a reader sees the old file or the whole new one
+    except OSError:
+        pass  # no cache: the next process builds the family again
+
+
+def _load(path: Path) -> SpiralFamily | None:
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            arrays = {f: np.array(data[f], dtype=float) for f in _FIELDS}
+            digest = str(data["digest"])
+    except (OSError, KeyError, ValueError):
+        return None
+    if digest != _digest(arrays):
+        return None
+    family = SpiralFamily(**arrays)
+    return family if _matches(family) else None
+
+
+def _matches(family: SpiralFamily) -> bool:
+    """Shapes as built here, the stored angles, and three spirals integrated again (over their
+    first CHECK_ANGLES stored angles) equal to rounding."""
+    shapes = {
+        "sigma": (N_LABELS,),
+        "theta": (N_THETA,),
+        "rho": (N_LABELS, N_THETA),
+        "theta_end": (N_LABELS,),
+        "theta_origin": (N_LABELS,),
+        "value": (N_LABELS, N_THETA),
+        "label_grid": (N_THETA, N_LABEL_GRID),
+    }
+    if any(getattr(family, f).shape != shape for f, shape in shapes.items()):
+        return False
+    if not np.array_equal(family.theta, np.linspace(0.0, HALF_PI, N_THETA)):
+        return False
+    for j in (N_LABELS // 7, N_LABELS // 2, 3 * N_LABELS // 4):
+        stop = float(family.theta[CHECK_ANGLES])
+        again = integrate_spiral(0.0, float(family.sigma[j]), stop, CHECK_ANGLES * SUBSTEPS)
+        stored = family.rho[j, : CHECK_ANGLES + 1]
+        if not np.allclose(again[::SUBSTEPS], stored, rtol=0.0, atol=1e-12):
+            return False
+    return True
+
+
+def build_spiral_family() -> SpiralFamily:
+    """Integrate and tabulate the whole family (about a second)."""
     u = np.linspace(0.0, 1.0, N_LABELS)
     sigma = 1.0 - (1.0 - u) ** 2  # denser near 1, where spirals are short and change fastest
+    n = sigma.size
     theta = np.linspace(0.0, HALF_PI, N_THETA)
     h = (theta[1] - theta[0]) / SUBSTEPS
-    rho = np.full((N_LABELS, N_THETA), np.nan)
+    rho = np.full((n, N_THETA), np.nan)
     rho[:, 0] = sigma
     r = sigma.copy()
     alive = sigma < 1.0
     theta_end = np.where(alive, HALF_PI, 0.0)
-    theta_origin = np.full(N_LABELS, np.inf)
+    theta_origin = np.full(n, np.inf)
     t = 0.0
     for i in range(1, N_THETA):
         for _ in range(SUBSTEPS):
@@ -411,11 +504,10 @@ def _tabulate_labels(
     sigma: np.ndarray, theta: np.ndarray, rho: np.ndarray, theta_end: np.ndarray
 ) -> np.ndarray:
     """sigma on a regular (theta, rho / cos theta) grid, for vectorised bilinear look-ups."""
-    n_x = 257
-    x = np.linspace(0.0, 1.0, n_x)
+    x = np.linspace(0.0, 1.0, N_LABEL_GRID)
     # The spiral that meets the BUP exactly at theta labels the BUP point there.
     order = np.argsort(theta_end)
-    grid = np.empty((theta.size, n_x))
+    grid = np.empty((theta.size, N_LABEL_GRID))
     for i, th in enumerate(theta):
         c = math.cos(th)
         ok = ~np.isnan(rho[:, i])
