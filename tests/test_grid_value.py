@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from grid_value import GridValue, deadline, grid_tracking_time, main
+from grid_value import GridValue, deadline, exact_deadline, grid_tracking_time, main
 from scipy.integrate import solve_ivp
 
 HALF_PI = math.pi / 2
@@ -245,3 +245,25 @@ def test_regression_thin_shadow_next_to_the_star_region(pursuer, evader, evader_
     result = grid_tracking_time(pursuer, evader, evader_speed=evader_speed)
     assert not result.pursuer_wins
     assert result.tracking_time == pytest.approx(corner_escape, abs=result.error + 1e-9)
+
+
+def test_exact_deadline_is_the_closed_form() -> None:
+    """The table-free deadline the planner's tests judge paths by equals PAPER-NOTES' closed form
+    to rounding, at every angle and on both sides of S*."""
+    rng = np.random.default_rng(6)
+    for _ in range(12):
+        alpha = rng.uniform(0.3, 2.9)
+        evader = polar(rng.uniform(0.3, 3.0), rng.uniform(alpha - math.pi, math.pi))
+        ve = rng.uniform(0.3, 1.5)
+        upper = rng.random(3000) < 0.5
+        theta = np.where(
+            upper,
+            rng.uniform(alpha + 1e-5, math.pi, 3000),
+            rng.uniform(alpha - math.pi, -1e-5, 3000),
+        )
+        points = np.column_stack([np.cos(theta), np.sin(theta)]) * rng.uniform(0.05, 5, (3000, 1))
+        got = exact_deadline(points, evader, corner_angle=alpha, evader_speed=ve)
+        want = closed_form_deadline(points, evader, alpha, ve)
+        np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-12)
+        inside = polar(rng.uniform(0.1, 3.0), rng.uniform(0.0, alpha))
+        assert np.isinf(exact_deadline(np.array(inside), evader, corner_angle=alpha))

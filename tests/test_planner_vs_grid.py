@@ -66,12 +66,19 @@ CASES = [
 ]
 
 
-def agree(plan_value: float, grid) -> bool:
+# The grid's paths are real paths checked at their nodes, so its value is a lower bound up to the
+# interpolation of its deadline table between directions (below 1e-4 of |e0| / v_e, see
+# grid_value) and a second-order effect along edges. The planner's paths are real too, so:
+#   grid - BELOW * |e0| / v_e - 1e-9  <=  planner  <=  grid + grid.error.
+BELOW = 1e-4
+
+
+def agree(plan_value: float, grid, evader, evader_speed: float) -> bool:
+    """One-sided: never worse than the grid's path, never better than the grid's upper bound."""
     if math.isinf(plan_value) or math.isinf(grid.tracking_time):
         return math.isinf(plan_value) and math.isinf(grid.tracking_time)
-    # The grid's paths are real paths, so it converges from below; allow its stated error (a
-    # careful estimate, not a bound) three times over.
-    return abs(plan_value - grid.tracking_time) <= 3.0 * grid.error + 1e-9
+    below = BELOW * math.hypot(*evader) / evader_speed + 1e-9
+    return grid.tracking_time - below <= plan_value <= grid.tracking_time + grid.error
 
 
 @pytest.mark.parametrize(("name", "pursuer", "evader", "game"), CASES, ids=[c[0] for c in CASES])
@@ -79,27 +86,130 @@ def test_planner_matches_grid(name, pursuer, evader, game):
     plan = plan_pursuit(pursuer, evader, **game)
     grid = grid_tracking_time(pursuer, evader, resolution=160, **game)
     assert plan.pursuer_wins == grid.pursuer_wins, (name, plan.word, grid)
-    assert agree(plan.tracking_time, grid), (name, plan.word, plan.tracking_time, grid)
+    ve = game.get("evader_speed", 0.6)
+    assert agree(plan.tracking_time, grid, evader, ve), (name, plan.word, plan.tracking_time, grid)
+
+
+REGIONS = ("star", "own", "other", "edge", "corner")
+
+
+def reflect(q, alpha):
+    c, s = math.cos(alpha), math.sin(alpha)
+    return (c * q[0] + s * q[1], s * q[0] - c * q[1])
+
+
+def random_game(rng: np.random.Generator, region: str):
+    """A start at a corner angle in [0.3, 2.9] and a speed ratio in [0.2, 1.6], the pursuer above
+    or below the corner, the evader in `region`: in S*, in the pursuer's component, in the other
+    one, within 0.05 rad of an obstacle edge, or within 0.3 of the corner. Half of the pursuers
+    start on or just ahead of the evader's first bar out of the obstacle, where the words that
+    ride it occur."""
+    alpha = rng.uniform(0.3, 2.9)
+    vp = rng.uniform(0.5, 2.0)
+    ve = vp * rng.uniform(0.2, 1.6)
+    lower = (alpha - math.pi, 0.0)  # the canonical pursuer's component; mirrored below
+    fe = {
+        "star": lambda: rng.uniform(0.0, alpha),
+        "own": lambda: rng.uniform(*lower),
+        "other": lambda: rng.uniform(alpha, math.pi),
+        "edge": lambda: rng.choice(
+            [alpha - math.pi + 0.05 * rng.random(), math.pi - 0.05 * rng.random()]
+        ),
+        "corner": lambda: rng.uniform(alpha - math.pi, math.pi),
+    }[region]()
+    re = rng.uniform(0.05, 0.3) if region == "corner" else rng.uniform(0.5, 4.0)
+    bar = max(fe - math.pi, lower[0])  # the first bar out of the obstacle
+    if rng.random() < 0.5:
+        ahead = 1e-9 if rng.random() < 0.3 else rng.uniform(0.0, 0.1)
+        fp, rp = min(bar + ahead, -1e-3), re * vp / ve * rng.uniform(0.3, 1.2)
+    else:
+        fp, rp = rng.uniform(*lower), rng.uniform(0.5, 6.0)
+    p = (rp * math.cos(fp), rp * math.sin(fp))
+    e = (re * math.cos(fe), re * math.sin(fe))
+    if rng.random() < 0.5:  # the pursuer above the corner
+        p, e = reflect(p, alpha), reflect(e, alpha)
+    return p, e, {"corner_angle": alpha, "pursuer_speed": vp, "evader_speed": ve}
+
+
+def scan(n: int, seed: int, resolution: int):
+    """Planner and grid on `n` visible starts outside S*, spread over REGIONS, a third of them
+    riding the bar; starts the grid cannot decide (its error inf) are left out."""
+    rng = np.random.default_rng(seed)
+    rows = []
+    tries = 0
+    while len(rows) < n:
+        tries += 1
+        p, e, game = random_game(rng, REGIONS[tries % len(REGIONS)])
+        plan = plan_pursuit(p, e, **game)
+        if plan.terminal == "hidden" or plan.word == "S*":
+            continue
+        if len(rows) % 3 == 0 and "C" not in plan.word:
+            continue  # a third of the starts ride the bar, where the values are hardest
+        grid = grid_tracking_time(p, e, resolution=resolution, **game)
+        if math.isinf(grid.error) and not math.isinf(grid.tracking_time):
+            continue  # a start on the win/lose border: the grid itself cannot tell
+        rows.append((p, e, game, plan, grid))
+    return rows
 
 
 def test_planner_matches_grid_on_random_starts():
-    rng = np.random.default_rng(11)
-    checked = 0
-    while checked < 16:
-        alpha = float(rng.choice([math.pi / 2, rng.uniform(0.3, 2.9)]))
-        ve = float(rng.choice([0.6, rng.uniform(0.3, 1.6)]))
-        fp, fe = rng.uniform(alpha - math.pi, math.pi, 2)
-        if 0 <= fp <= alpha:
-            continue
-        p = polar(rng.uniform(0.5, 6), math.degrees(fp))
-        e = polar(rng.uniform(0.5, 5), math.degrees(fe))
-        plan = plan_pursuit(p, e, corner_angle=alpha, evader_speed=ve)
-        # Keep the starts that are not decided at once; few wins, where both sides agree easily.
-        if plan.terminal == "hidden" or (plan.pursuer_wins and rng.uniform() < 0.7):
-            continue
-        grid = grid_tracking_time(p, e, corner_angle=alpha, evader_speed=ve, resolution=120)
-        if math.isinf(grid.error) and not math.isinf(grid.tracking_time):
-            continue  # a start on the win/lose border: the grid itself cannot tell
-        checked += 1
-        assert plan.pursuer_wins == grid.pursuer_wins, (p, e, alpha, ve, plan.word, grid)
-        assert agree(plan.tracking_time, grid), (p, e, alpha, ve, plan.word, grid)
+    """The fast subset of the scan (the full one: `python tests/test_planner_vs_grid.py`)."""
+    rows = scan(15, seed=11, resolution=80)
+    for p, e, game, plan, grid in rows:
+        assert plan.pursuer_wins == grid.pursuer_wins, (p, e, game, plan.word, grid)
+        assert agree(plan.tracking_time, grid, e, game["evader_speed"]), (
+            p,
+            e,
+            game,
+            plan.word,
+            grid,
+        )
+    kinds = {(plan.word, plan.terminal) for *_, plan, _ in rows}
+    assert {plan.terminal for *_, plan, _ in rows} == {"bar", "corner", "star"}, kinds
+    assert any("C" in word for word, _ in kinds), kinds
+
+
+@pytest.mark.slow
+def test_planner_matches_grid_on_the_full_scan():
+    for p, e, game, plan, grid in scan(300, seed=12, resolution=120):
+        assert plan.pursuer_wins == grid.pursuer_wins, (p, e, game, plan.word, grid)
+        assert agree(plan.tracking_time, grid, e, game["evader_speed"]), (
+            p,
+            e,
+            game,
+            plan.word,
+            grid,
+        )
+
+
+def main() -> None:
+    """Print the scan's figures (for the README): python tests/test_planner_vs_grid.py [N]."""
+    import sys
+    from collections import Counter
+
+    n = int(sys.argv[1]) if len(sys.argv) > 1 else 300
+    rows = scan(n, seed=12, resolution=120)
+    kinds = Counter((plan.word, plan.terminal) for *_, plan, _ in rows)
+    winners = sum(plan.pursuer_wins == grid.pursuer_wins for *_, plan, grid in rows)
+    finite = [(plan, grid, e, g) for _, e, g, plan, grid in rows if not plan.pursuer_wins]
+    rel = np.array(
+        [
+            (plan.tracking_time - grid.tracking_time) / grid.tracking_time
+            for plan, grid, *_ in finite
+            if grid.tracking_time > 0
+        ]
+    )
+    err = np.array(
+        [grid.error / grid.tracking_time for plan, grid, *_ in finite if grid.tracking_time > 0]
+    )
+    ok = sum(agree(plan.tracking_time, grid, e, g["evader_speed"]) for plan, grid, e, g in finite)
+    print(f"{len(rows)} starts, corner angles 0.3-2.9, v_e / v_p 0.2-1.6: {dict(kinds)}")
+    print(f"same winner on {winners} / {len(rows)}")
+    print(f"evader wins on {len(finite)}: within the one-sided bounds on {ok}")
+    low, mid, high = rel.min(), np.median(rel), rel.max()
+    print(f"(planner - grid) / grid: min {low:.2e}, median {mid:.2e}, max {high:.2e}")
+    print(f"grid's error estimate / value: median {np.median(err):.2e}, max {err.max():.2e}")
+
+
+if __name__ == "__main__":
+    main()
