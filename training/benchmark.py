@@ -36,9 +36,10 @@ import json
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any
 
 import numpy as np
+import tyro
 
 from corner_env import GameConfig, raw_env
 from policies import plan_pursuit
@@ -346,9 +347,9 @@ def card_json(card: dict[str, Any]) -> dict[str, Any]:
 class BenchmarkArgs:
     """Score one pursuer or one evader on the shipped suites of starts (see the module doc)."""
 
-    pursuer: str | None = None
+    pursuer: Annotated[str | None, tyro.conf.arg(metavar="SPEC")] = None
     """A pursuer to score: analytic, analytic_feedback, star_seeking, or a saved model (.zip)."""
-    evader: str | None = None
+    evader: Annotated[str | None, tyro.conf.arg(metavar="SPEC")] = None
     """An evader to score: plan_aware, shadow_seeking, corner_rush, random, or a saved model."""
     suite: tuple[str, ...] = ("default",)
     """Suites to play: default, angles, speeds."""
@@ -356,12 +357,12 @@ class BenchmarkArgs:
     """With --pursuer: more evaders (saved models) besides the scripted suite."""
     seed: int = 0
     """Seed of the random evader (start k uses seed + k)."""
-    first: int | None = None
+    first: Annotated[int | None, tyro.conf.arg(metavar="N")] = None
     """Play only the first this many starts of each suite: a quick look (the README's scores are
     on whole suites)."""
-    json: Path | None = None
+    json: Annotated[Path | None, tyro.conf.arg(metavar="PATH")] = None
     """Where to write the score cards, with every episode, as JSON."""
-    markdown: Path | None = None
+    markdown: Annotated[Path | None, tyro.conf.arg(metavar="PATH")] = None
     """Where to write the score cards as Markdown."""
 
     def validate(self) -> None:

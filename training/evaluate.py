@@ -436,9 +436,9 @@ class EvaluateArgs:
     """Random starts to play (ignored with --starts)."""
     seed: int = 0
     """Seed of the random starts (and of the random evader)."""
-    starts: Path | None = None
+    starts: Annotated[Path | None, tyro.conf.arg(metavar="PATH")] = None
     """JSON file of starts, a list of {"pursuer": [x, y], "evader": [x, y]}, instead of random."""
-    json: Path | None = None
+    json: Annotated[Path | None, tyro.conf.arg(metavar="PATH")] = None
     """Where to write the full report as JSON."""
     per_episode: bool = False
     """Also print one line per episode (400 lines for 100 starts and the four evaders)."""
