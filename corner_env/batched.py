@@ -66,7 +66,6 @@ from corner_env.corner_tracking import (
     draw_positions,
     start_problem,
 )
-from corner_env.geometry import in_star_region
 
 try:
     import numba
@@ -453,6 +452,64 @@ def _move_all(
         )
 
 
+@_kernel
+def _score_all(
+    positions: np.ndarray,
+    steps: np.ndarray,
+    los: np.ndarray,
+    outcome: np.ndarray,
+    rewards: np.ndarray,
+    terminated: np.ndarray,
+    truncated: np.ndarray,
+    star_sin: float,
+    star_cos: float,
+    terminate_in_star: bool,
+    dt: float,
+    max_cycles: int,
+) -> None:
+    """The env's scoring of the step just made, every game, in place (see raw_env.step)."""
+    for game in range(positions.shape[0]):
+        steps[game] += 1
+        px, py = positions[game, 0, 0], positions[game, 0, 1]
+        # geometry.in_star_region: above the x-axis, clockwise of the ray at corner_angle
+        in_star = py >= 0.0 and star_sin * px - star_cos * py >= 0.0
+        terminated[game] = truncated[game] = False
+        if not los[game]:
+            rewards[game] = 0.0
+            terminated[game] = True
+            outcome[game] = ESCAPED
+        elif terminate_in_star and in_star:
+            # This step's dt plus the rest of the horizon: from S* the evader is seen forever.
+            rewards[game] = (max_cycles - steps[game] + 1) * dt
+            terminated[game] = True
+            outcome[game] = PURSUER_IN_STAR
+        else:
+            rewards[game] = dt
+            if steps[game] >= max_cycles:
+                truncated[game] = True
+                outcome[game] = TIMEOUT
+
+
+@_kernel
+def _observe_all(
+    positions: np.ndarray,
+    starts: np.ndarray,
+    steps: np.ndarray,
+    los: np.ndarray,
+    scale: float,
+    max_cycles: int,
+    observations: np.ndarray,
+) -> None:
+    """Every game's observation into `observations` ((N, 10) float32), the env's layout."""
+    for game in range(positions.shape[0]):
+        for agent in range(2):
+            for axis in range(2):
+                observations[game, 2 * agent + axis] = positions[game, agent, axis] * scale
+                observations[game, 4 + 2 * agent + axis] = starts[game, agent, axis] * scale
+        observations[game, 8] = steps[game] / max_cycles
+        observations[game, 9] = 1.0 if los[game] else 0.0
+
+
 # --------------------------------------------------------------------------------------------
 # The geometry, read from the polygons the env itself builds
 
@@ -646,13 +703,11 @@ class BatchedGame:
             state = "was never reset" if not self._was_reset[game] else "is over"
             raise ValueError(f"game {game} {state}; reset it before stepping")
         dt = self._config.dt
-        moves = np.stack(
-            [
-                _commands(PURSUER, pursuer_actions, self._n) * (self._config.pursuer_speed * dt),
-                _commands(EVADER, evader_actions, self._n) * (self._config.evader_speed * dt),
-            ],
-            axis=1,
-        )
+        moves = np.empty((self._n, 2, 2))
+        moves[:, 0] = _commands(PURSUER, pursuer_actions, self._n)
+        moves[:, 1] = _commands(EVADER, evader_actions, self._n)
+        moves[:, 0] *= self._config.pursuer_speed * dt
+        moves[:, 1] *= self._config.evader_speed * dt
         config, geometry = self._config, self._geometry
         _move_all(
             geometry.planes,
@@ -664,34 +719,39 @@ class BatchedGame:
             moves,
             self._los,
         )
-        self._steps += 1
-        los = self._los
-        in_star = in_star_region(
-            self._positions[:, 0, 0], self._positions[:, 0, 1], config.corner_angle
+        n = self._n
+        rewards = np.empty(n)
+        terminated = np.empty(n, dtype=bool)
+        truncated = np.empty(n, dtype=bool)
+        _score_all(
+            self._positions,
+            self._steps,
+            self._los,
+            self._outcome,
+            rewards,
+            terminated,
+            truncated,
+            math.sin(config.corner_angle),
+            math.cos(config.corner_angle),
+            config.terminate_in_star,
+            config.dt,
+            config.max_cycles,
         )
-        entered = los & in_star if config.terminate_in_star else np.zeros(self._n, dtype=bool)
-        # As the env: this step's dt plus the rest of the horizon on entering S*, 0 on escaping.
-        rewards = np.where(
-            entered,
-            (config.max_cycles - self._steps + 1) * config.dt,
-            np.where(los, config.dt, 0.0),
-        )
-        timeout = los & ~entered & (self._steps >= config.max_cycles)
-        self._outcome[~los] = ESCAPED
-        self._outcome[entered] = PURSUER_IN_STAR
-        self._outcome[timeout] = TIMEOUT
-        return BatchedStep(self.observations(), rewards, ~los | entered, timeout)
+        return BatchedStep(self.observations(), rewards, terminated, truncated)
 
     def observations(self) -> np.ndarray:
         """(N, 10) float32: each game's observation, laid out as the env's (module table there)."""
-        config = self._config
-        scale = 1.0 / config.arena_half_width
-        observations = np.empty((self._n, OBSERVATION_SIZE))
-        observations[:, 0:4] = self._positions.reshape(self._n, 4) * scale
-        observations[:, 4:8] = self._starts.reshape(self._n, 4) * scale
-        observations[:, 8] = self._steps / config.max_cycles
-        observations[:, 9] = self._los
-        return observations.astype(np.float32)
+        observations = np.empty((self._n, OBSERVATION_SIZE), dtype=np.float32)
+        _observe_all(
+            self._positions,
+            self._starts,
+            self._steps,
+            self._los,
+            1.0 / self._config.arena_half_width,
+            self._config.max_cycles,
+            observations,
+        )
+        return observations
 
     def infos(self, games: ArrayLike | None = None) -> list[dict[str, Any]]:
         """The env's info dict of each game in `games` (all if None), as plain Python values."""
@@ -841,26 +901,24 @@ def _commands(agent: str, actions: ArrayLike, n_games: int) -> np.ndarray:
             f"{agent} actions must have shape ({n_games}, 2), one row per game, got shape "
             f"{command.shape}"
         )
-    command = command.astype(np.float64)
-    finite = np.isfinite(command).all(axis=1)
-    if not finite.all():
-        game = int(np.flatnonzero(~finite)[0])
+    command = command.astype(np.float64)  # a copy, scaled in place below
+    if not np.isfinite(command).all():
+        game = int(np.flatnonzero(~np.isfinite(command).all(axis=1))[0])
         raise ValueError(f"action for {agent!r} in game {game} must be finite, got {command[game]}")
-    x, y = command[:, 0], command[:, 1]
-    # scale_command, elementwise: divide by the larger entry first, then by the length.
-    largest = np.maximum(np.abs(x), np.abs(y))
+    # scale_command, row by row: divide by the larger entry first, then by the length.
+    largest = np.abs(command).max(axis=1)
     over = largest > 1.0
-    x = np.where(over, x / np.where(over, largest, 1.0), x)
-    y = np.where(over, y / np.where(over, largest, 1.0), y)
+    if over.any():
+        command[over] /= largest[over, None]
     # Python's math.hypot, not numpy's: they can differ in the last bit, and the env uses the
-    # former. Only commands of length near 1 or more (x, y are within [-1, 1] here) can need it.
-    length = np.zeros_like(x)
-    near = x * x + y * y > 1.0 - HYPOT_MARGIN
-    length[near] = _python_hypot(x[near], y[near])
-    over = length > 1.0
-    x = np.where(over, x / np.where(over, length, 1.0), x)
-    y = np.where(over, y / np.where(over, length, 1.0), y)
-    return np.stack([x, y], axis=1)
+    # former. Only commands of length near 1 or more (entries within [-1, 1] here) can need it.
+    x, y = command[:, 0], command[:, 1]
+    near = np.flatnonzero(x * x + y * y > 1.0 - HYPOT_MARGIN)
+    if near.size:
+        length = _python_hypot(x[near], y[near]).astype(np.float64)
+        over = length > 1.0
+        command[near[over]] /= length[over, None]
+    return command
 
 
 def _read_only(array: np.ndarray) -> np.ndarray:
