@@ -11,8 +11,8 @@ import math
 import numpy as np
 from numpy.typing import ArrayLike
 
-from corner_env import CornerRushEvader, GameConfig, decode_observation
-from corner_env.geometry import polar_angle, reflect_across_bisector
+from corner_env import CONTACT_GAP, CornerRushEvader, GameConfig, decode_observation
+from corner_env.geometry import in_obstacle, polar_angle, reflect_across_bisector
 from corner_env.scripted import velocity_toward
 from policies.paths import PursuitPlan
 from policies.planner import plan_pursuit
@@ -20,6 +20,30 @@ from policies.planner import plan_pursuit
 # Length units past the shadow's boundary ray that the shadow-seeking evader aims, so that it
 # crosses the ray instead of stopping on it.
 SHADOW_OVERSHOOT = 0.2
+
+
+def out_of_obstacle(point: ArrayLike, corner_angle: float) -> np.ndarray:
+    """`point`, or where it lies in the closed obstacle, the nearest point CONTACT_GAP outside it.
+
+    The env keeps every agent at least CONTACT_GAP from the obstacle, but an observation stores
+    positions in float32 (about 6e-7 length units at the arena's edge for the default width), so a
+    position decoded from it can fall just inside an edge that is not an axis. The planner refuses
+    positions in the obstacle; the true position is within the observation's resolution of the
+    edge, so the player plans from the edge's free side.
+    """
+    point = np.asarray(point, dtype=float)
+    if not in_obstacle(point[0], point[1], corner_angle):
+        return point
+    best = None
+    # Edges E1 and E2: each one's polar angle and that of the normal to its free side.
+    edges = ((math.pi, math.pi / 2), (math.pi + corner_angle, corner_angle - math.pi / 2))
+    for edge, normal in edges:
+        u = np.array([math.cos(edge), math.sin(edge)])
+        foot = max(0.0, float(point @ u)) * u
+        distance = float(np.hypot(*(point - foot)))
+        if best is None or distance < best[0]:
+            best = (distance, foot + CONTACT_GAP * np.array([math.cos(normal), math.sin(normal)]))
+    return best[1]
 
 
 def _unit(v: ArrayLike) -> np.ndarray:
@@ -69,8 +93,11 @@ class DominantPursuer(_Player):
         self._planned_from = None
 
     def plan_for(self, pursuer: ArrayLike, evader: ArrayLike) -> PursuitPlan:
-        """The plan from these world positions with this player's game parameters."""
+        """The plan from these world positions with this player's game parameters (positions
+        decoded just inside the obstacle are moved out of it first: `out_of_obstacle`)."""
         c = self.config
+        pursuer = out_of_obstacle(pursuer, c.corner_angle)
+        evader = out_of_obstacle(evader, c.corner_angle)
         return plan_pursuit(
             (float(pursuer[0]), float(pursuer[1])),
             (float(evader[0]), float(evader[1])),

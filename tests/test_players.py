@@ -10,7 +10,8 @@ import pytest
 
 os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
 
-from corner_env import GameConfig, decode_observation, parallel_env
+from corner_env import CONTACT_GAP, GameConfig, decode_observation, parallel_env
+from corner_env.geometry import distance_to_obstacle, in_obstacle
 from policies import (
     DominantPursuer,
     PlanAwareEvader,
@@ -19,6 +20,7 @@ from policies import (
     StraightEvader,
     plan_pursuit,
 )
+from policies.players import out_of_obstacle
 
 Point = tuple[float, float]
 CONFIG = GameConfig()
@@ -138,3 +140,50 @@ def test_feedback_guarantee_never_shrinks():
         # Non-decreasing up to the discretisation of one step's motion.
         assert np.all(np.diff(g) >= -2 * CONFIG.dt * CONFIG.evader_speed)
         assert g[-1] >= initial - CONFIG.dt
+
+
+@pytest.mark.parametrize("corner_angle", [0.5, 0.8604947252174222, 2.0, 2.9])
+def test_out_of_obstacle_moves_decoded_points_just_outside_the_nearest_edge(corner_angle):
+    # Points a float32 observation's resolution inside each edge, at distances up to the arena's.
+    rng = np.random.default_rng(1)
+    for edge, normal in (
+        (math.pi, math.pi / 2),
+        (math.pi + corner_angle, corner_angle - math.pi / 2),
+    ):
+        for r in rng.uniform(0.1, 9.0, size=20):
+            depth = rng.uniform(0.0, 1e-6)
+            inside = r * np.array([math.cos(edge), math.sin(edge)]) - depth * np.array(
+                [math.cos(normal), math.sin(normal)]
+            )
+            assert in_obstacle(*inside, corner_angle)
+            moved = out_of_obstacle(inside, corner_angle)
+            assert not in_obstacle(*moved, corner_angle)
+            assert distance_to_obstacle(*moved, corner_angle) == pytest.approx(
+                CONTACT_GAP, rel=1e-3
+            )
+            assert np.hypot(*(moved - inside)) <= depth + 2 * CONTACT_GAP
+    free = np.array([1.0, 0.5])
+    assert np.array_equal(out_of_obstacle(free, corner_angle), free)
+
+
+def test_feedback_pursuer_plays_an_evader_sliding_along_an_oblique_edge():
+    # Regression: the evader pressed against E2 (CONTACT_GAP off it) decodes from the float32
+    # observation just inside the obstacle, and the feedback pursuer's planner refused it.
+    env = parallel_env(corner_angle=0.8604947252174222, max_cycles=120)
+    pursuer = DominantPursuer(env.config, feedback=True)
+    observations, _ = env.reset(
+        seed=0,
+        options={
+            "pursuer": (-3.106955044783545, -4.007153941002804),
+            "evader": (-0.9838021388110024, -2.300906934502869),
+        },
+    )
+    edge = math.pi + env.config.corner_angle
+    into_edge = [math.cos(edge - math.pi / 2), math.sin(edge - math.pi / 2)]  # against E2
+    pressed = False
+    while env.agents:
+        actions = {"pursuer": pursuer(observations["pursuer"]), "evader": into_edge}
+        observations, _, _, _, _ = env.step(actions)
+        seen = decode_observation(observations["pursuer"], env.config)
+        pressed |= bool(in_obstacle(*seen.evader, env.config.corner_angle))
+    assert pressed  # the decoded evader did fall inside: the case the fix is for
