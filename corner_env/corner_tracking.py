@@ -978,7 +978,8 @@ def zoom_view(game: raw_env) -> RenderView:
     """A view framing the corner, the evader's start and both agents' trails so far.
 
     ZOOM_MARGIN of free space is kept around them, at least ZOOM_MIN_WIDTH is shown, and the top
-    LEGEND_HEIGHT pixels stay clear of them for the legend. Taken at the end of an episode it
+    LEGEND_HEIGHT pixels stay clear of them for the legend; where that would show the arena
+    smaller than `render()` does, the view is the whole arena. Taken at the end of an episode it
     frames the whole episode (`corner_env.play` replays the episode in it). The env must have a
     render_mode, as for `render_frame`: only then does it keep the trails.
     """
@@ -997,6 +998,9 @@ def zoom_view(game: raw_env) -> RenderView:
     size = np.maximum(high - low, ZOOM_MIN_WIDTH)
     below_legend = WINDOW_SIZE - LEGEND_HEIGHT
     scale = min(WINDOW_SIZE / size[0], below_legend / size[1])
+    arena = _arena_view(frame.config)
+    if scale <= arena.pixels_per_unit:  # the agents span the arena: zooming would shrink it
+        return arena
     return RenderView(
         left=float(centre[0] - 0.5 * WINDOW_SIZE / scale),
         top=float(centre[1] + (LEGEND_HEIGHT + 0.5 * below_legend) / scale),

@@ -152,6 +152,12 @@ def test_zoomed_render_frames_the_agents_with_a_round_scale_bar() -> None:
     assert any(abs(length - m * 10.0**k) < 0.03 * length for m in (1, 2, 5) for k in (-1, 0, 1))
 
 
+def test_zoom_never_shows_the_arena_smaller_than_render() -> None:
+    game = parallel_env(render_mode="rgb_array")
+    game.reset(options={"pursuer": (9.0, -9.0), "evader": (-9.0, 9.0)})
+    assert zoom_view(game) == module._arena_view(game.config)
+
+
 def test_render_frame_rejects_bad_input() -> None:
     game = parallel_env(render_mode="rgb_array")
     with pytest.raises(ValueError, match="reset"):
