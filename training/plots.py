@@ -8,7 +8,8 @@
 wrote to `eval.csv` against training steps, with the optimum, 1, marked. `trajectories` plays a few
 episodes and draws each over the winner map of its evader start (the paper's Fig. 11: green where
 the pursuer wins, red shaded by t_f* where the evader does), with both paths and where sight broke;
-starts with t_f* of at least a second (where one step of dt is at most 5 %) are shown first.
+starts with t_f* of at least a second (where one step of dt is at most 5 %) are shown, the typical
+one first. Each command lists its options: `curve --help`, `trajectories --help`.
 """
 
 from __future__ import annotations
