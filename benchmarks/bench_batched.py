@@ -2,8 +2,9 @@
 
     python -m benchmarks.bench_batched [--seconds 3] [--sizes 1 64 1024 4096] [--ppo-steps 20000]
 
-Everything is measured in one run, one after the other on the same machine, so the ratios hold
-even where other jobs share the cores (the absolute figures then drop).
+Everything is measured in one run, one after the other on the same machine, each on one thread,
+per wall-clock second and per second of the process's CPU time: where other jobs share the cores
+the first drops and the second much less, and the ratios (taken per CPU second) hold.
 
 Game steps per second (random actions, games restarted as they end, observations included):
 - the pymunk env through its parallel API, and MPE2's simple_tag (continuous actions), one
@@ -27,6 +28,7 @@ from __future__ import annotations
 import argparse
 import time
 from collections.abc import Callable
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -39,20 +41,38 @@ from policies.batched_players import BatchedDominantPursuer
 ACTION_BANK = 64  # pre-drawn action arrays per size, cycled through
 
 
-def _timed(step: Callable[[int], None], games_per_call: int, seconds: float) -> float:
-    """Call step(k) for k = 0, 1, ... for at least `seconds`; game steps per second."""
+class Rates(NamedTuple):
+    """Steps per wall-clock second, and per second of this process's CPU time (what one core
+    does however busy the machine is; every measure here runs on one thread)."""
+
+    wall: float
+    cpu: float
+
+
+def _timed(step: Callable[[int], None], games_per_call: int, seconds: float) -> Rates:
+    """Call step(k) for k = 0, 1, ... for at least `seconds`; game steps per second and per CPU
+    second."""
     step(0)  # warm-up: numba's first call loads the compiled kernel
     calls = 0
-    start = time.perf_counter()
+    start, cpu_start = time.perf_counter(), time.process_time()
     while True:
         step(calls)
         calls += 1
         elapsed = time.perf_counter() - start
         if elapsed >= seconds:
-            return calls * games_per_call / elapsed
+            cpu = time.process_time() - cpu_start
+            return Rates(calls * games_per_call / elapsed, calls * games_per_call / cpu)
 
 
-def engine_rate(n_games: int, seconds: float) -> float:
+def _timed_call(measure: Callable[[], float]) -> Rates:
+    """`measure()`'s rate per second, and per CPU second (scaled by wall time over CPU time)."""
+    start, cpu_start = time.perf_counter(), time.process_time()
+    rate = measure()
+    wall, cpu = time.perf_counter() - start, time.process_time() - cpu_start
+    return Rates(rate, rate * wall / cpu)
+
+
+def engine_rate(n_games: int, seconds: float) -> Rates:
     """Game steps per second of BatchedGame alone, both roles random."""
     games = BatchedGame(n_games, GameConfig(), seed=0)
     games.reset()
@@ -68,7 +88,7 @@ def engine_rate(n_games: int, seconds: float) -> float:
     return _timed(step, n_games, seconds)
 
 
-def vector_rate(n_games: int, seconds: float) -> float:
+def vector_rate(n_games: int, seconds: float) -> Rates:
     """Game steps per second of the evader's vector env against the batched analytic pursuer."""
     config = GameConfig()
     envs = RoleVectorEnv(
@@ -80,7 +100,7 @@ def vector_rate(n_games: int, seconds: float) -> float:
     return _timed(lambda k: envs.step(bank[k % ACTION_BANK]), n_games, seconds)
 
 
-def ppo_rate(case: str, steps: int, seed: int = 0) -> float:
+def ppo_rate(case: str, steps: int, seed: int = 0) -> Rates:
     """PPO training steps per second for one of the cases in the module docstring."""
     import torch
     from stable_baselines3.common.vec_env import VecMonitor
@@ -116,6 +136,10 @@ def ppo_rate(case: str, steps: int, seed: int = 0) -> float:
     model = algo.build(env, seed, None)
     warm_up = algo.n_steps * env.num_envs
     model.learn(warm_up)
+    return _timed_call(lambda: _learn_rate(model, steps))
+
+
+def _learn_rate(model: Any, steps: int) -> float:
     start = time.perf_counter()
     model.learn(steps, reset_num_timesteps=False)
     return steps / (time.perf_counter() - start)
@@ -151,30 +175,33 @@ def main(argv: list[str] | None = None) -> None:
     from mpe2 import simple_tag_v4
 
     print(f"numba: {'on' if numba_enabled() else 'off (plain Python kernel)'}")
-    pymunk = steps_per_second(parallel_env, -1.0, args.seconds)
-    mpe = steps_per_second(
-        lambda: simple_tag_v4.parallel_env(continuous_actions=True), 0.0, args.seconds
+    pymunk = _timed_call(lambda: steps_per_second(parallel_env, -1.0, args.seconds))
+    mpe = _timed_call(
+        lambda: steps_per_second(
+            lambda: simple_tag_v4.parallel_env(continuous_actions=True), 0.0, args.seconds
+        )
     )
-    print("| env | games per step | game steps/s | x pymunk env |")
-    print("|---|---|---|---|")
-    print(f"| pymunk env (parallel API) | 1 | {pymunk:,.0f} | 1.0 |")
-    print(f"| MPE2 simple_tag | 1 | {mpe:,.0f} | {mpe / pymunk:.2f} |")
-    for n in args.sizes:
-        rate = engine_rate(n, args.seconds)
-        print(f"| BatchedGame | {n} | {rate:,.0f} | {rate / pymunk:.1f} |")
-    for n in args.sizes:
-        rate = vector_rate(n, args.seconds)
-        label = "RoleVectorEnv, evader vs analytic pursuer"
-        print(f"| {label} | {n} | {rate:,.0f} | {rate / pymunk:.1f} |")
+    rows = [("pymunk env (parallel API)", 1, pymunk), ("MPE2 simple_tag", 1, mpe)]
+    rows += [("BatchedGame", n, engine_rate(n, args.seconds)) for n in args.sizes]
+    label = "RoleVectorEnv, evader vs analytic pursuer"
+    rows += [(label, n, vector_rate(n, args.seconds)) for n in args.sizes]
+    print("| env | games per step | game steps/s | per CPU second | x pymunk env (CPU) |")
+    print("|---|---|---|---|---|")
+    for name, n, rates in rows:
+        ratio = rates.cpu / pymunk.cpu
+        print(f"| {name} | {n} | {rates.wall:,.0f} | {rates.cpu:,.0f} | {ratio:.2f} |")
     if args.ppo_steps:
         print()
-        print("| PPO, evader vs open-loop analytic pursuer | steps/s | x today's default |")
-        print("|---|---|---|")
+        print(
+            "| PPO, evader vs open-loop analytic pursuer | steps/s | per CPU second | x default |"
+        )
+        print("|---|---|---|---|")
         base = None
         for case, label in PPO_CASES.items():
-            rate = ppo_rate(case, args.ppo_steps)
-            base = base or rate
-            print(f"| {label} | {rate:,.0f} | {rate / base:.1f} |")
+            rates = ppo_rate(case, args.ppo_steps)
+            base = base or rates
+            ratio = rates.cpu / base.cpu
+            print(f"| {label} | {rates.wall:,.0f} | {rates.cpu:,.0f} | {ratio:.1f} |")
 
 
 if __name__ == "__main__":
