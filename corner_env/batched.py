@@ -139,21 +139,26 @@ RULE_HALF_WIDTH, RULE_REACH, RULE_CONTACT_GAP, RULE_MARGIN = range(4)
 
 
 @_kernel
-def _point_query(planes: np.ndarray, count: int, px: float, py: float) -> tuple:
+def _point_query(planes: np.ndarray, shape: int, count: int, px: float, py: float) -> tuple:
     """PolyPointQuery with radius 0: (distance, nearest point x, y, gradient x, y).
 
     The distance is negative inside. As Chipmunk's: the nearest point is NaN when p lies on the
     surface (Chipmunk divides by the zero distance), and the gradient is the nearest face's
     normal within MAGIC_EPSILON of the surface, else the unit vector from the nearest point to p.
     """
-    v0x, v0y = planes[count - 1, 0], planes[count - 1, 1]
+    v0x, v0y = planes[shape, count - 1, 0], planes[shape, count - 1, 1]
     min_dist = math.inf
     min_dist_sq = math.inf
     closest_x = closest_y = 0.0
     normal_x = normal_y = 0.0
     outside = False
     for i in range(count):
-        v1x, v1y, nx, ny = planes[i, 0], planes[i, 1], planes[i, 2], planes[i, 3]
+        v1x, v1y, nx, ny = (
+            planes[shape, i, 0],
+            planes[shape, i, 1],
+            planes[shape, i, 2],
+            planes[shape, i, 3],
+        )
         outside = outside or (nx * (px - v1x) + ny * (py - v1y) > 0.0)
         # cpClosetPointOnSegment(p, v0, v1), with cpfclamp01
         delta_x, delta_y = v0x - v1x, v0y - v1y
@@ -187,18 +192,27 @@ def _point_query(planes: np.ndarray, count: int, px: float, py: float) -> tuple:
 
 
 @_kernel
-def _beyond(planes: np.ndarray, count: int, px: float, py: float) -> float:
+def _beyond(planes: np.ndarray, shape: int, count: int, px: float, py: float) -> float:
     """How far p lies beyond the farthest of the polygon's face lines (negative inside)."""
     farthest = -math.inf
     for i in range(count):
-        nx, ny = planes[i, 2], planes[i, 3]
-        farthest = max(farthest, px * nx + py * ny - (planes[i, 0] * nx + planes[i, 1] * ny))
+        nx, ny = planes[shape, i, 2], planes[shape, i, 3]
+        farthest = max(
+            farthest, px * nx + py * ny - (planes[shape, i, 0] * nx + planes[shape, i, 1] * ny)
+        )
     return farthest
 
 
 @_kernel
 def _segment_query(
-    planes: np.ndarray, count: int, ax: float, ay: float, bx: float, by: float, margin: float
+    planes: np.ndarray,
+    shape: int,
+    count: int,
+    ax: float,
+    ay: float,
+    bx: float,
+    by: float,
+    margin: float,
 ) -> tuple:
     """cpShapeSegmentQuery of one polygon, radius 0: (hit, alpha, point x, y, normal x, y).
 
@@ -209,14 +223,14 @@ def _segment_query(
     """
     start_beyond = -math.inf
     for i in range(count):
-        nx, ny = planes[i, 2], planes[i, 3]
-        v0n = planes[i, 0] * nx + planes[i, 1] * ny
+        nx, ny = planes[shape, i, 2], planes[shape, i, 3]
+        v0n = planes[shape, i, 0] * nx + planes[shape, i, 1] * ny
         a_beyond = ax * nx + ay * ny - v0n
         if a_beyond > margin and bx * nx + by * ny - v0n > margin:
             return False, 1.0, bx, by, 0.0, 0.0
         start_beyond = max(start_beyond, a_beyond)
     if start_beyond <= margin:
-        distance, qx, qy, _, _ = _point_query(planes, count, ax, ay)
+        distance, qx, qy, _, _ = _point_query(planes, shape, count, ax, ay)
         if distance <= 0.0:  # the cast starts on or in the shape
             sx, sy = ax - qx, ay - qy
             inverse = 1.0 / (math.sqrt(sx * sx + sy * sy) + DBL_MIN)
@@ -224,7 +238,12 @@ def _segment_query(
     hit = False
     alpha, hx, hy, hit_nx, hit_ny = 1.0, bx, by, 0.0, 0.0
     for i in range(count):
-        v0x, v0y, nx, ny = planes[i, 0], planes[i, 1], planes[i, 2], planes[i, 3]
+        v0x, v0y, nx, ny = (
+            planes[shape, i, 0],
+            planes[shape, i, 1],
+            planes[shape, i, 2],
+            planes[shape, i, 3],
+        )
         an = ax * nx + ay * ny
         d = an - (v0x * nx + v0y * ny) - 0.0
         if d < 0.0:
@@ -239,7 +258,7 @@ def _segment_query(
         point_y = ay * (1.0 - t) + by * t
         along = nx * point_y - ny * point_x
         j = (i - 1 + count) % count
-        along_min = nx * planes[j, 1] - ny * planes[j, 0]
+        along_min = nx * planes[shape, j, 1] - ny * planes[shape, j, 0]
         along_max = nx * v0y - ny * v0x
         if along_min <= along and along <= along_max:  # the last face that passes wins
             hit = True
@@ -275,7 +294,7 @@ def _segment_query_first(
             or low_y > boxes[s, 3]
         ):
             continue
-        hit, alpha, px, py, nx, ny = _segment_query(planes[s], counts[s], ax, ay, bx, by, margin)
+        hit, alpha, px, py, nx, ny = _segment_query(planes, s, counts[s], ax, ay, bx, by, margin)
         if hit and alpha < best:
             found = True
             best, hx, hy, hit_nx, hit_ny = alpha, px, py, nx, ny
@@ -308,9 +327,9 @@ def _point_query_nearest(
             and boxes[s, 1] <= top
         ):
             continue
-        if _beyond(planes[s], counts[s], px, py) > within + margin:
+        if _beyond(planes, s, counts[s], px, py) > within + margin:
             continue
-        distance, _, _, gx, gy = _point_query(planes[s], counts[s], px, py)
+        distance, _, _, gx, gy = _point_query(planes, s, counts[s], px, py)
         if distance < best:
             found = True
             best, gradient_x, gradient_y = distance, gx, gy
@@ -396,7 +415,8 @@ def _sees(
     scale = PYMUNK_SCALE
     hit = _segment_query(
         blocker,
-        blocker.shape[0],
+        0,
+        blocker.shape[1],
         px * scale,
         py * scale,
         ex * scale,
@@ -532,7 +552,7 @@ class _Geometry(NamedTuple):
     planes: np.ndarray  # (shapes, most faces, 4), padded
     counts: np.ndarray  # (shapes,) faces of each
     boxes: np.ndarray  # (shapes, 4) bounding boxes: left, bottom, right, top
-    blocker: np.ndarray  # (faces, 4) the sight blocker's planes
+    blocker: np.ndarray  # (1, faces, 4) the sight blocker's planes, one shape
     rules: np.ndarray  # the game's scalars, indexed by the RULE_ constants
 
 
@@ -552,7 +572,7 @@ def _geometry(config: GameConfig) -> _Geometry:
         planes[s, : len(table)] = table
     counts = np.array([len(table) for table in tables], dtype=np.int64)
     boxes = np.array([(s.bb.left, s.bb.bottom, s.bb.right, s.bb.top) for s in shapes])
-    blocker = _planes([(v.x, v.y) for v in _sight_blocker(config).get_vertices()])
+    blocker = _planes([(v.x, v.y) for v in _sight_blocker(config).get_vertices()])[None]
     reach = CAST_REACH * (config.arena_half_width + WALL_THICKNESS)
     rules = np.empty(4)
     rules[RULE_HALF_WIDTH] = config.arena_half_width
