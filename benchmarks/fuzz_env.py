@@ -1,6 +1,6 @@
 """Fuzz the corner tracking env over every configuration `GameConfig` accepts; count failures.
 
-    python benchmarks/fuzz_env.py --seconds 600 [--steps N] [--seed 0] [--report-every 60]
+    python benchmarks/fuzz_env.py --seconds 600 [--total-timesteps N] [--seed 0]
 
 Each episode draws a configuration from the whole accepted space (every parameter somewhere in
 its allowed range, log-uniform where the range spans decades, often at its ends), a start (a
@@ -367,19 +367,21 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=60.0, help="how long to fuzz")
     parser.add_argument("--seed", type=int, default=0, help="seed of everything drawn")
-    parser.add_argument("--steps", type=int, default=10**12, help="stop after this many steps")
+    parser.add_argument(
+        "--total-timesteps", type=int, default=10**12, help="stop after this many env steps"
+    )
     parser.add_argument("--show", type=int, default=5, help="failures printed in full")
     parser.add_argument("--report-every", type=float, default=60.0, help="seconds between tallies")
     args = parser.parse_args(argv)
     if not args.seconds > 0:
         parser.error(f"--seconds must be positive, got {args.seconds}")
-    if args.steps < 1:
-        parser.error(f"--steps must be positive, got {args.steps}")
+    if args.total_timesteps < 1:
+        parser.error(f"--total-timesteps must be positive, got {args.total_timesteps}")
     rng = np.random.default_rng(args.seed)
     tally = Tally()
     begin = time.perf_counter()
     next_report = begin + args.report_every
-    while time.perf_counter() - begin < args.seconds and tally.steps < args.steps:
+    while time.perf_counter() - begin < args.seconds and tally.steps < args.total_timesteps:
         run_episode(rng, tally, int(rng.integers(2**31)))
         if time.perf_counter() > next_report:
             next_report += args.report_every
