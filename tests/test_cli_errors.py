@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import io
 import json
+import multiprocessing
 import os
 import signal
 import subprocess
@@ -19,6 +20,7 @@ import pytest
 import torch
 
 from training import evaluate, loop, self_play, train_evader, train_pursuer
+from training.common import GameArgs, make_vec_env
 
 REPO = Path(__file__).resolve().parents[1]
 TINY = [
@@ -113,19 +115,14 @@ def test_train_evader_refuses_a_runs_dir_it_may_not_write_in(tmp_path, capsys) -
 
 
 @pytest.mark.parametrize(
-    ("module", "option"),
-    [(train_evader, "--pursuer"), (self_play, "--scripted-pursuer")],
+    ("module", "budget"),
+    [
+        (train_evader, ["--total-timesteps", "256", "--pursuer"]),
+        (self_play, ["--steps-per-round", "256", "--scripted-pursuer"]),
+    ],
 )
-def test_an_evaders_model_is_refused_as_a_pursuer(evader_model, tmp_path, capsys, module, option):
-    argv = [
-        *TINY,
-        "--total-timesteps",
-        "256",
-        "--runs-dir",
-        str(tmp_path),
-        option,
-        str(evader_model),
-    ]
+def test_an_evaders_model_is_refused_as_a_pursuer(evader_model, tmp_path, capsys, module, budget):
+    argv = [*TINY, "--runs-dir", str(tmp_path), *budget, str(evader_model)]
     err = one_line_error(capsys, module.main, argv)
     assert f"{str(evader_model)!r} was trained as the evader, not as the pursuer" in err
     assert files_under(tmp_path) == []
@@ -175,9 +172,18 @@ def test_ctrl_c_during_start_up_writes_nothing(evader_model, tmp_path, capsys, m
     assert not runs.exists()
 
 
+def test_subprocess_workers_ignore_ctrl_c_from_birth() -> None:
+    # Before a worker's first line of its own, or a Ctrl-C to the terminal's process group
+    # during its imports prints its traceback: the forkserver that training starts hands its
+    # workers Ctrl-C ignored.
+    make_vec_env("evader", ["analytic"], GameArgs(), n_envs=1, seed=0, vec_env="subproc").close()
+    with multiprocessing.get_context("forkserver").Pool(1) as pool:
+        assert pool.apply(signal.getsignal, (signal.SIGINT,)) is signal.SIG_IGN
+
+
 def forkserver_started(pid: int) -> bool:
     """Whether process `pid` has started multiprocessing's forkserver (SubprocVecEnv's first
-    step: the trainer's imports and argument checks are behind it)."""
+    step: the trainer's imports and argument checks are behind it, the workers' ahead)."""
     children = Path(f"/proc/{pid}/task/{pid}/children").read_text().split()
     for child in children:
         try:
@@ -205,6 +211,9 @@ def test_ctrl_c_to_the_whole_group_during_start_up(tmp_path: Path) -> None:
     deadline = time.monotonic() + 60
     while not forkserver_started(proc.pid) and time.monotonic() < deadline:
         time.sleep(0.02)
+    # Past the milliseconds in which the trainer ignores Ctrl-C to start the forkserver, into
+    # the seconds in which it and the workers import what they need.
+    time.sleep(0.2)
     os.killpg(proc.pid, signal.SIGINT)
     try:
         _, err = proc.communicate(timeout=60)

@@ -573,6 +573,26 @@ def make_env_factory(
     return factory
 
 
+def _start_forkserver_deaf_to_ctrl_c() -> None:
+    """Start multiprocessing's forkserver, unless it runs already, with Ctrl-C ignored, so that
+    it and every worker it forks ignore it from birth: the trainer alone handles a Ctrl-C. (A
+    worker's own `signal()` call comes after its imports, and a Ctrl-C to the terminal's process
+    group during them printed a traceback per worker.) An ignored signal stays ignored through
+    fork and exec, and the forkserver hands its workers the handlers it started with. The cost:
+    a Ctrl-C in the few milliseconds of the fork and exec is lost (blocking it instead would not
+    do: numpy's BLAS thread would take it)."""
+    import threading
+    from multiprocessing import forkserver
+
+    if threading.current_thread() is not threading.main_thread():
+        return  # signal() works in the main thread only; the workers' own call stays
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        forkserver.ensure_running()
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
 def make_vec_env(
     role: Role,
     opponents: Sequence[str],
@@ -619,6 +639,7 @@ def make_vec_env(
         for rank in range(n_envs)
     ]
     if vec_env == "subproc":
+        _start_forkserver_deaf_to_ctrl_c()
         venv = SubprocVecEnv(factories, start_method="forkserver")
     elif vec_env == "dummy":
         venv = DummyVecEnv(factories)
