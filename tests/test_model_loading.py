@@ -231,11 +231,12 @@ def test_a_model_trained_elsewhere_loads_and_acts_as_sb3_loads_it(tmp_path: Path
 def entry_points(evil: Path, runs: Path, role: str) -> list[tuple[object, list[str]]]:
     """Every command line that takes a model path, given the file `evil` of `role`."""
     train = [*TINY, "--total-timesteps", "512", "--runs-dir", str(runs)]
+    rounds = [*TINY, "--rounds", "1", "--steps-per-round", "256", "--runs-dir", str(runs)]
     pursuer_side = [
         (evaluate, ["--pursuer", str(evil), "--evader", "plan_aware", "--episodes", "1"]),
         (train_evader, [*train, "--pursuer", str(evil)]),
         (train_pursuer, [*train, "--resume", str(evil)]),
-        (self_play, [*train, "--rounds", "1", "--scripted-pursuer", str(evil)]),
+        (self_play, [*rounds, "--scripted-pursuer", str(evil)]),
         (plots, ["trajectories", "--pursuer", str(evil), "--episodes", "1"]),
         (benchmark, ["--pursuer", str(evil), "--first", "1"]),
     ]
@@ -243,7 +244,7 @@ def entry_points(evil: Path, runs: Path, role: str) -> list[tuple[object, list[s
         (evaluate, ["--pursuer", "analytic", "--evader", str(evil), "--episodes", "1"]),
         (train_pursuer, [*train, "--evader", str(evil)]),
         (train_evader, [*train, "--resume", str(evil)]),
-        (self_play, [*train, "--rounds", "1", "--scripted-evader", str(evil)]),
+        (self_play, [*rounds, "--scripted-evader", str(evil)]),
         (plots, ["trajectories", "--evader", str(evil), "--episodes", "1"]),
         (benchmark, ["--evader", str(evil), "--first", "1"]),
         (benchmark, ["--pursuer", "analytic", "--opponents", str(evil), "--first", "1"]),
