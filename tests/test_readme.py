@@ -41,17 +41,31 @@ NOT_RUN = {
     "make ": "make test is this suite; tests/test_training.py runs the demo at a small size",
     "pip install": "changes the environment; `make` installs from a fresh clone",
 }
-# Options that set how long a command runs, and the small value a test uses instead.
+# Options that set how long a command runs. Step counts are scaled (see `small`); the others
+# take a small value.
 STEP_OPTIONS = ("--total-timesteps", "--eval-every", "--steps-per-round")
-EPISODE_OPTIONS = ("--episodes", "--eval-episodes")
-SMALL_EPISODES = 2
-# Options added at small sizes where the command leaves a long default (self_play evaluates
-# each round's models, and each training periodically, on 50 and 30 starts).
+SMALL_EPISODES = "2"
+SMALL_VALUES = {
+    "--seconds": "0.01",
+    "--episodes": SMALL_EPISODES,
+    "--eval-episodes": SMALL_EPISODES,
+    "--final-episodes": SMALL_EPISODES,
+    "--first": SMALL_EPISODES,
+}
+# Options a command is given where it leaves a long default, by the script or module it runs:
+# self_play evaluates each round's models and each training on 50 and 30 starts, the training
+# scripts run 200k steps, the benchmarks time for seconds or over hundreds of starts.
+TRAINING = {"--total-timesteps": "2048", "--eval-episodes": SMALL_EPISODES}
 SMALL_EXTRAS = {
-    "training.self_play": [
-        *("--final-episodes", str(SMALL_EPISODES)),
-        *("--eval-episodes", str(SMALL_EPISODES)),
-    ]
+    "training.train_evader": TRAINING,
+    "training.train_pursuer": TRAINING,
+    "training.self_play": {"--final-episodes": SMALL_EPISODES, "--eval-episodes": SMALL_EPISODES},
+    "training.benchmark": {"--first": SMALL_EPISODES},
+    "benchmarks/bench_env.py": {"--seconds": "0.01"},
+    "benchmarks/bench_planner.py": {"--starts": "5"},
+    "benchmarks/fuzz_env.py": {"--seconds": "0.01"},
+    "benchmarks.bench_batched": {"--seconds": "0.01", "--sizes": "1", "--ppo-steps": "0"},
+    "policies.partition": {"--size": "20", "--word-size": "6"},
 }
 
 
@@ -72,17 +86,21 @@ def run_fresh(argv: list[str], cwd: Path, timeout: float = 600) -> subprocess.Co
 def small(command: str) -> list[str]:
     """`command` (one README line) as argv at small sizes: every step count divided by 1000 and
     rounded up to whole PPO rollouts of 2048 steps (so that a resumed run still has more steps to
-    go than its checkpoint), every episode count cut to SMALL_EPISODES."""
+    go than its checkpoint), the options of SMALL_VALUES set to theirs, and those of SMALL_EXTRAS
+    that the command leaves out added."""
     argv = shlex.split(command)
     assert argv[0] == "python", f"README command {command!r} does not start with python"
     argv[0] = sys.executable
     for k, word in enumerate(argv[:-1]):
         if word in STEP_OPTIONS:
             argv[k + 1] = str(2048 * math.ceil(int(argv[k + 1]) / 1000 / 2048))
-        elif word in EPISODE_OPTIONS:
-            argv[k + 1] = str(SMALL_EPISODES)
+        elif word in SMALL_VALUES:
+            argv[k + 1] = SMALL_VALUES[word]
     module = argv[2] if argv[1] == "-m" else argv[1]
-    return [*argv, *SMALL_EXTRAS.get(module, [])]
+    for option, value in SMALL_EXTRAS.get(module, {}).items():
+        if option not in argv:
+            argv += [option, value]
+    return argv
 
 
 def shell_commands(body: str) -> list[str]:
@@ -153,6 +171,11 @@ def test_small_sizes_cut_counts_and_keep_resumes_ahead_of_their_checkpoint() -> 
         *("--steps-per-round", "2048"),
         *("--final-episodes", "2", "--eval-episodes", "2"),
     ]
+    # A long run time is cut; a training command without a step count gets a small one.
+    assert small("python benchmarks/fuzz_env.py --seconds 3600")[2:] == ["--seconds", "0.01"]
+    assert small("python -m training.train_pursuer --n-envs 8")[3:] == [
+        *("--n-envs", "8", "--total-timesteps", "2048", "--eval-episodes", "2"),
+    ]
 
 
 # The registry forms of the README's table (its rows start with "|"), exactly as it writes them.
@@ -181,13 +204,8 @@ def test_the_table_gives_every_registered_form() -> None:
     assert sum(f.startswith("gymnasium") for f in MAKE_FORMS) == 2
 
 
-# Commands the README's prose names (not in a block), with the options that make them small.
+# Commands the README's prose names (not in a block), run at small sizes as `small` makes them.
 INLINE_COMMANDS = re.findall(r"`(python [^`]*)`", README)
-INLINE_SMALL = {
-    "benchmarks/bench_env.py": ["--seconds", "0.01"],
-    "benchmarks/bench_planner.py": ["--starts", "5"],
-    "policies.partition": ["--size", "20", "--word-size", "6"],
-}
 
 
 @pytest.mark.parametrize("command", INLINE_COMMANDS)
@@ -196,4 +214,4 @@ def test_command_in_the_prose_runs_at_small_size(command: str, tmp_path: Path) -
     module = argv[2] if argv[1] == "-m" else argv[1]
     if module.startswith("benchmarks/"):  # a script of the clone, not an installed module
         argv[1] = str(Path(__file__).resolve().parents[1] / module)
-    run_fresh([*argv, *INLINE_SMALL.get(module, [])], tmp_path)
+    run_fresh(argv, tmp_path)
