@@ -204,6 +204,8 @@ def train(
         )
     except KeyboardInterrupt:
         fail(STARTUP_INTERRUPTED)
+    except ValueError as error:  # a combination of options the vec env cannot play
+        fail(str(error))
     try:
         try:
             model = _start_model(env, algo, run)
