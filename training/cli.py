@@ -52,8 +52,9 @@ def _dedent_field_docstrings() -> None:
     it returns is dedented as `inspect.cleandoc` does (tests/test_commands.py checks the help)."""
     from tyro import _docstrings
 
-    parse_docstrings = _docstrings.parse_docstring_from_object
-    if getattr(parse_docstrings, "dedents", False):
+    # A tyro that reads docstrings some other way is left as it is.
+    parse_docstrings = getattr(_docstrings, "parse_docstring_from_object", None)
+    if parse_docstrings is None or getattr(parse_docstrings, "dedents", False):
         return
 
     def dedented(obj: object) -> dict[str, str]:
