@@ -234,7 +234,7 @@ def test_a_field_docstring_of_several_lines_is_one_paragraph_of_help(tmp_path: P
 
     from training.common import RunArgs
 
-    env = {**os.environ, "COLUMNS": "300"}
+    env = {**os.environ, "COLUMNS": "1000"}
     done = subprocess.run(
         [sys.executable, "-m", "training.train_evader", "--help"],
         cwd=tmp_path,

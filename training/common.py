@@ -864,8 +864,8 @@ class RunArgs:
     benchmarks/bench_training.py: dummy 2969 vs subproc 1792 unshaped, 944 vs 1052 with value
     shaping (one plan per step), so dummy unless the env's own work dominates. batched: the
     batched engine, n_envs games in one process (`make_batched_vec_env`: one opponent, no
-    winnable starts, canonical frame or value shaping yet; PPO settings for many games, such as
-    --n-steps 32 --batch-size 2048 with 256 games, in benchmarks/bench_batched.py)."""
+    winnable starts, canonical frame or value shaping yet; PPO settings for many games, such
+    as --n-steps 32 --batch-size 2048 with 256 games, in benchmarks/bench_batched.py)."""
     runs_dir: Path = Path("runs")
     """Folder under which each run gets its own folder."""
     experiment: str = ""
