@@ -227,24 +227,42 @@ def test_self_play_help_offers_no_option_it_sets_per_round(tmp_path: Path) -> No
     assert "--total-timesteps" not in done.stdout and "--resume" not in done.stdout
 
 
-def test_a_field_docstring_of_several_lines_is_one_paragraph_of_help(tmp_path: Path) -> None:
+# The scripts' option classes whose help this checks, by the script whose --help shows them.
+# (`corner_env.GameConfig`'s own fields are left out: two of its docstrings still break.)
+OPTION_CLASSES = {
+    "training.train_evader": ("RunArgs", "AlgoArgs", "GameArgs", "TrainEvaderArgs"),
+    "training.train_pursuer": ("TrainPursuerArgs",),
+    "training.self_play": ("SelfPlayArgs",),
+}
+
+
+@pytest.mark.parametrize("module", OPTION_CLASSES)
+def test_a_field_docstring_of_several_lines_is_one_paragraph_of_help(
+    module: str, tmp_path: Path
+) -> None:
     """On a terminal wide enough for each help text to fit one line, every multi-line docstring
-    of the run options is one line of help: no break where the source wrapped it."""
+    of the options is one line of help: no break where the source wrapped it."""
+    import importlib
+
     import docstring_parser
 
-    from training.common import RunArgs
+    import training.common
 
     env = {**os.environ, "COLUMNS": "1000"}
     done = subprocess.run(
-        [sys.executable, "-m", "training.train_evader", "--help"],
+        [sys.executable, "-m", module, "--help"],
         cwd=tmp_path,
         env=env,
         capture_output=True,
         text=True,
         check=True,
     )
-    wrapped = [p.description for p in docstring_parser.parse_from_object(RunArgs).params]
-    wrapped = [" ".join(text.split()) for text in wrapped if text and "\n" in text]
-    assert len(wrapped) >= 3
+    script = importlib.import_module(module)
+    wrapped = []
+    for name in OPTION_CLASSES[module]:
+        cls = getattr(script, name, None) or getattr(training.common, name)
+        texts = [p.description for p in docstring_parser.parse_from_object(cls).params]
+        wrapped += [" ".join(text.split()) for text in texts if text and "\n" in text]
+    assert wrapped
     for text in wrapped:
         assert any(text in line for line in done.stdout.splitlines()), text
