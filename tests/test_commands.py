@@ -60,7 +60,7 @@ def test_bench_training_runs_one_small_case(tmp_path: Path) -> None:
 def test_bench_planner_runs_with_few_starts(tmp_path: Path) -> None:
     done = run([str(ROOT / "benchmarks/bench_planner.py"), "--starts", "5"], tmp_path)
     assert done.returncode == 0, done.stderr
-    assert "plan_pursuit, mean, any start" in done.stdout
+    assert re.search(r"^plan_pursuit, mean\b.* ms", done.stdout, re.M), done.stdout
 
 
 # Every tool a user starts with `python -m`, by the module it is started as.
