@@ -266,3 +266,44 @@ def test_a_field_docstring_of_several_lines_is_one_paragraph_of_help(
     assert wrapped
     for text in wrapped:
         assert any(text in line for line in done.stdout.splitlines()), text
+
+
+# The tools built on argparse, as started (a script of the clone, or a module).
+ARGPARSE_TOOLS = [
+    ["-m", "corner_env.play"],
+    ["-m", "policies.partition"],
+    ["-m", "training.demo"],
+    [str(ROOT / "benchmarks/bench_env.py")],
+    [str(ROOT / "benchmarks/bench_planner.py")],
+    [str(ROOT / "benchmarks/fuzz_env.py")],
+    ["-m", "benchmarks.bench_training"],
+    ["-m", "benchmarks.bench_batched"],
+]
+
+
+def options_without_help(text: str) -> list[str]:
+    """The options of an argparse `--help` that have no help text: an entry ("  --name ...")
+    with nothing after its column on its line and no indented line under it."""
+    lines = text.split("options:\n", 1)[1].splitlines()
+    bare = []
+    for k, line in enumerate(lines):
+        if not re.match(r"  -", line):
+            continue
+        after = re.split(r"\s{2,}", line.strip(), maxsplit=1)
+        below = lines[k + 1] if k + 1 < len(lines) else ""
+        if len(after) == 1 and not re.match(r" {3,}\S", below):
+            bare.append(line.strip())
+    return bare
+
+
+def test_options_without_help_are_found() -> None:
+    text = "options:\n  -h, --help  show this\n  --seed SEED\n"
+    text += "  --out OUT\n                out folder\n"
+    assert options_without_help(text) == ["--seed SEED"]
+
+
+@pytest.mark.parametrize("tool", ARGPARSE_TOOLS, ids=lambda argv: argv[-1].split("/")[-1])
+def test_every_option_has_help(tool: list[str], tmp_path: Path) -> None:
+    done = run([*tool, "--help"], tmp_path)
+    assert done.returncode == 0, done.stderr
+    assert options_without_help(done.stdout) == []
