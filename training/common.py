@@ -12,6 +12,7 @@ Players are named by a *spec*, one string:
 | `corner_rush`       | evader  | `corner_env.CornerRushEvader`                                 |
 | `random`            | evader  | `RandomEvader` (seeded)                                       |
 | a path to a `.zip`  | either  | a saved stable-baselines3 model, acting deterministically     |
+| a `.rllib.json`     | either  | an exported RLlib module (`training.rllib_players`), the same |
 
 A learned model saved by these scripts carries a `corner_tracking` attribute (SB3 saves and restores
 a model's public attributes): its role, its algorithm and whether its actions are headings.
@@ -64,6 +65,7 @@ Role = Literal["pursuer", "evader"]
 Terminal = Literal["bar", "corner"]
 WINNABLE_TERMINALS: tuple[Terminal, ...] = ("bar", "corner")  # how the evader's wins end
 VecEnvKind = Literal["dummy", "subproc", "batched"]
+RLLIB_SUFFIX = ".rllib.json"  # an exported RLlib module's spec (`training.rllib_players`)
 
 PURSUER_SPECS: dict[str, Callable[[GameConfig, int], Any]] = {
     "analytic": lambda config, seed: DominantPursuer(config),
@@ -300,6 +302,11 @@ def is_model_spec(spec: str) -> bool:
     return spec.endswith(".zip")
 
 
+def is_rllib_spec(spec: str) -> bool:
+    """Whether `spec` names an exported RLlib module (a path ending in .rllib.json)."""
+    return spec.endswith(RLLIB_SUFFIX)
+
+
 def check_spec(spec: str, role: Role) -> str:
     """`spec` itself, or ValueError saying which names a `role` player may have."""
     names = PURSUER_SPECS if role == "pursuer" else EVADER_SPECS
@@ -310,8 +317,14 @@ def check_spec(spec: str, role: Role) -> str:
         # The whole model, so that a file that cannot load fails here, before anything is written.
         load_model(spec)
         return spec
+    if is_rllib_spec(spec):
+        from training.rllib_players import RLlibPlayer  # torch is imported only where needed
+
+        RLlibPlayer(spec, role)  # reads and checks the whole export, weights-only
+        return spec
     raise ValueError(
-        f"{role} must be one of {sorted(names)} or a path to a saved model (.zip), got {spec!r}"
+        f"{role} must be one of {sorted(names)}, a path to a saved model (.zip) or an exported "
+        f"RLlib module ({RLLIB_SUFFIX}), got {spec!r}"
     )
 
 
@@ -320,6 +333,10 @@ def make_player(spec: str, role: Role, config: GameConfig, seed: int = 0) -> Any
     check_spec(spec, role)
     if is_model_spec(spec):
         return ModelPlayer(spec, role, config.corner_angle)
+    if is_rllib_spec(spec):
+        from training.rllib_players import RLlibPlayer
+
+        return RLlibPlayer(spec, role)
     names = PURSUER_SPECS if role == "pursuer" else EVADER_SPECS
     return names[spec](config, seed)
 

@@ -1,0 +1,180 @@
+"""RLlib-trained modules as players, loaded without RLlib and without unpickling anything.
+
+An RLlib checkpoint is a folder of pickles (the module's state, the algorithm's config, the
+connectors), so loading one would run code from the file. `training.rllib_self_play` therefore
+also exports every module it trains in a form that is data only: `<name>.rllib.json`, what the
+network looks like (its role, the layers of its policy path and their activations), beside
+`<name>.pt`, the tensors of those layers, saved with `torch.save` and loaded here with
+`weights_only=True`. `RLlibPlayer` rebuilds the policy path in plain torch and acts as RLlib's
+env runners do in inference: the action is the mean of the diagonal Gaussian the module outputs,
+clipped to the action space [-1, 1] (`NormalizeAndClipActions`, an identity rescale for that box).
+
+A spec naming such a file (`path/to/evader.rllib.json`) is a player like a scripted name or an
+SB3 `.zip` (`training.common.make_player`), so `training.evaluate` and `training.benchmark` score
+RLlib-trained players exactly as SB3 ones.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from numpy.typing import ArrayLike
+
+from training.common import RLLIB_SUFFIX, is_rllib_spec
+
+FORMAT = 1  # version of the exported layout, checked on load
+OBS_DIM = 10  # the game's observation (corner_env's table)
+ACTION_DIM = 2
+ACTIVATIONS = ("tanh", "relu", "linear")
+MODULE_PREFIX = "module/"  # the .pt's keys of the whole module's state, beside the layers'
+
+
+def weights_path(path: str | Path) -> Path:
+    """The tensor file beside the description file `path` (`x.rllib.json` -> `x.pt`)."""
+    path = Path(path)
+    return path.with_name(path.name[: -len(RLLIB_SUFFIX)] + ".pt")
+
+
+def policy_layers(module: torch.nn.Module) -> list[tuple[torch.nn.Linear, str]]:
+    """The policy path of an RLlib PPO torch module (its actor encoder, then its pi head), as
+    (linear layer, activation after it) in order; ValueError for a layer it does not know."""
+    encoder = module.encoder  # type: ignore[attr-defined]
+    # With vf_share_layers (RLlib's default) one encoder feeds both heads; else the actor's own.
+    actor = encoder.actor_encoder if hasattr(encoder, "actor_encoder") else encoder.encoder
+    stack = [*actor.net.mlp, *module.pi.net.mlp]  # type: ignore[attr-defined]
+    layers: list[tuple[torch.nn.Linear, str]] = []
+    for part in stack:
+        if isinstance(part, torch.nn.Linear):
+            layers.append((part, "linear"))
+        elif isinstance(part, torch.nn.Tanh | torch.nn.ReLU) and layers:
+            layers[-1] = (layers[-1][0], "tanh" if isinstance(part, torch.nn.Tanh) else "relu")
+        else:
+            raise ValueError(f"cannot export a policy with a {type(part).__name__} layer")
+    return layers
+
+
+def export_module(
+    module: torch.nn.Module, path: str | Path, role: str, extra: dict[str, Any] | None = None
+) -> Path:
+    """Write `module`'s policy path to `path` (ending in .rllib.json) and its tensors beside it;
+    returns `path`. `extra` facts (steps trained, the game) go into the JSON."""
+    path = Path(path)
+    if not is_rllib_spec(str(path)):
+        raise ValueError(f"path must end in {RLLIB_SUFFIX}, got {str(path)!r}")
+    layers = policy_layers(module)
+    tensors: dict[str, torch.Tensor] = {}
+    for k, (linear, _) in enumerate(layers):
+        tensors[f"{k}.weight"] = linear.weight.detach().cpu().clone()
+        tensors[f"{k}.bias"] = linear.bias.detach().cpu().clone()
+    # The whole module too (value head included), for `--resume`; players read the layers only.
+    for key, value in module.state_dict().items():
+        tensors[f"{MODULE_PREFIX}{key}"] = value.detach().cpu().clone()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    torch.save(tensors, weights_path(path))
+    record = {
+        "format": FORMAT,
+        "role": role,
+        "activations": [activation for _, activation in layers],
+        **(extra or {}),
+    }
+    path.write_text(json.dumps(record, indent=1))
+    return path
+
+
+def read_export(path: str | Path) -> tuple[dict[str, Any], list[tuple[torch.Tensor, ...]]]:
+    """The description and the (weight, bias) of every layer of the export at `path`, checked:
+    ValueError, in one line, where the files are missing, not this layout, or do not fit."""
+    path = Path(path)
+    if not path.is_file():
+        raise ValueError(f"no exported RLlib module at {str(path)!r}")
+    try:
+        record = json.loads(path.read_text())
+    except (UnicodeDecodeError, json.JSONDecodeError):
+        raise ValueError(f"{str(path)!r} is not an exported RLlib module's JSON") from None
+    if not isinstance(record, dict) or record.get("format") != FORMAT:
+        raise ValueError(f"{str(path)!r} is not an exported RLlib module (format {FORMAT})")
+    activations = record.get("activations")
+    if (
+        not isinstance(activations, list)
+        or not activations
+        or any(a not in ACTIVATIONS for a in activations)
+    ):
+        raise ValueError(f"{str(path)!r}: activations must be a list of {ACTIVATIONS}")
+    tensors = _load_tensors(weights_path(path))
+    layers = [
+        (tensors.get(f"{k}.weight"), tensors.get(f"{k}.bias")) for k in range(len(activations))
+    ]
+    _check_shapes(layers, path)
+    return record, layers
+
+
+def _load_tensors(path: Path) -> dict[str, torch.Tensor]:
+    try:
+        tensors = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as err:  # weights_only refuses anything but tensors: say so in one line
+        message = str(err).splitlines()[0] if str(err) else type(err).__name__
+        raise ValueError(f"{str(path)!r} cannot be loaded weights-only: {message}") from None
+    if not isinstance(tensors, dict) or not all(
+        isinstance(v, torch.Tensor) for v in tensors.values()
+    ):
+        raise ValueError(f"{str(path)!r} is not a dictionary of tensors")
+    return tensors
+
+
+def module_state(path: str | Path) -> dict[str, torch.Tensor]:
+    """The whole module's state (`state_dict`) saved with the export at `path`, to go on
+    training from (`--resume`); read weights-only, as the player's layers are."""
+    read_export(path)  # the same checks as for a player first
+    tensors = _load_tensors(weights_path(path))
+    n = len(MODULE_PREFIX)
+    return {k[n:]: v for k, v in tensors.items() if k.startswith(MODULE_PREFIX)}
+
+
+def _check_shapes(layers: Sequence[tuple[Any, Any]], path: Path) -> None:
+    width = OBS_DIM
+    for k, (weight, bias) in enumerate(layers):
+        if not (isinstance(weight, torch.Tensor) and isinstance(bias, torch.Tensor)):
+            raise ValueError(f"{str(path)!r}: layer {k} has no weight and bias tensors")
+        if weight.ndim != 2 or weight.shape[1] != width or bias.shape != (weight.shape[0],):
+            raise ValueError(f"{str(path)!r}: layer {k}'s tensors do not fit a {width}-wide input")
+        width = weight.shape[0]
+    # A diagonal Gaussian: a mean and a log standard deviation per action component.
+    if width != 2 * ACTION_DIM:
+        raise ValueError(f"{str(path)!r}: the last layer must give {2 * ACTION_DIM} numbers")
+
+
+class RLlibPlayer:
+    """An exported RLlib module as a player: `act(observation)` is its deterministic action."""
+
+    def __init__(self, path: str | Path, role: str | None = None) -> None:
+        self.path = Path(path)
+        record, layers = read_export(self.path)
+        saved_role = record.get("role")
+        if role is not None and saved_role != role:
+            raise ValueError(f"{str(self.path)!r} was trained as the {saved_role}, not the {role}")
+        self.role = saved_role
+        self.record = record
+        self._layers = list(zip(layers, record["activations"], strict=True))
+
+    def reset(self) -> None:
+        """Nothing to forget: the policy is a function of the observation."""
+
+    def act(self, observation: ArrayLike) -> np.ndarray:
+        x = torch.as_tensor(np.asarray(observation, np.float32))
+        with torch.no_grad():
+            for (weight, bias), activation in self._layers:
+                x = weight @ x + bias
+                x = torch.tanh(x) if activation == "tanh" else x
+                x = torch.relu(x) if activation == "relu" else x
+        mean = x[:ACTION_DIM].numpy()
+        if not np.all(np.isfinite(mean)):
+            raise ValueError(f"{str(self.path)!r} gave a non-finite action {mean}")
+        return np.clip(mean, -1.0, 1.0).astype(np.float32)
+
+    def __call__(self, observation: ArrayLike) -> np.ndarray:
+        return self.act(observation)
