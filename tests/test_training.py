@@ -385,3 +385,38 @@ def test_canonical_frame_players_act_as_mirror_images(pursuer_run) -> None:
     assert len(ours) > 5 and len(ours) == len(mirrored)
     back = reflect_across_bisector(mirrored.reshape(-1, 2, 2), 1.2).reshape(-1, 4)
     np.testing.assert_allclose(back, ours, atol=1e-3)
+
+
+def test_a_resumed_run_keeps_its_name_and_evaluation_unless_told_otherwise(tmp_path: Path) -> None:
+    from training.common import RunArgs
+    from training.loop import inherit_run_settings, resumed_run_settings
+
+    run = tmp_path / "evader_ppo__0__20260101T000000"
+    (run / "checkpoints").mkdir(parents=True)
+    saved = {"experiment": "evader_ppo", "eval_every": 100_000, "eval_episodes": 60}
+    (run / "config.json").write_text(json.dumps({"args": {"run": saved}}))
+    for checkpoint in (run / "model.zip", run / "checkpoints" / "ppo_256_steps.zip"):
+        assert resumed_run_settings(checkpoint) == saved
+    inherited = inherit_run_settings(RunArgs(), saved)
+    assert (inherited.experiment, inherited.eval_every, inherited.eval_episodes) == (
+        "evader_ppo", 100_000, 60,
+    )  # fmt: skip
+    given = inherit_run_settings(RunArgs(experiment="longer", eval_every=5_000), saved)
+    assert (given.experiment, given.eval_every, given.eval_episodes) == ("longer", 5_000, 60)
+    # A config.json is data: values the command line would refuse are not taken.
+    bad = {"experiment": "../elsewhere", "eval_every": -1, "eval_episodes": "60"}
+    assert inherit_run_settings(RunArgs(), bad) == RunArgs()
+    (run / "config.json").write_text("{not json")
+    assert resumed_run_settings(run / "model.zip") == {}
+    assert resumed_run_settings(tmp_path / "elsewhere" / "model.zip") == {}
+
+
+def test_a_run_trains_whole_rollouts_and_says_who_trains_where(tmp_path: Path, capsys) -> None:
+    # 2 envs x 128 steps per rollout: 300 steps asked for are 2 whole rollouts, 512 steps.
+    result = train_evader.main(tiny(tmp_path, 300))
+    assert result.timesteps == 512
+    out = capsys.readouterr().out
+    assert (
+        f"training the evader against analytic for 512 steps (512 in all) in {result.run_dir}"
+        in out
+    )

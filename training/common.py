@@ -870,7 +870,8 @@ class RunArgs:
     """Bookkeeping shared by the training scripts."""
 
     total_timesteps: int = 200_000
-    """Environment steps to train for in all (a resumed run counts the steps it already has)."""
+    """Environment steps to train for in all (a resumed run counts the steps it already has),
+    rounded up to whole rollouts (n_steps * n_envs for PPO, n_envs for SAC)."""
     seed: int = 0
     """Seed of everything: networks, envs' starts, opponent pools."""
     n_envs: int = 4
@@ -895,7 +896,9 @@ class RunArgs:
     eval_episodes: int = 30
     """Episodes per evaluation (fixed seeded starts)."""
     resume: Annotated[Path | None, tyro.conf.arg(metavar="PATH")] = None
-    """Checkpoint (.zip) to continue from, with its hyperparameters and step count."""
+    """Checkpoint (.zip) to continue from, with its hyperparameters and step count; the run's
+    experiment name and evaluation settings carry over where this command leaves them at their
+    defaults."""
     progress_bar: bool = True
     """Show a progress bar (tqdm + rich)."""
     torch_threads: int = 1

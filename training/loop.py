@@ -13,10 +13,11 @@ replay buffer: SB3 stores buffers as pickles, and the project loads no pickle fr
 from __future__ import annotations
 
 import csv
+import json
 import re
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, fields, replace
 from pathlib import Path
 from typing import Any
 
@@ -29,6 +30,7 @@ from training.common import (
     PolicyPlayer,
     Role,
     RunArgs,
+    check_experiment,
     load_model,
     make_vec_env,
     new_run_dir,
@@ -38,6 +40,9 @@ from training.common import (
 from training.evaluate import draw_starts, evaluate, suite_results, summarize
 
 STARTUP_INTERRUPTED = "interrupted during start-up, before training began: nothing was written"
+# Run options a resumed run takes from the run it continues, where the command line leaves them
+# at their defaults: its name and how it is evaluated, so that its curves continue the old ones.
+INHERITED_ON_RESUME = ("experiment", "eval_every", "eval_episodes")
 EVAL_SEED_OFFSET = 10_000  # evaluation starts are drawn from seed + this, apart from training's
 EVAL_FIELDS = (
     "timesteps",
@@ -186,6 +191,8 @@ def train(
     """
     import torch
 
+    if run.resume is not None:
+        run = inherit_run_settings(run, resumed_run_settings(run.resume))
     torch.set_num_threads(run.torch_threads)
     seed_everything(run.seed)
     # Start-up (workers, network) comes before the run folder, so that a Ctrl-C in it leaves
@@ -236,8 +243,18 @@ def train(
             "heading_actions": run.heading_actions,
             "canonical_frame": run.canonical_frame,
         }
-        remaining = run.total_timesteps - model.num_timesteps  # > 0: RunArgs.validate
         prefix = model.corner_tracking["algorithm"]
+        # SB3 collects whole rollouts (n_steps per env for PPO, a step of every env for SAC),
+        # so a run ends on the first whole rollout at or past total_timesteps; asking for exactly
+        # that many keeps the progress bar's total true.
+        rollout = run.n_envs * (algo.n_steps if prefix == "ppo" else 1)
+        remaining = run.total_timesteps - model.num_timesteps  # > 0: RunArgs.validate
+        remaining = -(-remaining // rollout) * rollout
+        print(
+            f"training the {role} against {', '.join(opponents)} for {remaining} steps "
+            f"({model.num_timesteps + remaining} in all) in {run_dir}",
+            flush=True,
+        )
         checkpoints = run_dir / "checkpoints"
         callbacks: list[BaseCallback] = [
             CheckpointCallback(
@@ -274,6 +291,41 @@ def train(
     return TrainResult(
         run_dir, model_path, model.num_timesteps, evaluator.history if evaluator else []
     )
+
+
+def resumed_run_settings(checkpoint: Path) -> dict[str, Any]:
+    """The run options saved in the `config.json` of the run that wrote `checkpoint` (a final
+    `<run>/model.zip` or a `<run>/checkpoints/*.zip`), or {} where there is none to read."""
+    for folder in (checkpoint.parent, checkpoint.parent.parent):
+        path = folder / "config.json"
+        if path.is_file():
+            try:
+                saved = json.loads(path.read_text())["args"]["run"]
+            except (OSError, ValueError, KeyError, TypeError):
+                return {}
+            return saved if isinstance(saved, dict) else {}
+    return {}
+
+
+def inherit_run_settings(run: RunArgs, saved: dict[str, Any]) -> RunArgs:
+    """`run` with the `INHERITED_ON_RESUME` options of `saved` wherever `run` has the default."""
+    defaults = {f.name: f.default for f in fields(RunArgs)}
+    taken = {}
+    for name in INHERITED_ON_RESUME:
+        value = saved.get(name)
+        if getattr(run, name) == defaults[name] and type(value) is type(defaults[name]):
+            taken[name] = value
+    # A config.json is data: a value the command line would refuse is not taken.
+    if "experiment" in taken:
+        try:
+            check_experiment(taken["experiment"])
+        except ValueError:
+            del taken["experiment"]
+    if taken.get("eval_every", 0) < 0:
+        del taken["eval_every"]
+    if taken.get("eval_episodes", 1) < 1:
+        del taken["eval_episodes"]
+    return replace(run, **taken)
 
 
 def _start_model(env: Any, algo: AlgoArgs, run: RunArgs) -> Any:
