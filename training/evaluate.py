@@ -331,8 +331,8 @@ def evader_table(report: dict[str, Any], labels: dict[str, str]) -> list[str]:
     width = max(WORD_WIDTH, *(len(labels[n]) for n in report["evaders"]))
     lines = [
         f"evaders against {labels[report['pursuer']]}: ratio T / t_f*, lower is a better "
-        f"attack (1 the best against the analytic pursuer)",
-        f"{'evader':<{width}s} {'episodes':>8s} {'escapes':>7s} {'rated':>5s} {'mean':>7s} "
+        f"attack (1 the best against the analytic pursuer); escaped and <=1.05 are shares",
+        f"{'evader':<{width}s} {'episodes':>8s} {'escaped':>7s} {'rated':>5s} {'mean':>7s} "
         f"{'median':>7s} {'p95':>7s} {'<=1.05':>7s} | t_f*>={MIN_VALUE:g}s: {'rated':>5s} "
         f"{'mean':>7s} {'<=1.05':>7s}",
     ]
