@@ -72,6 +72,9 @@ MODULES = [
     "training.self_play",
     "training.evaluate",
     "training.demo",
+    "training.plots",
+    "training.benchmark",
+    "training.figures",
 ]
 
 

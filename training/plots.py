@@ -317,6 +317,7 @@ def main(argv: Sequence[str] | None = None) -> Path:
     commands = {"curve": CurveArgs, "trajectories": TrajectoryArgs}
     if not argv or argv[0] not in commands:
         if argv and argv[0] in ("-h", "--help"):
+            print(f"usage: python -m training.plots {{{','.join(commands)}}} [OPTIONS]\n")
             print(__doc__)
             raise SystemExit(0)
         fail(f"first argument must be one of {sorted(commands)}, got {argv[:1]}")
