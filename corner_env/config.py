@@ -57,8 +57,8 @@ class GameConfig:
     """
 
     corner_angle: float = math.pi / 2
-    """Opening angle of the obstacle wedge at the corner, radians, in
-    [MIN_CORNER_ANGLE, pi - MIN_CORNER_ANGLE] (the paper's (0, pi) less 0.001 at each end)."""
+    """Opening angle of the obstacle wedge at the corner, radians, in [0.001, pi - 0.001]:
+    the paper's (0, pi) less MIN_CORNER_ANGLE at each end."""
     pursuer_speed: float = 1.0
     """Top speed of the pursuer, length units per second, in SPEED_RANGE = [1e-6, 1e6]."""
     evader_speed: float = 0.6
@@ -73,8 +73,8 @@ class GameConfig:
     terminate_in_star: bool = True
     """Whether the episode ends (pursuer wins) as soon as the pursuer enters S*."""
     pursuer_distance: tuple[float, float] = (1.0, 6.0)
-    """(low, high) distance from the corner of a random pursuer start:
-    0 < low <= high <= arena_half_width and high > CONTACT_GAP."""
+    """(low, high) distance from the corner of a random pursuer start, with
+    low > 0, low <= high <= arena_half_width and high > CONTACT_GAP."""
     evader_distance: tuple[float, float] = (1.0, 6.0)
     """(low, high) distance from the corner of a random evader start, as `pursuer_distance`."""
 

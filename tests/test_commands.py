@@ -233,7 +233,7 @@ def test_self_play_help_offers_no_option_it_sets_per_round(tmp_path: Path) -> No
 # The scripts' option classes whose help this checks, by the script whose --help shows them.
 # (`corner_env.GameConfig`'s own fields are left out: two of its docstrings still break.)
 OPTION_CLASSES = {
-    "training.train_evader": ("RunArgs", "AlgoArgs", "GameArgs", "TrainEvaderArgs"),
+    "training.train_evader": ("RunArgs", "AlgoArgs", "GameConfig", "GameArgs", "TrainEvaderArgs"),
     "training.train_pursuer": ("TrainPursuerArgs",),
     "training.self_play": ("SelfPlayArgs",),
 }
