@@ -15,7 +15,7 @@ setup: $(STAMP)
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install -q --upgrade pip
-	$(BIN)/python -m pip install -q -e ".[train,render,dev]"
+	$(BIN)/python -m pip install -q -e ".[train,render,dev,distributed]"
 	touch $(STAMP)
 
 demo: $(STAMP)
