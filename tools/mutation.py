@@ -37,19 +37,65 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 NUDGE = 1.03  # factor a numeric constant is multiplied by
-TEST_TIMEOUT_S = 600  # a mutant whose tests run longer than this counts as killed (a hang)
+# A mutant whose tests run longer than this many times the unmutated run counts as killed (a hang).
+TIMEOUT_FACTOR = 3.0
+MIN_TIMEOUT_S = 30.0
 
-# Each result-carrying module and the tests that are meant to catch its faults.
+# Each result-carrying module and the tests that are meant to catch its faults (files, or pytest
+# node ids where a file's other tests train models and would cost minutes per mutant).
 MODULE_TESTS: dict[str, list[str]] = {
     "policies/planner.py": ["tests/test_planner.py", "tests/test_planner_vs_grid.py"],
     "policies/spirals.py": ["tests/test_planner.py", "tests/test_planner_vs_grid.py"],
-    "policies/paths.py": ["tests/test_planner.py"],
-    "policies/players.py": ["tests/test_players.py"],
-    "corner_env/corner_tracking.py": ["tests/test_env.py", "tests/test_env_physics.py"],
-    "corner_env/geometry.py": ["tests/test_env_geometry.py", "tests/test_env.py"],
-    "training/evaluate.py": ["tests/test_training.py"],
-    "training/common.py": ["tests/test_training.py"],
+    "policies/paths.py": ["tests/test_planner_paths.py", "tests/test_planner.py"],
+    "policies/players.py": [
+        "tests/test_players.py",
+        "tests/test_evaluate.py",
+        "tests/test_wrappers.py",
+    ],
+    "corner_env/corner_tracking.py": [
+        "tests/test_env.py",
+        "tests/test_env_physics.py",
+        "tests/test_env_properties.py",
+    ],
+    "corner_env/geometry.py": [
+        "tests/test_env_geometry.py",
+        "tests/test_env.py",
+        "tests/test_players.py",
+        "tests/test_wrappers.py",
+    ],
+    "training/evaluate.py": [
+        "tests/test_evaluate.py",
+        "tests/test_benchmark.py",
+        "tests/test_mutation_gaps_evaluate.py",
+    ],
+    "training/common.py": [
+        "tests/test_wrappers.py",
+        "tests/test_evaluate.py",
+        "tests/test_training.py::test_winnable_starts_are_won_by_the_evader_in_time",
+        "tests/test_training.py::test_value_shaping_telescopes_to_minus_the_starting_value",
+    ],
 }
+# Where a module is mostly command-line plumbing, only these top-level functions and classes are
+# mutated: the ones the results rest on (training/common.py: the winnable rule and the wrappers).
+MODULE_SCOPES: dict[str, frozenset[str]] = {
+    "training/common.py": frozenset(
+        {
+            "WinnableRule",
+            "winnable",
+            "draw_winnable_start",
+            "WinnableStarts",
+            "as_heading",
+            "HeadingActions",
+            "to_canonical",
+            "CanonicalFrame",
+            "ValueShaping",
+            "PolicyPlayer",
+            "OpponentPool",
+        }
+    ),
+}
+# Calls whose arguments are messages: a fault there changes what is said, not what is computed.
+_MESSAGE_CALLS = frozenset({"print", "warn", "error", "warning", "info", "debug", "exception"})
 
 _COMPARE_SWAPS: dict[type, type] = {
     ast.Lt: ast.LtE,
@@ -104,19 +150,33 @@ def _places(tree: ast.AST) -> Iterator[tuple[ast.AST, str]]:
             yield node, f".{node.attr} -> .{_NAME_SWAPS[node.attr]}"
 
 
-def _skip(tree: ast.AST) -> set[int]:
-    """Ids of nodes inside f-strings and raise statements: faults there change no result."""
+def _is_message_call(node: ast.AST) -> bool:
+    if not isinstance(node, ast.Call):
+        return False
+    func = node.func
+    name = func.id if isinstance(func, ast.Name) else getattr(func, "attr", None)
+    return name in _MESSAGE_CALLS
+
+
+def _skip(tree: ast.AST, scope: frozenset[str] | None = None) -> set[int]:
+    """Ids of nodes where faults change no result: inside f-strings, raise statements and message
+    calls (print, warnings.warn, logging, parser.error), and, given a `scope`, outside the
+    top-level functions and classes it names."""
     skipped: set[int] = set()
     for node in ast.walk(tree):
-        if isinstance(node, (ast.JoinedStr, ast.Raise)):
+        if isinstance(node, (ast.JoinedStr, ast.Raise)) or _is_message_call(node):
             skipped.update(id(child) for child in ast.walk(node))
+    if scope is not None and isinstance(tree, ast.Module):
+        for statement in tree.body:
+            if getattr(statement, "name", None) not in scope:
+                skipped.update(id(child) for child in ast.walk(statement))
     return skipped
 
 
-def mutants(source: str) -> list[Mutant]:
-    """The module's mutants, one per mutable place."""
+def mutants(source: str, scope: frozenset[str] | None = None) -> list[Mutant]:
+    """The module's mutants, one per mutable place (within `scope`'s top-level names if given)."""
     tree = ast.parse(source)
-    skipped = _skip(tree)
+    skipped = _skip(tree, scope)
     found = []
     for index, (node, description) in enumerate(_places(tree)):
         if id(node) not in skipped:
@@ -150,14 +210,20 @@ def apply(source: str, mutant: Mutant) -> str:
     raise ValueError(f"mutant index {mutant.index} not found")
 
 
-def run_tests(workdir: Path, tests: list[str]) -> tuple[bool, float]:
-    """Whether the tests pass in `workdir`, and how long they took."""
+def run_tests(workdir: Path, tests: list[str], timeout_s: float | None) -> tuple[bool, float]:
+    """Whether the tests pass in `workdir` within `timeout_s`, and how long they took."""
     start = time.perf_counter()
-    command = [sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider", *tests]
+    # -n 0: one process per mutant, whatever addopts may add; the run's parallelism is the user's.
+    command = [sys.executable, "-m", "pytest", "-x", "-q", "-n", "0", "-p", "no:cacheprovider"]
     env = {**os.environ, "SDL_VIDEODRIVER": "dummy", "PYTHONDONTWRITEBYTECODE": "1"}
     try:
         result = subprocess.run(
-            command, cwd=workdir, env=env, capture_output=True, timeout=TEST_TIMEOUT_S, check=False
+            [*command, *tests],
+            cwd=workdir,
+            env=env,
+            capture_output=True,
+            timeout=timeout_s,
+            check=False,
         )
         passed = result.returncode == 0
     except subprocess.TimeoutExpired:
@@ -176,6 +242,9 @@ def main(argv: list[str] | None = None) -> dict:
     parser.add_argument("--module", action="append", help="module path (repeatable; default: all)")
     parser.add_argument("--max-mutants", type=int, default=25, help="mutants sampled per module")
     parser.add_argument("--seed", type=int, default=0, help="seed of the mutant sample")
+    parser.add_argument(
+        "--mutant", type=int, action="append", help="run this mutant index only (repeatable)"
+    )
     parser.add_argument("--json", type=Path, help="write the report here")
     parser.add_argument("--list", action="store_true", help="list the modules and their tests")
     args = parser.parse_args(argv)
@@ -197,19 +266,30 @@ def main(argv: list[str] | None = None) -> dict:
         for module in modules:
             tests = MODULE_TESTS[module]
             original = (ROOT / module).read_text()
-            passed, seconds = run_tests(work, tests)
+            passed, seconds = run_tests(work, tests, None)
             if not passed:
                 print(f"{module}: its tests fail on the unmutated code; skipped", flush=True)
                 continue
-            found = mutants(original)
-            sample = random.Random(args.seed).sample(found, min(args.max_mutants, len(found)))
+            found = mutants(original, MODULE_SCOPES.get(module))
+            timeout_s = max(MIN_TIMEOUT_S, TIMEOUT_FACTOR * seconds)
+            if args.mutant:
+                sample = [m for m in found if m.index in args.mutant]
+            else:
+                sample = random.Random(args.seed).sample(found, min(args.max_mutants, len(found)))
             survivors = []
             for mutant in sorted(sample, key=lambda m: m.index):
                 (work / module).write_text(apply(original, mutant))
-                survived, _ = run_tests(work, tests)
+                survived, _ = run_tests(work, tests, timeout_s)
                 if survived:
-                    survivors.append({"line": mutant.line, "mutation": mutant.description})
-                    print(f"  survived  {module}:{mutant.line}  {mutant.description}", flush=True)
+                    survivors.append(
+                        {"index": mutant.index, "line": mutant.line, "mutation": mutant.description}
+                    )
+                    code = original.splitlines()[mutant.line - 1].strip()
+                    print(
+                        f"  survived #{mutant.index} {module}:{mutant.line} {mutant.description}"
+                        f"  | {code}",
+                        flush=True,
+                    )
             (work / module).write_text(original)
             killed = len(sample) - len(survivors)
             report[module] = {
