@@ -81,8 +81,8 @@ N_LOCAL = 33  # points of the local refinement grid around the best contact
 # Tried in this order after the nearest point; the corner last: a path that grazes it is fragile
 # in the environment's discrete steps.
 STAR_TARGETS = np.array([1.0, 0.85, 0.7, 1.2, 0.5, 0.3, 0.15, 0.05, 1e-3])
-# Every N-th stored spiral point is tried as the start of a straight leg into S*.
-STAR_LEG_STRIDE = 8
+# Every N-th node of a ridden spiral is tried as the start of a straight leg into S*.
+STAR_LEG_STRIDE = 4
 # Winning plans end with a step this long (seconds) into S* along its bisector (see `_entry`).
 STAR_ENTRY_TIME = 0.1
 # Normalised tracking times this close to 1 are the corner escape (tau = 1, t = R_e / v_e).
@@ -207,7 +207,6 @@ def _contacts(rho0: np.ndarray, psi0: np.ndarray, edge: np.ndarray, theta: np.nd
     length = np.hypot(dx, dy)
     with np.errstate(divide="ignore", invalid="ignore"):
         ux, uy = np.where(length > 0, dx / length, 0.0), np.where(length > 0, dy / length, 0.0)
-    margin = line_margin(x0, y0, ux, uy, np.zeros_like(length), length, psi0 + 0.0 * length)
     # Arriving on the bar from ahead: at the contact the leg turns no faster than the bar (exact
     # where the interior samples are blind); trivially true for legs that end at the corner.
     ex, ey = rho * np.cos(theta), rho * np.sin(theta)
@@ -216,7 +215,9 @@ def _contacts(rho0: np.ndarray, psi0: np.ndarray, edge: np.ndarray, theta: np.nd
         | (length <= 0.0)
         | (turn_rate(ex, ey, ux, uy) <= bar_rate(tau) + FEASIBILITY_TOL)
     )
-    feasible = reach & arrives & (margin >= -FEASIBILITY_TOL) & (theta >= edge)
+    candidate = reach & arrives & (theta >= edge)
+    margin = line_margin(x0, y0, ux, uy, 0.0, length, psi0, only=candidate)
+    feasible = candidate & (margin >= -FEASIBILITY_TOL)
     usable = rho < np.cos(theta)
     sigma = np.where(usable, fam.label(theta, np.where(usable, rho, 0.0)), np.inf)
     ride = fam.value_at(theta, np.where(usable, sigma, 0.0))
@@ -373,15 +374,15 @@ def _star_legs(
         ux, uy = dx / length, dy / length
     arrival = tau0[..., None] + length
     in_time = (arrival <= 1.0) & (np.arcsin(np.minimum(arrival, 1.0)) <= g) & (length > 0)
-    like = 0.0 * length
     margin = line_margin(
-        x0[..., None] + like,
-        y0[..., None] + like,
+        x0[..., None],
+        y0[..., None],
         ux,
         uy,
-        tau0[..., None] + like,
+        tau0[..., None],
         length,
-        angle[..., None] + like,
+        angle[..., None],
+        only=in_time,
     )
     return in_time & (margin >= -FEASIBILITY_TOL), length, ux, uy
 
@@ -467,17 +468,48 @@ def _ride(theta1: float, rho1: float, goal: float) -> _Ride:
     leave = int(np.argmax(np.where(feasible, tau_end, -np.inf))) if feasible.any() else None
     value = float(tau_end[leave]) if leave is not None else float(tau[-1])
     ends = [theta.size - 1] if to_corner else []
-    x, y = rho * np.cos(theta), rho * np.sin(theta)
-    legs = _star_legs(x, y, theta, tau, np.full(theta.shape, goal))[0].any(axis=1) & (rho > 0)
-    if legs.any():
-        ends.append(int(np.argmax(legs)))
     if goal <= HALF_PI:
         on_star = theta >= goal
         if on_star.any():
             ends.append(int(np.argmax(on_star)))
         if leave is not None and value >= math.sin(goal):
             ends.append(leave)
+    # Where the bar never sweeps S* only legs into it (or the corner) win; where it does, the
+    # value decides, and legs are sought only for a way in before riding on to the corner.
+    if goal > HALF_PI or ends:
+        # every STAR_LEG_STRIDE-th node, and the last, as starts of legs into S*
+        nodes = np.unique(np.append(np.arange(0, theta.size, STAR_LEG_STRIDE), theta.size - 1))
+        th, r = theta[nodes], rho[nodes]
+        legs = _star_legs(r * np.cos(th), r * np.sin(th), th, tau[nodes], np.full(th.shape, goal))
+        wins = legs[0].any(axis=1) & (r > 0)
+        if wins.any():
+            ends.append(int(nodes[np.argmax(wins)]))
     return _Ride(theta, rho, heading, tau_end, leave, value, min(ends) if ends else None)
+
+
+def _may_reach_star(sigma: np.ndarray, theta1: np.ndarray, goal: np.ndarray) -> np.ndarray:
+    """Whether a straight leg into a S* that the bar never sweeps (goal > pi/2) could leave the
+    spiral sigma after bar angle theta1 and arrive by the corner time: a necessary condition.
+
+    Read from the table row just inside sigma (spirals nest, so its radius is smaller at every
+    bar angle and it lasts longer), with RIDE_MARGIN to spare: the distance from a bar point to
+    S*'s boundary grows with its radius, so where even that row is too far, the spiral is too.
+    """
+    out = np.zeros(sigma.shape, dtype=bool)
+    idx = np.flatnonzero((goal > HALF_PI) & np.isfinite(sigma))
+    if idx.size == 0:
+        return out
+    fam = spiral_family()
+    j = np.clip(np.searchsorted(fam.sigma, sigma[idx], side="right") - 1, 0, fam.sigma.size - 1)
+    rho = fam.rho[j]  # (k, I), NaN past each spiral's end
+    theta = fam.theta[None, :]
+    step = fam.theta[1] - fam.theta[0]
+    off = goal[idx, None] - theta
+    distance = np.where(off < HALF_PI, rho * np.sin(np.minimum(off, HALF_PI)), rho)
+    need = np.sin(theta) + distance
+    after = (theta >= theta1[idx, None] - step) & ~np.isnan(rho)
+    out[idx] = np.where(after, need, np.inf).min(axis=1) <= 1.0 + RIDE_MARGIN
+    return out
 
 
 @dataclass(frozen=True)
@@ -500,7 +532,8 @@ def _decide(rho0: np.ndarray, psi0: np.ndarray, goal: np.ndarray, edge: np.ndarr
     matters where that boundary is swept only at the deadline, goal = pi/2). The search runs for
     the other starts; then the innermost spiral is ridden exactly wherever it may beat the best
     straight leg (by the table's estimate, within RIDE_MARGIN), may reach the corner, or may lead
-    into a S* that the bar never sweeps (goal > pi/2), which only a ride or a straight leg decides.
+    into a S* that the bar never sweeps (goal > pi/2; `_may_reach_star`), which only a ride or a
+    straight leg decides.
     """
     n = rho0.size
     x0, y0 = rho0 * np.cos(psi0), rho0 * np.sin(psi0)
@@ -516,9 +549,9 @@ def _decide(rho0: np.ndarray, psi0: np.ndarray, goal: np.ndarray, edge: np.ndarr
         corner_label = spiral_family().corner_label
         worth = sub.inner & ~won
         worth &= (
-            (g > HALF_PI)
-            | (sub.estimate >= sub.value - RIDE_MARGIN)
+            (sub.estimate >= sub.value - RIDE_MARGIN)
             | (sub.inner_sigma <= corner_label + RIDE_MARGIN)
+            | _may_reach_star(sub.inner_sigma, sub.inner_theta, g)
         )
         for k in np.flatnonzero(worth):
             ride = _ride(float(sub.inner_theta[k]), float(sub.inner_rho[k]), float(g[k]))
@@ -604,17 +637,24 @@ class _Frame:
             velocity=self.velocity(heading),
         )
 
-    def spiral(self, theta: np.ndarray, rho: np.ndarray) -> SpiralSegment:
-        """The ride through the spiral nodes (theta, rho), in world units (see SpiralSegment)."""
+    def spiral(
+        self, theta: np.ndarray, rho: np.ndarray, start: tuple[float, float] | None = None
+    ) -> SpiralSegment:
+        """The ride through the spiral nodes (theta, rho), in world units (see SpiralSegment).
+
+        With `start` (a world point within reach of the first node, a start on the bar up to
+        float noise) the ride begins there at time 0 instead, so that the plan has no gap.
+        """
         phi = theta + self.bar0
         heading = spiral_heading(theta, rho) + self.bar0
         if self.mirrored:
             phi, heading = self.corner_angle - phi, self.corner_angle - heading
         r = rho * self.length_unit
         points = np.stack([r * np.cos(phi), r * np.sin(phi)], axis=1)
-        return SpiralSegment.through(
-            np.sin(theta) * self.time_unit, points, heading, self.pursuer_speed
-        )
+        times = np.sin(theta) * self.time_unit
+        if start is not None:
+            points[0], times[0] = start, 0.0
+        return SpiralSegment.through(times, points, heading, self.pursuer_speed)
 
 
 @dataclass(frozen=True)
@@ -728,14 +768,15 @@ def _universal_path(
     if first is not None:
         segments.append(frame.leg(first.x, first.y, first.heading, 0.0, first.length))
     word = "ST-C" if first is not None else "C"
+    start = None if first is not None else frame.point(x0, y0)
     i = ride.leave
     if i is None:  # no terminal leg is feasible: ride to the BUP, where the bar catches up
-        segments.append(frame.spiral(ride.theta, ride.rho))
+        segments.append(frame.spiral(ride.theta, ride.rho, start))
         return segments, word
     if first is None and i == 0:  # on the bar, leaving at once: a direct ST from the bar
         word = "ST"
     else:  # (a C of zero length when the junction is already the best leave point)
-        segments.append(frame.spiral(ride.theta[: i + 1], ride.rho[: i + 1]))
+        segments.append(frame.spiral(ride.theta[: i + 1], ride.rho[: i + 1], start))
         word += "-ST"
     th, r = float(ride.theta[i]), float(ride.rho[i])
     ts = math.sin(th)
@@ -780,12 +821,13 @@ def _winning_plan(
         out = _Leg(x, y, float(ride.heading[i]), ts, float(ride.tau_end[i]) - ts)
         s = _crossing(out, goal)  # the terminal leg crosses into S*
         leg = _Leg(x, y, out.heading, ts, s) if s is not None else None
+    board = None if first is not None else start  # a start on the bar boards at once
     if leg is None:  # riding on: the bar and the pursuer on it reach S*, or the corner
-        segments.append(frame.spiral(ride.theta[: i + 1], ride.rho[: i + 1]))
+        segments.append(frame.spiral(ride.theta[: i + 1], ride.rho[: i + 1], board))
         return _won(frame, start, word, segments, goal)
     if first is None and i == 0:
         return _won(frame, start, "ST", [leg], goal)
-    segments.append(frame.spiral(ride.theta[: i + 1], ride.rho[: i + 1]))
+    segments.append(frame.spiral(ride.theta[: i + 1], ride.rho[: i + 1], board))
     segments.append(leg)
     return _won(frame, start, word + "-ST", segments, goal)
 

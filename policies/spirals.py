@@ -219,6 +219,7 @@ def line_margin(
     base: np.ndarray,
     *,
     refine: bool = True,
+    only: np.ndarray | None = None,
 ) -> np.ndarray:
     """Smallest lead (radians) of a unit-speed straight leg over the bar, inside the leg.
 
@@ -228,9 +229,23 @@ def line_margin(
     negative) its minimum is then located between the two samples beside it, so that a leg
     nearly tangent to the bar, whose lead dips below zero between two samples, is not taken for
     feasible. Without it (the spiral table, an estimate only) the sampled minimum is returned.
+    Legs outside the mask `only` (those the caller already knows to be infeasible) are not looked
+    at and get -inf.
     """
-    legs = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in (x0, y0, ux, uy, tau0, base)))
-    dur = np.broadcast_to(np.asarray(duration, dtype=float), legs[0].shape)
+    legs = np.broadcast_arrays(
+        *(np.asarray(a, dtype=float) for a in (x0, y0, ux, uy, tau0, base, duration))
+    )
+    if only is not None:
+        only = np.broadcast_to(only, legs[0].shape)
+        out = np.full(legs[0].shape, -np.inf)
+        out[only] = _margin([a[only] for a in legs], refine)
+        return out
+    return _margin(legs, refine)
+
+
+def _margin(legs: list[np.ndarray], refine: bool) -> np.ndarray:
+    """`line_margin` of the legs (x0, y0, ux, uy, tau0, base, duration), all of one shape."""
+    *legs, dur = legs
     f = np.arange(1, N_LINE_SAMPLES + 1) / (N_LINE_SAMPLES + 1)
     samples = _lead(*(a[..., None] for a in legs), dur[..., None] * f)
     low = samples.min(axis=-1)
