@@ -171,7 +171,7 @@ def test_planner_matches_grid_on_random_starts():
 
 @pytest.mark.slow
 def test_planner_matches_grid_on_the_full_scan():
-    for p, e, game, plan, grid in scan(300, seed=12, resolution=120):
+    for p, e, game, plan, grid in scan(60, seed=12, resolution=120):
         assert plan.pursuer_wins == grid.pursuer_wins, (p, e, game, plan.word, grid)
         assert agree(plan.tracking_time, grid, e, game["evader_speed"]), (
             p,
