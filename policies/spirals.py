@@ -50,12 +50,10 @@ N_LINE_SAMPLES = 24  # samples along a straight leg when checking that it stays 
 # A straight leg may touch the bar at its ends; in between it may dip behind it by no more than
 # this angle (radians) before it counts as crossing. Absorbs float noise at the tangent points.
 FEASIBILITY_TOL = 1e-9
-# Sampled leads under this (radians) are refined to the leg's true minimum lead: REFINE_ZOOMS
-# times, REFINE_POINTS points across the bracket around the smallest one, then a parabola (the
-# bracket, two sample spacings of the leg at first, shrinks 7.5 times per zoom).
+# Sampled leads under this (radians) are refined to the leg's true minimum lead: REFINE_POINTS
+# points across the two sample spacings around the smallest one, then a parabola.
 REFINE_LEAD = 1e-2
-REFINE_POINTS = 16
-REFINE_ZOOMS = 3
+REFINE_POINTS = 49
 
 
 def spiral_slope(theta: np.ndarray | float, rho: np.ndarray | float) -> np.ndarray:
@@ -258,21 +256,21 @@ def _margin(legs: list[np.ndarray], refine: bool) -> np.ndarray:
     sub = [a[sel][:, None] for a in legs]
     k = np.argmin(samples[sel], axis=-1)
     d = dur[sel]
-    lo, width = d * (k / (N_LINE_SAMPLES + 1)), d * (2.0 / (N_LINE_SAMPLES + 1))
-    zoom = np.linspace(0.0, 1.0, REFINE_POINTS)
-    rows = np.arange(d.size)
-    for _ in range(REFINE_ZOOMS):
-        s = lo[:, None] + width[:, None] * zoom
-        j = np.clip(np.argmin(_lead(*sub, s), axis=-1), 1, REFINE_POINTS - 2)
-        lo, width = s[rows, j - 1], 2.0 * width / (REFINE_POINTS - 1)
-    # A parabola through the last three points puts the minimum within rounding.
-    s = lo[:, None] + width[:, None] * np.array([0.0, 0.5, 1.0])
+    # REFINE_POINTS points across the two sample spacings beside the smallest sample...
+    s = d[:, None] * (
+        (k[:, None] + 2.0 * np.linspace(0.0, 1.0, REFINE_POINTS)) / (N_LINE_SAMPLES + 1)
+    )
     f = _lead(*sub, s)
-    curve = f[:, 0] - 2.0 * f[:, 1] + f[:, 2]
+    j = np.clip(np.argmin(f, axis=-1), 1, REFINE_POINTS - 2)
+    rows = np.arange(d.size)
+    f0, f1, f2 = f[rows, j - 1], f[rows, j], f[rows, j + 1]
+    # ...then the least value of the parabola through the smallest and its neighbours (where its
+    # vertex lies between them), the lead's minimum up to third order in their spacing.
+    curve = f0 - 2.0 * f1 + f2
+    inside = (curve > 0) & (np.abs(f0 - f2) <= 2.0 * curve)  # the vertex is between them
     with np.errstate(divide="ignore", invalid="ignore"):
-        shift = np.where(curve > 0, 0.25 * (f[:, 0] - f[:, 2]) / curve, 0.0)
-    vertex = s[:, 1] + np.clip(shift, -0.5, 0.5) * width
-    refined = np.minimum(f.min(axis=-1), _lead(*sub, vertex[:, None])[:, 0])
+        dip = np.where(inside, (f0 - f2) ** 2 / (8.0 * curve), 0.0)
+    refined = f1 - dip
     out = np.array(low, copy=True)
     out[sel] = np.minimum(low[sel], refined)
     return out
@@ -297,22 +295,14 @@ def leave_leg(
     genuine = outlasts | ((tau2 > tau) & (theta2 - theta < HALF_PI) & (np.abs(residual) < 1e-7))
     heading = theta2 + HALF_PI
     x0, y0 = rho * np.cos(theta), rho * np.sin(theta)
-    margin = line_margin(
-        x0,
-        y0,
-        np.cos(heading),
-        np.sin(heading),
-        tau,
-        tau_end - tau,
-        np.asarray(theta),
-        refine=refine,
-    )
+    ux, uy = np.cos(heading), np.sin(heading)
     usable = rho < np.cos(theta)
     # The leg starts on the bar, so it must at first turn at least as fast as the bar: exact where
     # the interior samples are blind.
-    leaves = turn_rate(x0, y0, np.cos(heading), np.sin(heading)) >= bar_rate(tau) - FEASIBILITY_TOL
-    feasible = genuine & usable & leaves & (margin >= -FEASIBILITY_TOL) & (rho >= 0)
-    return tau_end, heading, feasible
+    leaves = turn_rate(x0, y0, ux, uy) >= bar_rate(tau) - FEASIBILITY_TOL
+    candidate = genuine & usable & leaves & (rho >= 0)
+    margin = line_margin(x0, y0, ux, uy, tau, tau_end - tau, theta, refine=refine, only=candidate)
+    return tau_end, heading, candidate & (margin >= -FEASIBILITY_TOL)
 
 
 @dataclass(frozen=True)
