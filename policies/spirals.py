@@ -13,8 +13,10 @@ time as tau = v_e t / R_e in [0, 1], and let theta = asin(tau) be how far the ba
     * the usable part of the bar is rho <= cos(theta)  (omega r <= v_p),
     * eq. (14) becomes  d rho / d theta = -sqrt(cos^2 theta - rho^2).
 Nothing is left of the speeds, R_e or the corner angle: every spiral of every game is one member of
-a single family, labelled here by sigma = rho at theta = 0. The family is integrated once (lazily,
-on first use) and shared by every plan, which is what makes planning cheap.
+a single family, labelled here by sigma = rho at theta = 0. The family is tabulated once per
+machine (`spiral_family`: built on first use, then kept in a checked cache file) and shared by
+every plan, which is what makes the search cheap; the one spiral a plan rides is integrated again
+exactly from its contact (`ride_spiral`).
 
 Also derived here: eq. (18) (the terminal ST leg from a point on the bar) in these units reads
     tau_2 / tau_1 = (1 - rho^2) / (1 + rho^2 - 2 rho cos theta_1),
