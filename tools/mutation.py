@@ -51,6 +51,7 @@ MODULE_TESTS: dict[str, list[str]] = {
         "tests/test_players.py",
         "tests/test_evaluate.py",
         "tests/test_wrappers.py",
+        "tests/test_mutation_gaps_players.py",
     ],
     "corner_env/corner_tracking.py": [
         "tests/test_env.py",
@@ -73,6 +74,7 @@ MODULE_TESTS: dict[str, list[str]] = {
         "tests/test_evaluate.py",
         "tests/test_training.py::test_winnable_starts_are_won_by_the_evader_in_time",
         "tests/test_training.py::test_value_shaping_telescopes_to_minus_the_starting_value",
+        "tests/test_mutation_gaps_common.py",
     ],
 }
 # Where a module is mostly command-line plumbing, only these top-level functions and classes are
