@@ -3,6 +3,8 @@
     python tools/mutation.py                       # every module, a sample of mutants each
     python tools/mutation.py --module policies/planner.py --max-mutants 40 --seed 1
     python tools/mutation.py --list                # the modules and the tests run for each
+    # Does a new test kill the survivor #17 the report listed?
+    python tools/mutation.py --module policies/paths.py --mutant 17 --tests tests/test_new.py
 
 A *mutant* is the module with one small fault: a comparison turned (`<` into `<=`, `>` into
 `<`), an arithmetic operator swapped (`+` into `-`, `*` into `/`), a number nudged by 3 %, a
@@ -46,7 +48,11 @@ MIN_TIMEOUT_S = 30.0
 MODULE_TESTS: dict[str, list[str]] = {
     "policies/planner.py": ["tests/test_planner.py", "tests/test_planner_vs_grid.py"],
     "policies/spirals.py": ["tests/test_planner.py", "tests/test_planner_vs_grid.py"],
-    "policies/paths.py": ["tests/test_planner_paths.py", "tests/test_planner.py"],
+    "policies/paths.py": [
+        "tests/test_planner_paths.py",
+        "tests/test_planner.py",
+        "tests/test_mutation_gaps_paths.py",
+    ],
     "policies/players.py": [
         "tests/test_players.py",
         "tests/test_evaluate.py",
@@ -247,6 +253,9 @@ def main(argv: list[str] | None = None) -> dict:
     parser.add_argument(
         "--mutant", type=int, action="append", help="run this mutant index only (repeatable)"
     )
+    parser.add_argument(
+        "--tests", action="append", help="run these tests instead of the module's (repeatable)"
+    )
     parser.add_argument("--json", type=Path, help="write the report here")
     parser.add_argument("--list", action="store_true", help="list the modules and their tests")
     args = parser.parse_args(argv)
@@ -266,7 +275,7 @@ def main(argv: list[str] | None = None) -> dict:
         work = Path(tmp) / "repo"
         _copy_tree(work)
         for module in modules:
-            tests = MODULE_TESTS[module]
+            tests = args.tests or MODULE_TESTS[module]
             original = (ROOT / module).read_text()
             passed, seconds = run_tests(work, tests, None)
             if not passed:
