@@ -12,9 +12,12 @@ holds that side fixed: the env plays it from its own observation, as `SingleAgen
 only the other side has a module. Needs the distributed extra (`pip install -e ".[distributed]"`).
 
 Everything goes into one run folder, as for the SB3 scripts: `config.json`, `tb/` (TensorBoard:
-each module's mean episode return, episode length, env steps per second), `checkpoints/
-ppo_<steps>_steps/` and, at the end, each learned role's `<role>.rllib.json` and `<role>.pt`
-(`training.rllib_players`: data only, no pickle; a player spec for `training.evaluate`).
+each module's mean episode return, episode length, env steps per second, seconds sampling and
+learning per iteration), `checkpoints/ppo_<steps>_steps/` and, at the end, each learned role's
+`<role>.rllib.json` and `<role>.pt` (`training.rllib_players`: data only, no pickle; a player
+spec for `training.evaluate`). The modules see the raw observation and output raw velocity
+commands (no corner features, heading actions, canonical frame or value shaping, which the SB3
+scripts add).
 `--resume` a checkpoint folder (or a finished run's folder) to go on from its weights and its
 step count; as a resumed SB3 SAC starts with an empty buffer, a resumed run starts with fresh
 optimizer statistics (RLlib keeps them in pickles, and the project loads no pickle from a file).
@@ -333,6 +336,14 @@ def log_iteration(writer: Any, result: dict[str, Any], env_steps: int, rate: flo
     if "episode_len_mean" in runners:
         writer.add_scalar("rollout/ep_len_mean", runners["episode_len_mean"], env_steps)
     writer.add_scalar("time/env_steps_per_s", rate, env_steps)
+    # Where an iteration's time goes: waiting for the env runners' samples, and the PPO update.
+    timers = result.get("timers", {})
+    for name, key in (
+        ("sample_s", "env_runner_sampling_timer"),
+        ("learn_s", "learner_update_timer"),
+    ):
+        if key in timers:
+            writer.add_scalar(f"time/{name}", timers[key], env_steps)
 
 
 def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
