@@ -741,3 +741,16 @@ def test_a_reset_with_no_random_start_to_be_found_changes_nothing(seed):
     with pytest.raises(ValueError, match="no random start found"):
         game.reset(seed=seed)
     assert _snapshot(game) == before
+
+
+def test_rgb_frame_of_a_blunt_corner_fills_the_arena_corners_of_obstacle_and_star():
+    # Past 3 pi / 4 the obstacle's wedge takes in the arena's lower right corner and S*, the
+    # obstacle turned by pi, the upper left one: both drawn to the corner, as geometry says.
+    colours, alpha = module._COLOURS, 2.9
+    game = parallel_env(corner_angle=alpha, render_mode="rgb_array")
+    game.reset(options={"pursuer": (-2.97, 0.42), "evader": (3.0, -0.3)})
+    frame = game.render()
+    geometry = corner_env.geometry
+    assert geometry.in_obstacle(9.0, -9.5, alpha) and geometry.in_star_region(-9.0, 9.5, alpha)
+    assert _pixel(frame, (9.0, -9.5), 10.0) == {colours["obstacle"]}
+    assert _pixel(frame, (-9.0, 9.5), 10.0) == {colours["star"]}
