@@ -63,6 +63,10 @@ MODULE_TESTS: dict[str, list[str]] = {
         "tests/test_env.py",
         "tests/test_env_physics.py",
         "tests/test_env_properties.py",
+        # The batched kernel's copy of the command scaling must match the env's bit for bit,
+        # and the zoomed render's view is the env's too.
+        "tests/test_batched.py::test_commands_are_the_envs_scaled_commands_bit_for_bit",
+        "tests/test_figures.py::test_zoomed_render_frames_the_agents_with_a_round_scale_bar",
     ],
     "corner_env/geometry.py": [
         "tests/test_env_geometry.py",
