@@ -232,7 +232,9 @@ TINY = [
 ]  # fmt: skip
 
 
-def test_smoke_train_export_evaluate_resume(local_ray: object, tmp_path: Path) -> None:
+def test_smoke_train_export_evaluate_resume(
+    local_ray: object, tmp_path: Path, capsys: pytest.CaptureFixture
+) -> None:
     """Self-play and evader-vs-analytic for two tiny iterations each: the run folder, players
     that training.evaluate scores, and a resume that goes on from the checkpoint's steps."""
     from training.evaluate import draw_starts, evaluate
@@ -263,6 +265,13 @@ def test_smoke_train_export_evaluate_resume(local_ray: object, tmp_path: Path) -
     assert resumed["env_steps"] >= 600
     first = sorted((resumed["run_dir"] / "checkpoints").iterdir())[0]
     assert first.name == "ppo_400_steps"
+    # A checkpoint of other layer widths is refused before a run folder is made.
+    folders = sorted(runs.iterdir())
+    with pytest.raises(SystemExit) as exit_info:
+        main(["--pursuer", "analytic", "--total-timesteps", "600", *TINY[:-2], "32",
+              "--resume", str(checkpoints[0]), "--runs-dir", str(runs)])  # fmt: skip
+    assert exit_info.value.code == 2 and sorted(runs.iterdir()) == folders
+    assert "does not fit these modules" in capsys.readouterr().err
     # What --resume loads: the checkpoint's weights, in the learners and in the env runners.
     args = RLlibArgs(pursuer="analytic", num_env_runners=1, net_arch=(16, 16))
     algo = build_config(args).build_algo()

@@ -37,7 +37,7 @@ import numpy as np
 import tyro
 
 from corner_env import GameConfig, parallel_env
-from training.cli import parse
+from training.cli import fail, parse
 from training.common import (
     GameArgs,
     Role,
@@ -355,10 +355,15 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
     start = resume_steps(args.resume, learning) if args.resume is not None else 0
     init_ray(args)
     algo = build_config(args).build_algo()
+    if args.resume is not None:  # before the run folder, so that a misfit writes nothing
+        try:
+            restore_roles(algo, learning, args.resume)
+        except RuntimeError as err:  # torch's load_state_dict on tensors of other shapes
+            algo.stop()
+            first = str(err).splitlines()[0]
+            fail(f"resume: {str(args.resume)!r} does not fit these modules (--net-arch?): {first}")
     run_dir = new_run_dir(args.runs_dir, args.experiment or f"rllib_{name}", args.seed)
     save_config(run_dir, args, learning=learning, fixed=args.fixed(), resumed_from_steps=start)
-    if args.resume is not None:
-        restore_roles(algo, learning, args.resume)
     writer = SummaryWriter(str(run_dir / "tb"))
     env_steps, next_checkpoint = start, start + args.checkpoint_every
     began = time.perf_counter()
