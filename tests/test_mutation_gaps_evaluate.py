@@ -15,7 +15,9 @@ from corner_env import GameConfig, raw_env
 from training import evaluate
 from training.common import WinnableRule, draw_winnable_start
 from training.evaluate import (
+    LONG_STARTS,
     EpisodeResult,
+    EvaluateArgs,
     draw_starts,
     evader_table,
     player_labels,
@@ -81,3 +83,28 @@ def test_beyond_horizon_counts_the_finite_values_past_the_horizon_only() -> None
     s = summarize([result(tf) for tf in (2.0, 19.9, 20.0, 31.0, math.inf)], CONFIG.horizon)
     assert CONFIG.horizon == 20.0
     assert s["beyond_horizon"] == 2 and s["pursuer_wins_by_value"] == 1 and s["rated"] == 2
+
+
+def test_one_episode_is_a_valid_request_and_none_is_not() -> None:
+    EvaluateArgs(episodes=1).validate()
+    with pytest.raises(ValueError, match="episodes must be a whole number >= 1, got 0"):
+        EvaluateArgs(episodes=0).validate()
+
+
+def test_one_evader_has_no_suite_and_the_long_starts_begin_at_one_second() -> None:
+    start = draw_winnable_start(np.random.default_rng(4), CONFIG)[:2]
+    report = evaluate.evaluate("analytic", ["corner_rush"], CONFIG, [start])
+    assert set(report["summary"]) == {"corner_rush"}
+    at_least = EpisodeResult("e", (3.0, -3.0), (-1.0, 2.0), "escaped", 1.0, 1.0, "ST", "bar", 1.0)
+    assert LONG_STARTS == "tf_star_at_least_1s"
+    assert summarize([at_least], CONFIG.horizon)[LONG_STARTS]["rated"] == 1  # t_f* = 1 s counts
+
+
+def test_a_model_is_labelled_by_its_run_folder_and_file_however_deep() -> None:
+    deep = "/home/someone/experiments/runs/evader_ppo__0__20260101/model.zip"
+    labels = player_labels(["analytic", deep, "runs/pursuer_sac__3__x/best.zip"])
+    assert labels == {
+        "analytic": "analytic",
+        deep: "evader_ppo__0__20260101/model.zip",
+        "runs/pursuer_sac__3__x/best.zip": "pursuer_sac__3__x/best.zip",
+    }
