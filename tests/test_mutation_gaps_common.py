@@ -1,11 +1,13 @@
 """Training's players and wrappers where mutation testing (tools/mutation.py) found no test: a live
-model played as its training wrappers saw it, starts given in part, a pool of seeded opponents."""
+model played as its training wrappers saw it, starts given in part, a pool of seeded opponents,
+the margin's validation."""
 
 from __future__ import annotations
 
 import math
 
 import numpy as np
+import pytest
 from stable_baselines3 import PPO
 
 from corner_env import GameConfig, SingleAgentEnv
@@ -14,6 +16,7 @@ from training.common import (
     CanonicalFrame,
     OpponentPool,
     PolicyPlayer,
+    WinnableRule,
     WinnableStarts,
     make_player,
 )
@@ -64,3 +67,10 @@ def test_a_pool_of_random_evaders_seeds_each_its_own_way() -> None:
     observation, _ = pursuer_env().reset(seed=0)
     first = [tuple(player.act(observation)) for player in pool.players]
     assert len(set(first)) == 3  # three generators, no two alike
+
+
+@pytest.mark.parametrize("bad", [-1, True, 1.5, "2", None])
+def test_a_margin_that_is_no_whole_number_of_steps_is_refused(bad) -> None:
+    with pytest.raises(ValueError, match=r"winnable_margin must be a whole number of steps >= 0"):
+        WinnableRule(margin_steps=bad)
+    assert WinnableRule(margin_steps=0).margin_steps == 0
