@@ -173,6 +173,21 @@ def test_fixed_pursuer_plays_as_in_the_plain_game() -> None:
     assert env_terms["__all__"] and steps > 5  # the plan-aware evader escapes
 
 
+def test_a_game_that_ends_on_its_first_step_passes_rllibs_env_check() -> None:
+    """RLlib checks every env runner's env with a reset and one random step, and refuses final
+    observations of agents the env no longer lists (the flaky smoke test: a start whose game
+    ended at once killed the env runner). With a horizon of one step every game ends there."""
+    from ray.rllib.utils.pre_checks.env import check_multiagent_environments
+
+    env = _env(game={"winnable_starts": False, "max_cycles": 1})
+    for _ in range(3):
+        check_multiagent_environments(env)
+        observations, _ = env.reset(seed=0)
+        actions = {agent: np.zeros(2, np.float32) for agent in env.possible_agents}
+        observations, _, _, truncated, _ = env.step(actions)
+        assert truncated["__all__"] and set(observations) <= set(env.agents)
+
+
 def test_same_seed_same_episode_and_self_play_has_both_agents() -> None:
     env = _env(game={"winnable_starts": False})
     assert env.possible_agents == ["pursuer", "evader"]

@@ -420,3 +420,15 @@ def test_a_run_trains_whole_rollouts_and_says_who_trains_where(tmp_path: Path, c
         f"training the evader against analytic for 512 steps (512 in all) in {result.run_dir}"
         in out
     )
+
+
+def test_the_winnable_rule_binds_the_game_only_where_it_draws_the_starts() -> None:
+    from training.common import GameArgs
+
+    # A one-step horizon is shorter than the least value a winnable start needs (1 s)...
+    with pytest.raises(ValueError, match="winnable_min_value must be below the horizon"):
+        GameArgs(max_cycles=1).config()
+    # ...which matters only with winnable starts; the rule's own fields are checked either way.
+    assert GameArgs(max_cycles=1, winnable_starts=False).config().max_cycles == 1
+    with pytest.raises(ValueError, match="winnable_margin"):
+        GameArgs(winnable_starts=False, winnable_margin=-1).config()

@@ -143,7 +143,9 @@ class GameArgs(GameConfig):
     def config(self) -> GameConfig:
         """The game's `GameConfig` (the fields were validated when these arguments were made)."""
         config = GameConfig(**{f.name: getattr(self, f.name) for f in fields(GameConfig)})
-        self._rule().check_game(config)  # validates the rule's fields against this game
+        rule = self._rule()  # its own fields are validated whether or not it is used
+        if self.winnable_starts:  # the rule against this game only where it draws the starts
+            rule.check_game(config)
         return config
 
     def _rule(self) -> WinnableRule:

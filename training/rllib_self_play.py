@@ -119,8 +119,9 @@ class CornerTrackingMultiAgentEnv(MultiAgentEnv):
         self._observations, rewards, terminations, truncations, infos = self._game.step(actions)
         terminated = {**self._learning(terminations), "__all__": any(terminations.values())}
         truncated = {**self._learning(truncations), "__all__": any(truncations.values())}
-        if terminated["__all__"] or truncated["__all__"]:
-            self.agents = []
+        # `agents` stays as it is on the last step: RLlib's env check (on every env runner's
+        # start, with random actions) refuses final observations of agents no longer listed,
+        # and a game may end on its first step; `__all__` is what ends the episode.
         return (
             self._learning(self._observations),
             self._learning(rewards),
