@@ -90,10 +90,24 @@ def time_env_step(steps: int = 2000) -> float:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--starts", type=int, default=100)
-    parser.add_argument("--seed", type=int, default=0)
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument(
+        "--starts",
+        type=int,
+        default=100,
+        help="random starts per corner angle and speed ratio, of each kind (anywhere, near the "
+        "bar), >= 1 (default: 100)",
+    )
+    parser.add_argument(
+        "--seed", type=int, default=0, help="seed of the random starts, >= 0 (default: 0)"
+    )
     args = parser.parse_args()
+    if args.starts < 1:
+        parser.error(f"--starts must be >= 1, got {args.starts}")
+    if args.seed < 0:
+        parser.error(f"--seed must be >= 0, got {args.seed}")
     t0 = time.perf_counter()
     spiral_family()  # from the cache file when there is one
     load = time.perf_counter() - t0

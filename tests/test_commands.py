@@ -132,6 +132,18 @@ def test_bench_env_rejects_a_run_time_that_is_not_positive(tmp_path: Path) -> No
     assert "error: --seconds must be > 0, got 0.0" in done.stderr
 
 
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["--starts", "0"], "--starts must be >= 1, got 0"),
+        (["--seed", "-1"], "--seed must be >= 0"),
+    ],
+)
+def test_bench_planner_rejects_what_it_cannot_time(argv, message, tmp_path: Path) -> None:
+    done = run([str(ROOT / "benchmarks/bench_planner.py"), *argv], tmp_path)
+    assert done.returncode == 2 and message in done.stderr
+
+
 # A program that hides `module` as if it were not installed, then runs `tool` as `python -m` would.
 WITHOUT = (
     "import runpy, sys\n"
