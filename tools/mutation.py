@@ -46,8 +46,18 @@ MIN_TIMEOUT_S = 30.0
 # Each result-carrying module and the tests that are meant to catch its faults (files, or pytest
 # node ids where a file's other tests train models and would cost minutes per mutant).
 MODULE_TESTS: dict[str, list[str]] = {
-    "policies/planner.py": ["tests/test_planner.py", "tests/test_planner_vs_grid.py"],
-    "policies/spirals.py": ["tests/test_planner.py", "tests/test_planner_vs_grid.py"],
+    "policies/planner.py": [
+        "tests/test_planner.py",
+        "tests/test_planner_paths.py",
+        "tests/test_planner_winner.py",
+        "tests/test_planner_vs_grid.py",
+    ],
+    "policies/spirals.py": [
+        "tests/test_planner.py",
+        "tests/test_planner_paths.py",
+        "tests/test_planner_cache.py",
+        "tests/test_planner_vs_grid.py",
+    ],
     "policies/paths.py": [
         "tests/test_planner_paths.py",
         "tests/test_planner.py",
