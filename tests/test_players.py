@@ -11,7 +11,7 @@ import pytest
 os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
 
 from corner_env import CONTACT_GAP, GameConfig, decode_observation, parallel_env
-from corner_env.geometry import distance_to_obstacle, in_obstacle
+from corner_env.geometry import distance_to_obstacle, in_obstacle, reflect_across_bisector
 from policies import (
     DominantPursuer,
     PlanAwareEvader,
@@ -23,6 +23,9 @@ from policies import (
 from policies.players import out_of_obstacle
 
 Point = tuple[float, float]
+# Seconds by which an escape in the env may precede t_f*: none but the float32 observation's
+# rounding of the positions the pursuer follows (a claim 1 % too high fails by far more).
+CLAIM_TOLERANCE = 1e-4
 CONFIG = GameConfig()
 # Games beyond the default: a sharp and a blunt corner, an evader faster than the pursuer.
 GAMES = [CONFIG, GameConfig(corner_angle=0.8), GameConfig(corner_angle=2.4, evader_speed=1.3)]
@@ -98,13 +101,14 @@ def evader_suite(seed: int, config=CONFIG):
 @pytest.mark.parametrize("terminal", ["bar", "star"])
 def test_open_loop_pursuer_keeps_sight_until_tf(terminal, game):
     config = GAMES[game]
-    dt = config.dt
     for i, (p0, e0) in enumerate(starts(4, 10 + game + len(terminal), terminal, config)):
         plan = plan_for(p0, e0, config)
         for evader in evader_suite(i, config):
             outcome, t = play(DominantPursuer(config), evader, p0, e0, config)
             if outcome == "escaped":
-                assert t >= plan.tracking_time - 2 * dt, (p0, e0, type(evader).__name__, t)
+                # Sight is read at step ends, where the pursuer is on its plan: no evader may
+                # break it before t_f* (up to the float32 observation's rounding).
+                assert t >= plan.tracking_time - CLAIM_TOLERANCE, (p0, e0, type(evader).__name__, t)
             else:
                 assert outcome in ("pursuer_in_star", "timeout")
 
@@ -119,7 +123,52 @@ def test_plan_aware_evader_breaks_sight_right_after_tf(terminal, game):
         plan = plan_for(p0, e0, config)
         outcome, t = play(DominantPursuer(config), PlanAwareEvader(config), p0, e0, config)
         assert outcome == "escaped"
-        assert plan.tracking_time - 2 * config.dt <= t <= plan.tracking_time + 3 * config.dt
+        assert plan.tracking_time - CLAIM_TOLERANCE <= t <= plan.tracking_time + 3 * config.dt
+
+
+def spiral_starts(n: int, seed: int, config=CONFIG) -> list[tuple[Point, Point]]:
+    """Random starts the evader wins whose plan rides the bar (C-ST, ST-C-ST): the pursuer just
+    ahead of the evader's first bar, inside its usable part (r < v_p R_e / v_e), either side."""
+    rng = np.random.default_rng(seed)
+    out = []
+    while len(out) < n:
+        fe, re = rng.uniform(0.3, math.pi - 0.3), rng.uniform(1.5, 4.0)
+        fp = fe - math.pi + rng.uniform(1e-3, 0.15)
+        if not config.corner_angle - math.pi < fp < 0.0:
+            continue
+        r = re * config.pursuer_speed / config.evader_speed * rng.uniform(0.3, 1.0)
+        p = (r * math.cos(fp), r * math.sin(fp))
+        e = (re * math.cos(fe), re * math.sin(fe))
+        if rng.random() < 0.5:  # the pursuer above the corner: the mirror image
+            p, e = (
+                tuple(reflect_across_bisector(p, config.corner_angle)),
+                tuple(reflect_across_bisector(e, config.corner_angle)),
+            )
+        plan = plan_for(p, e, config)
+        back = 1.0 + 2 * config.evader_speed * config.dt / re  # two steps' margin, as above
+        if (
+            "C" in plan.word
+            and plan.terminal in ("bar", "corner")
+            and plan.tracking_time > 0.3
+            and not math.isinf(plan_for(p, (e[0] * back, e[1] * back), config).tracking_time)
+        ):
+            out.append((p, e))
+    return out
+
+
+# Games 0 and 1: with the evader faster than the pursuer (game 2) the rides near the bar found
+# here all reach S* (about 1 start in 400 rides at all).
+@pytest.mark.parametrize("game", [0, 1])
+def test_sight_breaks_right_after_tf_on_spiral_words(game):
+    """On the words that ride the bar too, the claimed value is tight from both sides in the
+    env: the open-loop pursuer keeps sight until t_f*, the plan-aware evader breaks it within
+    a few steps after."""
+    config = GAMES[game]
+    for p0, e0 in spiral_starts(4, 40 + game, config):
+        plan = plan_for(p0, e0, config)
+        outcome, t = play(DominantPursuer(config), PlanAwareEvader(config), p0, e0, config)
+        assert outcome == "escaped", (p0, e0, plan.word)
+        assert plan.tracking_time - CLAIM_TOLERANCE <= t <= plan.tracking_time + 3 * config.dt
 
 
 def test_feedback_guarantee_never_shrinks():
