@@ -181,3 +181,28 @@ def test_regression_spiral_faster_than_the_pursuer():
     t = np.arange(0.0, plan.duration - 1e-4, 1e-4)
     pos = np.array([plan.position(float(s)) for s in np.append(t, t[-1] + 1e-4)])
     assert np.hypot(*np.diff(pos, axis=0).T).max() <= 1e-4 + 1e-14
+
+
+@pytest.mark.parametrize("corner_angle", [0.5, 1.2, math.pi / 2, 2.4])
+def test_a_won_plan_enters_s_star_on_its_boundary(corner_angle):
+    """A winning path runs to S*'s boundary (where the game is won), then steps inside: the
+    point where its last word segment ends lies on one of S*'s two boundary rays."""
+    rng = np.random.default_rng(5)
+    checked = 0
+    while checked < 40:
+        fe, fp = rng.uniform(corner_angle - math.pi, math.pi, 2)
+        re, rp = rng.uniform(0.5, 5.0), rng.uniform(0.5, 6.0)
+        p = (rp * math.cos(fp), rp * math.sin(fp))
+        e = (re * math.cos(fe), re * math.sin(fe))
+        try:
+            plan = plan_pursuit(p, e, corner_angle=corner_angle, evader_speed=0.8)
+        except ValueError:  # a start in the obstacle
+            continue
+        if plan.terminal != "star" or plan.word == "S*":
+            continue
+        x, y = plan.segments[-1].start  # the step into S* starts where the word ends
+        to_ray = min(abs(y), abs(x * math.sin(corner_angle) - y * math.cos(corner_angle)))
+        assert to_ray < 1e-9 * max(1.0, math.hypot(x, y)), (p, e, plan.word, (x, y))
+        # On the rays, not on their extensions behind the corner (which is S*'s apex).
+        assert x * math.cos(corner_angle / 2) + y * math.sin(corner_angle / 2) >= -1e-12
+        checked += 1
