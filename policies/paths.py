@@ -15,6 +15,10 @@ from typing import Literal
 import numpy as np
 
 Terminal = Literal["bar", "corner", "star", "hidden"]
+# Relative amount by which a chord between two spiral nodes may exceed the pursuer's reach: the
+# planner spaces the nodes within reach in its normalised frame, and scaling and rotating them
+# into the world rounds their chords by a few ulps (3e-13 seen where a node sits at full reach).
+REACH_ROUNDING = 1e-9
 # "bar": the evader breaks line of sight across the bar at tracking_time (the paper's termination).
 # "corner": the evader reaches the corner at R_e / v_e and slips behind the hidden edge (the case
 #     Algorithm 2 calls "for T", and the corner escape Algorithm 1 misses).
@@ -99,14 +103,15 @@ class SpiralSegment(_Timed):
         so that the arc is no longer than pursuer_speed times its duration: an arc of chord c and
         turn 2x is c / sinc(x) long, and sinc(x) >= 1 - x^2 / 6, so |x| <= sqrt(6 (1 - q)) with
         q = c / (pursuer_speed h) suffices. The nodes must be reachable one from the next
-        (q < 1; `policies.spirals.ride_spiral` makes them so).
+        (q <= 1 up to REACH_ROUNDING; `policies.spirals.ride_spiral` makes them so).
         """
         dt = np.diff(times)
         d = np.diff(points, axis=0)
         chord = np.hypot(d[:, 0], d[:, 1])
         q = chord / (pursuer_speed * dt)
-        if np.any(q >= 1.0):
+        if np.any(q > 1.0 + REACH_ROUNDING):
             raise ValueError("spiral nodes farther apart than the pursuer runs between them")
+        q = np.minimum(q, 1.0)  # a node at full reach, up to rounding: a straight chord
         bend = 0.5 * np.angle(np.exp(1j * np.diff(node_headings)))
         half = np.clip(bend, -np.sqrt(6.0 * (1.0 - q)), np.sqrt(6.0 * (1.0 - q)))
         direction = np.arctan2(d[:, 1], d[:, 0])

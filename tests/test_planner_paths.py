@@ -206,3 +206,16 @@ def test_a_won_plan_enters_s_star_on_its_boundary(corner_angle):
         # On the rays, not on their extensions behind the corner (which is S*'s apex).
         assert x * math.cos(corner_angle / 2) + y * math.sin(corner_angle / 2) >= -1e-12
         checked += 1
+
+
+def test_a_spiral_node_at_full_reach_is_ridden_straight():
+    """Regression (a value-shaping step of the demo's training): a node at the pursuer's full
+    reach whose chord the world frame rounded 3e-13 too long made `plan_pursuit` raise."""
+    plan = plan_pursuit(
+        (-3.6450588175146446, 0.25499401654640963), (0.9472222866465241, 1.9451181224585008)
+    )
+    assert "C" in plan.word
+    times = np.linspace(0.0, plan.duration, 4001)
+    points = np.array([plan.position(float(t)) for t in times])
+    speeds = np.hypot(*np.diff(points, axis=0).T) / np.diff(times)
+    assert speeds.max() <= 1.0 + 1e-9  # the default pursuer speed, up to rounding
