@@ -33,9 +33,9 @@ from policies.partition import compute_partition, draw_partition
 from training.common import AlgoArgs, GameArgs, RunArgs, make_player
 from training.evaluate import draw_starts, evaluate, play_episode, print_report, to_json, write_json
 
-# Steps of the demo's evader training: `make demo` from a fresh clone then takes 5.8 to 6.6
-# minutes on 2 cores, install included (two runs; the training itself 4.7 to 5.4), inside the ten
-# the README promises.
+# Steps of the demo's evader training: `make demo` from a fresh clone took 5.8 to 6.6 minutes on
+# 2 cores, install included (two runs of an earlier version); the job alone took 5.8 minutes on
+# this version, beside another job, which with the install is the README's "about 7 minutes".
 DEMO_TRAIN_STEPS = 300_000
 DEMO_EVAL_EPISODES = 50  # starts the learned evader is evaluated on
 
