@@ -59,6 +59,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from corner_env.geometry import in_obstacle, wrap_angle
 from policies.paths import PursuitPlan, Segment, SpiralSegment, StraightSegment
@@ -106,22 +107,29 @@ def _validate(corner_angle: float, pursuer_speed: float, evader_speed: float) ->
             raise ValueError(f"{name} must be a positive finite speed, got {value}")
 
 
-def _check_free(name: str, x: np.ndarray, y: np.ndarray, corner_angle: float) -> None:
-    if not (np.isfinite(x) & np.isfinite(y)).all():
-        raise ValueError(f"{name} position must be finite, got non-finite values")
+def _check_free(
+    name: str, x: np.ndarray, y: np.ndarray, corner_angle: float, games: bool = False
+) -> None:
+    """Refuse non-finite positions and positions inside the obstacle; with `games`, the message
+    names the first bad game's index (x and y are then 1-D, one entry per game)."""
+    x, y = np.ravel(x), np.ravel(y)
+    where = (lambda i: f" of game {i}") if games else (lambda i: "")
     # The corner itself belongs to the closed obstacle but is a legal (degenerate) position.
-    inside = in_obstacle(x, y, corner_angle) & (np.hypot(x, y) > 0.0)
-    if np.any(inside):
-        i = int(np.flatnonzero(np.ravel(inside))[0])
-        raise ValueError(
-            f"{name} position ({np.ravel(x)[i]:.6g}, {np.ravel(y)[i]:.6g}) is inside the obstacle "
-            f"(polar angles [pi, pi + corner_angle])"
-        )
+    for bad, what in (
+        (~(np.isfinite(x) & np.isfinite(y)), "must be finite"),
+        (
+            in_obstacle(x, y, corner_angle) & (np.hypot(x, y) > 0.0),
+            "is inside the obstacle (polar angles [pi, pi + corner_angle])",
+        ),
+    ):
+        if bad.any():
+            i = int(np.flatnonzero(bad)[0])
+            raise ValueError(f"{name} position{where(i)} {what}, got ({x[i]:.6g}, {y[i]:.6g})")
 
 
 @dataclass(frozen=True)
 class _Reduced:
-    """A batch of starts in the canonical, normalised frame (step 1 and 2 of the module doc)."""
+    """A batch of games in the canonical, normalised frame (step 1 and 2 of the module doc)."""
 
     rho0: np.ndarray
     psi0: np.ndarray
@@ -131,22 +139,23 @@ class _Reduced:
     in_star: np.ndarray
     hidden: np.ndarray
     bar0: np.ndarray  # canonical polar angle of the bar at t = 0 (= phi_e - pi there)
-    length_unit: float  # k = v_p R_e / v_e
-    time_unit: float  # R_e / v_e
+    length_unit: np.ndarray  # k = v_p R_e / v_e; 0 where the evader starts at the corner
+    time_unit: np.ndarray  # R_e / v_e
 
 
 def _reduce(
     px: np.ndarray,
     py: np.ndarray,
-    evader: tuple[float, float],
+    ex: np.ndarray,
+    ey: np.ndarray,
     corner_angle: float,
     pursuer_speed: float,
     evader_speed: float,
 ) -> _Reduced:
-    ex, ey = float(evader[0]), float(evader[1])
-    r_e = math.hypot(ex, ey)
+    """Steps 1 and 2 for 1-D arrays of games, each with its own pursuer (px, py) and evader."""
+    r_e = np.hypot(ex, ey)
     phi_p = wrap_angle(np.arctan2(py, px), corner_angle)
-    phi_e = float(wrap_angle(math.atan2(ey, ex), corner_angle))
+    phi_e = wrap_angle(np.arctan2(ey, ex), corner_angle)
     r_p = np.hypot(px, py)
     in_star = ((phi_p >= 0.0) & (phi_p <= corner_angle)) | (r_p <= CORNER_RADIUS)
     mirrored = phi_p > corner_angle
@@ -157,7 +166,7 @@ def _reduce(
     hidden = (psi0 < 0.0) & ~in_star
     k = pursuer_speed * r_e / evader_speed
     with np.errstate(divide="ignore", invalid="ignore"):
-        rho0 = r_p / k if k > 0 else np.full_like(r_p, np.inf)
+        rho0 = np.where(k > 0, r_p / k, np.inf)
     return _Reduced(
         rho0=rho0,
         psi0=psi0,
@@ -396,15 +405,55 @@ def _star_leg_feasible(
 
 @dataclass(frozen=True)
 class GameValue:
-    """Value of the game for a batch of pursuer starts (arrays of the starts' shape)."""
+    """Value of the game for a batch of games (arrays of the batch's shape)."""
 
     tracking_time: np.ndarray  # t_f* in seconds; inf where the pursuer wins
     pursuer_wins: np.ndarray
     terminal: np.ndarray  # "bar", "corner", "star" or "hidden" (see policies.paths.Terminal)
 
 
+def _positions(name: str, value: ArrayLike, shape: str) -> np.ndarray:
+    """`value` as a float array of world positions; TypeError for what is not real numbers."""
+    array = np.asarray(value)
+    if array.dtype.kind not in "iuf":
+        raise TypeError(f"{name} must be real numbers, got an array of dtype {array.dtype}")
+    array = array.astype(float)
+    if array.ndim == 0 or array.shape[-1:] != (2,):
+        raise ValueError(f"{name} must have shape {shape}, got {array.shape}")
+    return array
+
+
+def game_values(
+    pursuers: ArrayLike,
+    evaders: ArrayLike,
+    *,
+    corner_angle: float = math.pi / 2,
+    pursuer_speed: float = 1.0,
+    evader_speed: float = 0.6,
+) -> GameValue:
+    """The value of the game, t_f*, for N games at once, each with its own pursuer and evader.
+
+    `pursuers` and `evaders` are world positions of shape (N, 2): game i is
+    `plan_pursuit(pursuers[i], evaders[i])`, whose tracking_time, winner and terminal it returns
+    bit for bit (the same reduction and decision, without building the paths). Raises TypeError
+    for positions that are not real numbers, ValueError (naming the argument and the game) for
+    shapes other than (N, 2) each, non-finite positions and positions inside the obstacle, and
+    for parameters out of range.
+    """
+    _validate(corner_angle, pursuer_speed, evader_speed)
+    p = _positions("pursuers", pursuers, "(N, 2)")
+    e = _positions("evaders", evaders, "(N, 2)")
+    if p.ndim != 2 or e.shape != p.shape:
+        raise ValueError(
+            f"pursuers and evaders must both have shape (N, 2), got {p.shape} and {e.shape}"
+        )
+    _check_free("pursuers", p[:, 0], p[:, 1], corner_angle, games=True)
+    _check_free("evaders", e[:, 0], e[:, 1], corner_angle, games=True)
+    return _game_values(p, e, corner_angle, pursuer_speed, evader_speed)
+
+
 def tracking_time(
-    pursuer: np.ndarray | tuple[float, float],
+    pursuer: ArrayLike,
     evader: tuple[float, float],
     *,
     corner_angle: float = math.pi / 2,
@@ -413,31 +462,50 @@ def tracking_time(
 ) -> GameValue:
     """The value of the game, t_f*, for one evader start and many pursuer starts at once.
 
-    `pursuer` is an array of shape (..., 2) of world positions (or one (x, y)). Raises ValueError
-    for
-    positions inside the obstacle or non-finite, and for parameters out of range.
+    `pursuer` is an array of shape (..., 2) of world positions (or one (x, y)); the result has
+    shape (...). Raises ValueError for positions inside the obstacle or non-finite, and for
+    parameters out of range. (`game_values` gives every game its own evader.)
     """
     _validate(corner_angle, pursuer_speed, evader_speed)
-    p = np.asarray(pursuer, dtype=float)
-    if p.shape[-1:] != (2,):
-        raise ValueError(f"pursuer must have shape (..., 2), got {p.shape}")
+    p = _positions("pursuer", pursuer, "(..., 2)")
     e = np.asarray(evader, dtype=float)
     if e.shape != (2,):
         raise ValueError(f"evader must be one (x, y) position, got shape {e.shape}")
     _check_free("pursuer", p[..., 0], p[..., 1], corner_angle)
     _check_free("evader", e[0:1], e[1:2], corner_angle)
-    shape = p.shape[:-1]
     flat = p.reshape(-1, 2)
-    times = np.empty(flat.shape[0])
-    terminal = np.empty(flat.shape[0], dtype=object)
-    for start in range(0, flat.shape[0], CHUNK):
+    value = _game_values(
+        flat, np.broadcast_to(e, flat.shape), corner_angle, pursuer_speed, evader_speed
+    )
+    shape = p.shape[:-1]
+    return GameValue(
+        value.tracking_time.reshape(shape),
+        value.pursuer_wins.reshape(shape),
+        value.terminal.reshape(shape),
+    )
+
+
+def _game_values(
+    pursuers: np.ndarray,
+    evaders: np.ndarray,
+    corner_angle: float,
+    pursuer_speed: float,
+    evader_speed: float,
+) -> GameValue:
+    """`game_values` of checked (N, 2) float arrays, CHUNK games at a time (memory)."""
+    n = pursuers.shape[0]
+    times = np.empty(n)
+    terminal = np.empty(n, dtype=object)
+    for start in range(0, n, CHUNK):
         sl = slice(start, start + CHUNK)
-        t, term = _value_batch(
-            flat[sl, 0], flat[sl, 1], (e[0], e[1]), corner_angle, pursuer_speed, evader_speed
+        # Contiguous columns: numpy's vector kernels then see the same layout as a single game.
+        px, py, ex, ey = (
+            np.ascontiguousarray(a[sl, j]) for a in (pursuers, evaders) for j in (0, 1)
         )
-        times[sl], terminal[sl] = t, term
-    terminal = terminal.reshape(shape)
-    return GameValue(times.reshape(shape), terminal == "star", terminal)
+        times[sl], terminal[sl] = _value_batch(
+            px, py, ex, ey, corner_angle, pursuer_speed, evader_speed
+        )
+    return GameValue(times, terminal == "star", terminal)
 
 
 @dataclass(frozen=True)
@@ -575,22 +643,23 @@ def _terminal(value: np.ndarray) -> np.ndarray:
 def _value_batch(
     px: np.ndarray,
     py: np.ndarray,
-    evader: tuple[float, float],
+    ex: np.ndarray,
+    ey: np.ndarray,
     corner_angle: float,
     pursuer_speed: float,
     evader_speed: float,
 ) -> tuple[np.ndarray, np.ndarray]:
-    red = _reduce(px, py, evader, corner_angle, pursuer_speed, evader_speed)
+    """Tracking times and terminals of 1-D arrays of games, as `plan_pursuit` decides each."""
+    red = _reduce(px, py, ex, ey, corner_angle, pursuer_speed, evader_speed)
     times = np.zeros(px.shape)
     terminal = np.full(px.shape, "hidden", dtype=object)
-    if red.length_unit == 0.0:  # the evader starts at the corner: it slips behind at once
-        terminal[:] = "bar"
-    else:
-        idx = np.flatnonzero(~red.in_star & ~red.hidden)
-        if idx.size:
-            dec = _decide(red.rho0[idx], red.psi0[idx], red.goal[idx], red.edge[idx])
-            times[idx] = np.where(dec.wins, np.inf, dec.value * red.time_unit)
-            terminal[idx] = np.where(dec.wins, "star", _terminal(dec.value))
+    at_corner = red.length_unit == 0.0  # the evader starts at the corner: it slips behind at once
+    terminal[at_corner] = "bar"
+    idx = np.flatnonzero(~red.in_star & ~red.hidden & ~at_corner)
+    if idx.size:
+        dec = _decide(red.rho0[idx], red.psi0[idx], red.goal[idx], red.edge[idx])
+        times[idx] = np.where(dec.wins, np.inf, dec.value * red.time_unit[idx])
+        terminal[idx] = np.where(dec.wins, "star", _terminal(dec.value))
     times[red.in_star] = np.inf
     terminal[red.in_star] = "star"
     return times, terminal
@@ -715,10 +784,10 @@ def plan_pursuit(
     _check_free("pursuer", p[0:1], p[1:2], corner_angle)
     _check_free("evader", e[0:1], e[1:2], corner_angle)
     start = (float(p[0]), float(p[1]))
-    red = _reduce(p[0:1], p[1:2], (e[0], e[1]), corner_angle, pursuer_speed, evader_speed)
+    red = _reduce(p[0:1], p[1:2], e[0:1], e[1:2], corner_angle, pursuer_speed, evader_speed)
     if red.in_star[0]:
         return PursuitPlan("S*", (), math.inf, "star", start)
-    if red.length_unit == 0.0:
+    if red.length_unit[0] == 0.0:
         return PursuitPlan("", (), 0.0, "bar", start)
     if red.hidden[0]:
         return PursuitPlan("", (), 0.0, "hidden", start)
@@ -728,8 +797,8 @@ def plan_pursuit(
         bar0=float(red.bar0[0]),
         mirrored=bool(red.mirrored[0]),
         corner_angle=corner_angle,
-        length_unit=red.length_unit,
-        time_unit=red.time_unit,
+        length_unit=float(red.length_unit[0]),
+        time_unit=float(red.time_unit[0]),
         pursuer_speed=pursuer_speed,
     )
     r0, a0, g = float(rho0[0]), float(psi0[0]), float(goal[0])
