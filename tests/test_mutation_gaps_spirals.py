@@ -1,0 +1,140 @@
+"""A straight leg's least lead over the bar (`line_margin`), checked against a brute force.
+
+Mutation testing (tools/mutation.py) found that a wrong parabola in `line_margin`'s refinement
+(`(f0 + f2) ** 2` for `(f0 - f2) ** 2`) went through every planner test: it made the planner
+reject the best straight leg on 194 of 128,596 random starts. The check here is independent of
+the product's sampling: legs built to graze the bar at a known interior point, their lead
+sampled densely with its own unwrapped polar angle, and the tolerance set by the dense grid's
+own error bound plus the refinement's stated third-order error, both from the leg's derivatives.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from policies.spirals import (
+    FEASIBILITY_TOL,
+    N_LINE_SAMPLES,
+    REFINE_LEAD,
+    REFINE_POINTS,
+    line_margin,
+)
+
+DENSE = 200_001  # points of the brute-force lead along each leg
+COARSE = 1_001  # points along the leg where its derivatives are estimated
+# Least leads built into the legs: behind the bar by far less than a sample spacing would show,
+# just at it, and ahead of it up to well inside REFINE_LEAD.
+OFFSETS = (-1e-5, -1e-7, 0.0, 1e-7, 1e-5, 1e-4, 1e-3, 4e-3)
+
+
+def _grazing_legs(
+    rng: np.random.Generator, count: int, where: tuple[float, float] = (0.3, 0.7)
+) -> list[tuple[float, ...]]:
+    """Unit-speed legs (x0, y0, ux, uy, tau0, duration, base, offset) whose lead over the bar
+    has a local least value `offset` (cycling through OFFSETS) at a point drawn from `where`
+    (fractions of the leg: inside it by default, beyond its ends otherwise).
+
+    Built backwards from the grazing point: at bar angle theta_m (tau_m = sin theta_m) and radius
+    r, a unit-speed mover turns with the bar, 1 / cos(theta_m), when its tangential speed is
+    r / cos(theta_m); heading inwards with the rest of its speed, its lead there is a local
+    minimum (zero). Turning the whole leg about the corner by `offset` adds `offset` to its lead.
+    """
+    legs: list[tuple[float, ...]] = []
+    while len(legs) < count:
+        theta_m = rng.uniform(0.15, 1.2)
+        r = rng.uniform(0.15, 0.9) * np.cos(theta_m)
+        duration = rng.uniform(0.15, 0.6)
+        s_m = rng.uniform(*where) * duration
+        tau0 = np.sin(theta_m) - s_m
+        if min(tau0, tau0 + s_m) < 0.0 or max(tau0 + duration, tau0 + s_m) >= 0.99:
+            continue
+        tangential = r / np.cos(theta_m)
+        heading = theta_m + np.arctan2(tangential, -np.sqrt(1.0 - tangential**2))
+        offset = OFFSETS[len(legs) % len(OFFSETS)]
+        ux, uy = np.cos(heading + offset), np.sin(heading + offset)
+        x0 = r * np.cos(theta_m + offset) - ux * s_m
+        y0 = r * np.sin(theta_m + offset) - uy * s_m
+        legs.append((x0, y0, ux, uy, tau0, duration, np.arctan2(y0, x0), offset))
+    return legs
+
+
+def _lead(x0: float, y0: float, ux: float, uy: float, tau0: float, s: np.ndarray) -> np.ndarray:
+    """Lead over the bar at the increasing points `s` along the leg: the polar angle, unwrapped
+    along the leg, less the bar's angle asin(tau)."""
+    return np.unwrap(np.arctan2(y0 + uy * s, x0 + ux * s)) - np.arcsin(tau0 + s)
+
+
+def _dense_least_lead(
+    x0: float, y0: float, ux: float, uy: float, tau0: float, duration: float
+) -> tuple[float, float, float, float]:
+    """Least lead over the whole leg on a dense grid.
+
+    Returns (value, where along the leg as a fraction, the grid's error bound
+    max|lead''| h^2 / 8, a bound on |lead'''|). The derivatives are differences on a coarser grid,
+    where rounding (1e-16 / step^3) stays far below them; doubled, since a difference is an
+    average of the derivative over a few steps, not its maximum.
+    """
+    s = np.linspace(0.0, duration, DENSE)
+    lead = _lead(x0, y0, ux, uy, tau0, s)
+    k = int(np.argmin(lead))
+    coarse = np.linspace(0.0, duration, COARSE)
+    step = coarse[1] - coarse[0]
+    on_coarse = _lead(x0, y0, ux, uy, tau0, coarse)
+    second = 2.0 * np.abs(np.diff(on_coarse, 2)).max() / step**2
+    third = 2.0 * np.abs(np.diff(on_coarse, 3)).max() / step**3
+    return float(lead[k]), k / (DENSE - 1), second * (s[1] - s[0]) ** 2 / 8.0, third
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_least_lead_of_a_grazing_leg_matches_a_dense_brute_force(seed: int) -> None:
+    checked = decided = 0
+    for x0, y0, ux, uy, tau0, duration, base, offset in _grazing_legs(
+        np.random.default_rng(seed), 48
+    ):
+        least, where, grid_error, third = _dense_least_lead(x0, y0, ux, uy, tau0, duration)
+        if not 0.2 < where < 0.8:
+            continue  # the leg is further behind the bar at one of its ends
+        assert least == pytest.approx(offset, abs=grid_error + 1e-12)  # the construction
+        margin = float(line_margin(x0, y0, ux, uy, tau0, duration, base))
+        sampled = float(line_margin(x0, y0, ux, uy, tau0, duration, base, refine=False))
+        # Error of the least value of a parabola through three points spaced h around a
+        # minimum: |lead'''| h^3 / 16 (its cubic term's worst offset), h the refinement's
+        # spacing (two sample spacings over REFINE_POINTS - 1 intervals).
+        h = 2.0 * duration / (N_LINE_SAMPLES + 1) / (REFINE_POINTS - 1)
+        tolerance = grid_error + third * h**3 / 16.0 + 1e-12
+        # Never above the least sample, never below the true least lead.
+        assert least - tolerance <= margin <= sampled
+        if -FEASIBILITY_TOL <= sampled < REFINE_LEAD:
+            # Refined: the true least lead, which the samples miss by up to ~1e-4 here.
+            assert margin == pytest.approx(least, abs=tolerance), (seed, offset, where)
+        else:
+            # Already behind the bar at a sample: refused without refinement.
+            assert margin < -FEASIBILITY_TOL
+        # What the planner decides from it (where the tolerance leaves no doubt): a leg that
+        # dips behind the bar between samples is refused, one that stays ahead is kept.
+        if abs(least + FEASIBILITY_TOL) > tolerance:
+            assert (margin >= -FEASIBILITY_TOL) == (least >= -FEASIBILITY_TOL)
+            decided += 1
+        checked += 1
+    assert checked >= 30 and decided >= 20
+
+
+@pytest.mark.parametrize("where", [(-0.3, -0.01), (1.01, 1.3)], ids=["before", "after"])
+def test_least_lead_at_an_end_of_the_leg_is_not_extrapolated_past_it(where) -> None:
+    """Legs whose lead falls all the way to one end: the refinement's window then reaches the
+    leg's end, and the parabola through its last points has its vertex beyond the leg, which must
+    not be taken for the leg's least lead."""
+    checked = 0
+    for x0, y0, ux, uy, tau0, duration, base, _ in _grazing_legs(
+        np.random.default_rng(4), 48, where
+    ):
+        least, at, grid_error, third = _dense_least_lead(x0, y0, ux, uy, tau0, duration)
+        margin = float(line_margin(x0, y0, ux, uy, tau0, duration, base))
+        sampled = float(line_margin(x0, y0, ux, uy, tau0, duration, base, refine=False))
+        if at not in (0.0, 1.0) or not -FEASIBILITY_TOL <= sampled < REFINE_LEAD:
+            continue  # the lead turns back inside the leg, or no refinement is made
+        h = 2.0 * duration / (N_LINE_SAMPLES + 1) / (REFINE_POINTS - 1)
+        assert least - grid_error - third * h**3 / 16.0 - 1e-12 <= margin <= sampled
+        checked += 1
+    assert checked >= 20
