@@ -1,4 +1,5 @@
-"""The batched engine's speed beside the pymunk env's and MPE2's, and PPO's training speed on it.
+"""The batched engine's speed beside the pymunk env's, MPE2's and VMAS's, and PPO's training speed
+on it.
 
     python -m benchmarks.bench_batched [--seconds 3] [--sizes 1 64 1024 4096] [--ppo-steps 20000]
 
@@ -8,13 +9,19 @@ the first drops and the second much less, and the ratios (taken per CPU second) 
 
 Game steps per second (random actions, games restarted as they end, observations included):
 - the pymunk env through its parallel API, and MPE2's simple_tag (continuous actions), one
-  game per step (`benchmarks/bench_env.py`'s measure);
+  game per step (`benchmarks/bench_env.py`'s measure), simple_tag both as its default (three
+  adversaries, one good agent, two obstacles) and 1v1 without obstacles;
+- VMAS's simple_tag 1v1 without landmarks (torch on the CPU, one thread, its 10 physics substeps
+  per step) at each of `--sizes` games per step, every game restarted at simple_tag's horizon of
+  25 steps (MPE's max_cycles; VMAS ends no game earlier); skipped, with a note, where the `bench`
+  extra (vmas) is not installed;
 - the batched engine (`corner_env.batched.BatchedGame`) at each of `--sizes` games per step;
 - the evader's Gymnasium vector env (`RoleVectorEnv`) at the same sizes with the batched
   open-loop analytic pursuer as the opponent, which plans once per game start.
+The last column is each row's rate over VMAS's at the same number of games, per CPU second.
 
 PPO training steps per second (`--ppo-steps` timed steps after a warm-up), the evader against the
-open-loop analytic pursuer, the network and PPO settings of `training.common.AlgoArgs`:
+open-loop analytic pursuer, the network and PPO settings of `training.args.AlgoArgs`:
 - today's default: `make_vec_env` DummyVecEnv x 4 with winnable starts, heading actions and the
   value shaping (a plan per step), as `train_evader` runs;
 - the same without shaping and winnable starts (the env's own start distribution);
@@ -39,6 +46,7 @@ from corner_env.vector import RoleVectorEnv
 from policies.batched_players import BatchedDominantPursuer
 
 ACTION_BANK = 64  # pre-drawn action arrays per size, cycled through
+VMAS_HORIZON = 25  # steps per VMAS game: MPE simple_tag's max_cycles, which VMAS's port keeps
 
 
 class Rates(NamedTuple):
@@ -100,13 +108,45 @@ def vector_rate(n_games: int, seconds: float) -> Rates:
     return _timed(lambda k: envs.step(bank[k % ACTION_BANK]), n_games, seconds)
 
 
+def vmas_simple_tag(n_games: int) -> Any:
+    """VMAS's simple_tag 1v1 (one adversary, one good agent, no landmarks), `n_games` games on
+    torch's CPU backend, continuous actions, games ending at VMAS_HORIZON; seeded, not reset."""
+    import vmas
+
+    return vmas.make_env(
+        "simple_tag", num_envs=n_games, device="cpu", continuous_actions=True,
+        max_steps=VMAS_HORIZON, seed=0, num_adversaries=1, num_good_agents=1, num_landmarks=0,
+    )  # fmt: skip
+
+
+def vmas_rate(n_games: int, seconds: float) -> Rates:
+    """Game steps per second of `vmas_simple_tag`, one thread, both agents random."""
+    import torch
+
+    torch.set_num_threads(1)
+    env = vmas_simple_tag(n_games)
+    env.reset()
+    generator = torch.Generator().manual_seed(0)
+    # Both agents' actions uniform in VMAS's range for them, [-1, 1] (u_range 1).
+    draws = torch.rand((ACTION_BANK, len(env.agents), n_games, 2), generator=generator) * 2 - 1
+    bank = [list(joint.unbind()) for joint in draws]
+
+    def step(k: int) -> None:
+        _, _, dones, _ = env.step(bank[k % ACTION_BANK])
+        if dones.any():  # all at once: every game started together and simple_tag ends none early
+            env.reset()
+
+    return _timed(step, n_games, seconds)
+
+
 def ppo_rate(case: str, steps: int, seed: int = 0) -> Rates:
     """PPO training steps per second for one of the cases in the module docstring."""
     import torch
     from stable_baselines3.common.vec_env import VecMonitor
 
     from corner_env.vector_sb3 import RoleVecEnv
-    from training.common import AlgoArgs, GameArgs, make_vec_env
+    from training.args import AlgoArgs, GameArgs
+    from training.vec_envs import make_vec_env
 
     torch.set_num_threads(1)
     algo = AlgoArgs()
@@ -181,15 +221,44 @@ def main(argv: list[str] | None = None) -> None:
             lambda: simple_tag_v4.parallel_env(continuous_actions=True), 0.0, args.seconds
         )
     )
-    rows = [("pymunk env (parallel API)", 1, pymunk), ("MPE2 simple_tag", 1, mpe)]
-    rows += [("BatchedGame", n, engine_rate(n, args.seconds)) for n in args.sizes]
+    mpe_1v1 = _timed_call(
+        lambda: steps_per_second(
+            lambda: simple_tag_v4.parallel_env(
+                continuous_actions=True, num_adversaries=1, num_obstacles=0
+            ),
+            0.0,
+            args.seconds,
+        )
+    )
+    rows = [
+        ("pymunk env (parallel API)", 1, pymunk),
+        ("MPE2 simple_tag, default (3 adversaries, 2 obstacles)", 1, mpe),
+        ("MPE2 simple_tag 1v1, no obstacles", 1, mpe_1v1),
+    ]
+    try:
+        import vmas  # noqa: F401  (the bench extra)
+    except ImportError:
+        vmas_rates = {}
+        print('VMAS: not installed, its rows skipped (pip install "corner-tracking[bench]")')
+    else:
+        vmas_rates = {n: vmas_rate(n, args.seconds) for n in args.sizes}
+    rows += [("VMAS simple_tag 1v1, no landmarks", n, vmas_rates[n]) for n in vmas_rates]
+    engine = "BatchedGame"
+    rows += [(engine, n, engine_rate(n, args.seconds)) for n in args.sizes]
     label = "RoleVectorEnv, evader vs analytic pursuer"
     rows += [(label, n, vector_rate(n, args.seconds)) for n in args.sizes]
-    print("| env | games per step | game steps/s | per CPU second | x pymunk env (CPU) |")
-    print("|---|---|---|---|---|")
+    print(
+        "| env | games per step | game steps/s | per CPU second | x pymunk env (CPU)"
+        " | x VMAS (CPU) |"
+    )
+    print("|---|---|---|---|---|---|")
     for name, n, rates in rows:
         ratio = rates.cpu / pymunk.cpu
-        print(f"| {name} | {n} | {rates.wall:,.0f} | {rates.cpu:,.0f} | {ratio:.2f} |")
+        batched = name in (engine, label)  # the rows VMAS is the yardstick of, size for size
+        versus_vmas = f"{rates.cpu / vmas_rates[n].cpu:.2f}" if batched and n in vmas_rates else ""
+        print(
+            f"| {name} | {n} | {rates.wall:,.0f} | {rates.cpu:,.0f} | {ratio:.2f} | {versus_vmas} |"
+        )
     if args.ppo_steps:
         print()
         print(
