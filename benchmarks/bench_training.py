@@ -16,7 +16,8 @@ import argparse
 import os
 import time
 
-from training.common import AlgoArgs, GameArgs, make_vec_env
+from training.args import AlgoArgs, GameArgs
+from training.vec_envs import make_vec_env
 
 
 def measure(vec_env: str, n_envs: int, steps: int, shaping: bool, seed: int = 0) -> float:

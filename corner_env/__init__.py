@@ -17,9 +17,12 @@ from corner_env.config import CONTACT_GAP, GameConfig
 from corner_env.corner_tracking import (
     LOS_TOLERANCE,
     Observation,
+    Role,
+    check_role,
     decode_observation,
     draw_positions,
     env,
+    other_role,
     parallel_env,
     raw_env,
 )
@@ -32,12 +35,15 @@ __all__ = [
     "CornerRushEvader",
     "GameConfig",
     "Observation",
+    "Role",
     "SingleAgentEnv",
     "StarSeekingPursuer",
     "__version__",
+    "check_role",
     "decode_observation",
     "draw_positions",
     "env",
+    "other_role",
     "parallel_env",
     "raw_env",
 ]

@@ -131,7 +131,7 @@ import math
 import numbers
 from collections.abc import Mapping
 from dataclasses import replace
-from typing import Any, NamedTuple
+from typing import Any, Literal, NamedTuple
 
 import numpy as np
 import pymunk
@@ -159,8 +159,11 @@ __all__ = [
     "LOS_TOLERANCE",
     "MAX_SLIDES",
     "Observation",
+    "Role",
+    "check_role",
     "decode_observation",
     "env",
+    "other_role",
     "parallel_env",
     "raw_env",
     "render_frame",
@@ -172,6 +175,7 @@ __all__ = [
 
 PURSUER = "pursuer"
 EVADER = "evader"
+Role = Literal["pursuer", "evader"]
 OBSERVATION_SIZE = 10  # entries, laid out as in the module docstring's table
 
 LOS_TOLERANCE = 1e-6  # length units a sight line may cut into the obstacle and still count as clear
@@ -203,6 +207,18 @@ SCALE_BAR_PIXELS = 120  # the scale bar is the round length closest to this on s
 OUTCOME_ESCAPED = "escaped"
 OUTCOME_PURSUER_IN_STAR = "pursuer_in_star"
 OUTCOME_TIMEOUT = "timeout"
+
+
+def check_role(role: str) -> Role:
+    """`role` itself, or ValueError unless it is 'pursuer' or 'evader'."""
+    if role not in (PURSUER, EVADER):
+        raise ValueError(f"role must be 'pursuer' or 'evader', got {role!r}")
+    return role  # type: ignore[return-value]
+
+
+def other_role(role: Role) -> Role:
+    """The opponent's role."""
+    return EVADER if role == PURSUER else PURSUER
 
 
 def env(**kwargs: Any) -> AECEnv:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import asdict
-from typing import Any, Literal, Protocol, runtime_checkable
+from typing import Any, Protocol, runtime_checkable
 
 import cloudpickle
 import gymnasium
@@ -13,10 +13,8 @@ from gymnasium.utils import EzPickle
 from numpy.typing import ArrayLike
 
 from corner_env.config import GameConfig
-from corner_env.corner_tracking import EVADER, PURSUER, raw_env
+from corner_env.corner_tracking import PURSUER, Role, check_role, other_role, raw_env
 from corner_env.scripted import CornerRushEvader, StarSeekingPursuer
-
-Role = Literal["pursuer", "evader"]
 
 
 @runtime_checkable
@@ -59,8 +57,7 @@ class SingleAgentEnv(gymnasium.Env, EzPickle):
         EzPickle.__init__(
             self, role, opponent, config=config, render_mode=render_mode, **game_kwargs
         )
-        if role not in (PURSUER, EVADER):
-            raise ValueError(f"role must be 'pursuer' or 'evader', got {role!r}")
+        check_role(role)
         if config is not None and game_kwargs:
             raise ValueError(
                 f"give the game's parameters either as config or as keyword arguments, not both "
@@ -71,7 +68,7 @@ class SingleAgentEnv(gymnasium.Env, EzPickle):
         parameters = asdict(config) if config is not None else game_kwargs
         self.game = raw_env(**parameters, render_mode=render_mode)
         self.role = role
-        self.opponent_role = EVADER if role == PURSUER else PURSUER
+        self.opponent_role = other_role(role)
         if opponent is None:
             scripted = StarSeekingPursuer if self.opponent_role == PURSUER else CornerRushEvader
             opponent = scripted(self.game.config)

@@ -33,7 +33,7 @@ evaders, a callable) into one, a player per game; `policies.batched_players` has
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import Any, Literal, Protocol, runtime_checkable
+from typing import Any, Protocol, runtime_checkable
 
 import gymnasium
 import numpy as np
@@ -42,9 +42,7 @@ from numpy.typing import ArrayLike
 
 from corner_env.batched import OUTCOMES, BatchedGame
 from corner_env.config import GameConfig
-from corner_env.corner_tracking import EVADER, PURSUER, raw_env
-
-Role = Literal["pursuer", "evader"]
+from corner_env.corner_tracking import EVADER, PURSUER, Role, check_role, other_role, raw_env
 
 __all__ = [
     "BatchedPlayer",
@@ -105,12 +103,6 @@ def _reset_player(player: Any, games: np.ndarray, observations: np.ndarray) -> N
     reset = getattr(player, "reset", None)
     if callable(reset) and games.size:
         reset(games, observations)
-
-
-def _role(role: str) -> Role:
-    if role not in (PURSUER, EVADER):
-        raise ValueError(f"role must be 'pursuer' or 'evader', got {role!r}")
-    return role  # type: ignore[return-value]
 
 
 def _step_infos(games: BatchedGame, indices: np.ndarray | None = None) -> dict[str, np.ndarray]:
@@ -221,8 +213,8 @@ class RoleVectorEnv(gymnasium.vector.VectorEnv):
         config: GameConfig | None = None,
         seed: int | None = None,
     ) -> None:
-        self.role = _role(role)
-        self.opponent_role: Role = EVADER if role == PURSUER else PURSUER
+        self.role = check_role(role)
+        self.opponent_role: Role = other_role(role)
         if not callable(getattr(opponent, "act", None)):
             raise ValueError(f"opponent must have act(observations), got {opponent!r}")
         self.opponent = opponent

@@ -113,7 +113,7 @@ class RoleVecEnv(VecEnv):
 
 class VecHeadingActions(VecEnvWrapper):
     """Every game's action scaled to unit length (zero stays zero): the learner picks a heading
-    and its agent runs at top speed. `training.common.as_heading` of each row, for a VecEnv."""
+    and its agent runs at top speed. `training.wrappers.as_heading` of each row, for a VecEnv."""
 
     def step_async(self, actions: np.ndarray) -> None:
         actions = np.asarray(actions, dtype=np.float32)

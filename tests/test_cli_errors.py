@@ -20,7 +20,8 @@ import pytest
 import torch
 
 from training import evaluate, loop, self_play, train_evader, train_pursuer
-from training.common import GameArgs, make_vec_env
+from training.args import GameArgs
+from training.vec_envs import make_vec_env
 
 REPO = Path(__file__).resolve().parents[1]
 TINY = [

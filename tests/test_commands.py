@@ -261,7 +261,7 @@ def test_a_field_docstring_of_several_lines_is_one_paragraph_of_help(
 
     import docstring_parser
 
-    import training.common
+    import training.args
 
     env = {**os.environ, "COLUMNS": "1000"}
     done = subprocess.run(
@@ -275,7 +275,7 @@ def test_a_field_docstring_of_several_lines_is_one_paragraph_of_help(
     script = importlib.import_module(module)
     wrapped = []
     for name in OPTION_CLASSES[module]:
-        cls = getattr(script, name, None) or getattr(training.common, name)
+        cls = getattr(script, name, None) or getattr(training.args, name)
         texts = [p.description for p in docstring_parser.parse_from_object(cls).params]
         wrapped += [" ".join(text.split()) for text in texts if text and "\n" in text]
     assert wrapped

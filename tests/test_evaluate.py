@@ -13,14 +13,7 @@ import pytest
 from corner_env import GameConfig, raw_env
 from policies import plan_pursuit, tracking_time
 from training import evaluate
-from training.common import (
-    EVADER_SUITE,
-    GameArgs,
-    WinnableRule,
-    draw_winnable_start,
-    make_player,
-    winnable,
-)
+from training.args import GameArgs
 from training.evaluate import (
     EpisodeResult,
     play_episode,
@@ -28,6 +21,8 @@ from training.evaluate import (
     suite_results,
     summarize,
 )
+from training.players import EVADER_SUITE, make_player
+from training.starts import WinnableRule, draw_winnable_start, winnable
 
 CONFIG = GameConfig()
 H = CONFIG.horizon

@@ -13,7 +13,6 @@ import pytest
 
 from corner_env import GameConfig, raw_env
 from training import evaluate
-from training.common import WinnableRule, draw_winnable_start
 from training.evaluate import (
     LONG_STARTS,
     EpisodeResult,
@@ -25,6 +24,7 @@ from training.evaluate import (
     summarize,
     write_json,
 )
+from training.starts import WinnableRule, draw_winnable_start
 
 CONFIG = GameConfig()
 

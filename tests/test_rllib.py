@@ -18,8 +18,9 @@ import pytest
 import torch
 
 from corner_env import GameConfig, parallel_env
-from training.common import check_spec, draw_winnable_start, make_player
+from training.players import check_spec, make_player
 from training.rllib_players import RLlibPlayer, export_module, module_state, weights_path
+from training.starts import draw_winnable_start
 
 RAY_MISSING = "Ray RLlib is not installed (the distributed extra: pip install -e '.[distributed]')"
 

@@ -18,18 +18,13 @@ import torch
 from corner_env import GameConfig, SingleAgentEnv, raw_env
 from policies import DominantPursuer, plan_pursuit, tracking_time
 from training import evaluate, plots, self_play, train_evader, train_pursuer
-from training.common import (
-    ModelPlayer,
-    ValueShaping,
-    WinnableRule,
-    WinnableStarts,
-    draw_winnable_start,
-    load_model,
-    make_player,
-    new_run_dir,
-)
 from training.evaluate import play_episode
 from training.loop import checkpoint_step
+from training.model_io import load_model
+from training.players import ModelPlayer, make_player
+from training.runs import new_run_dir
+from training.starts import WinnableRule, WinnableStarts, draw_winnable_start
+from training.wrappers import ValueShaping
 
 REPO = Path(__file__).resolve().parents[1]
 # A budget that runs in seconds: 2 envs x 128 steps per PPO rollout.
@@ -388,7 +383,7 @@ def test_canonical_frame_players_act_as_mirror_images(pursuer_run) -> None:
 
 
 def test_a_resumed_run_keeps_its_name_and_evaluation_unless_told_otherwise(tmp_path: Path) -> None:
-    from training.common import RunArgs
+    from training.args import RunArgs
     from training.loop import inherit_run_settings, resumed_run_settings
 
     run = tmp_path / "evader_ppo__0__20260101T000000"
@@ -423,7 +418,7 @@ def test_a_run_trains_whole_rollouts_and_says_who_trains_where(tmp_path: Path, c
 
 
 def test_the_winnable_rule_binds_the_game_only_where_it_draws_the_starts() -> None:
-    from training.common import GameArgs
+    from training.args import GameArgs
 
     # A one-step horizon is shorter than the least value a winnable start needs (1 s)...
     with pytest.raises(ValueError, match="winnable_min_value must be below the horizon"):

@@ -203,7 +203,9 @@ def test_the_benchmark_prints_its_table(capsys: pytest.CaptureFixture[str]) -> N
 
 
 def test_training_factory_makes_the_batched_vec_env() -> None:
-    from training.common import AlgoArgs, GameArgs, as_heading, make_vec_env
+    from training.args import AlgoArgs, GameArgs
+    from training.vec_envs import make_vec_env
+    from training.wrappers import as_heading
 
     game = GameArgs(winnable_starts=False, max_cycles=40)
 

@@ -89,32 +89,32 @@ MODULE_TESTS: dict[str, list[str]] = {
         "tests/test_benchmark.py",
         "tests/test_mutation_gaps_evaluate.py",
     ],
-    "training/common.py": [
+    "training/starts.py": [
         "tests/test_wrappers.py",
         "tests/test_evaluate.py",
         "tests/test_training.py::test_winnable_starts_are_won_by_the_evader_in_time",
         "tests/test_training.py::test_value_shaping_telescopes_to_minus_the_starting_value",
-        "tests/test_mutation_gaps_common.py",
+        "tests/test_mutation_gaps_training.py",
+    ],
+    "training/wrappers.py": [
+        "tests/test_wrappers.py",
+        "tests/test_evaluate.py",
+        "tests/test_training.py::test_winnable_starts_are_won_by_the_evader_in_time",
+        "tests/test_training.py::test_value_shaping_telescopes_to_minus_the_starting_value",
+        "tests/test_mutation_gaps_training.py",
+    ],
+    "training/players.py": [
+        "tests/test_wrappers.py",
+        "tests/test_evaluate.py",
+        "tests/test_training.py::test_winnable_starts_are_won_by_the_evader_in_time",
+        "tests/test_training.py::test_value_shaping_telescopes_to_minus_the_starting_value",
+        "tests/test_mutation_gaps_training.py",
     ],
 }
 # Where a module is mostly command-line plumbing, only these top-level functions and classes are
-# mutated: the ones the results rest on (training/common.py: the winnable rule and the wrappers).
+# mutated: the ones the results rest on (training/players.py: how a model and a pool play).
 MODULE_SCOPES: dict[str, frozenset[str]] = {
-    "training/common.py": frozenset(
-        {
-            "WinnableRule",
-            "winnable",
-            "draw_winnable_start",
-            "WinnableStarts",
-            "as_heading",
-            "HeadingActions",
-            "to_canonical",
-            "CanonicalFrame",
-            "ValueShaping",
-            "PolicyPlayer",
-            "OpponentPool",
-        }
-    ),
+    "training/players.py": frozenset({"PolicyPlayer", "OpponentPool"}),
 }
 # Calls whose arguments are messages: a fault there changes what is said, not what is computed.
 _MESSAGE_CALLS = frozenset({"print", "warn", "error", "warning", "info", "debug", "exception"})

@@ -14,7 +14,7 @@ suite stay comparable across versions of the library. A new draw is a new `versi
 | `angles`  | corner angle uniform in [0.5, 2.5] rad, speeds 1 and 0.6               | 300    |
 | `speeds`  | corner angle pi/2, evader speed uniform in [0.3, 1.3], pursuer speed 1 | 300    |
 
-Every start is a winnable one (`training.common.WinnableRule`'s defaults: the evader wins by two
+Every start is a winnable one (`training.starts.WinnableRule`'s defaults: the evader wins by two
 of its steps, t_f* >= 1 s, at the bar or at the corner); each records its game's parameters and
 the planner's t_f*, word and terminal when it was drawn.
 
@@ -41,18 +41,9 @@ from typing import Annotated, Any
 import numpy as np
 import tyro
 
-from corner_env import GameConfig, raw_env
+from corner_env import GameConfig, Role, raw_env
 from policies import plan_pursuit
 from training.cli import fail, parse
-from training.common import (
-    EVADER_SUITE,
-    Role,
-    WinnableRule,
-    check_spec,
-    draw_winnable_start,
-    is_model_spec,
-    make_player,
-)
 from training.evaluate import (
     EVADER_NEAR,
     PURSUER_NEAR,
@@ -66,6 +57,8 @@ from training.evaluate import (
     summarize,
     write_json,
 )
+from training.players import EVADER_SUITE, check_spec, is_model_spec, make_player
+from training.starts import WinnableRule, draw_winnable_start
 
 SUITES_DIR = Path(__file__).resolve().parent / "suites"
 SUITE_VERSION = 1  # of the suites drawn by `write_suite` as it is now

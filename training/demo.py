@@ -30,8 +30,9 @@ import numpy as np
 from corner_env import GameConfig, raw_env
 from corner_env.corner_tracking import render_frame, zoom_view
 from policies.partition import compute_partition, draw_partition
-from training.common import AlgoArgs, GameArgs, RunArgs, make_player
+from training.args import AlgoArgs, GameArgs, RunArgs
 from training.evaluate import draw_starts, evaluate, play_episode, print_report, to_json, write_json
+from training.players import make_player
 
 # Steps of the demo's evader training: `make demo` from a fresh clone took 5.8 to 6.6 minutes on
 # 2 cores, install included (two runs of an earlier version); the job alone took 5.8 minutes on

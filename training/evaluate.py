@@ -3,7 +3,7 @@
     python -m training.evaluate --pursuer analytic --evader plan_aware runs/.../model.zip \\
         --episodes 100 --json reports/eval.json
 
-Each player is a spec (see `training.common`): `analytic`, `analytic_feedback`, `star_seeking` for
+Each player is a spec (see `training.players`): `analytic`, `analytic_feedback`, `star_seeking` for
 the pursuer; `plan_aware`, `shadow_seeking`, `corner_rush`, `random` for an evader; or the path of
 a saved model. Several evaders may be given; every one plays every start.
 
@@ -58,17 +58,10 @@ import tyro
 
 from corner_env import GameConfig, raw_env
 from policies import plan_pursuit
+from training.args import GameArgs
 from training.cli import fail, parse
-from training.common import (
-    EVADER_SUITE,
-    MIN_VALUE,
-    GameArgs,
-    WinnableRule,
-    check_spec,
-    draw_winnable_start,
-    is_model_spec,
-    make_player,
-)
+from training.players import EVADER_SUITE, check_spec, is_model_spec, make_player
+from training.starts import MIN_VALUE, WinnableRule, draw_winnable_start
 
 Start = tuple[tuple[float, float], tuple[float, float]]
 # Where a ratio counts as a near-optimal attack (evader) and as near the guarantee (pursuer).

@@ -23,21 +23,14 @@ from typing import Any
 
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList, CheckpointCallback
 
+from corner_env import Role
+from training.args import AlgoArgs, GameArgs, RunArgs
 from training.cli import fail
-from training.common import (
-    AlgoArgs,
-    GameArgs,
-    PolicyPlayer,
-    Role,
-    RunArgs,
-    check_experiment,
-    load_model,
-    make_vec_env,
-    new_run_dir,
-    save_config,
-    seed_everything,
-)
 from training.evaluate import draw_starts, evaluate, suite_results, summarize
+from training.model_io import load_model
+from training.players import PolicyPlayer
+from training.runs import check_experiment, new_run_dir, save_config, seed_everything
+from training.vec_envs import make_vec_env
 
 STARTUP_INTERRUPTED = "interrupted during start-up, before training began: nothing was written"
 # Run options a resumed run takes from the run it continues, where the command line leaves them

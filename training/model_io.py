@@ -260,7 +260,7 @@ def _game_spaces(data: dict[str, Any]) -> tuple[gymnasium.spaces.Box, gymnasium.
 @functools.cache
 def _played_spaces(role: str, canonical: bool) -> tuple[gymnasium.spaces.Box, gymnasium.spaces.Box]:
     from corner_env import SingleAgentEnv
-    from training.common import CanonicalFrame  # training.common imports this module
+    from training.wrappers import CanonicalFrame  # training.players imports this module
 
     env: gymnasium.Env = SingleAgentEnv(role, lambda observation: np.zeros(2, np.float32))
     if canonical:

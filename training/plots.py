@@ -27,9 +27,10 @@ import tyro
 
 from corner_env import GameConfig, colours
 from policies.partition import compute_partition, draw_winner_map, start_marker
+from training.args import GameArgs
 from training.cli import fail, parse
-from training.common import GameArgs, check_spec, is_model_spec
 from training.evaluate import EpisodeResult, draw_starts, evaluate, word_key
+from training.players import check_spec, is_model_spec
 
 if TYPE_CHECKING:  # matplotlib is the render extra's, imported only to draw
     from matplotlib.figure import Figure

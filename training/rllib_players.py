@@ -10,7 +10,7 @@ env runners do in inference: the action is the mean of the diagonal Gaussian the
 clipped to the action space [-1, 1] (`NormalizeAndClipActions`, an identity rescale for that box).
 
 A spec naming such a file (`path/to/evader.rllib.json`) is a player like a scripted name or an
-SB3 `.zip` (`training.common.make_player`), so `training.evaluate` and `training.benchmark` score
+SB3 `.zip` (`training.players.make_player`), so `training.evaluate` and `training.benchmark` score
 RLlib-trained players exactly as SB3 ones.
 """
 
@@ -25,7 +25,7 @@ import numpy as np
 import torch
 from numpy.typing import ArrayLike
 
-from training.common import RLLIB_SUFFIX, is_rllib_spec
+from training.players import RLLIB_SUFFIX, is_rllib_spec
 
 FORMAT = 1  # version of the exported layout, checked on load
 OBS_DIM = 10  # the game's observation (corner_env's table)

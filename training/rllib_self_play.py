@@ -36,20 +36,13 @@ from typing import Annotated, Any
 import numpy as np
 import tyro
 
-from corner_env import GameConfig, parallel_env
+from corner_env import GameConfig, Role, parallel_env
+from training.args import GameArgs
 from training.cli import fail, parse
-from training.common import (
-    GameArgs,
-    Role,
-    check_creatable_dir,
-    check_experiment,
-    check_spec,
-    draw_winnable_start,
-    make_player,
-    new_run_dir,
-    save_config,
-)
+from training.players import check_spec, make_player
 from training.rllib_players import RLLIB_SUFFIX, export_module, module_state
+from training.runs import check_creatable_dir, check_experiment, new_run_dir, save_config
+from training.starts import draw_winnable_start
 
 try:
     from ray.rllib.env.multi_agent_env import MultiAgentEnv
@@ -68,7 +61,7 @@ class CornerTrackingMultiAgentEnv(MultiAgentEnv):
     """The parallel game as an RLlib `MultiAgentEnv`, with the roles not learned played inside.
 
     `env_config`: "game", the fields of `GameArgs` (the game and its start rule), and "fixed",
-    {role: player spec} for each role held fixed (made by `training.common.make_player`, acting
+    {role: player spec} for each role held fixed (made by `training.players.make_player`, acting
     from its own observation). The learning roles are the env's agents. Each `reset(seed=...)`
     reseeds the start generator, so the same seed gives the same start and, with the same
     actions, the same episode bit for bit.

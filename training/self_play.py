@@ -20,21 +20,13 @@ from typing import Annotated, Any
 
 import tyro
 
+from corner_env import Role, other_role
+from training.args import AlgoArgs, GameArgs, RunArgs, pursuer_run_args
 from training.cli import parse
-from training.common import (
-    EVADER_SUITE,
-    AlgoArgs,
-    GameArgs,
-    Role,
-    RunArgs,
-    check_spec,
-    new_run_dir,
-    other_role,
-    pursuer_run_args,
-    save_config,
-)
 from training.evaluate import cell, draw_starts, evaluate, write_json
 from training.loop import EVAL_SEED_OFFSET, train
+from training.players import EVADER_SUITE, check_spec
+from training.runs import new_run_dir, save_config
 
 ROLES: tuple[Role, Role] = ("evader", "pursuer")  # the order of a round
 

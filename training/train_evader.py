@@ -19,9 +19,10 @@ from typing import Annotated
 
 import tyro
 
+from training.args import AlgoArgs, GameArgs, RunArgs
 from training.cli import parse
-from training.common import AlgoArgs, GameArgs, RunArgs, check_spec
 from training.loop import TrainResult, train
+from training.players import check_spec
 
 
 @dataclass

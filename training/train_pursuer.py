@@ -21,16 +21,10 @@ from typing import Annotated
 
 import tyro
 
+from training.args import AlgoArgs, GameArgs, RunArgs, pursuer_run_args
 from training.cli import parse
-from training.common import (
-    EVADER_SUITE,
-    AlgoArgs,
-    GameArgs,
-    RunArgs,
-    check_spec,
-    pursuer_run_args,
-)
 from training.loop import TrainResult, train
+from training.players import EVADER_SUITE, check_spec
 
 
 @dataclass

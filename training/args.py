@@ -1,0 +1,238 @@
+"""The training scripts' arguments, as dataclasses that `tyro` turns into the CLI: the game and its
+starts, the learner's hyperparameters, the run's bookkeeping."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+import tyro
+
+from corner_env import GameConfig, Role
+from training.model_io import (
+    Algorithm,
+    algorithm_class,
+    load_model,
+    model_algorithm,
+    model_metadata,
+    read_model_data,
+)
+from training.runs import check_creatable_dir, check_experiment
+from training.starts import MARGIN_STEPS, MIN_VALUE, Terminal, WinnableRule
+
+VecEnvKind = Literal["dummy", "subproc", "batched"]
+
+
+@dataclass(frozen=True)
+class GameArgs(GameConfig):
+    """The game's parameters (`corner_env.GameConfig`'s own fields, validated the same way) and
+    the start distribution."""
+
+    winnable_starts: bool = True
+    """Draw only random starts the evader wins (t_f* of at least --winnable-min-value and below
+    the horizon, by the margin --winnable-margin): the env's start distribution conditioned on
+    that. On by default: from most of the env's starts the pursuer reaches S* whatever happens,
+    and on those no ratio to t_f* exists to learn or to measure (--no-winnable-starts for them)."""
+    winnable_terminals: tuple[Terminal, ...] = ("bar", "corner")
+    """With --winnable-starts, only starts whose optimal play ends this way: bar (the evader
+    crosses the final bar, where t_f* is tight) or corner (it reaches the corner first)."""
+
+    winnable_margin: int = MARGIN_STEPS
+    """With --winnable-starts, only starts the evader still wins when it starts this many steps
+    of its own travel (evader_speed * dt each) farther from the corner: this drops the near-ties
+    that the game's discrete time decides either way (0 keeps them)."""
+    winnable_min_value: float = MIN_VALUE
+    """With --winnable-starts, only starts with t_f* of at least this many seconds (>= 0, below
+    the horizon): where t_f* is a step or two, the step at which the env sees the escape is most
+    of T, and ratios T / t_f* run into the hundreds (0 keeps those starts)."""
+
+    def config(self) -> GameConfig:
+        """The game's `GameConfig` (the fields were validated when these arguments were made)."""
+        config = GameConfig(**{f.name: getattr(self, f.name) for f in fields(GameConfig)})
+        rule = self._rule()  # its own fields are validated whether or not it is used
+        if self.winnable_starts:  # the rule against this game only where it draws the starts
+            rule.check_game(config)
+        return config
+
+    def _rule(self) -> WinnableRule:
+        return WinnableRule(self.winnable_terminals, self.winnable_margin, self.winnable_min_value)
+
+    def start_rule(self) -> WinnableRule | None:
+        """The rule random starts are drawn by, or None for the env's own starts."""
+        return self._rule() if self.winnable_starts else None
+
+
+@dataclass
+class AlgoArgs:
+    """Hyperparameters of the learner. PPO's are CleanRL's continuous-control defaults with a
+    larger minibatch (fewer, cheaper updates on a CPU); SAC's are SB3's. Not tuned per game."""
+
+    algorithm: Algorithm = "ppo"
+    """Learning algorithm: ppo or sac."""
+    learning_rate: float = 3e-4
+    """Adam step size."""
+    gamma: float = 0.99
+    """Discount factor, in (0, 1]."""
+    n_steps: int = 512
+    """PPO: steps per environment per rollout (x n_envs = 2048 by default)."""
+    batch_size: int = 256
+    """Minibatch size (PPO and SAC)."""
+    n_epochs: int = 10
+    """PPO: passes over each rollout."""
+    ent_coef: float = 0.0
+    """PPO: entropy bonus weight."""
+    net_arch: tuple[int, ...] = (64, 64)
+    """Hidden layer widths of the policy and value networks."""
+    corner_features: bool = True
+    """Feed the networks each position's direction and distance from the corner besides the
+    raw observation (`training.features.CornerFeatures`; measured: a PPO evader with them is
+    better after 0.7 M steps than one without after 2 M)."""
+    buffer_size: int = 200_000
+    """SAC: replay buffer capacity, transitions."""
+    learning_starts: int = 1000
+    """SAC: transitions collected before the first update."""
+
+    def validate(self) -> None:
+        """ValueError naming the first hyperparameter out of range."""
+        algorithm_class(self.algorithm)
+        if not (self.learning_rate > 0 and math.isfinite(self.learning_rate)):
+            raise ValueError(f"learning_rate must be positive, got {self.learning_rate}")
+        if not 0.0 < self.gamma <= 1.0:
+            raise ValueError(f"gamma must lie in (0, 1], got {self.gamma}")
+        for name in ("n_steps", "batch_size", "n_epochs", "buffer_size"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name} must be a whole number >= 1, got {getattr(self, name)}")
+        if self.learning_starts < 0:
+            raise ValueError(f"learning_starts must be >= 0, got {self.learning_starts}")
+        if self.ent_coef < 0:
+            raise ValueError(f"ent_coef must be >= 0, got {self.ent_coef}")
+        if not self.net_arch or min(self.net_arch) < 1:
+            raise ValueError(f"net_arch must be layer widths >= 1, got {self.net_arch}")
+
+    def policy_kwargs(self) -> dict[str, Any]:
+        """The network's shape for SB3's `policy_kwargs`."""
+        kwargs: dict[str, Any] = dict(net_arch=list(self.net_arch))
+        if self.corner_features:
+            from training.features import CornerFeatures
+
+            kwargs["features_extractor_class"] = CornerFeatures
+        return kwargs
+
+    def build(self, env: Any, seed: int, tensorboard_log: str | None) -> Any:
+        """A new model of this algorithm on `env`, on the CPU."""
+        cls = algorithm_class(self.algorithm)
+        common = dict(
+            learning_rate=self.learning_rate,
+            gamma=self.gamma,
+            batch_size=self.batch_size,
+            policy_kwargs=self.policy_kwargs(),
+            seed=seed,
+            device="cpu",
+            tensorboard_log=tensorboard_log,
+            verbose=0,
+        )
+        if self.algorithm == "ppo":
+            return cls(
+                "MlpPolicy",
+                env,
+                n_steps=self.n_steps,
+                n_epochs=self.n_epochs,
+                ent_coef=self.ent_coef,
+                **common,
+            )
+        return cls(
+            "MlpPolicy",
+            env,
+            buffer_size=self.buffer_size,
+            learning_starts=self.learning_starts,
+            **common,
+        )
+
+
+@dataclass
+class RunArgs:
+    """Bookkeeping shared by the training scripts."""
+
+    total_timesteps: int = 200_000
+    """Environment steps to train for in all (a resumed run counts the steps it already has),
+    rounded up to whole rollouts (n_steps * n_envs for PPO, n_envs for SAC)."""
+    seed: int = 0
+    """Seed of everything: networks, envs' starts, opponent pools."""
+    n_envs: int = 4
+    """Parallel copies of the game (4 trained faster than 2 on 2 cores: the network acts on
+    all copies in one batch; benchmarks/bench_training.py)."""
+    vec_env: VecEnvKind = "dummy"
+    """dummy (one process) or subproc (a process per env). PPO steps/s on 2 cores, 4 envs, in
+    benchmarks/bench_training.py: dummy 2969 vs subproc 1792 unshaped, 944 vs 1052 with value
+    shaping (one plan per step), so dummy unless the env's own work dominates. batched: the
+    batched engine, n_envs games in one process (`make_batched_vec_env`: one opponent, no
+    winnable starts, canonical frame or value shaping yet; PPO settings for many games, such
+    as --n-steps 32 --batch-size 2048 with 256 games, in benchmarks/bench_batched.py)."""
+    runs_dir: Path = Path("runs")
+    """Folder under which each run gets its own folder."""
+    experiment: str = ""
+    """Name of the run folder's first part; '' names it after the script (evader, pursuer,
+    selfplay)."""
+    checkpoint_every: int = 50_000
+    """Save a checkpoint every this many environment steps."""
+    eval_every: int = 20_000
+    """Evaluate the ratios to t_f* every this many environment steps (0: never)."""
+    eval_episodes: int = 30
+    """Episodes per evaluation (fixed seeded starts)."""
+    resume: Annotated[Path | None, tyro.conf.arg(metavar="PATH")] = None
+    """Checkpoint (.zip) to continue from, with its hyperparameters and step count; the run's
+    experiment name and evaluation settings carry over where this command leaves them at their
+    defaults."""
+    progress_bar: bool = True
+    """Show a progress bar (tqdm + rich)."""
+    torch_threads: int = 1
+    """Threads torch may use (small networks on 2 cores train fastest with one)."""
+    heading_actions: bool = False
+    """Actions are headings at top speed (`HeadingActions`); saved with the model."""
+    canonical_frame: bool = False
+    """The learner plays every game mirrored so that the pursuer is below the corner: the
+    planner's reduction, done by `CanonicalFrame`; saved with the model."""
+    value_shaping: bool = False
+    """Add potential-based shaping with the game's value to the rewards (`ValueShaping`)."""
+
+    def validate(self, role: Role | None = None) -> None:
+        """ValueError naming the first argument out of range (or a --resume of another role)."""
+        for name in ("total_timesteps", "n_envs", "checkpoint_every", "torch_threads"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name} must be a whole number >= 1, got {getattr(self, name)}")
+        for name in ("eval_every", "eval_episodes"):
+            if getattr(self, name) < 0:
+                raise ValueError(f"{name} must be a whole number >= 0, got {getattr(self, name)}")
+        if self.eval_every and not self.eval_episodes:
+            raise ValueError("eval_episodes must be >= 1 when eval_every > 0")
+        if self.vec_env not in ("dummy", "subproc", "batched"):
+            raise ValueError(
+                f"vec_env must be 'dummy', 'subproc' or 'batched', got {self.vec_env!r}"
+            )
+        if self.resume is not None:
+            model_algorithm(self.resume)
+            data = read_model_data(self.resume)
+            saved_role = model_metadata(data).get("role", role)
+            if saved_role != role:
+                raise ValueError(
+                    f"resume: {str(self.resume)!r} was trained as the {saved_role}, not the {role}"
+                )
+            done = int(data.get("num_timesteps", 0))
+            if self.total_timesteps <= done:
+                raise ValueError(
+                    f"total_timesteps ({self.total_timesteps}) must exceed the {done} steps the "
+                    f"resumed checkpoint already has"
+                )
+            # All of it: a file that cannot load, or not train on, fails before any output.
+            load_model(self.resume, for_training=True)
+        if self.experiment:
+            check_experiment(self.experiment)
+        check_creatable_dir(self.runs_dir, "runs_dir")
+
+
+def pursuer_run_args() -> RunArgs:
+    """A pursuer's default run options (`train_pursuer`, `self_play`): heading actions, the
+    canonical frame and value shaping, the setup of the README's measured pursuer."""
+    return RunArgs(heading_actions=True, value_shaping=True, canonical_frame=True)

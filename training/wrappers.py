@@ -1,0 +1,127 @@
+"""Wrappers of the single-agent env that the training scripts put around it: heading actions, the
+canonical frame and value shaping."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import gymnasium
+import numpy as np
+from numpy.typing import ArrayLike
+
+from corner_env import GameConfig, Role, check_role
+from corner_env.geometry import polar_angle, reflect_across_bisector
+from policies import plan_pursuit
+
+
+def as_heading(action: ArrayLike) -> np.ndarray:
+    """`action` scaled to unit length (zero stays zero): full speed in the commanded direction."""
+    a = np.asarray(action, dtype=np.float32)
+    n = float(np.hypot(a[0], a[1]))
+    return a / n if n > 0.0 else a
+
+
+def to_canonical(observation: ArrayLike, corner_angle: float) -> tuple[np.ndarray, bool]:
+    """The observation in the canonical frame, and whether it had to be reflected for that.
+
+    The planner's reduction (`policies.planner`, step 1): a game whose pursuer is in the upper
+    component of free space (polar angle > corner_angle) is the mirror image, across S*'s
+    bisector, of one whose pursuer is in the lower component. Its four positions are reflected;
+    the time and the line of sight stay. Reflect the action chosen there back with
+    `reflect_across_bisector` (a reflection is its own inverse).
+    """
+    obs = np.asarray(observation, dtype=np.float32)
+    if float(polar_angle(obs[0], obs[1], corner_angle)) <= corner_angle:
+        return obs, False
+    mirrored = obs.copy()
+    mirrored[:8] = reflect_across_bisector(obs[:8].reshape(4, 2), corner_angle).reshape(8)
+    return mirrored, True
+
+
+class HeadingActions(gymnasium.ActionWrapper):
+    """The learner picks a heading; the agent always moves at top speed (`as_heading`).
+
+    The evader's optimal play is always at top speed (it runs straight to the final bar or to the
+    corner), so this removes speeds below the top one from what it must learn to avoid.
+    """
+
+    def action(self, action: ArrayLike) -> np.ndarray:
+        return as_heading(action)
+
+
+class CanonicalFrame(gymnasium.Wrapper):
+    """The learner plays every game in the canonical frame (`to_canonical`): where the pursuer is
+    in the upper component the learner sees the reflected game and its action is reflected back.
+
+    One policy then covers both mirror-image halves of the starts, as the planner does, instead
+    of learning each half on its own (a PPO pursuer without this failed mostly on upper starts).
+    Reflected positions can leave the observation's box of half-width 1 (the box is not symmetric
+    about a bisector other than pi/4's), so its position bounds widen to sqrt(2).
+    """
+
+    def __init__(self, env: gymnasium.Env) -> None:
+        super().__init__(env)
+        self.corner_angle = env.unwrapped.config.corner_angle
+        low, high = env.observation_space.low.copy(), env.observation_space.high.copy()
+        low[:8], high[:8] = -math.sqrt(2.0), math.sqrt(2.0)
+        self.observation_space = gymnasium.spaces.Box(low, high, dtype=np.float32)
+        self._mirrored = False
+
+    def reset(self, **kwargs: Any) -> tuple[np.ndarray, dict[str, Any]]:
+        observation, info = self.env.reset(**kwargs)
+        observation, self._mirrored = to_canonical(observation, self.corner_angle)
+        return observation, info
+
+    def step(self, action: ArrayLike) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        if self._mirrored:
+            action = reflect_across_bisector(action, self.corner_angle).astype(np.float32)
+        observation, reward, terminated, truncated, info = self.env.step(action)
+        observation, self._mirrored = to_canonical(observation, self.corner_angle)
+        return observation, reward, terminated, truncated, info
+
+
+class ValueShaping(gymnasium.Wrapper):
+    """Potential-based reward shaping (Ng, Harada & Russell, 1999) with the game's value.
+
+    The potential is V(s) = min(t_f*(p, e), H - t): the tracking time the pursuer can still
+    guarantee from the current positions (the planner's value, capped by the time left), 0 once
+    sight is lost. Each step adds F = gamma V(s') - V(s) to the pursuer's reward, or its negative
+    to the evader's, with V = 0 after a termination. Shaping of this form leaves the optimal
+    policies unchanged; what it adds is a dense signal: without it an evader that has not yet
+    found an escape sees the same return (-H) in every episode, since the pursuer reaches S*.
+    It costs one plan per step (about 2 ms).
+    """
+
+    def __init__(self, env: gymnasium.Env, role: Role, gamma: float) -> None:
+        super().__init__(env)
+        self.sign = 1.0 if check_role(role) == "pursuer" else -1.0
+        self.gamma = gamma
+        self.config: GameConfig = env.unwrapped.config
+        self._potential = 0.0
+
+    def value(self, info: dict[str, Any]) -> float:
+        """V(s) from an info dict of the game (positions, time, line of sight)."""
+        if not info["los"]:
+            return 0.0
+        c = self.config
+        plan = plan_pursuit(
+            info["pursuer_position"],
+            info["evader_position"],
+            corner_angle=c.corner_angle,
+            pursuer_speed=c.pursuer_speed,
+            evader_speed=c.evader_speed,
+        )
+        return min(plan.tracking_time, c.horizon - info["time"])
+
+    def reset(self, **kwargs: Any) -> tuple[np.ndarray, dict[str, Any]]:
+        observation, info = self.env.reset(**kwargs)
+        self._potential = self.value(info)
+        return observation, info
+
+    def step(self, action: ArrayLike) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        observation, reward, terminated, truncated, info = self.env.step(action)
+        potential = 0.0 if terminated else self.value(info)
+        shaping = self.gamma * potential - self._potential
+        self._potential = potential
+        return observation, float(reward) + self.sign * shaping, terminated, truncated, info
