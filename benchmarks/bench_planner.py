@@ -9,6 +9,14 @@ the words that ride it occur). Reported: the mean time per plan over the random 
 mean and the largest time per (word, terminal) over all. Absolute times drift on shared machines,
 so the same run also times one environment step with random actions: the ratio plan / step is
 what the feedback pursuer (one plan per step) adds.
+
+The value in bulk (`game_values`, one evader per game, as training's value shaping needs it):
+microseconds per game at 1, 64, 1,024 and 4,096 games per call, beside `plan_pursuit` one game at
+a time on the same kind of states, and what share of the games ride a spiral (the exact ride is a
+Python loop per game) and of the bulk time the rides take. States like training's: both agents
+at random free places of the arena, and the states along episodes of a random evader against the
+open-loop analytic pursuer (the batched engine), at the default game and at a narrow corner with
+a fast evader, where rides are most frequent.
 """
 
 from __future__ import annotations
@@ -20,12 +28,22 @@ from collections import defaultdict
 
 import numpy as np
 
-from corner_env import parallel_env
+import policies.planner
+from corner_env import GameConfig, parallel_env
+from corner_env.batched import BatchedGame
+from corner_env.geometry import in_obstacle
 from policies import plan_pursuit, tracking_time
+from policies.batched_players import BatchedDominantPursuer, BatchedRandomEvader
+from policies.planner import game_values
 from policies.spirals import build_spiral_family, spiral_family
 
 ANGLES = (0.4, 0.7, math.pi / 2, 2 * math.pi / 3, 2.6)
 RATIOS = (0.3, 0.6, 1.0, 1.5)
+BULK_SIZES = (1, 64, 1024, 4096)  # games per `game_values` call
+BULK_GAMES = 4096  # states per kind
+SINGLE_GAMES = 256  # of them, valued one at a time (by plan_pursuit and by game_values)
+# The default game, and a narrow corner with an evader as fast as the pursuer (most rides).
+BULK_CONFIGS = (GameConfig(), GameConfig(corner_angle=0.6, evader_speed=1.0))
 
 
 def random_start(rng: np.random.Generator, alpha: float, near_bar: bool):
@@ -75,6 +93,111 @@ def time_plans(n: int, seed: int) -> tuple[float, dict[str, list[float]]]:
     return float(np.mean(plain)), by_kind
 
 
+def arena_states(config: GameConfig, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """BULK_GAMES games with both agents at uniform random free places of the arena."""
+
+    def free() -> np.ndarray:
+        h = config.arena_half_width
+        q = rng.uniform(-h, h, (4 * BULK_GAMES, 2))
+        return q[~in_obstacle(q[:, 0], q[:, 1], config.corner_angle)][:BULK_GAMES]
+
+    return free(), free()
+
+
+def episode_states(config: GameConfig, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """BULK_GAMES states (in sight, running) along episodes of a random evader against the
+    open-loop analytic pursuer, 64 games in the batched engine, drawn from every step."""
+    n = 64
+    game = BatchedGame(n, config, seed=seed)
+    pursuer = BatchedDominantPursuer(config, n)
+    evader = BatchedRandomEvader(config, n, seeds=np.arange(seed, seed + n))
+    observations = game.reset()
+    pursuer.reset(np.arange(n), observations)
+    evader.reset(np.arange(n), observations)
+    pursuers, evaders = [], []
+    while sum(map(len, pursuers)) < 4 * BULK_GAMES:
+        observations = game.step(pursuer.act(observations), evader.act(observations)).observations
+        live = game.running & game.los
+        pursuers.append(np.array(game.pursuer[live]))
+        evaders.append(np.array(game.evader[live]))
+        ended = np.flatnonzero(~game.running)
+        if ended.size:
+            observations = game.reset(ended)
+            pursuer.reset(ended, observations)
+            evader.reset(ended, observations)
+    pick = np.random.default_rng(seed).permutation(4 * BULK_GAMES)[:BULK_GAMES]
+    return np.concatenate(pursuers)[pick], np.concatenate(evaders)[pick]
+
+
+def ride_share(pursuers: np.ndarray, evaders: np.ndarray, game: dict) -> tuple[float, float]:
+    """Share of the games whose value rides a spiral, and of the bulk time the rides take
+    (counted by wrapping the planner's `_ride`, in an untimed call of its own)."""
+    ride = policies.planner._ride
+    spent = [0.0, 0]
+
+    def timed(*args):
+        t0 = time.perf_counter()
+        out = ride(*args)
+        spent[0] += time.perf_counter() - t0
+        spent[1] += 1
+        return out
+
+    policies.planner._ride = timed
+    try:
+        t0 = time.perf_counter()
+        game_values(pursuers, evaders, **game)
+        total = time.perf_counter() - t0
+    finally:
+        policies.planner._ride = ride
+    return spent[1] / len(pursuers), spent[0] / total
+
+
+def time_bulk(pursuers: np.ndarray, evaders: np.ndarray, game: dict) -> dict[str, float]:
+    """Microseconds per game: game_values at each of BULK_SIZES games per call, plan_pursuit one
+    game at a time (the first SINGLE_GAMES games, as game_values at 1)."""
+    out = {}
+    for size in BULK_SIZES:
+        games = SINGLE_GAMES if size == 1 else len(pursuers)
+        t0 = time.perf_counter()
+        for start in range(0, games, size):
+            game_values(pursuers[start : start + size], evaders[start : start + size], **game)
+        out[f"bulk {size}"] = (time.perf_counter() - t0) / games * 1e6
+    t0 = time.perf_counter()
+    for p, e in zip(pursuers[:SINGLE_GAMES], evaders[:SINGLE_GAMES], strict=True):
+        plan_pursuit(p, e, **game)
+    out["plan_pursuit"] = (time.perf_counter() - t0) / SINGLE_GAMES * 1e6
+    return out
+
+
+def bulk_table(seed: int) -> list[str]:
+    """The bulk value's lines of the report, one per kind of state and game."""
+    rng = np.random.default_rng(seed)
+    columns = ["rides", "ride time", *(f"x{size}" for size in BULK_SIZES), "plan", "plan/x4096"]
+    lines = [
+        "game_values, us per game at N games per call, beside plan_pursuit one at a time:",
+        f"  {'states':34s} " + " ".join(f"{c:>{max(len(c), 7)}s}" for c in columns),
+    ]
+    for config in BULK_CONFIGS:
+        game = {
+            "corner_angle": config.corner_angle,
+            "pursuer_speed": config.pursuer_speed,
+            "evader_speed": config.evader_speed,
+        }
+        label = f"alpha {config.corner_angle:.2f} v_e/v_p {config.evader_speed:.1f}"
+        for kind, (p, e) in (
+            ("arena", arena_states(config, rng)),
+            ("episodes", episode_states(config, seed)),
+        ):
+            rides, ride_time = ride_share(p, e, game)
+            us = time_bulk(p, e, game)
+            cells = " ".join(f"{us[f'bulk {size}']:7.1f}" for size in BULK_SIZES)
+            lines.append(
+                f"  {kind + ', ' + label:34s} {rides:7.1%} {ride_time:9.0%} {cells} "
+                f"{us['plan_pursuit']:7.1f} {us['plan_pursuit'] / us['bulk 4096']:10.1f}"
+            )
+    return lines
+
+
 def time_env_step(steps: int = 2000) -> float:
     env = parallel_env()
     env.reset(seed=0)
@@ -122,6 +245,7 @@ def main() -> None:
     tracking_time(grid, (-1.0, math.sqrt(3.0)))
     per_map = time.perf_counter() - t0
     per_step = time_env_step()
+    bulk = bulk_table(args.seed)
     print(
         f"spiral family: first use {load * 1e3:.0f} ms (built from scratch: {build * 1e3:.0f} ms)"
     )
@@ -134,6 +258,7 @@ def main() -> None:
     print(f"200 x 200 value map ({len(grid)} starts): {per_map:.2f} s")
     print(f"env step (random actions): {per_step * 1e3:.3f} ms")
     print(f"ratio mean plan / env step: {per_plan / per_step:.1f}")
+    print("\n".join(bulk))
 
 
 if __name__ == "__main__":

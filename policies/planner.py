@@ -366,16 +366,22 @@ def _star_targets(r0: np.ndarray, angle: np.ndarray, goal: np.ndarray) -> np.nda
 
 
 def _star_legs(
-    x0: np.ndarray, y0: np.ndarray, angle: np.ndarray, tau0: np.ndarray, goal: np.ndarray
+    x0: np.ndarray,
+    y0: np.ndarray,
+    angle: np.ndarray,
+    tau0: np.ndarray,
+    goal: np.ndarray,
+    targets: slice = slice(None),
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Straight legs from (x0, y0) at tau0 to the `_star_targets` on S*'s boundary.
 
-    Returns (feasible, length, ux, uy) with a last axis over the targets: feasible where the leg
-    arrives by the corner escape and before the bar reaches S*'s boundary, staying ahead of the
-    bar. `angle` is the start's polar angle in the canonical frame (it may exceed pi, so it is
-    passed rather than recomputed).
+    Returns (feasible, length, ux, uy) with a last axis over the targets (or the slice `targets`
+    of them): feasible where the leg arrives by the corner escape and before the bar reaches S*'s
+    boundary, staying ahead of the bar. `angle` is the start's polar angle in the canonical frame
+    (it may exceed pi, so it is passed rather than recomputed). Each leg is checked on its own:
+    its verdict is the same whatever other legs are checked with it.
     """
-    q = _star_targets(np.hypot(x0, y0), angle, goal)
+    q = _star_targets(np.hypot(x0, y0), angle, goal)[..., targets]
     g = np.asarray(goal)[..., None]
     dx, dy = q * np.cos(g) - x0[..., None], q * np.sin(g) - y0[..., None]
     length = np.hypot(dx, dy)
@@ -399,8 +405,19 @@ def _star_legs(
 def _star_leg_feasible(
     x0: np.ndarray, y0: np.ndarray, angle: np.ndarray, tau0: np.ndarray, goal: np.ndarray
 ) -> np.ndarray:
-    """Whether some straight leg from (x0, y0) at tau0 wins (see `_star_legs`)."""
-    return _star_legs(x0, y0, angle, tau0, goal)[0].any(axis=-1)
+    """Whether some straight leg from the 1-D arrays of starts (x0, y0) at tau0 wins (see
+    `_star_legs`).
+
+    The nearest target is tried first, the others only from the starts it does not win: of the
+    starts that a leg wins, the nearest target wins nearly all (99 % of training-like states),
+    and checking every target of every start was half the bulk value's time.
+    """
+    wins = _star_legs(x0, y0, angle, tau0, goal, slice(0, 1))[0][:, 0]
+    rest = np.flatnonzero(~wins)
+    if rest.size:
+        others = (a[rest] for a in (x0, y0, angle, tau0, goal))
+        wins[rest] = _star_legs(*others, slice(1, None))[0].any(axis=-1)
+    return wins
 
 
 @dataclass(frozen=True)

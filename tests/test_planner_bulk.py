@@ -15,7 +15,14 @@ import pytest
 
 from corner_env.geometry import in_obstacle
 from policies import plan_pursuit
-from policies.planner import CHUNK, game_values, tracking_time
+from policies.planner import (
+    CHUNK,
+    _reduce,
+    _star_leg_feasible,
+    _star_legs,
+    game_values,
+    tracking_time,
+)
 
 ARENA = 10.0  # half width of the default arena
 # (corner angle, evader speed) with the pursuer at speed 1: narrow to wide corners, slow to fast
@@ -100,6 +107,23 @@ def test_every_chunk_gets_its_own_games() -> None:
         plan = plan_pursuit(pursuers[i], evaders[i], corner_angle=alpha, evader_speed=1.0)
         assert value.tracking_time[i] == plan.tracking_time
         assert value.terminal[i] == plan.terminal
+
+
+def test_trying_the_nearest_target_first_changes_no_verdict() -> None:
+    """`_star_leg_feasible` tries the other targets only where the nearest fails: the same
+    verdicts as checking every leg of every start at once, on starts that the nearest target
+    wins and on starts that only later ones win (the checks below make sure there are both)."""
+    rng = np.random.default_rng(11)
+    alpha, speed = 0.6, 1.0
+    p, e = free_positions(rng, 4096, alpha), free_positions(rng, 4096, alpha)
+    red = _reduce(p[:, 0], p[:, 1], e[:, 0], e[:, 1], alpha, 1.0, speed)
+    active = ~red.in_star & ~red.hidden
+    rho0, psi0, goal = red.rho0[active], red.psi0[active], red.goal[active]
+    starts = (rho0 * np.cos(psi0), rho0 * np.sin(psi0), psi0, np.zeros(rho0.size), goal)
+    every = _star_legs(*starts)[0]
+    assert (every[:, 0]).sum() >= 100
+    assert (~every[:, 0] & every[:, 1:].any(axis=1)).sum() >= 5  # won by later targets only
+    np.testing.assert_array_equal(_star_leg_feasible(*starts), every.any(axis=1))
 
 
 def test_one_evader_for_all_is_tracking_time() -> None:
