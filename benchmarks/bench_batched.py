@@ -17,7 +17,10 @@ Game steps per second (random actions, games restarted as they end, observations
   extra (vmas) is not installed;
 - the batched engine (`corner_env.batched.BatchedGame`) at each of `--sizes` games per step;
 - the evader's Gymnasium vector env (`RoleVectorEnv`) at the same sizes with the batched
-  open-loop analytic pursuer as the opponent, which plans once per game start.
+  open-loop analytic pursuer as the opponent, which plans once per game start (in Python: most
+  of these rows' time);
+- the pursuer's vector env against the batched random evader, an opponent of next to no cost:
+  the engine with an opponent, observations and autoreset, random actions.
 The last column is each row's rate over VMAS's at the same number of games, per CPU second.
 
 PPO training steps per second (`--ppo-steps` timed steps after a warm-up), the evader against the
@@ -43,7 +46,7 @@ from benchmarks.bench_env import steps_per_second
 from corner_env import GameConfig, parallel_env
 from corner_env.batched import BatchedGame, numba_enabled
 from corner_env.vector import RoleVectorEnv
-from policies.batched_players import BatchedDominantPursuer
+from policies.batched_players import BatchedDominantPursuer, BatchedRandomEvader
 
 ACTION_BANK = 64  # pre-drawn action arrays per size, cycled through
 VMAS_HORIZON = 25  # steps per VMAS game: MPE simple_tag's max_cycles, which VMAS's port keeps
@@ -96,12 +99,18 @@ def engine_rate(n_games: int, seconds: float) -> Rates:
     return _timed(step, n_games, seconds)
 
 
-def vector_rate(n_games: int, seconds: float) -> Rates:
-    """Game steps per second of the evader's vector env against the batched analytic pursuer."""
+# The learner's role in RoleVectorEnv's rows: (the rows' label, the batched opponent).
+VECTOR_CASES = {
+    "evader": ("RoleVectorEnv, evader vs analytic pursuer", BatchedDominantPursuer),
+    "pursuer": ("RoleVectorEnv, pursuer vs random evader", BatchedRandomEvader),
+}
+
+
+def vector_rate(role: str, n_games: int, seconds: float) -> Rates:
+    """Game steps per second of `role`'s vector env against its opponent in VECTOR_CASES."""
     config = GameConfig()
-    envs = RoleVectorEnv(
-        "evader", BatchedDominantPursuer(config, n_games), n_games=n_games, config=config, seed=0
-    )
+    opponent = VECTOR_CASES[role][1](config, n_games)
+    envs = RoleVectorEnv(role, opponent, n_games=n_games, config=config, seed=0)
     envs.reset()
     rng = np.random.default_rng(0)
     bank = rng.uniform(-1.0, 1.0, (ACTION_BANK, n_games, 2)).astype(np.float32)
@@ -245,8 +254,8 @@ def main(argv: list[str] | None = None) -> None:
     rows += [("VMAS simple_tag 1v1, no landmarks", n, vmas_rates[n]) for n in vmas_rates]
     engine = "BatchedGame"
     rows += [(engine, n, engine_rate(n, args.seconds)) for n in args.sizes]
-    label = "RoleVectorEnv, evader vs analytic pursuer"
-    rows += [(label, n, vector_rate(n, args.seconds)) for n in args.sizes]
+    for role, (label, _) in VECTOR_CASES.items():
+        rows += [(label, n, vector_rate(role, n, args.seconds)) for n in args.sizes]
     print(
         "| env | games per step | game steps/s | per CPU second | x pymunk env (CPU)"
         " | x VMAS (CPU) |"
@@ -254,7 +263,8 @@ def main(argv: list[str] | None = None) -> None:
     print("|---|---|---|---|---|---|")
     for name, n, rates in rows:
         ratio = rates.cpu / pymunk.cpu
-        batched = name in (engine, label)  # the rows VMAS is the yardstick of, size for size
+        # The rows VMAS is the yardstick of, size for size.
+        batched = name == engine or name.startswith("RoleVectorEnv")
         versus_vmas = f"{rates.cpu / vmas_rates[n].cpu:.2f}" if batched and n in vmas_rates else ""
         print(
             f"| {name} | {n} | {rates.wall:,.0f} | {rates.cpu:,.0f} | {ratio:.2f} | {versus_vmas} |"

@@ -68,7 +68,7 @@ def test_each_batched_row_is_compared_with_vmas_at_its_own_size() -> None:
             compared += 1
         else:  # one game of another env per step: no VMAS row of the same kind to divide by
             assert versus == "", name
-    assert compared == 2 * len(SIZES)
+    assert compared == 3 * len(SIZES)
 
 
 def test_vmas_simple_tag_ends_every_game_together_at_the_horizon() -> None:
