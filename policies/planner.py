@@ -228,9 +228,13 @@ def _contacts(rho0: np.ndarray, psi0: np.ndarray, edge: np.ndarray, theta: np.nd
     margin = line_margin(x0, y0, ux, uy, 0.0, length, psi0, only=candidate)
     feasible = candidate & (margin >= -FEASIBILITY_TOL)
     usable = rho < np.cos(theta)
-    sigma = np.where(usable, fam.label(theta, np.where(usable, rho, 0.0)), np.inf)
-    ride = fam.value_at(theta, np.where(usable, sigma, 0.0))
-    estimate = np.where(usable & feasible, np.maximum(ride, tau), -np.inf)
+    # The table is read only where its answer is used (each entry on its own: the same values).
+    theta, tau = np.broadcast_to(theta, rho.shape), np.broadcast_to(tau, rho.shape)
+    sigma = np.full(rho.shape, np.inf)
+    sigma[usable] = fam.label(theta[usable], rho[usable])
+    rides_on = usable & feasible
+    estimate = np.full(rho.shape, -np.inf)
+    estimate[rides_on] = np.maximum(fam.value_at(theta[rides_on], sigma[rides_on]), tau[rides_on])
     wins = feasible & (rho <= 0.0)
     value = np.where(feasible, tau, -np.inf)
     return _Contacts(theta, rho, feasible, usable, sigma, value, estimate, wins)
