@@ -13,6 +13,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from policies import plan_pursuit
 from policies.spirals import (
     FEASIBILITY_TOL,
     N_LINE_SAMPLES,
@@ -23,6 +24,7 @@ from policies.spirals import (
 
 DENSE = 200_001  # points of the brute-force lead along each leg
 COARSE = 1_001  # points along the leg where its derivatives are estimated
+TIMES = 4_001  # points along a straight leg where the brute-force ST looks for its end
 # Least leads built into the legs: behind the bar by far less than a sample spacing would show,
 # just at it, and ahead of it up to well inside REFINE_LEAD.
 OFFSETS = (-1e-5, -1e-7, 0.0, 1e-7, 1e-5, 1e-4, 1e-3, 4e-3)
@@ -138,3 +140,86 @@ def test_least_lead_at_an_end_of_the_leg_is_not_extrapolated_past_it(where) -> N
         assert least - grid_error - third * h**3 / 16.0 - 1e-12 <= margin <= sampled
         checked += 1
     assert checked >= 20
+
+
+def _best_straight_leg(
+    pursuer: tuple[float, float],
+    evader: tuple[float, float],
+    corner_angle: float,
+    evader_speed: float,
+) -> float:
+    """Brute force: the longest time (seconds) a full-speed straight leg from `pursuer` keeps
+    the evader's reachable set in view, over headings zoomed in on the best four times.
+
+    In view while the pursuer's polar angle stays ahead of the evader's bar,
+    phi_e - pi + asin(v_e t / R_e), and out of the obstacle, until R_e / v_e (the paper's
+    reduction; pursuer speed 1), after reflecting a pursuer above S* across its bisector. Each
+    heading's leg ends at the first of TIMES points where it falls behind or enters the obstacle,
+    that time then bisected.
+    """
+    low = corner_angle - np.pi
+    px, py, ex, ey = (*pursuer, *evader)
+    if low + np.mod(np.arctan2(py, px) - low, 2 * np.pi) > corner_angle:
+        c, s = np.cos(corner_angle), np.sin(corner_angle)
+        px, py, ex, ey = c * px + s * py, s * px - c * py, c * ex + s * ey, s * ex - c * ey
+    phi_e = low + np.mod(np.arctan2(ey, ex) - low, 2 * np.pi)
+    deadline = np.hypot(ex, ey) / evader_speed
+    phi_p0 = low + np.mod(np.arctan2(py, px) - low, 2 * np.pi)
+
+    def ahead(heading: np.ndarray, t: np.ndarray) -> np.ndarray:
+        x, y = px + np.cos(heading) * t, py + np.sin(heading) * t
+        # Unwrapped from the start's angle: legs turn less than pi about the corner.
+        c0, s0 = np.cos(phi_p0), np.sin(phi_p0)
+        phi = phi_p0 + np.arctan2(c0 * y - s0 * x, c0 * x + s0 * y)
+        bar = phi_e - np.pi + np.arcsin(np.minimum(evader_speed * t / np.hypot(ex, ey), 1.0))
+        return (phi >= bar) & (phi >= low)
+
+    def run_time(heading: np.ndarray) -> np.ndarray:
+        t = np.linspace(0.0, deadline, TIMES)
+        ok = ahead(heading[:, None], t[None, :])
+        first = np.where(ok.all(axis=1), TIMES, np.argmin(ok, axis=1))
+        lo, hi = t[np.maximum(first - 1, 0)], t[np.minimum(first, TIMES - 1)]
+        for _ in range(60):
+            mid = 0.5 * (lo + hi)
+            good = ahead(heading, mid)
+            lo, hi = np.where(good, mid, lo), np.where(good, hi, mid)
+        return np.where(first == TIMES, deadline, lo)
+
+    headings = np.linspace(-np.pi, np.pi, 721)
+    for _ in range(4):
+        times = run_time(headings)
+        best = headings[int(np.argmax(times))]
+        step = headings[1] - headings[0]
+        headings = np.linspace(best - step, best + step, 201)
+    return float(run_time(headings).max())
+
+
+# Starts (corner angle, v_e / v_p, pursuer, evader) whose best straight leg comes within 1e-2 rad
+# of the bar halfway: the wrong refinement parabola took it for crossing there and rode a spiral
+# instead, for a value lower by 1e-5 to 1e-3 of it (found over 400,000 random starts of
+# benchmarks/bench_planner.py's kinds). Several corner angles and speed ratios, pursuers below
+# and above the corner.
+GRAZING_STARTS = [
+    (np.pi / 2, 1.0, (-1.939, 0.466), (1.838, -0.289)),
+    (0.4, 1.0, (0.228, 2.044), (-0.081, -1.925)),
+    (0.4, 1.5, (-1.581, 0.928), (2.318, -1.069)),
+    (0.7, 1.0, (-1.986, -2.479), (2.012, 2.201)),
+    (np.pi / 2, 1.5, (0.41, -1.288), (-0.453, 1.849)),
+    (0.4, 0.3, (-3.318, -5.184), (1.072, 1.34)),
+    (2 * np.pi / 3, 1.0, (0.457, -0.468), (-0.416, 0.463)),
+    (0.7, 0.6, (-3.794, 5.571), (2.425, -2.878)),
+    (np.pi / 2, 0.6, (-2.256, 0.449), (1.296, 0.07)),
+]
+
+
+@pytest.mark.parametrize(("corner_angle", "ratio", "pursuer", "evader"), GRAZING_STARTS)
+def test_a_straight_leg_that_grazes_the_bar_is_the_plan(corner_angle, ratio, pursuer, evader):
+    """The value is at least the best straight leg's (a brute force over headings: some plan
+    does that well), and where the plan is that straight leg, no more. 1e-8 is 1,000 times under
+    the smallest loss the wrong parabola caused on these starts, and far over the brute force's
+    own error (headings 1e-10 rad apart, the leg's end bisected to rounding)."""
+    best = _best_straight_leg(pursuer, evader, corner_angle, ratio)
+    plan = plan_pursuit(pursuer, evader, corner_angle=corner_angle, evader_speed=ratio)
+    assert plan.tracking_time >= best * (1.0 - 1e-8)
+    assert plan.word == "ST" and plan.terminal == "bar"
+    assert plan.tracking_time == pytest.approx(best, rel=1e-8)
