@@ -131,24 +131,24 @@ def episode_states(config: GameConfig, seed: int) -> tuple[np.ndarray, np.ndarra
 
 def ride_share(pursuers: np.ndarray, evaders: np.ndarray, game: dict) -> tuple[float, float]:
     """Share of the games whose value rides a spiral, and of the bulk time the rides take
-    (counted by wrapping the planner's `_ride`, in an untimed call of its own)."""
-    ride = policies.planner._ride
+    (counted by wrapping the planner's `_rides`, in an untimed call of its own)."""
+    rides = policies.planner._rides
     spent = [0.0, 0]
 
-    def timed(*args):
+    def timed(theta1: np.ndarray, *args: np.ndarray) -> list:
         t0 = time.perf_counter()
-        out = ride(*args)
+        out = rides(theta1, *args)
         spent[0] += time.perf_counter() - t0
-        spent[1] += 1
+        spent[1] += theta1.size
         return out
 
-    policies.planner._ride = timed
+    policies.planner._rides = timed
     try:
         t0 = time.perf_counter()
         game_values(pursuers, evaders, **game)
         total = time.perf_counter() - t0
     finally:
-        policies.planner._ride = ride
+        policies.planner._rides = rides
     return spent[1] / len(pursuers), spent[0] / total
 
 

@@ -542,38 +542,64 @@ class _Ride:
     win: int | None  # first node from which the pursuer reaches S* (None: it never does)
 
 
-def _ride(theta1: float, rho1: float, goal: float) -> _Ride:
-    """Ride the spiral from the contact (theta1, rho1); where to leave it, and whether it wins.
+def _rides(theta1: np.ndarray, rho1: np.ndarray, goal: np.ndarray) -> list[_Ride]:
+    """Ride the spiral from each contact (theta1, rho1); where to leave it, and whether it wins.
 
     The value is that of the path itself: the terminal leg leaves from a node the plan's
     SpiralSegment passes through, and its feasibility is checked along the leg (refined). The ride
     wins from the first node where the pursuer, riding on, is on S*'s boundary (the bar sweeps it,
     goal <= pi/2), where a straight leg into S* stays ahead of the bar, where the terminal leg
     crosses into S*, or at the corner.
+
+    Each spiral is integrated on its own; the legs from the nodes of all of them are checked in
+    one batch (each leg on its own, so with the same verdicts as ride by ride): checked ride by
+    ride, numpy's cost per call was most of a ride's time.
     """
-    theta, rho, to_corner = ride_spiral(theta1, rho1, SPIRAL_STEPS)
-    tau = np.sin(theta)
-    tau_end, heading, feasible = leave_leg(theta, rho)
-    leave = int(np.argmax(np.where(feasible, tau_end, -np.inf))) if feasible.any() else None
-    value = float(tau_end[leave]) if leave is not None else float(tau[-1])
-    ends = [theta.size - 1] if to_corner else []
-    if goal <= HALF_PI:
-        on_star = theta >= goal
-        if on_star.any():
-            ends.append(int(np.argmax(on_star)))
-        if leave is not None and value >= math.sin(goal):
-            ends.append(leave)
-    # Where the bar never sweeps S* only legs into it (or the corner) win; where it does, the
-    # value decides, and legs are sought only for a way in before riding on to the corner.
-    if goal > HALF_PI or ends:
-        # every STAR_LEG_STRIDE-th node, and the last, as starts of legs into S*
-        nodes = np.unique(np.append(np.arange(0, theta.size, STAR_LEG_STRIDE), theta.size - 1))
-        th, r = theta[nodes], rho[nodes]
-        legs = _star_legs(r * np.cos(th), r * np.sin(th), th, tau[nodes], np.full(th.shape, goal))
-        wins = legs[0].any(axis=1) & (r > 0)
+    if theta1.size == 0:
+        return []
+    pairs = zip(theta1.tolist(), rho1.tolist(), strict=True)
+    spirals = [ride_spiral(t, r, SPIRAL_STEPS) for t, r in pairs]
+    cuts = np.cumsum([theta.size for theta, _, _ in spirals])[:-1]
+    leaves = leave_leg(*(np.concatenate([s[i] for s in spirals]) for i in (0, 1)))
+    found = []
+    for (theta, _, to_corner), tau_end, feasible, g in zip(
+        spirals, np.split(leaves[0], cuts), np.split(leaves[2], cuts), goal.tolist(), strict=True
+    ):
+        leave = int(np.argmax(np.where(feasible, tau_end, -np.inf))) if feasible.any() else None
+        value = float(tau_end[leave]) if leave is not None else float(np.sin(theta[-1:])[0])
+        ends = [theta.size - 1] if to_corner else []
+        if g <= HALF_PI:
+            on_star = theta >= g
+            if on_star.any():
+                ends.append(int(np.argmax(on_star)))
+            if leave is not None and value >= math.sin(g):
+                ends.append(leave)
+        # Where the bar never sweeps S* only legs into it (or the corner) win; where it does,
+        # the value decides, and legs are sought only for a way in before riding on to the
+        # corner: from every STAR_LEG_STRIDE-th node, and the last.
+        nodes = np.zeros(0, dtype=np.int64)
+        if g > HALF_PI or ends:
+            nodes = np.unique(np.append(np.arange(0, theta.size, STAR_LEG_STRIDE), theta.size - 1))
+        found.append((leave, value, ends, nodes))
+    th = np.concatenate([s[0][f[3]] for s, f in zip(spirals, found, strict=True)])
+    r = np.concatenate([s[1][f[3]] for s, f in zip(spirals, found, strict=True)])
+    counts = [f[3].size for f in found]
+    goals = np.repeat(goal, counts)
+    legs = _star_legs(r * np.cos(th), r * np.sin(th), th, np.sin(th), goals)[0]
+    into_star = legs.any(axis=1) & (r > 0)
+    out = []
+    for (theta, rho, _), heading, tau_end, (leave, value, ends, nodes), wins in zip(
+        spirals,
+        np.split(leaves[1], cuts),
+        np.split(leaves[0], cuts),
+        found,
+        np.split(into_star, np.cumsum(counts)[:-1]),
+        strict=True,
+    ):
         if wins.any():
             ends.append(int(nodes[np.argmax(wins)]))
-    return _Ride(theta, rho, heading, tau_end, leave, value, min(ends) if ends else None)
+        out.append(_Ride(theta, rho, heading, tau_end, leave, value, min(ends) if ends else None))
+    return out
 
 
 def _may_reach_star(sigma: np.ndarray, theta1: np.ndarray, goal: np.ndarray) -> np.ndarray:
@@ -642,8 +668,10 @@ def _decide(rho0: np.ndarray, psi0: np.ndarray, goal: np.ndarray, edge: np.ndarr
             | (sub.inner_sigma <= corner_label + RIDE_MARGIN)
             | _may_reach_star(sub.inner_sigma, sub.inner_theta, g)
         )
-        for k in np.flatnonzero(worth):
-            ride = _ride(float(sub.inner_theta[k]), float(sub.inner_rho[k]), float(g[k]))
+        ridden = np.flatnonzero(worth)
+        for k, ride in zip(
+            ridden, _rides(sub.inner_theta[ridden], sub.inner_rho[ridden], g[ridden]), strict=True
+        ):
             better = min(ride.value, float(sub.bound[k])) > value[rest[k]]
             if ride.win is not None or better:
                 rides[rest[k]] = ride
