@@ -11,6 +11,7 @@ from typing import Annotated, Any, Literal
 import tyro
 
 from corner_env import GameConfig, Role
+from training.game_draw import GameDraw, sees_game
 from training.model_io import (
     Algorithm,
     algorithm_class,
@@ -23,6 +24,8 @@ from training.runs import check_creatable_dir, check_experiment
 from training.starts import MARGIN_STEPS, MIN_VALUE, Terminal, WinnableRule
 
 VecEnvKind = Literal["dummy", "subproc", "batched"]
+# A range of one game parameter to draw from (`training.game_draw.GameDraw`), or None.
+ParameterRange = Annotated[tuple[float, float] | None, tyro.conf.arg(metavar="LOW HIGH")]
 
 
 @dataclass(frozen=True)
@@ -196,6 +199,21 @@ class RunArgs:
     planner's reduction, done by `CanonicalFrame`; saved with the model."""
     value_shaping: bool = False
     """Add potential-based shaping with the game's value to the rewards (`ValueShaping`)."""
+    corner_angle_range: ParameterRange = None
+    """Draw every training episode's corner angle uniformly from [LOW, HIGH] radians (the
+    `angles` suite's: 0.5 2.5), and show the learner each game's parameters after the env's
+    observation (`training.game_draw`); saved with the model, which evaluation and the benchmark
+    then feed them. Its evaluations during training play the base game (--corner-angle)."""
+    evader_speed_range: ParameterRange = None
+    """Draw every training episode's evader speed uniformly from [LOW, HIGH] (the `speeds`
+    suite's: 0.3 1.3, with --pursuer-speed 1), as --corner-angle-range does the angle; with both,
+    both are drawn."""
+
+    def game_draw(self) -> GameDraw | None:
+        """The games training draws from (`training.game_draw.GameDraw`), or None for one game."""
+        if self.corner_angle_range is None and self.evader_speed_range is None:
+            return None
+        return GameDraw(self.corner_angle_range, self.evader_speed_range)
 
     def validate(self, role: Role | None = None) -> None:
         """ValueError naming the first argument out of range (or a --resume of another role)."""
@@ -211,9 +229,17 @@ class RunArgs:
             raise ValueError(
                 f"vec_env must be 'dummy', 'subproc' or 'batched', got {self.vec_env!r}"
             )
+        game_draw = self.game_draw()  # its ranges validated
         if self.resume is not None:
             model_algorithm(self.resume)
             data = read_model_data(self.resume)
+            if sees_game(model_metadata(data)) != (game_draw is not None):
+                raise ValueError(
+                    f"resume: {str(self.resume)!r} was trained "
+                    f"{'with' if game_draw is None else 'without'} the game's parameters in its "
+                    f"observation: give --corner-angle-range or --evader-speed-range exactly "
+                    f"when it was"
+                )
             saved_role = model_metadata(data).get("role", role)
             if saved_role != role:
                 raise ValueError(

@@ -57,6 +57,7 @@ from training.evaluate import (
     summarize,
     write_json,
 )
+from training.game_draw import seeing_game
 from training.players import EVADER_SUITE, check_spec, is_model_spec, make_player
 from training.starts import WinnableRule, draw_winnable_start
 
@@ -231,7 +232,8 @@ def play_suite(
         if not is_model_spec(spec):
             return make_player(spec, role, config, seed + k)
         if (spec, config) not in models:
-            models[spec, config] = make_player(spec, role, config, seed)
+            # A model trained on the game's parameters is handed this start's game's.
+            models[spec, config] = seeing_game(make_player(spec, role, config, seed), spec, config)
         return models[spec, config]
 
     games: dict[GameConfig, raw_env] = {}

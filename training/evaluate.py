@@ -60,6 +60,7 @@ from corner_env import GameConfig, raw_env
 from policies import plan_pursuit
 from training.args import GameArgs
 from training.cli import fail, parse
+from training.game_draw import seeing_game
 from training.players import EVADER_SUITE, check_spec, is_model_spec, make_player
 from training.starts import MIN_VALUE, WinnableRule, draw_winnable_start
 
@@ -274,10 +275,14 @@ def evaluate(
     when there are several evaders."""
     players = players or {}
     game = raw_env(**asdict(config))
-    pursuer_player = players.get(pursuer) or make_player(pursuer, "pursuer", config, seed)
+    pursuer_player = players.get(pursuer) or seeing_game(
+        make_player(pursuer, "pursuer", config, seed), pursuer, config
+    )
     per_evader: dict[str, list[EpisodeResult]] = {}
     for name in evaders:
-        evader_player = players.get(name) or make_player(name, "evader", config, seed)
+        evader_player = players.get(name) or seeing_game(
+            make_player(name, "evader", config, seed), name, config
+        )
         per_evader[name] = [
             play_episode(game, pursuer_player, evader_player, s, evader_name=name, record=record)
             for s in starts

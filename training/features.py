@@ -18,6 +18,8 @@ import gymnasium
 import torch
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 
+from training.game_draw import GAME_PARAMETERS
+
 POSITIONS = 4  # pursuer, evader, pursuer start, evader start: entries 0-7 of the observation
 # Distances (in observation units) below which a direction is taken as undefined (zero vector):
 # an agent on the corner, to float32 precision.
@@ -26,14 +28,17 @@ MIN_DISTANCE = 1e-6
 
 class CornerFeatures(BaseFeaturesExtractor):
     """The raw observation, then for each of its four positions (cos, sin, distance) about the
-    corner: 10 + 12 = 22 features."""
+    corner: 10 + 12 = 22 features (25 with the game's parameters of `training.game_draw`, which
+    follow the game's 10 numbers and pass through as they are)."""
 
     def __init__(self, observation_space: gymnasium.spaces.Box) -> None:
-        if observation_space.shape != (10,):
+        if observation_space.shape not in ((10,), (10 + GAME_PARAMETERS,)):
             raise ValueError(
-                f"CornerFeatures needs the game's (10,) observation, got {observation_space.shape}"
+                f"CornerFeatures needs the game's (10,) observation, or (13,) with the game's "
+                f"parameters, got {observation_space.shape}"
             )
-        super().__init__(observation_space, features_dim=10 + 3 * POSITIONS)
+        size = observation_space.shape[0]
+        super().__init__(observation_space, features_dim=size + 3 * POSITIONS)
 
     def forward(self, observations: torch.Tensor) -> torch.Tensor:
         xy = observations[:, : 2 * POSITIONS].reshape(-1, POSITIONS, 2)

@@ -27,6 +27,7 @@ from corner_env import Role
 from training.args import AlgoArgs, GameArgs, RunArgs
 from training.cli import fail
 from training.evaluate import draw_starts, evaluate, suite_results, summarize
+from training.game_draw import SEES_GAME, GameSeeingPlayer, sees_game
 from training.model_io import load_model
 from training.players import PolicyPlayer
 from training.runs import check_experiment, new_run_dir, save_config, seed_everything
@@ -102,7 +103,9 @@ class RatioEvalCallback(BaseCallback):
 
     def run_eval(self) -> dict[str, Any]:
         """Evaluate now, log and return the figures."""
-        learner = PolicyPlayer(self.model, self.config.corner_angle)
+        learner: Any = PolicyPlayer(self.model, self.config.corner_angle)
+        if sees_game(getattr(self.model, "corner_tracking", None)):
+            learner = GameSeeingPlayer(learner, self.config)
         if self.role == "pursuer":
             report = evaluate(
                 "learner",
@@ -201,6 +204,7 @@ def train(
             heading_actions=run.heading_actions,
             canonical_frame=run.canonical_frame,
             shaping_gamma=algo.gamma if run.value_shaping else None,
+            game_draw=run.game_draw(),
         )
     except KeyboardInterrupt:
         fail(STARTUP_INTERRUPTED)
@@ -235,6 +239,7 @@ def train(
             "algorithm": "sac" if type(model).__name__ == "SAC" else "ppo",
             "heading_actions": run.heading_actions,
             "canonical_frame": run.canonical_frame,
+            SEES_GAME: run.game_draw() is not None,
         }
         prefix = model.corner_tracking["algorithm"]
         # SB3 collects whole rollouts (n_steps per env for PPO, a step of every env for SAC),

@@ -245,11 +245,15 @@ def _space(
 
 def _game_spaces(data: dict[str, Any]) -> tuple[gymnasium.spaces.Box, gymnasium.spaces.Box]:
     """New copies of the observation and action spaces of the game as the saved model played it:
-    the single-agent env, in the canonical frame if its metadata says so (the spaces do not
-    depend on the game's parameters)."""
+    the single-agent env, in the canonical frame and followed by the game's parameters where
+    its metadata says so (the spaces do not depend on the parameters' values)."""
+    from training.game_draw import SEES_GAME
+
     meta = model_metadata(data)
     role = meta.get("role") if meta.get("role") in ("pursuer", "evader") else "pursuer"
-    observation, action = _played_spaces(role, meta.get("canonical_frame") is True)
+    observation, action = _played_spaces(
+        role, meta.get("canonical_frame") is True, meta.get(SEES_GAME) is True
+    )
     # Copies: a model seeds its action space, which must not seed another model's.
     return (
         gymnasium.spaces.Box(observation.low, observation.high, dtype=observation.dtype),
@@ -258,13 +262,18 @@ def _game_spaces(data: dict[str, Any]) -> tuple[gymnasium.spaces.Box, gymnasium.
 
 
 @functools.cache
-def _played_spaces(role: str, canonical: bool) -> tuple[gymnasium.spaces.Box, gymnasium.spaces.Box]:
+def _played_spaces(
+    role: str, canonical: bool, sees_game: bool = False
+) -> tuple[gymnasium.spaces.Box, gymnasium.spaces.Box]:
     from corner_env import SingleAgentEnv
+    from training.game_draw import game_observation_space
     from training.wrappers import CanonicalFrame  # training.players imports this module
 
     env: gymnasium.Env = SingleAgentEnv(role, lambda observation: np.zeros(2, np.float32))
     if canonical:
         env = CanonicalFrame(env)
+    if sees_game:  # the game's parameters after the observation (`training.game_draw`)
+        return game_observation_space(env.observation_space), env.action_space
     return env.observation_space, env.action_space
 
 

@@ -3,6 +3,7 @@ engine (`--vec-env`)."""
 
 from __future__ import annotations
 
+import functools
 import os
 import signal
 from collections.abc import Callable, Sequence
@@ -12,6 +13,7 @@ import gymnasium
 
 from corner_env import Role, SingleAgentEnv, other_role
 from training.args import GameArgs, VecEnvKind
+from training.game_draw import GameDraw, drawn_games_factory
 from training.players import OpponentPool, batched_player
 from training.starts import WinnableStarts
 from training.wrappers import CanonicalFrame, HeadingActions, ValueShaping
@@ -90,18 +92,22 @@ def make_vec_env(
     heading_actions: bool = False,
     canonical_frame: bool = False,
     shaping_gamma: float | None = None,
+    game_draw: GameDraw | None = None,
 ) -> Any:
     """`n_envs` copies of the single-agent game for `role`, seeded seed, seed + 1, ...
 
     Each copy has its own opponent pool (seeded like the copy). `vec_env` is "dummy" (all in this
     process) or "subproc" (one process each); see benchmarks/bench_training.py for which is faster.
     "batched" plays the n_envs games in the batched engine instead (`make_batched_vec_env`).
+    With `game_draw`, each copy draws every episode's game (`training.game_draw.DrawnGames`).
     """
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 
     if n_envs < 1:
         raise ValueError(f"n_envs must be a whole number >= 1, got {n_envs}")
     if vec_env == "batched":
+        if game_draw is not None:
+            raise ValueError("vec_env 'batched' does not draw games yet: pass --vec-env dummy")
         return make_batched_vec_env(
             role,
             opponents,
@@ -112,8 +118,11 @@ def make_vec_env(
             canonical_frame=canonical_frame,
             shaping_gamma=shaping_gamma,
         )
+    make_factory: Callable[..., Callable[[], gymnasium.Env]] = make_env_factory
+    if game_draw is not None:
+        make_factory = functools.partial(drawn_games_factory, game_draw)
     factories = [
-        make_env_factory(
+        make_factory(
             role,
             opponents,
             game,

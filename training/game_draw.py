@@ -1,0 +1,265 @@
+"""One policy for many games: games drawn per episode, and an observation that names the game.
+
+The `angles` and `speeds` suites of `training.benchmark` play corner angles from 0.5 to 2.5 rad
+and speed ratios v_e / v_p from 0.3 to 1.3, a game per start. The env's 10 numbers say nothing
+about which game is played, so a policy trained on one game plays every other one blind. With
+`--corner-angle-range LOW HIGH` and/or `--evader-speed-range LOW HIGH` (`RunArgs`), the training
+scripts draw each episode's game uniformly from those ranges (`GameDraw`), then its start by
+that game's own rule (winnable starts, if on), its opponents for that game, and the learner sees
+the env's observation followed by the game's parameters (`observe_game`):
+
+| Index | Observation                                            | Min | Max |
+|-------|--------------------------------------------------------|-----|-----|
+| 0-9   | the env's observation (its table), in the canonical frame if the model plays there | | |
+| 10    | cos(corner_angle)                                      | -1  | 1   |
+| 11    | sin(corner_angle)                                      | 0   | 1   |
+| 12    | evader_speed / pursuer_speed (the paper's a)           | 0   | inf |
+
+Why these: the corner angle enters the game as a direction, that of S*'s upper side (polar angle
+corner_angle; the obstacle's edge E2 is its opposite), and `training.features.CornerFeatures`
+gives the network every position's direction about the corner as a (cos, sin) pair too, so the
+one direction that changes from game to game comes in the same terms. The speeds enter the
+paper's solution only through a = v_e / v_p (its S* condition, bar and spirals are functions of
+a and the angles; t_f* only scales with 1 / v_p), and the learners act by headings at top speed.
+
+A model trained with a draw records `"game_parameters": true` in its `corner_tracking` metadata
+(`training.loop`); `training.model_io` rebuilds its 13-entry observation space from that, and
+the training's evaluations, `training.evaluate` and `training.benchmark` feed it the observation
+of the very game each start is played in (`GameSeeingPlayer`, `seeing_game`). Models without the
+entry play the 10 numbers as before. Not yet: such a model as an opponent in a training pool
+(`training.players.OpponentPool` feeds it the 10 numbers; refused by name), and drawn games on
+`--vec-env batched` (the engine's per-game parameters are there, its vector envs do not draw).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, replace
+from typing import Any, TypeVar
+
+import gymnasium
+import numpy as np
+from numpy.typing import ArrayLike
+
+from corner_env import GameConfig, Role
+
+SEES_GAME = "game_parameters"  # the key of a model's `corner_tracking` metadata
+GAME_PARAMETERS = 3  # entries the observation gains: cos, sin of the corner angle, v_e / v_p
+# The parameters a game draw may vary, in the order they are drawn (a fixed order: same seed,
+# same games). The pursuer's speed stays the base game's: a is what the learner sees.
+DRAWN = ("corner_angle", "evader_speed")
+# Games tried at an episode's start before giving up, where a drawn game has no winnable start.
+MAX_GAME_DRAWS = 100
+
+Game = TypeVar("Game", bound=GameConfig)
+
+
+def game_parameters(config: GameConfig) -> np.ndarray:
+    """The entries the observation gains in `config`'s game, (3,) float32 (module table)."""
+    return np.array(
+        (math.cos(config.corner_angle), math.sin(config.corner_angle), config.speed_ratio),
+        dtype=np.float32,
+    )
+
+
+def observe_game(observation: ArrayLike, parameters: ArrayLike) -> np.ndarray:
+    """The observation (n, 10) or (10,) followed by the game's parameters: those of one game, (3,),
+    or one row per game, (n, 3) (`game_parameters`); float32."""
+    observation = np.asarray(observation, dtype=np.float32)
+    parameters = np.asarray(parameters, dtype=np.float32)
+    rows = np.broadcast_to(parameters, (*observation.shape[:-1], GAME_PARAMETERS))
+    return np.concatenate([observation, rows], axis=-1)
+
+
+def game_observation_space(space: gymnasium.spaces.Box) -> gymnasium.spaces.Box:
+    """`space` (a game's observation) with the game's parameters' entries appended."""
+    low = np.concatenate([space.low, np.array([-1.0, 0.0, 0.0], dtype=np.float32)])
+    high = np.concatenate([space.high, np.array([1.0, 1.0, np.inf], dtype=np.float32)])
+    return gymnasium.spaces.Box(low, high, dtype=np.float32)
+
+
+def sees_game(metadata: dict[str, Any] | None) -> bool:
+    """Whether a model with this `corner_tracking` metadata was trained on the game's parameters."""
+    return bool((metadata or {}).get(SEES_GAME, False))
+
+
+def spec_sees_game(spec: str) -> bool:
+    """Whether the player spec names a saved SB3 model trained on the game's parameters (the zip's
+    JSON is read; nothing in it runs)."""
+    from training.model_io import model_metadata, read_model_data
+    from training.players import is_model_spec
+
+    return is_model_spec(spec) and sees_game(model_metadata(read_model_data(spec)))
+
+
+class GameSeeingPlayer:
+    """A player of a model trained on the game's parameters, in the game `config`: it hands the
+    model the observation followed by `game_parameters(config)`."""
+
+    def __init__(self, player: Any, config: GameConfig) -> None:
+        self.player = player
+        self.config = config
+        self._parameters = game_parameters(config)
+
+    def reset(self) -> None:
+        reset = getattr(self.player, "reset", None)
+        if callable(reset):
+            reset()
+
+    def act(self, observation: ArrayLike) -> np.ndarray:
+        return self.player.act(observe_game(observation, self._parameters))
+
+    def __call__(self, observation: ArrayLike) -> np.ndarray:
+        return self.act(observation)
+
+
+def seeing_game(player: Any, spec: str, config: GameConfig) -> Any:
+    """The player of `spec` as it must play `config`'s game: wrapped in `GameSeeingPlayer` where
+    `spec` is a model trained on the game's parameters, else `player` itself."""
+    return GameSeeingPlayer(player, config) if spec_sees_game(spec) else player
+
+
+def _range(name: str, value: object) -> tuple[float, float] | None:
+    """`value` as a (low, high) range of GameConfig's field `name`, or None; ValueError naming the
+    argument (`name`_range) and what it accepts."""
+    if value is None:
+        return None
+    allowed = f"{name}_range must be a pair (low, high) with low <= high, both valid {name}s"
+    if isinstance(value, str | bytes):
+        raise ValueError(f"{allowed}, got {value!r}")
+    try:
+        low, high = value  # type: ignore[misc]
+        ends = tuple(getattr(GameConfig(**{name: end}), name) for end in (low, high))
+    except (TypeError, ValueError) as err:
+        raise ValueError(f"{allowed}, got {value!r} ({err})") from None
+    if not ends[0] <= ends[1]:
+        raise ValueError(f"{allowed}, got {value!r}: low > high")
+    return ends
+
+
+@dataclass(frozen=True)
+class GameDraw:
+    """Ranges to draw each episode's game from, uniformly; a parameter without one stays the
+    base game's. ValueError (naming `corner_angle_range` or `evader_speed_range`) for a range
+    that is no (low, high) pair of values `GameConfig` accepts, or for no range at all."""
+
+    corner_angle: tuple[float, float] | None = None
+    """[low, high] radians, within GameConfig's [0.001, pi - 0.001]."""
+    evader_speed: tuple[float, float] | None = None
+    """[low, high] length units per second, within GameConfig's SPEED_RANGE."""
+
+    def __post_init__(self) -> None:
+        for name in DRAWN:
+            object.__setattr__(self, name, _range(name, getattr(self, name)))
+        if all(getattr(self, name) is None for name in DRAWN):
+            raise ValueError("a game draw needs corner_angle_range or evader_speed_range")
+
+    def draw(self, rng: np.random.Generator, base: Game) -> Game:
+        """`base` (a GameConfig or a subclass, such as GameArgs) with each ranged parameter drawn
+        from `rng`, in the order of DRAWN."""
+        drawn = {}
+        for name in DRAWN:
+            bounds = getattr(self, name)
+            if bounds is not None:
+                drawn[name] = float(rng.uniform(*bounds))
+        return replace(base, **drawn)
+
+
+class DrawnGames(gymnasium.Env):
+    """Every episode a new game: drawn by `draw` from `base`, built by `build(game, seed)` (the
+    env of that one game, its opponents seeded by `seed`), started by that env's own reset (so by
+    that game's start rule), its observations followed by the game's parameters.
+
+    The env of each game is built anew at each reset: the wrappers of the training stack (the
+    winnable starts, the canonical frame, value shaping) and the scripted opponents (the analytic
+    pursuer plans in its game) all take their game when they are made. All randomness comes from
+    this env's generator, seeded by `reset(seed=...)`: the game, then a seed for its opponents and
+    one for its starts. A drawn game in which the start rule finds no start is drawn again;
+    starts given in `reset(options=...)` are kept, in whatever game is drawn.
+    """
+
+    metadata = {"render_modes": []}  # noqa: RUF012 (Gymnasium's convention)
+
+    def __init__(
+        self, build: Callable[[Game, int], gymnasium.Env], base: Game, draw: GameDraw
+    ) -> None:
+        self.build = build
+        self.base = base
+        self.draw = draw
+        # The spaces are every game's: the parameters change the game, not the spaces' shapes.
+        self._env = build(base, 0)
+        self.observation_space = game_observation_space(self._env.observation_space)
+        self.action_space = self._env.action_space
+        self._parameters = game_parameters(base)
+
+    @property
+    def game(self) -> GameConfig:
+        """The game of the current episode (the base game before the first reset)."""
+        return self._env.unwrapped.config
+
+    @property
+    def env(self) -> gymnasium.Env:
+        """The env of the current episode's game, as `build` made it."""
+        return self._env
+
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        super().reset(seed=seed)
+        given = bool(options) and ("pursuer" in options or "evader" in options)
+        for _ in range(MAX_GAME_DRAWS):
+            game = self.draw.draw(self.np_random, self.base)
+            opponent_seed, start_seed = (int(s) for s in self.np_random.integers(2**32, size=2))
+            env = self.build(game, opponent_seed)
+            try:
+                observation, info = env.reset(seed=start_seed, options=options)
+            except ValueError:
+                env.close()
+                if given:  # a given start this game refuses: the caller's to fix
+                    raise
+                continue  # no start by the rule in this game (the pursuer wins everywhere)
+            self._env.close()
+            self._env = env
+            self._parameters = game_parameters(env.unwrapped.config)
+            return observe_game(observation, self._parameters), info
+        raise ValueError(
+            f"no game of {self.draw} with a start by the start rule in {MAX_GAME_DRAWS} draws"
+        )
+
+    def step(self, action: ArrayLike) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        observation, reward, terminated, truncated, info = self._env.step(action)
+        return observe_game(observation, self._parameters), reward, terminated, truncated, info
+
+    def close(self) -> None:
+        self._env.close()
+
+
+def drawn_games_factory(
+    game_draw: GameDraw,
+    role: Role,
+    opponents: Sequence[str],
+    game: Any,
+    seed: int,
+    **stack: Any,
+) -> Callable[[], gymnasium.Env]:
+    """A picklable factory of `DrawnGames` around `training.vec_envs.make_env_factory`'s training
+    env (`stack`: its keyword arguments), with `game` (a GameArgs: the base game and start rule)
+    and `seed`, the rank's seed, as make_env_factory takes them. ValueError for an opponent that
+    is a model trained on the game's parameters: pools feed their models the env's 10 numbers."""
+    from training.vec_envs import make_env_factory  # training.vec_envs imports this module
+
+    for spec in opponents:
+        if spec_sees_game(spec):
+            raise ValueError(
+                f"opponent {spec!r} was trained on the game's parameters, which training's "
+                f"opponent pools do not feed it yet: give opponents trained without them"
+            )
+
+    def build(drawn: Any, opponent_seed: int) -> gymnasium.Env:
+        return make_env_factory(role, opponents, drawn, opponent_seed, **stack)()
+
+    def factory() -> gymnasium.Env:
+        return DrawnGames(build, game, game_draw)
+
+    return factory
