@@ -560,10 +560,11 @@ def _rides(theta1: np.ndarray, rho1: np.ndarray, goal: np.ndarray) -> list[_Ride
     pairs = zip(theta1.tolist(), rho1.tolist(), strict=True)
     spirals = [ride_spiral(t, r, SPIRAL_STEPS) for t, r in pairs]
     cuts = np.cumsum([theta.size for theta, _, _ in spirals])[:-1]
-    leaves = leave_leg(*(np.concatenate([s[i] for s in spirals]) for i in (0, 1)))
-    found = []
+    every_leave = leave_leg(*(np.concatenate([s[i] for s in spirals]) for i in (0, 1)))
+    tau_end_of, heading_of, feasible_of = (np.split(a, cuts) for a in every_leave)
+    leave_of, value_of, ends_of, nodes_of = [], [], [], []
     for (theta, _, to_corner), tau_end, feasible, g in zip(
-        spirals, np.split(leaves[0], cuts), np.split(leaves[2], cuts), goal.tolist(), strict=True
+        spirals, tau_end_of, feasible_of, goal.tolist(), strict=True
     ):
         leave = int(np.argmax(np.where(feasible, tau_end, -np.inf))) if feasible.any() else None
         value = float(tau_end[leave]) if leave is not None else float(np.sin(theta[-1:])[0])
@@ -580,25 +581,22 @@ def _rides(theta1: np.ndarray, rho1: np.ndarray, goal: np.ndarray) -> list[_Ride
         nodes = np.zeros(0, dtype=np.int64)
         if g > HALF_PI or ends:
             nodes = np.unique(np.append(np.arange(0, theta.size, STAR_LEG_STRIDE), theta.size - 1))
-        found.append((leave, value, ends, nodes))
-    th = np.concatenate([s[0][f[3]] for s, f in zip(spirals, found, strict=True)])
-    r = np.concatenate([s[1][f[3]] for s, f in zip(spirals, found, strict=True)])
-    counts = [f[3].size for f in found]
-    goals = np.repeat(goal, counts)
-    legs = _star_legs(r * np.cos(th), r * np.sin(th), th, np.sin(th), goals)[0]
-    into_star = legs.any(axis=1) & (r > 0)
+        leave_of.append(leave)
+        value_of.append(value)
+        ends_of.append(ends)
+        nodes_of.append(nodes)
+    th = np.concatenate([s[0][nodes] for s, nodes in zip(spirals, nodes_of, strict=True)])
+    r = np.concatenate([s[1][nodes] for s, nodes in zip(spirals, nodes_of, strict=True)])
+    counts = [nodes.size for nodes in nodes_of]
+    legs = _star_legs(r * np.cos(th), r * np.sin(th), th, np.sin(th), np.repeat(goal, counts))[0]
+    wins_of = np.split(legs.any(axis=1) & (r > 0), np.cumsum(counts)[:-1])
     out = []
-    for (theta, rho, _), heading, tau_end, (leave, value, ends, nodes), wins in zip(
-        spirals,
-        np.split(leaves[1], cuts),
-        np.split(leaves[0], cuts),
-        found,
-        np.split(into_star, np.cumsum(counts)[:-1]),
-        strict=True,
-    ):
-        if wins.any():
-            ends.append(int(nodes[np.argmax(wins)]))
-        out.append(_Ride(theta, rho, heading, tau_end, leave, value, min(ends) if ends else None))
+    for k, (theta, rho, _) in enumerate(spirals):
+        ends = ends_of[k]
+        if wins_of[k].any():
+            ends.append(int(nodes_of[k][np.argmax(wins_of[k])]))
+        win = min(ends) if ends else None
+        out.append(_Ride(theta, rho, heading_of[k], tau_end_of[k], leave_of[k], value_of[k], win))
     return out
 
 
