@@ -16,7 +16,8 @@ Players are named by a *spec*, one string:
 
 A learned model saved by these scripts carries a `corner_tracking` attribute (SB3 saves and restores
 a model's public attributes): its role, its algorithm and whether its actions are headings.
-`batched_player` gives a spec's player for many games at once (the batched engine's opponents).
+`batched_player` gives a spec's player for many games at once (the batched engine's opponents; a
+saved model makes one `predict` per step for all games), and `batched_pool` a pool of them.
 """
 
 from __future__ import annotations
@@ -29,7 +30,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from corner_env import CornerRushEvader, GameConfig, Role, StarSeekingPursuer
-from corner_env.geometry import reflect_across_bisector
+from corner_env.geometry import polar_angle, reflect_across_bisector
 from policies import DominantPursuer, PlanAwareEvader, RandomEvader, ShadowSeekingEvader
 from training.model_io import load_model, model_algorithm, model_metadata, read_model_data
 from training.wrappers import as_heading, to_canonical
@@ -103,6 +104,48 @@ class PolicyPlayer:
     def __call__(self, observation: ArrayLike) -> np.ndarray:
         return self.act(observation)
 
+    def actions(self, observations: ArrayLike) -> np.ndarray:
+        """`act` of every row of `observations` ((N, 10)), with one `predict` for them all.
+
+        Each row gets `act`'s decisions (frame, reflection back, heading), but the network's
+        float32 arithmetic on N rows at once is not that on one row: the actions agree with
+        `act`'s to a few float32 steps (measured: 3e-9 for a PPO policy, 1.2e-7 for SAC's
+        squashed mean), not bit for bit.
+        """
+        observations = np.asarray(observations, np.float32)
+        if observations.ndim != 2 or observations.shape[1] != 10:
+            raise ValueError(f"observations must have shape (N, 10), got {observations.shape}")
+        mirrored = np.zeros(len(observations), dtype=bool)
+        if self._canonical:
+            observations, mirrored = _canonical_rows(observations, self._corner_angle)
+        actions, _ = self._model.predict(observations, deterministic=True)
+        actions = np.asarray(actions, np.float32)
+        if self._heading:
+            actions = _as_headings(actions)
+        if mirrored.any():
+            actions[mirrored] = reflect_across_bisector(actions[mirrored], self._corner_angle)
+        return actions
+
+
+def _canonical_rows(observations: np.ndarray, corner_angle: float) -> tuple[np.ndarray, np.ndarray]:
+    """`to_canonical` of every row of float32 observations (N, 10): the rows in the canonical
+    frame and which of them were reflected, by `to_canonical`'s own test and arithmetic."""
+    angles = polar_angle(observations[:, 0], observations[:, 1], corner_angle)
+    mirrored = ~(angles <= corner_angle)
+    out = observations.copy()
+    positions = observations[mirrored, :8].reshape(-1, 4, 2)
+    out[mirrored, :8] = reflect_across_bisector(positions, corner_angle).reshape(-1, 8)
+    return out, mirrored
+
+
+def _as_headings(actions: np.ndarray) -> np.ndarray:
+    """`as_heading` of every row of float32 actions (N, 2)."""
+    lengths = np.hypot(actions[:, 0], actions[:, 1])
+    moving = lengths > 0.0
+    out = actions.copy()
+    out[moving] = actions[moving] / lengths[moving, None]
+    return out
+
 
 class ModelPlayer(PolicyPlayer):
     """A saved SB3 model as a player: `act(observation)` is its deterministic action.
@@ -134,6 +177,11 @@ class ModelPlayer(PolicyPlayer):
         if self._model is None:
             self._load()
         return super().act(observation)
+
+    def actions(self, observations: ArrayLike) -> np.ndarray:
+        if self._model is None:
+            self._load()
+        return super().actions(observations)
 
     def __getstate__(self) -> dict[str, Any]:
         # Subprocess envs get the path only; each loads its own copy of the network.
@@ -206,14 +254,43 @@ class OpponentPool:
         return np.asarray(self.players[self.current].act(observation), np.float32)
 
 
+class BatchedPolicyPlayer:
+    """A model's player (`PolicyPlayer`, `ModelPlayer`) in many games at once, a batched player
+    of `corner_env.vector`: one `predict` on all the games' observations per step
+    (`PolicyPlayer.actions`: each game played as `player.act` plays it, to a few float32 steps).
+
+    The policy is a function of the observation, so it has nothing to reset and plays any rows
+    it is given: `act` takes the observations of all games or of some (an `OpponentPool`'s).
+    """
+
+    def __init__(self, player: PolicyPlayer) -> None:
+        if not isinstance(player, PolicyPlayer):
+            raise TypeError(f"player must be a PolicyPlayer or ModelPlayer, got {player!r}")
+        self.player = player
+
+    def reset(self, games: np.ndarray, observations: np.ndarray) -> None:
+        """Nothing to forget."""
+
+    def act(self, observations: ArrayLike) -> np.ndarray:
+        return self.player.actions(observations)
+
+
+def _check_n_games(n_games: int) -> int:
+    if isinstance(n_games, bool) or not isinstance(n_games, int) or n_games < 1:
+        raise ValueError(f"n_games must be a whole number >= 1, got {n_games!r}")
+    return n_games
+
+
 def batched_player(spec: str, role: Role, config: GameConfig, n_games: int, seed: int) -> Any:
     """The player named by `spec` in `n_games` games at once (`corner_env.vector`'s opponents):
-    its batched twin where `policies.batched_players` has one, else one `make_player` per game.
+    its batched twin where `policies.batched_players` has one, a saved SB3 model with one
+    `predict` per step for all games (`BatchedPolicyPlayer`), else one `make_player` per game.
     Game g's random evader is seeded seed + g, as env g's of `make_vec_env`."""
     from corner_env.vector import PerGamePlayers
     from policies import batched_players
 
     check_spec(spec, role)
+    _check_n_games(n_games)
     twins = {
         "analytic": batched_players.BatchedDominantPursuer,
         "plan_aware": batched_players.BatchedPlanAwareEvader,
@@ -223,4 +300,90 @@ def batched_player(spec: str, role: Role, config: GameConfig, n_games: int, seed
         return twins[spec](config, n_games)
     if spec == "random":
         return batched_players.BatchedRandomEvader(config, n_games, seeds=seed + np.arange(n_games))
+    if is_model_spec(spec):
+        return BatchedPolicyPlayer(ModelPlayer(spec, role, config.corner_angle))
     return PerGamePlayers(lambda: make_player(spec, role, config, seed), n_games)
+
+
+class BatchedOpponentPool:
+    """`OpponentPool` in each of `n_games` games at once: game g draws its opponent at each of
+    its starts, uniformly, from its own generator seeded seed + g, and member k plays it as
+    `batched_player(specs[k], role, config, n_games, seed + k)`, so that game g's opponents and
+    their draws are those of env g of `make_vec_env` (an `OpponentPool(specs, role, config,
+    seed + g)`, whose member k is seeded seed + g + k).
+
+    `act` asks each member for the games it plays only. A member resets only in the games that
+    drew it, except that each member resets once in every game, at that game's first start:
+    members that act on all games at once (`policies.batched_players`) need every game started,
+    and their actions in games they do not play are dropped.
+    """
+
+    def __init__(
+        self, specs: Sequence[str], role: Role, config: GameConfig, n_games: int, seed: int
+    ) -> None:
+        if not specs:
+            raise ValueError("an opponent pool needs at least one opponent")
+        _check_n_games(n_games)
+        self.specs = tuple(specs)
+        self.members = [
+            batched_player(spec, role, config, n_games, seed + k)
+            for k, spec in enumerate(self.specs)
+        ]
+        self.n_games = n_games
+        self._rngs = [np.random.default_rng(seed + game) for game in range(n_games)]
+        self.current = np.full(n_games, -1, dtype=np.int64)  # each game's member, -1 before
+        self._started = np.zeros((len(self.members), n_games), dtype=bool)
+
+    def reset(self, games: ArrayLike, observations: ArrayLike) -> None:
+        """Draw the opponent of each game in `games` (just started) and reset it there."""
+        games = np.asarray(games, dtype=np.int64)
+        for game in games:
+            self.current[game] = int(self._rngs[game].integers(len(self.members)))
+        for k, member in enumerate(self.members):
+            ready = games[(self.current[games] == k) | ~self._started[k, games]]
+            reset = getattr(member, "reset", None)
+            if callable(reset) and ready.size:
+                reset(ready, observations)
+            self._started[k, ready] = True
+
+    def act(self, observations: ArrayLike) -> np.ndarray:
+        observations = np.asarray(observations, np.float32)
+        if observations.shape != (self.n_games, 10):
+            raise ValueError(
+                f"observations must have shape ({self.n_games}, 10), got {observations.shape}"
+            )
+        if (self.current < 0).any():
+            game = int(np.flatnonzero(self.current < 0)[0])
+            raise ValueError(f"game {game} has not started: call reset(games, observations)")
+        actions = np.zeros((self.n_games, 2), dtype=np.float32)
+        for k, member in enumerate(self.members):
+            games = np.flatnonzero(self.current == k)
+            if games.size:
+                actions[games] = _member_actions(member, games, observations)
+        return actions
+
+
+def _member_actions(member: Any, games: np.ndarray, observations: np.ndarray) -> np.ndarray:
+    """A pool member's actions in `games`, from all games' observations: a model on those rows,
+    one player per game on those games only, any other batched player on all games."""
+    from corner_env.vector import PerGamePlayers
+
+    if isinstance(member, BatchedPolicyPlayer):
+        return member.act(observations[games])
+    if isinstance(member, PerGamePlayers):
+        actions = []
+        for game in games:
+            player = member.players[game]  # a player of the project or a callable
+            actions.append(getattr(player, "act", player)(observations[game]))
+        return np.array(actions)
+    return np.asarray(member.act(observations))[games]
+
+
+def batched_pool(
+    specs: Sequence[str], role: Role, config: GameConfig, n_games: int, seed: int
+) -> Any:
+    """The opponents `specs` in `n_games` games at once: `batched_player` of the one spec, or a
+    `BatchedOpponentPool` of several (each game draws its own at each start)."""
+    if len(specs) == 1:
+        return batched_player(specs[0], role, config, n_games, seed)
+    return BatchedOpponentPool(specs, role, config, n_games, seed)
