@@ -51,12 +51,15 @@ MODULE_TESTS: dict[str, list[str]] = {
         "tests/test_planner_paths.py",
         "tests/test_planner_winner.py",
         "tests/test_planner_vs_grid.py",
+        "tests/test_planner_bulk.py",
+        "tests/test_mutation_gaps_spirals.py",
     ],
     "policies/spirals.py": [
         "tests/test_planner.py",
         "tests/test_planner_paths.py",
         "tests/test_planner_cache.py",
         "tests/test_planner_vs_grid.py",
+        "tests/test_mutation_gaps_spirals.py",
     ],
     "policies/paths.py": [
         "tests/test_planner_paths.py",
@@ -237,7 +240,16 @@ def run_tests(workdir: Path, tests: list[str], timeout_s: float | None) -> tuple
     start = time.perf_counter()
     # -n 0: one process per mutant, whatever addopts may add; the run's parallelism is the user's.
     command = [sys.executable, "-m", "pytest", "-x", "-q", "-n", "0", "-p", "no:cacheprovider"]
-    env = {**os.environ, "SDL_VIDEODRIVER": "dummy", "PYTHONDONTWRITEBYTECODE": "1"}
+    # A fresh spiral-table cache per run: with the user's cached table a mutant's own tabulation
+    # (policies/spirals.py) would never run, and no mutant may write the user's cache.
+    cache = workdir / ".spiral-cache"
+    shutil.rmtree(cache, ignore_errors=True)
+    env = {
+        **os.environ,
+        "SDL_VIDEODRIVER": "dummy",
+        "PYTHONDONTWRITEBYTECODE": "1",
+        "CORNER_TRACKING_CACHE": str(cache),
+    }
     try:
         result = subprocess.run(
             [*command, *tests],
