@@ -435,7 +435,10 @@ class GameValue:
 
 def _positions(name: str, value: ArrayLike, shape: str) -> np.ndarray:
     """`value` as a float array of world positions; TypeError for what is not real numbers."""
-    array = np.asarray(value)
+    try:
+        array = np.asarray(value)
+    except ValueError as error:  # rows of different lengths
+        raise ValueError(f"{name} must have shape {shape}: {error}") from None
     if array.dtype.kind not in "iuf":
         raise TypeError(f"{name} must be real numbers, got an array of dtype {array.dtype}")
     array = array.astype(float)

@@ -161,6 +161,9 @@ def _with(array: np.ndarray, i: int, row: tuple[float, float]) -> np.ndarray:
         (GOOD_P[None], GOOD_E[None], ValueError, r"both have shape \(N, 2\)"),
         (GOOD_P[0], GOOD_E[0], ValueError, r"both have shape \(N, 2\), got \(2,\) and \(2,\)"),
         (3.0, GOOD_E, ValueError, r"pursuers must have shape \(N, 2\), got \(\)"),
+        ([[1.0, -2.0], [3.0]], GOOD_E[:2], ValueError, r"pursuers must have shape \(N, 2\): "),
+        (GOOD_P, [[-1.0, 2.0, 3.0], [1.0, 1.0]], ValueError, r"evaders must have shape \(N, 2\): "),
+        (GOOD_P, [[-1.0, None]] * 3, TypeError, r"evaders must be real numbers.*object"),
         (
             _with(GOOD_P, 2, (math.nan, 1.0)),
             GOOD_E,
