@@ -9,6 +9,7 @@ step the batched player's actions are compared with those of the single-game pla
 
 from __future__ import annotations
 
+import json
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -31,6 +32,7 @@ from training.players import (
     batched_pool,
     make_player,
 )
+from training.rllib_players import RLlibPlayer, weights_path
 from training.wrappers import CanonicalFrame, HeadingActions, to_canonical
 
 # A corner whose bisector is no axis of the arena's box, so that the reflection is no swap of
@@ -179,6 +181,43 @@ def test_a_saved_model_acts_in_every_game_as_its_model_player(models, name: str)
         assert np.abs(batched.act(rows) - raw).max() > 1000 * ATOL
 
 
+def rllib_export(folder: Path, role: str, activations: list[str]) -> Path:
+    """An RLlib module's export (`training.rllib_players`' layout: its JSON and tensors) with
+    seeded random layers 10 -> 16 -> 4, small enough that most actions stay inside [-1, 1]."""
+    path = folder / f"{role}.rllib.json"
+    path.write_text(json.dumps({"format": 1, "role": role, "activations": activations}))
+    generator = torch.Generator().manual_seed(0)
+    tensors = {}
+    for k, (width_in, width_out) in enumerate([(10, 16), (16, 4)]):
+        tensors[f"{k}.weight"] = 0.5 * torch.randn((width_out, width_in), generator=generator)
+        tensors[f"{k}.bias"] = 0.1 * torch.randn((width_out,), generator=generator)
+    torch.save(tensors, weights_path(path))
+    return path
+
+
+@pytest.mark.parametrize("activation", ["tanh", "relu"])
+def test_an_rllib_export_acts_in_every_game_as_its_rllib_player(
+    tmp_path: Path, activation: str
+) -> None:
+    path = rllib_export(tmp_path, "pursuer", [activation, "linear"])
+    batched = batched_player(str(path), "pursuer", CONFIG, N_GAMES, seed=0)
+    assert isinstance(batched, BatchedPolicyPlayer)
+    single = RLlibPlayer(path, "pursuer")
+    inside = []
+
+    def check(actions: np.ndarray, observations: np.ndarray) -> None:
+        expected = np.array([single.act(observation) for observation in observations])
+        assert actions.dtype == np.float32 and actions.shape == (N_GAMES, 2)
+        np.testing.assert_allclose(actions, expected, rtol=0.0, atol=ATOL)
+        inside.append(np.abs(actions) < 1.0)
+
+    starts, _ = play("pursuer", batched, [single] * N_GAMES, check, steps=60)
+    assert starts >= 2 * N_GAMES
+    assert 0.2 < np.mean(inside) < 1.0  # compared mostly before the clip to [-1, 1]
+    with pytest.raises(ValueError, match=r"shape \(N, 10\)"):
+        batched.act(np.zeros((4, 9), dtype=np.float32))
+
+
 POOLS = {
     # role: specs (model names stand for their saved files; no heading actions, so ATOL holds)
     "evader": ["plan_aware", "random", "shadow_seeking", "ppo_evader_canonical"],
@@ -268,5 +307,5 @@ def test_pools_and_model_players_refuse_bad_input(models) -> None:
     player = batched_player(str(models["ppo_evader_heading"]), "evader", CONFIG, 4, 0)
     with pytest.raises(ValueError, match=r"shape \(N, 10\)"):
         player.act(np.zeros((4, 9), dtype=np.float32))
-    with pytest.raises(TypeError, match="must be a PolicyPlayer"):
+    with pytest.raises(TypeError, match=r"must have actions\(observations\)"):
         BatchedPolicyPlayer(make_player("analytic", "pursuer", CONFIG))

@@ -17,7 +17,8 @@ Players are named by a *spec*, one string:
 A learned model saved by these scripts carries a `corner_tracking` attribute (SB3 saves and restores
 a model's public attributes): its role, its algorithm and whether its actions are headings.
 `batched_player` gives a spec's player for many games at once (the batched engine's opponents; a
-saved model makes one `predict` per step for all games), and `batched_pool` a pool of them.
+saved model plays all games with one pass of its network per step), and `batched_pool` a pool of
+them.
 """
 
 from __future__ import annotations
@@ -255,17 +256,21 @@ class OpponentPool:
 
 
 class BatchedPolicyPlayer:
-    """A model's player (`PolicyPlayer`, `ModelPlayer`) in many games at once, a batched player
-    of `corner_env.vector`: one `predict` on all the games' observations per step
-    (`PolicyPlayer.actions`: each game played as `player.act` plays it, to a few float32 steps).
+    """A model's player (`PolicyPlayer`, `ModelPlayer`, `training.rllib_players.RLlibPlayer`)
+    in many games at once, a batched player of `corner_env.vector`: one pass of the network on
+    all the games' observations per step (the player's `actions`: each game played as
+    `player.act` plays it, to a few float32 steps).
 
     The policy is a function of the observation, so it has nothing to reset and plays any rows
     it is given: `act` takes the observations of all games or of some (an `OpponentPool`'s).
     """
 
-    def __init__(self, player: PolicyPlayer) -> None:
-        if not isinstance(player, PolicyPlayer):
-            raise TypeError(f"player must be a PolicyPlayer or ModelPlayer, got {player!r}")
+    def __init__(self, player: Any) -> None:
+        if not callable(getattr(player, "actions", None)):
+            raise TypeError(
+                f"player must have actions(observations) (a PolicyPlayer, ModelPlayer or "
+                f"RLlibPlayer), got {player!r}"
+            )
         self.player = player
 
     def reset(self, games: np.ndarray, observations: np.ndarray) -> None:
@@ -283,8 +288,9 @@ def _check_n_games(n_games: int) -> int:
 
 def batched_player(spec: str, role: Role, config: GameConfig, n_games: int, seed: int) -> Any:
     """The player named by `spec` in `n_games` games at once (`corner_env.vector`'s opponents):
-    its batched twin where `policies.batched_players` has one, a saved SB3 model with one
-    `predict` per step for all games (`BatchedPolicyPlayer`), else one `make_player` per game.
+    its batched twin where `policies.batched_players` has one, a saved SB3 model or RLlib
+    export with one pass of its network per step for all games (`BatchedPolicyPlayer`), else one
+    `make_player` per game.
     Game g's random evader is seeded seed + g, as env g's of `make_vec_env`."""
     from corner_env.vector import PerGamePlayers
     from policies import batched_players
@@ -300,8 +306,8 @@ def batched_player(spec: str, role: Role, config: GameConfig, n_games: int, seed
         return twins[spec](config, n_games)
     if spec == "random":
         return batched_players.BatchedRandomEvader(config, n_games, seeds=seed + np.arange(n_games))
-    if is_model_spec(spec):
-        return BatchedPolicyPlayer(ModelPlayer(spec, role, config.corner_angle))
+    if is_model_spec(spec) or is_rllib_spec(spec):
+        return BatchedPolicyPlayer(make_player(spec, role, config, seed))
     return PerGamePlayers(lambda: make_player(spec, role, config, seed), n_games)
 
 

@@ -168,13 +168,37 @@ class RLlibPlayer:
         x = torch.as_tensor(np.asarray(observation, np.float32))
         with torch.no_grad():
             for (weight, bias), activation in self._layers:
-                x = weight @ x + bias
-                x = torch.tanh(x) if activation == "tanh" else x
-                x = torch.relu(x) if activation == "relu" else x
+                x = _activate(weight @ x + bias, activation)
         mean = x[:ACTION_DIM].numpy()
         if not np.all(np.isfinite(mean)):
             raise ValueError(f"{str(self.path)!r} gave a non-finite action {mean}")
         return np.clip(mean, -1.0, 1.0).astype(np.float32)
 
+    def actions(self, observations: ArrayLike) -> np.ndarray:
+        """`act` of every row of `observations` ((N, 10)), in one pass of the network for all
+        (the batched engine's opponents: `training.players.batched_player`). A matrix product of
+        N rows is not N one-row products in float32: the actions agree with `act`'s to a few
+        float32 steps, not bit for bit."""
+        x = torch.as_tensor(np.asarray(observations, np.float32))
+        if x.ndim != 2 or x.shape[1] != OBS_DIM:
+            raise ValueError(f"observations must have shape (N, {OBS_DIM}), got {tuple(x.shape)}")
+        with torch.no_grad():
+            for (weight, bias), activation in self._layers:
+                x = _activate(x @ weight.T + bias, activation)
+        means = x[:, :ACTION_DIM].numpy()
+        finite = np.isfinite(means).all(axis=1)
+        if not finite.all():
+            game = int(np.flatnonzero(~finite)[0])
+            raise ValueError(
+                f"{str(self.path)!r} gave a non-finite action {means[game]} in game {game}"
+            )
+        return np.clip(means, -1.0, 1.0).astype(np.float32)
+
     def __call__(self, observation: ArrayLike) -> np.ndarray:
         return self.act(observation)
+
+
+def _activate(x: torch.Tensor, activation: str) -> torch.Tensor:
+    """The layer's activation (one of ACTIVATIONS) applied to its output `x`."""
+    x = torch.tanh(x) if activation == "tanh" else x
+    return torch.relu(x) if activation == "relu" else x
