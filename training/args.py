@@ -20,6 +20,7 @@ from training.model_io import (
     model_metadata,
     read_model_data,
 )
+from training.players import check_spec
 from training.runs import check_creatable_dir, check_experiment
 from training.starts import MARGIN_STEPS, MIN_VALUE, Terminal, WinnableRule
 
@@ -208,6 +209,16 @@ class RunArgs:
     """Draw every training episode's evader speed uniformly from [LOW, HIGH] (the `speeds`
     suite's: 0.3 1.3, with --pursuer-speed 1), as --corner-angle-range does the angle; with both,
     both are drawn."""
+    imitate: str = ""
+    """Before reinforcement learning, fit the policy to this teacher, a player of the learner's
+    role (analytic_feedback for a pursuer): behaviour cloning, then --imitation-rounds rounds of
+    DAgger (`training.imitation`; PPO only). '' starts from a random policy."""
+    imitation_rounds: int = 4
+    """DAgger rounds after behaviour cloning: the learner plays, the teacher labels its states."""
+    imitation_episodes: int = 100
+    """Episodes per imitation round (against the training opponents, on the training starts)."""
+    imitation_epochs: int = 80
+    """Passes of the fit over all states gathered so far, after each round."""
 
     def game_draw(self) -> GameDraw | None:
         """The games training draws from (`training.game_draw.GameDraw`), or None for one game."""
@@ -215,12 +226,28 @@ class RunArgs:
             return None
         return GameDraw(self.corner_angle_range, self.evader_speed_range)
 
+    def _validate_imitation(self, role: Role | None, game_draw: GameDraw | None) -> None:
+        if not self.imitate:
+            return
+        if role is not None:
+            try:
+                check_spec(self.imitate, role)
+            except ValueError as error:
+                raise ValueError(f"imitate: {error}") from None
+        if game_draw is not None:
+            raise ValueError(
+                "imitate plays one game: give no --corner-angle-range or --evader-speed-range"
+            )
+        if self.resume is not None:
+            raise ValueError("imitate starts a new policy: give no --resume with it")
+
     def validate(self, role: Role | None = None) -> None:
         """ValueError naming the first argument out of range (or a --resume of another role)."""
-        for name in ("total_timesteps", "n_envs", "checkpoint_every", "torch_threads"):
+        at_least_one = ("total_timesteps", "n_envs", "checkpoint_every", "torch_threads")
+        for name in (*at_least_one, "imitation_episodes", "imitation_epochs"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be a whole number >= 1, got {getattr(self, name)}")
-        for name in ("eval_every", "eval_episodes"):
+        for name in ("eval_every", "eval_episodes", "imitation_rounds"):
             if getattr(self, name) < 0:
                 raise ValueError(f"{name} must be a whole number >= 0, got {getattr(self, name)}")
         if self.eval_every and not self.eval_episodes:
@@ -230,6 +257,7 @@ class RunArgs:
                 f"vec_env must be 'dummy', 'subproc' or 'batched', got {self.vec_env!r}"
             )
         game_draw = self.game_draw()  # its ranges validated
+        self._validate_imitation(role, game_draw)
         if self.resume is not None:
             model_algorithm(self.resume)
             data = read_model_data(self.resume)

@@ -28,6 +28,7 @@ from training.args import AlgoArgs, GameArgs, RunArgs
 from training.cli import fail
 from training.evaluate import draw_starts, evaluate, suite_results, summarize
 from training.game_draw import SEES_GAME, GameSeeingPlayer, sees_game
+from training.imitation import imitate
 from training.model_io import load_model
 from training.players import PolicyPlayer
 from training.runs import check_experiment, new_run_dir, save_config, seed_everything
@@ -187,6 +188,8 @@ def train(
     """
     import torch
 
+    if run.imitate and algo.algorithm != "ppo":
+        fail(f"imitate fits a PPO policy, not {algo.algorithm}: give --algorithm ppo")
     if run.resume is not None:
         run = inherit_run_settings(run, resumed_run_settings(run.resume))
     torch.set_num_threads(run.torch_threads)
@@ -242,6 +245,9 @@ def train(
             SEES_GAME: run.game_draw() is not None,
         }
         prefix = model.corner_tracking["algorithm"]
+        checkpoints = run_dir / "checkpoints"
+        if run.imitate:
+            _imitate(model, role, opponents, game, run, checkpoints)
         # SB3 collects whole rollouts (n_steps per env for PPO, a step of every env for SAC),
         # so a run ends on the first whole rollout at or past total_timesteps; asking for exactly
         # that many keeps the progress bar's total true.
@@ -253,7 +259,6 @@ def train(
             f"({model.num_timesteps + remaining} in all) in {run_dir}",
             flush=True,
         )
-        checkpoints = run_dir / "checkpoints"
         callbacks: list[BaseCallback] = [
             CheckpointCallback(
                 save_freq=max(run.checkpoint_every // run.n_envs, 1),
@@ -289,6 +294,31 @@ def train(
     return TrainResult(
         run_dir, model_path, model.num_timesteps, evaluator.history if evaluator else []
     )
+
+
+def _imitate(
+    model: Any, role: Role, opponents: Sequence[str], game: GameArgs, run: RunArgs, folder: Path
+) -> None:
+    """The imitation warm start (`training.imitation`), saved as `<folder>/ppo_imitation.zip`:
+    the policy before any reinforcement learning, to measure what imitation alone achieves."""
+    print(f"imitating {run.imitate} before reinforcement learning", flush=True)
+    try:
+        imitate(
+            model,
+            role,
+            run.imitate,
+            opponents,
+            game,
+            rounds=run.imitation_rounds,
+            episodes=run.imitation_episodes,
+            epochs=run.imitation_epochs,
+            seed=run.seed,
+        )
+    except KeyboardInterrupt:
+        print("\ninterrupted during imitation: no model saved")
+        raise SystemExit(130) from None
+    folder.mkdir(parents=True, exist_ok=True)
+    model.save(str(folder / "ppo_imitation.zip"))
 
 
 def resumed_run_settings(checkpoint: Path) -> dict[str, Any]:

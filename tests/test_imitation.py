@@ -1,0 +1,191 @@
+"""Imitation of the analytic players (`training.imitation`): labels in the learner's frame, the
+fit, DAgger's rollouts by the learner, and the `--imitate` option of the training scripts."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from corner_env import CornerRushEvader, GameConfig, SingleAgentEnv
+from policies import DominantPursuer
+from training.args import AlgoArgs, GameArgs
+from training.imitation import IMITATION_SEED_OFFSET, _labels, collect, fit, policy_means
+from training.model_io import load_model
+from training.players import PolicyPlayer
+from training.vec_envs import make_vec_env
+from training.wrappers import CanonicalFrame, HeadingActions, as_heading
+
+REPO = Path(__file__).resolve().parents[1]
+CONFIG = GameConfig()
+# A start with the pursuer above the corner (the canonical frame reflects it) and one below.
+UPPER = ((-0.2, 0.9), (0.8, -0.5))
+LOWER = ((0.9, -0.6), (-0.5, 0.7))
+
+
+def _model(canonical: bool = True, heading: bool = True) -> object:
+    torch.manual_seed(0)
+    env = make_vec_env(
+        "pursuer",
+        ("corner_rush",),
+        GameArgs(winnable_starts=False),
+        n_envs=1,
+        seed=0,
+        heading_actions=heading,
+        canonical_frame=canonical,
+    )
+    model = AlgoArgs().build(env, 0, None)
+    model.corner_tracking = {
+        "role": "pursuer",
+        "algorithm": "ppo",
+        "heading_actions": heading,
+        "canonical_frame": canonical,
+    }
+    return model
+
+
+@pytest.mark.parametrize("start", [UPPER, LOWER])
+def test_a_label_played_through_the_training_wrappers_makes_the_teachers_move(start) -> None:
+    """The label is what the learner must output so that, through the very wrappers it trains
+    in (canonical frame, heading actions), the agent moves as the teacher's heading would."""
+    options = {"pursuer": start[0], "evader": start[1]}
+    raw = SingleAgentEnv("pursuer", CornerRushEvader(CONFIG), config=CONFIG)
+    wrapped = HeadingActions(
+        CanonicalFrame(SingleAgentEnv("pursuer", CornerRushEvader(CONFIG), config=CONFIG))
+    )
+    observation, _ = raw.reset(seed=0, options=options)
+    seen, _ = wrapped.reset(seed=0, options=options)
+    teacher = DominantPursuer(CONFIG, feedback=True)
+    action, state, label = _labels(teacher, observation, CONFIG, heading=True, canonical=True)
+    np.testing.assert_array_equal(state, seen)  # the learner's view is the wrapper's observation
+    assert np.hypot(*label) == pytest.approx(1.0)
+    info_raw = raw.step(as_heading(action))[4]
+    info_wrapped = wrapped.step(label)[4]
+    moved = np.subtract(info_raw["pursuer_position"], start[0])
+    assert np.hypot(*moved) == pytest.approx(CONFIG.pursuer_speed * CONFIG.dt)
+    np.testing.assert_allclose(
+        info_wrapped["pursuer_position"], info_raw["pursuer_position"], atol=1e-6
+    )
+
+
+def test_the_fit_brings_the_policys_mean_to_the_labels() -> None:
+    """On the teacher's states of three winnable starts against the plan-aware evader (where the
+    teacher's heading is one smooth function of the state) the fitted mean comes within a few
+    degrees of the labels; the loss it reports is that error."""
+    model = _model()
+    states, labels = collect(
+        "pursuer",
+        "analytic_feedback",
+        ("plan_aware",),
+        GameArgs(),
+        episodes=3,
+        seed=0,
+        learner=None,
+        heading=True,
+        canonical=True,
+    )
+    before = np.mean(np.sum((policy_means(model, states) - labels) ** 2, axis=1))
+    loss = fit(model, states, labels, epochs=150, seed=0)
+    after = np.mean(np.sum((policy_means(model, states) - labels) ** 2, axis=1))
+    assert after == pytest.approx(loss, rel=0.5)
+    assert after < 0.05 * before
+
+
+def test_dagger_rounds_follow_the_learner_and_label_with_the_teacher() -> None:
+    """With a learner, the episode goes where the learner's actions take it (not the teacher's),
+    and every state is labelled with the teacher's action there: replayed here step by step."""
+    model = _model()
+    learner = PolicyPlayer(model, CONFIG.corner_angle)
+    game = GameArgs(winnable_starts=False)
+    kwargs = dict(episodes=1, seed=3, heading=True, canonical=True)
+    states, labels = collect(
+        "pursuer", "analytic_feedback", ("corner_rush",), game, learner=learner, **kwargs
+    )
+    taught, _ = collect(
+        "pursuer", "analytic_feedback", ("corner_rush",), game, learner=None, **kwargs
+    )
+    np.testing.assert_array_equal(states[0], taught[0])  # the same start
+    assert not np.allclose(states[1][:2], taught[1][:2])  # then the learner's own path
+    env = SingleAgentEnv("pursuer", CornerRushEvader(CONFIG), config=CONFIG)
+    observation, _ = env.reset(seed=3)
+    teacher = DominantPursuer(CONFIG, feedback=True)
+    for k in range(min(len(states), 20)):
+        _, state, label = _labels(teacher, observation, CONFIG, heading=True, canonical=True)
+        np.testing.assert_array_equal(states[k], state)
+        np.testing.assert_array_equal(labels[k], label)
+        observation = env.step(learner.act(observation))[0]
+
+
+def test_train_pursuer_imitates_then_learns_and_saves_the_imitated_policy(tmp_path: Path) -> None:
+    """`--imitate` runs cloning and DAgger before PPO; the imitated policy is saved on its own,
+    loads through the safe loader, and is closer to the teacher than a fresh network."""
+    command = [
+        sys.executable,
+        "-m",
+        "training.train_pursuer",
+        "--imitate",
+        "analytic_feedback",
+        "--imitation-rounds",
+        "1",
+        "--imitation-episodes",
+        "4",
+        "--imitation-epochs",
+        "150",
+        "--evader",
+        "plan_aware",
+        "--total-timesteps",
+        "64",
+        "--n-steps",
+        "16",
+        "--batch-size",
+        "32",
+        "--eval-every",
+        "0",
+        "--no-value-shaping",
+        "--no-progress-bar",
+        "--runs-dir",
+        str(tmp_path),
+    ]
+    done = subprocess.run(command, cwd=REPO, capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr
+    assert "imitation round 1 (learner plays)" in done.stdout
+    (saved,) = tmp_path.glob("*/checkpoints/ppo_imitation.zip")
+    imitated = load_model(saved)
+    # The states of the cloning round (seeded apart from training's, as `imitate` does).
+    states, labels = collect(
+        "pursuer",
+        "analytic_feedback",
+        ("plan_aware",),
+        GameArgs(),
+        episodes=4,
+        seed=IMITATION_SEED_OFFSET,
+        learner=None,
+        heading=True,
+        canonical=True,
+    )
+    error = np.mean(np.sum((policy_means(imitated, states) - labels) ** 2, axis=1))
+    fresh = np.mean(np.sum((policy_means(_model(), states) - labels) ** 2, axis=1))
+    assert error < 0.5 * fresh
+
+
+@pytest.mark.parametrize(
+    ("extra", "message"),
+    [
+        (["--imitate", "plan_aware"], "imitate: pursuer must be one of"),
+        (["--imitate", "analytic_feedback", "--algorithm", "sac"], "imitate fits a PPO policy"),
+        (["--imitate", "analytic_feedback", "--imitation-epochs", "0"], "imitation_epochs must"),
+    ],
+)
+def test_imitation_options_out_of_range_are_refused_in_one_line(
+    extra: list[str], message: str, tmp_path: Path
+) -> None:
+    command = [sys.executable, "-m", "training.train_pursuer", "--runs-dir", str(tmp_path), *extra]
+    done = subprocess.run(command, cwd=REPO, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 2
+    assert message in done.stderr
+    assert len(done.stderr.strip().splitlines()) == 1
+    assert not any(tmp_path.iterdir())

@@ -1,0 +1,208 @@
+"""Imitation of the analytic players: behaviour cloning, then DAgger, as a learner's warm start.
+
+    python -m training.train_pursuer --imitate analytic_feedback --total-timesteps 200000
+
+The optimum is known here, so a learner need not find it by trial and error alone. Before its
+reinforcement learning, the learner's policy is fitted to a *teacher* (by default the feedback
+analytic pursuer for a pursuer: its action is a function of the current positions only, which an
+MLP can represent; the open-loop one's depends on a plan made from the starts):
+
+1. behaviour cloning: the teacher plays `episodes` games against the training opponents, and the
+   policy's mean action is fitted (least squares) to the teacher's action in every state seen;
+2. DAgger (Ross, Gordon & Bagnell, 2011), `rounds` times: the *learner* plays `episodes` games,
+   the teacher labels every state the learner visits, the labels join the data set, and the
+   policy is fitted again on all of it. Cloning alone learns only the teacher's states; a learner
+   that drifts off them has never been told what to do there, and DAgger's states are exactly
+   those it drifts to.
+
+States and labels are in the frame the learner plays in: with the canonical frame the state is
+`to_canonical` of the observation and the teacher's action is reflected with it; with heading
+actions the label is the teacher's heading (`as_heading`). The learner acts through
+`training.players.PolicyPlayer`, the same code that plays it in evaluation. Only the actor's mean
+is fitted; the value network and the action noise are left to the reinforcement learning that
+follows (PPO only: SAC's squashed actor is another fit).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from corner_env import GameConfig, Role, SingleAgentEnv, other_role
+from corner_env.geometry import reflect_across_bisector
+from training.args import GameArgs
+from training.players import OpponentPool, PolicyPlayer, make_player
+from training.starts import WinnableStarts
+from training.wrappers import as_heading, to_canonical
+
+FIT_BATCH = 512  # states per gradient step of the fit
+FIT_LEARNING_RATE = 1e-3  # Adam's step size for the fit (larger than PPO's: a plain regression)
+# Seeds of imitation's episodes are drawn apart from training's and evaluation's.
+IMITATION_SEED_OFFSET = 20_000
+
+
+@dataclass(frozen=True)
+class ImitationRound:
+    """What one round added: its states, the mean squared error of the fit on all data after it,
+    and how far the policy's actions were from the teacher's on the round's own states before the
+    fit (for DAgger rounds: the learner's error where it actually goes)."""
+
+    round: int
+    states: int
+    fit_loss: float
+    error_before: float
+
+
+def _labels(
+    teacher: Any, observation: np.ndarray, config: GameConfig, heading: bool, canonical: bool
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The teacher's action (world frame), the learner's view of the state, and the teacher's
+    action in that view: the label."""
+    action = np.asarray(teacher.act(observation), np.float32)
+    state, label = np.asarray(observation, np.float32), action
+    if canonical:
+        state, mirrored = to_canonical(state, config.corner_angle)
+        if mirrored:
+            label = reflect_across_bisector(action, config.corner_angle).astype(np.float32)
+    if heading:
+        label = as_heading(label)
+    return action, state, label
+
+
+def collect(
+    role: Role,
+    teacher_spec: str,
+    opponents: Sequence[str],
+    game: GameArgs,
+    *,
+    episodes: int,
+    seed: int,
+    learner: PolicyPlayer | None,
+    heading: bool,
+    canonical: bool,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Play `episodes` games against a pool of `opponents`, the teacher acting where `learner` is
+    None, else the learner; every state seen, in the learner's frame, and the teacher's label."""
+    config = game.config()
+    teacher = make_player(teacher_spec, role, config, seed)
+    pool = OpponentPool(opponents, other_role(role), config, seed)
+    env = SingleAgentEnv(role, pool, config=config)
+    rule = game.start_rule()
+    if rule is not None:
+        env = WinnableStarts(env, rule)
+    states, labels = [], []
+    for episode in range(episodes):
+        observation, _ = env.reset(seed=seed + episode)
+        teacher.reset()
+        done = False
+        while not done:
+            action, state, label = _labels(teacher, observation, config, heading, canonical)
+            states.append(state)
+            labels.append(label)
+            if learner is not None:
+                action = learner.act(observation)
+            observation, _, terminated, truncated, _ = env.step(action)
+            done = terminated or truncated
+    env.close()
+    return np.array(states), np.array(labels)
+
+
+def policy_means(model: Any, states: np.ndarray) -> np.ndarray:
+    """The PPO policy's mean action (before clipping) in each state."""
+    import torch
+
+    policy = model.policy
+    with torch.no_grad():
+        x = torch.as_tensor(states, dtype=torch.float32)
+        return _mean(policy, x).numpy()
+
+
+def _mean(policy: Any, x: Any) -> Any:
+    features = policy.extract_features(x, policy.pi_features_extractor)
+    return policy.action_net(policy.mlp_extractor.forward_actor(features))
+
+
+def fit(model: Any, states: np.ndarray, labels: np.ndarray, *, epochs: int, seed: int) -> float:
+    """Fit the PPO policy's mean action to `labels` (least squares); the last epoch's mean loss."""
+    import torch
+
+    policy = model.policy
+    params = [
+        *policy.features_extractor.parameters(),
+        *policy.pi_features_extractor.parameters(),
+        *policy.mlp_extractor.policy_net.parameters(),
+        *policy.action_net.parameters(),
+    ]
+    params = list({id(p): p for p in params}.values())  # shared extractors once
+    optimizer = torch.optim.Adam(params, lr=FIT_LEARNING_RATE)
+    x = torch.as_tensor(states, dtype=torch.float32)
+    y = torch.as_tensor(labels, dtype=torch.float32)
+    generator = torch.Generator().manual_seed(seed)
+    policy.set_training_mode(True)
+    loss_sum = 0.0
+    for _ in range(epochs):
+        order = torch.randperm(len(x), generator=generator)
+        loss_sum = 0.0
+        for start in range(0, len(x), FIT_BATCH):
+            pick = order[start : start + FIT_BATCH]
+            loss = torch.mean(torch.sum((_mean(policy, x[pick]) - y[pick]) ** 2, dim=1))
+            optimizer.zero_grad()
+            loss.backward()
+            optimizer.step()
+            loss_sum += float(loss.detach()) * len(pick)
+        loss_sum /= len(x)
+    policy.set_training_mode(False)
+    return loss_sum
+
+
+def imitate(
+    model: Any,
+    role: Role,
+    teacher_spec: str,
+    opponents: Sequence[str],
+    game: GameArgs,
+    *,
+    rounds: int,
+    episodes: int,
+    epochs: int,
+    seed: int,
+) -> list[ImitationRound]:
+    """Behaviour cloning then `rounds` DAgger rounds on `model` (a PPO model whose
+    `corner_tracking` metadata says how it acts); returns what each round did."""
+    if type(model).__name__ != "PPO":
+        raise ValueError(f"imitation fits a PPO policy's mean action, got {type(model).__name__}")
+    meta = model.corner_tracking
+    heading, canonical = bool(meta["heading_actions"]), bool(meta["canonical_frame"])
+    config = game.config()
+    learner = PolicyPlayer(model, config.corner_angle)
+    base = seed + IMITATION_SEED_OFFSET
+    all_states, all_labels = [], []
+    history = []
+    for k in range(rounds + 1):
+        states, labels = collect(
+            role,
+            teacher_spec,
+            opponents,
+            game,
+            episodes=episodes,
+            seed=base + k * episodes,
+            learner=None if k == 0 else learner,
+            heading=heading,
+            canonical=canonical,
+        )
+        error = float(np.mean(np.sum((policy_means(model, states) - labels) ** 2, axis=1)))
+        all_states.append(states)
+        all_labels.append(labels)
+        loss = fit(
+            model, np.concatenate(all_states), np.concatenate(all_labels), epochs=epochs, seed=base
+        )
+        history.append(ImitationRound(k, len(states), loss, error))
+        print(
+            f"imitation round {k} ({'teacher' if k == 0 else 'learner'} plays): "
+            f"{len(states)} states, error before fit {error:.4f}, fit loss {loss:.5f}",
+            flush=True,
+        )
+    return history
