@@ -29,6 +29,12 @@ extra brings it) and run as it is otherwise: the same code either way, numba onl
 
 `BatchedGame(n_games, config=None, *, seed=None)`: `config` is a `GameConfig` (default: the
 game's defaults); `seed` seeds the generator that draws the random starts (`reset(seed=...)` too).
+`reset(games, configs=[...])` gives each reset game a game of its own, which it keeps until
+another is given: a config that differs from `config` in the corner angle and the top speeds
+(`PER_GAME`; the steps, horizon, arena and start distances are every game's). Each such game is
+its config's pymunk env step for step (tests/test_batched.py plays them side by side with a new
+game drawn at every restart); games of `config` itself all read one geometry, as before, so
+they step as fast (measured: within 3 %), and games each with its own at about 0.9 of that.
 
 >>> import numpy as np
 >>> from corner_env.batched import BatchedGame
@@ -42,6 +48,8 @@ game's defaults); `seed` seeds the generator that draws the random starts (`rese
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
+from dataclasses import fields
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -72,7 +80,7 @@ try:
 except ImportError:  # the kernel runs as plain Python: the same results, much slower
     numba = None
 
-__all__ = ["OUTCOMES", "BatchedGame", "BatchedStep", "numba_enabled"]
+__all__ = ["OUTCOMES", "PER_GAME", "BatchedGame", "BatchedStep", "numba_enabled"]
 
 # Outcome codes of `BatchedGame.outcome`: the index into this tuple (0 while the game runs).
 OUTCOMES: tuple[str | None, ...] = (
@@ -82,6 +90,9 @@ OUTCOMES: tuple[str | None, ...] = (
     OUTCOME_TIMEOUT,
 )
 RUNNING, ESCAPED, PURSUER_IN_STAR, TIMEOUT = range(4)
+# The parameters in which a game's config may differ from the engine's (`reset(configs=...)`):
+# the suites' per-start ones (`training.benchmark.START_PARAMETERS`) and the drawn games'.
+PER_GAME = ("corner_angle", "pursuer_speed", "evader_speed")
 
 # Munk2D's cpPolyShapeSegmentQuery skips a face when the cast's length along its normal is
 # below this (its guard against dividing by almost zero).
@@ -271,13 +282,16 @@ def _segment_query_first(
     planes: np.ndarray,
     counts: np.ndarray,
     boxes: np.ndarray,
+    first: int,
+    last: int,
     ax: float,
     ay: float,
     bx: float,
     by: float,
     margin: float,
 ) -> tuple:
-    """cpSpaceSegmentQueryFirst, radius 0: the hit of smallest alpha < 1 over all shapes.
+    """cpSpaceSegmentQueryFirst, radius 0: the hit of smallest alpha < 1 over the shapes
+    first, ..., last - 1 of the table (one game's).
 
     A shape whose bounding box lies more than `margin` off the segment's can neither be hit nor
     hold the start, so it is skipped unasked (pymunk's tree skips it too).
@@ -286,7 +300,7 @@ def _segment_query_first(
     best, hx, hy, hit_nx, hit_ny = 1.0, bx, by, 0.0, 0.0
     low_x, high_x = min(ax, bx) - margin, max(ax, bx) + margin
     low_y, high_y = min(ay, by) - margin, max(ay, by) + margin
-    for s in range(counts.shape[0]):
+    for s in range(first, last):
         if (
             high_x < boxes[s, 0]
             or low_x > boxes[s, 2]
@@ -306,19 +320,22 @@ def _point_query_nearest(
     planes: np.ndarray,
     counts: np.ndarray,
     boxes: np.ndarray,
+    first: int,
+    last: int,
     px: float,
     py: float,
     within: float,
     margin: float,
 ) -> tuple:
-    """cpSpacePointQueryNearest(p, within): (found, distance, gradient x, y) of the nearest
-    shape closer than `within` (or around p, a negative distance). Shapes whose bounding box
+    """cpSpacePointQueryNearest(p, within): (found, distance, gradient x, y) of the nearest of
+    the shapes first, ..., last - 1 closer than `within` (or around p, a negative distance).
+    Shapes whose bounding box
     misses the query's box are skipped, as the spatial index skips them, and so are shapes
     whose face lines p lies beyond by more than `within + margin` (none of them can be nearer)."""
     found = False
     best, gradient_x, gradient_y = within, 0.0, 0.0
     left, bottom, right, top = px - within, py - within, px + within, py + within
-    for s in range(counts.shape[0]):
+    for s in range(first, last):
         # cpBBIntersects(query box, shape box)
         if not (
             left <= boxes[s, 2]
@@ -338,13 +355,20 @@ def _point_query_nearest(
 
 @_kernel
 def _settle(
-    planes: np.ndarray, counts: np.ndarray, boxes: np.ndarray, rules: np.ndarray, x: float, y: float
+    planes: np.ndarray,
+    counts: np.ndarray,
+    boxes: np.ndarray,
+    first: int,
+    last: int,
+    rules: np.ndarray,
+    x: float,
+    y: float,
 ) -> tuple:
     """corner_tracking._settle: (ok, x, y), the place an agent may stop at or near (x, y)."""
     gap, margin = rules[RULE_CONTACT_GAP], rules[RULE_MARGIN]
     probe = 0.5 * gap * PYMUNK_SCALE
     found, distance, gx, gy = _point_query_nearest(
-        planes, counts, boxes, x * PYMUNK_SCALE, y * PYMUNK_SCALE, probe, margin
+        planes, counts, boxes, first, last, x * PYMUNK_SCALE, y * PYMUNK_SCALE, probe, margin
     )
     if found:
         depth = -distance / PYMUNK_SCALE  # positive inside the shape
@@ -353,7 +377,7 @@ def _settle(
         push = gap + depth
         x, y = x + push * gx, y + push * gy
         again = _point_query_nearest(
-            planes, counts, boxes, x * PYMUNK_SCALE, y * PYMUNK_SCALE, probe, margin
+            planes, counts, boxes, first, last, x * PYMUNK_SCALE, y * PYMUNK_SCALE, probe, margin
         )
         if again[0]:
             return False, x, y
@@ -365,6 +389,8 @@ def _slide(
     planes: np.ndarray,
     counts: np.ndarray,
     boxes: np.ndarray,
+    first: int,
+    last: int,
     rules: np.ndarray,
     x: float,
     y: float,
@@ -383,6 +409,8 @@ def _slide(
             planes,
             counts,
             boxes,
+            first,
+            last,
             x * PYMUNK_SCALE,
             y * PYMUNK_SCALE,
             (x + dx * shorten) * PYMUNK_SCALE,
@@ -390,12 +418,14 @@ def _slide(
             margin,
         )
         if not hit:
-            ok, end_x, end_y = _settle(planes, counts, boxes, rules, x + dx, y + dy)
+            ok, end_x, end_y = _settle(planes, counts, boxes, first, last, rules, x + dx, y + dy)
             if ok:
                 x, y = end_x, end_y
             break
         hx, hy = hx / PYMUNK_SCALE, hy / PYMUNK_SCALE
-        ok, stop_x, stop_y = _settle(planes, counts, boxes, rules, hx + gap * nx, hy + gap * ny)
+        ok, stop_x, stop_y = _settle(
+            planes, counts, boxes, first, last, rules, hx + gap * nx, hy + gap * ny
+        )
         if not ok:  # also a NaN normal: the cast began on a surface
             break
         rest_x, rest_y = x + dx - hx, y + dy - hy
@@ -408,15 +438,22 @@ def _slide(
 
 @_kernel
 def _sees(
-    blocker: np.ndarray, rules: np.ndarray, px: float, py: float, ex: float, ey: float
+    blockers: np.ndarray,
+    blocker_counts: np.ndarray,
+    row: int,
+    rules: np.ndarray,
+    px: float,
+    py: float,
+    ex: float,
+    ey: float,
 ) -> bool:
-    """The env's `_sees`: the sight line misses the obstacle shrunk by LOS_TOLERANCE (the
-    query in pymunk's units, as the env's)."""
+    """The env's `_sees` in the game of table row `row`: the sight line misses the obstacle
+    shrunk by LOS_TOLERANCE (the query in pymunk's units, as the env's)."""
     scale = PYMUNK_SCALE
     hit = _segment_query(
-        blocker,
-        0,
-        blocker.shape[1],
+        blockers,
+        row,
+        blocker_counts[row],
         px * scale,
         py * scale,
         ex * scale,
@@ -428,12 +465,25 @@ def _sees(
 
 @_kernel
 def _sees_all(
-    blocker: np.ndarray, rules: np.ndarray, pursuer: np.ndarray, evader: np.ndarray
+    blockers: np.ndarray,
+    blocker_counts: np.ndarray,
+    rules: np.ndarray,
+    pursuer: np.ndarray,
+    evader: np.ndarray,
 ) -> np.ndarray:
-    """`_sees` for each row of the (m, 2) arrays `pursuer` and `evader`."""
+    """`_sees` in the game of table row 0 for each row of the (m, 2) arrays `pursuer`, `evader`."""
     visible = np.empty(pursuer.shape[0], dtype=np.bool_)
     for k in range(pursuer.shape[0]):
-        visible[k] = _sees(blocker, rules, pursuer[k, 0], pursuer[k, 1], evader[k, 0], evader[k, 1])
+        visible[k] = _sees(
+            blockers,
+            blocker_counts,
+            0,
+            rules,
+            pursuer[k, 0],
+            pursuer[k, 1],
+            evader[k, 0],
+            evader[k, 1],
+        )
     return visible
 
 
@@ -442,20 +492,28 @@ def _move_all(
     planes: np.ndarray,
     counts: np.ndarray,
     boxes: np.ndarray,
-    blocker: np.ndarray,
+    shapes: int,
+    blockers: np.ndarray,
+    blocker_counts: np.ndarray,
     rules: np.ndarray,
+    rows: np.ndarray,
     positions: np.ndarray,
     moves: np.ndarray,
     los: np.ndarray,
 ) -> None:
     """One step of every game, in place: positions (N, 2 agents, 2) slide by `moves` (same
-    shape), as the env moves its agents, and `los` gets the new line of sight."""
+    shape), as the env moves its agents, and `los` gets the new line of sight; game g plays the
+    geometry of table row rows[g] (its shapes rows[g] * shapes, ... in the planes)."""
     for game in range(positions.shape[0]):
+        row = rows[game]
+        first = row * shapes
         for agent in range(2):
             positions[game, agent, 0], positions[game, agent, 1] = _slide(
                 planes,
                 counts,
                 boxes,
+                first,
+                first + shapes,
                 rules,
                 positions[game, agent, 0],
                 positions[game, agent, 1],
@@ -463,7 +521,9 @@ def _move_all(
                 moves[game, agent, 1],
             )
         los[game] = _sees(
-            blocker,
+            blockers,
+            blocker_counts,
+            row,
             rules,
             positions[game, 0, 0],
             positions[game, 0, 1],
@@ -481,18 +541,21 @@ def _score_all(
     rewards: np.ndarray,
     terminated: np.ndarray,
     truncated: np.ndarray,
-    star_sin: float,
-    star_cos: float,
+    rows: np.ndarray,
+    star_sin: np.ndarray,
+    star_cos: np.ndarray,
     terminate_in_star: bool,
     dt: float,
     max_cycles: int,
 ) -> None:
-    """The env's scoring of the step just made, every game, in place (see raw_env.step)."""
+    """The env's scoring of the step just made, every game, in place (see raw_env.step); game g's
+    S* is that of table row rows[g] (sin and cos of its corner angle)."""
     for game in range(positions.shape[0]):
         steps[game] += 1
         px, py = positions[game, 0, 0], positions[game, 0, 1]
+        row = rows[game]
         # geometry.in_star_region: above the x-axis, clockwise of the ray at corner_angle
-        in_star = py >= 0.0 and star_sin * px - star_cos * py >= 0.0
+        in_star = py >= 0.0 and star_sin[row] * px - star_cos[row] * py >= 0.0
         terminated[game] = truncated[game] = False
         if not los[game]:
             rewards[game] = 0.0
@@ -582,6 +645,76 @@ def _geometry(config: GameConfig) -> _Geometry:
     return _Geometry(planes, counts, boxes, blocker, rules)
 
 
+class _Table:
+    """The games' geometries in the arrays the kernel reads, a row per game played: each row's
+    shapes (`shapes` of them, consecutive in `planes`, `counts`, `boxes`, in pymunk's order), its
+    sight blocker, the sine and cosine of its corner angle (S*) and its top speeds. Row 0 is
+    the engine's own config; row 1 + g is game g's own game where it plays another (so the
+    table's size is bounded, and games of the engine's config all read one row, as before)."""
+
+    def __init__(self, geometry: _Geometry, config: GameConfig) -> None:
+        self.shapes = int(geometry.counts.shape[0])
+        self.planes = geometry.planes.copy()
+        self.counts = geometry.counts.copy()
+        self.boxes = geometry.boxes.copy()
+        self.blockers = geometry.blocker.copy()
+        self.blocker_counts = np.array([geometry.blocker.shape[1]], dtype=np.int64)
+        self.star_sin = np.array([math.sin(config.corner_angle)])
+        self.star_cos = np.array([math.cos(config.corner_angle)])
+        self.speeds = np.array([[config.pursuer_speed, config.evader_speed]])
+
+    @property
+    def rows(self) -> int:
+        return int(self.blocker_counts.shape[0])
+
+    def grow(self, rows: int) -> None:
+        """Room for `rows` rows (the new ones empty until stored)."""
+        more = rows - self.rows
+        if more <= 0:
+            return
+
+        def extend(array: np.ndarray, per_row: int = 1) -> np.ndarray:
+            blank = np.zeros((more * per_row, *array.shape[1:]), dtype=array.dtype)
+            return np.concatenate([array, blank])
+
+        self.planes = extend(self.planes, self.shapes)
+        self.counts = extend(self.counts, self.shapes)
+        self.boxes = extend(self.boxes, self.shapes)
+        self.blockers = extend(self.blockers)
+        self.blocker_counts = extend(self.blocker_counts)
+        self.star_sin, self.star_cos = extend(self.star_sin), extend(self.star_cos)
+        self.speeds = extend(self.speeds)
+
+    def geometry(self, row: int, rules: np.ndarray) -> _Geometry:
+        """Row `row` as a `_Geometry` (views of the table), what `store` was given."""
+        shapes = slice(row * self.shapes, (row + 1) * self.shapes)
+        counts = self.counts[shapes]
+        planes = self.planes[shapes, : int(counts.max())]
+        blocker = self.blockers[row : row + 1, : int(self.blocker_counts[row])]
+        return _Geometry(planes, counts, self.boxes[shapes], blocker, rules)
+
+    def store(self, row: int, geometry: _Geometry, config: GameConfig) -> None:
+        """Row `row` becomes `config`'s game (`geometry` is `_geometry(config)`)."""
+        faces = max(geometry.planes.shape[1], geometry.blocker.shape[1])
+        if faces > self.planes.shape[1]:  # a polygon with more faces: pad every row to it
+            pad = faces - self.planes.shape[1]
+            self.planes = np.pad(self.planes, ((0, 0), (0, pad), (0, 0)))
+        if faces > self.blockers.shape[1]:
+            pad = faces - self.blockers.shape[1]
+            self.blockers = np.pad(self.blockers, ((0, 0), (0, pad), (0, 0)))
+        shapes = slice(row * self.shapes, (row + 1) * self.shapes)
+        self.planes[shapes] = 0.0
+        self.planes[shapes, : geometry.planes.shape[1]] = geometry.planes
+        self.counts[shapes] = geometry.counts
+        self.boxes[shapes] = geometry.boxes
+        self.blockers[row] = 0.0
+        self.blockers[row, : geometry.blocker.shape[1]] = geometry.blocker[0]
+        self.blocker_counts[row] = geometry.blocker.shape[1]
+        self.star_sin[row] = math.sin(config.corner_angle)
+        self.star_cos[row] = math.cos(config.corner_angle)
+        self.speeds[row] = (config.pursuer_speed, config.evader_speed)
+
+
 # --------------------------------------------------------------------------------------------
 # The engine
 
@@ -605,6 +738,9 @@ class BatchedGame:
         self._config = config if config is not None else GameConfig()
         self._n = int(n_games)
         self._geometry = _geometry(self._config)
+        self._table = _Table(self._geometry, self._config)
+        self._rows = np.zeros(self._n, dtype=np.int64)  # each game's row of the table
+        self._configs = [self._config] * self._n  # each game's GameConfig
         self._rng = np.random.default_rng(seed)
         n = self._n
         self._positions = np.zeros((n, 2, 2))  # game, agent (pursuer, evader), x / y
@@ -616,8 +752,14 @@ class BatchedGame:
 
     @property
     def config(self) -> GameConfig:
-        """The games' parameters (one `GameConfig` for all)."""
+        """The engine's game: every game's until a `reset(configs=...)` gives one another
+        corner angle or other speeds; the other parameters are every game's for good."""
         return self._config
+
+    @property
+    def configs(self) -> tuple[GameConfig, ...]:
+        """The `GameConfig` each game plays, one per game."""
+        return tuple(self._configs)
 
     @property
     def n_games(self) -> int:
@@ -671,20 +813,41 @@ class BatchedGame:
         seed: int | None = None,
         pursuer: ArrayLike | None = None,
         evader: ArrayLike | None = None,
+        configs: Sequence[GameConfig] | None = None,
     ) -> np.ndarray:
         """Start new episodes in `games` (indices or a boolean mask; all games if None).
 
         `pursuer` and `evader` ((k, 2) world positions, one row per reset game) fix the starts as
         the env's reset options do; without them (or for the one left out) the starts are drawn
-        from the env's distribution with this engine's generator, reseeded by `seed`. A bad
-        start raises ValueError naming the game, and nothing changes. Returns the observations
-        of all games, (N, 10).
+        from the env's distribution with this engine's generator, reseeded by `seed`. `configs`
+        (one `GameConfig` per reset game) gives each its game from this reset on, a pymunk env
+        built with it the game's twin; it may differ from the engine's `config` in PER_GAME
+        (corner angle, speeds) only. Without it a game keeps the game it had. Games of one
+        config draw their starts together, in the order the configs first appear. A bad start
+        or config raises ValueError naming the game, and nothing changes. Returns the
+        observations of all games, (N, 10).
         """
         index = self._game_index(games)
-        given_pursuer = self._given(PURSUER, pursuer, index)
-        given_evader = self._given(EVADER, evader, index)
+        new_configs = self._new_configs(configs, index)
+        groups: dict[GameConfig, list[int]] = {}  # each config's reset games, by position
+        geometries: dict[GameConfig, _Geometry] = {}
+        for k, config in enumerate(new_configs):
+            groups.setdefault(config, []).append(k)
+            if config in geometries:
+                continue
+            g = int(index[k])
+            if config == self._config:
+                geometries[config] = self._geometry
+            elif config == self._configs[g]:  # a game that keeps its own game: its row has it
+                geometries[config] = self._table.geometry(int(self._rows[g]), self._geometry.rules)
+            else:
+                geometries[config] = _geometry(config)
+        given_pursuer = self._given(PURSUER, pursuer, index, new_configs)
+        given_evader = self._given(EVADER, evader, index, new_configs)
         if given_pursuer is not None and given_evader is not None:
-            visible = self._sees(given_pursuer, given_evader)
+            visible = np.empty(len(index), dtype=bool)
+            for config, ks in groups.items():
+                visible[ks] = self._sees(given_pursuer[ks], given_evader[ks], geometries[config])
             if not visible.all():
                 k = int(np.flatnonzero(~visible)[0])
                 raise ValueError(
@@ -696,12 +859,32 @@ class BatchedGame:
         saved = generator.bit_generator.state
         if seed is not None:
             self._rng = np.random.default_rng(seed)
+        starts = np.empty((len(index), 2, 2))
         try:
-            starts = self._draw_starts(len(index), given_pursuer, given_evader)
+            for config, ks in groups.items():
+                starts[ks] = self._draw_starts(
+                    len(ks),
+                    None if given_pursuer is None else given_pursuer[ks],
+                    None if given_evader is None else given_evader[ks],
+                    config,
+                    geometries[config],
+                )
         except ValueError:  # no random start found: the games stay as they were, generator too
             self._rng = generator
             generator.bit_generator.state = saved
             raise
+        for config, ks in groups.items():
+            own = index[ks]
+            if config == self._config:
+                self._rows[own] = 0
+            else:  # each game its own row: 1 + its index (already there where it kept its game)
+                self._table.grow(self._n + 1)
+                for g in own.tolist():
+                    if self._rows[g] != 1 + g or self._configs[g] != config:
+                        self._table.store(1 + g, geometries[config], config)
+                self._rows[own] = 1 + own
+            for g in own.tolist():
+                self._configs[g] = config
         self._positions[index] = starts
         self._starts[index] = starts
         self._steps[index] = 0
@@ -726,15 +909,20 @@ class BatchedGame:
         moves = np.empty((self._n, 2, 2))
         moves[:, 0] = _commands(PURSUER, pursuer_actions, self._n)
         moves[:, 1] = _commands(EVADER, evader_actions, self._n)
-        moves[:, 0] *= self._config.pursuer_speed * dt
-        moves[:, 1] *= self._config.evader_speed * dt
-        config, geometry = self._config, self._geometry
+        # As the env: each top speed times dt first, then the command times that.
+        reach = self._table.speeds[self._rows] * dt
+        moves[:, 0] *= reach[:, 0, None]
+        moves[:, 1] *= reach[:, 1, None]
+        config, table = self._config, self._table
         _move_all(
-            geometry.planes,
-            geometry.counts,
-            geometry.boxes,
-            geometry.blocker,
-            geometry.rules,
+            table.planes,
+            table.counts,
+            table.boxes,
+            table.shapes,
+            table.blockers,
+            table.blocker_counts,
+            self._geometry.rules,
+            self._rows,
             self._positions,
             moves,
             self._los,
@@ -751,8 +939,9 @@ class BatchedGame:
             rewards,
             terminated,
             truncated,
-            math.sin(config.corner_angle),
-            math.cos(config.corner_angle),
+            self._rows,
+            table.star_sin,
+            table.star_cos,
             config.terminate_in_star,
             config.dt,
             config.max_cycles,
@@ -815,8 +1004,49 @@ class BatchedGame:
             raise ValueError(f"games must not repeat a game, got {games!r}")
         return index
 
-    def _given(self, agent: str, value: ArrayLike | None, index: np.ndarray) -> np.ndarray | None:
-        """Given start positions, (k, 2) float64, checked as the env checks its reset options."""
+    def _new_configs(
+        self, configs: Sequence[GameConfig] | None, index: np.ndarray
+    ) -> list[GameConfig]:
+        """The GameConfig of each reset game: its own, or the one `configs` gives it, checked
+        (a GameConfig, differing from the engine's only in PER_GAME) and made a plain one."""
+        if configs is None:
+            return [self._configs[g] for g in index.tolist()]
+        if isinstance(configs, GameConfig) or not isinstance(configs, Sequence):
+            raise ValueError(
+                f"configs must be a sequence of GameConfig, one per reset game, got {configs!r}"
+            )
+        if len(configs) != len(index):
+            raise ValueError(
+                f"configs must have one GameConfig per reset game ({len(index)}), got "
+                f"{len(configs)}"
+            )
+        shared = {f.name: getattr(self._config, f.name) for f in fields(GameConfig)}
+        checked = []
+        for k, config in enumerate(configs):
+            if not isinstance(config, GameConfig):
+                raise ValueError(
+                    f"game {int(index[k])}: configs[{k}] must be a GameConfig, got {config!r}"
+                )
+            values = {name: getattr(config, name) for name in shared}
+            for name, value in values.items():
+                if name not in PER_GAME and value != shared[name]:
+                    raise ValueError(
+                        f"game {int(index[k])}: configs may differ from the engine's config only "
+                        f"in {', '.join(PER_GAME)}; its {name} is {value!r}, the engine's "
+                        f"{shared[name]!r}"
+                    )
+            checked.append(GameConfig(**values))
+        return checked
+
+    def _given(
+        self,
+        agent: str,
+        value: ArrayLike | None,
+        index: np.ndarray,
+        configs: Sequence[GameConfig],
+    ) -> np.ndarray | None:
+        """Given start positions, (k, 2) float64, checked as the env checks its reset options
+        (row k in the game of configs[k])."""
         if value is None:
             return None
         try:
@@ -832,25 +1062,32 @@ class BatchedGame:
             k = int(np.flatnonzero(~np.isfinite(xy).all(axis=1))[0])
             raise ValueError(f"game {int(index[k])}: {agent} start {xy[k].tolist()} must be finite")
         for k, (x, y) in enumerate(xy.tolist()):
-            problem = start_problem(x, y, self._config)
+            problem = start_problem(x, y, configs[k])
             if problem is not None:
                 raise ValueError(f"game {int(index[k])}: {agent} start ({x}, {y}) {problem}")
         return xy
 
-    def _sees(self, pursuer: np.ndarray, evader: np.ndarray) -> np.ndarray:
-        geometry = self._geometry
+    def _sees(self, pursuer: np.ndarray, evader: np.ndarray, geometry: _Geometry) -> np.ndarray:
+        """Whether each pursuer sees its evader in the game of `geometry`."""
         return _sees_all(
             geometry.blocker,
+            np.array([geometry.blocker.shape[1]], dtype=np.int64),
             geometry.rules,
             np.ascontiguousarray(pursuer),
             np.ascontiguousarray(evader),
         )
 
     def _draw_starts(
-        self, k: int, pursuer: np.ndarray | None, evader: np.ndarray | None
+        self,
+        k: int,
+        pursuer: np.ndarray | None,
+        evader: np.ndarray | None,
+        config: GameConfig,
+        geometry: _Geometry,
     ) -> np.ndarray:
-        """(k, 2, 2) starts: the given ones, the rest drawn as the env draws them (a pursuer
-        outside S*, an evader anywhere in free space, redrawn until they see each other)."""
+        """(k, 2, 2) starts in `config`'s game (of `geometry`): the given ones, the rest drawn as
+        the env draws them (a pursuer outside S*, an evader anywhere in free space, redrawn
+        until they see each other)."""
         starts = np.empty((k, 2, 2))
         if pursuer is not None:
             starts[:, 0] = pursuer
@@ -858,7 +1095,6 @@ class BatchedGame:
             starts[:, 1] = evader
         if pursuer is not None and evader is not None:
             return starts
-        config = self._config
         half = config.arena_half_width
         missing = np.arange(k)
         for _ in range(0, MAX_START_DRAWS, START_CANDIDATES):
@@ -880,7 +1116,7 @@ class BatchedGame:
                     candidates[: len(drawn), agent] = drawn
                     usable[len(drawn) :] = False
             accepted = usable.copy()
-            accepted[usable] = self._sees(candidates[usable, 0], candidates[usable, 1])
+            accepted[usable] = self._sees(candidates[usable, 0], candidates[usable, 1], geometry)
             # The env also refuses drawn starts within CONTACT_GAP of a wall (`start_problem`);
             # only candidates that close to the arena's edge can break that rule.
             near_wall = accepted & (np.abs(candidates).max(axis=(1, 2)) > half - 1e-6)

@@ -3,7 +3,8 @@
 Every scenario plays N games in `BatchedGame` and N pymunk envs from the same starts with the same
 actions, and compares after every step: positions (bit for bit; the engine repeats pymunk's
 arithmetic), observations, rewards, terminations, truncations and outcomes. Games that end are
-restarted in both from the engine's next drawn start.
+restarted in both from the engine's next drawn start; with per-game configs, each game also gets
+a newly drawn game (corner angle, speeds) at every restart, and its pymunk env is built for it.
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ import os
 import subprocess
 import sys
 from collections.abc import Callable
+from dataclasses import asdict, replace
 
 import numpy as np
 import pytest
@@ -34,14 +36,26 @@ Policy = Callable[[BatchedGame, np.random.Generator], tuple[np.ndarray, np.ndarr
 
 
 def play_side_by_side(
-    config: GameConfig, policy: Policy, n_games: int, n_steps: int, seed: int
+    config: GameConfig,
+    policy: Policy,
+    n_games: int,
+    n_steps: int,
+    seed: int,
+    draw_game: Callable[[np.random.Generator], GameConfig] | None = None,
 ) -> dict[str, int]:
-    """Play both engines; assert agreement after every step; count what happened."""
+    """Play both engines; assert agreement after every step; count what happened. With
+    `draw_game`, every (re)started game plays a game drawn by it."""
     games = BatchedGame(n_games, config, seed=seed)
-    games.reset()
-    envs = [parallel_env(**config.__dict__) for _ in range(n_games)]
+    draws = np.random.default_rng(seed + 1000)
+    if draw_game is None:
+        games.reset()
+    else:
+        games.reset(configs=[draw_game(draws) for _ in range(n_games)])
+    envs = [parallel_env(**asdict(game_config)) for game_config in games.configs]
 
     def restart(game: int) -> None:
+        if draw_game is not None:
+            envs[game] = parallel_env(**asdict(games.configs[game]))
         envs[game].reset(
             options={
                 "pursuer": tuple(games.pursuer[game].tolist()),
@@ -56,7 +70,10 @@ def play_side_by_side(
     for _ in range(n_steps):
         ended = np.flatnonzero(~games.running)
         if ended.size:
-            games.reset(ended)
+            if draw_game is None:
+                games.reset(ended)
+            else:
+                games.reset(ended, configs=[draw_game(draws) for _ in ended])
             for game in ended:
                 restart(int(game))
         pursuer_actions, evader_actions = policy(games, rng)
@@ -65,6 +82,7 @@ def play_side_by_side(
             actions = {"pursuer": pursuer_actions[game], "evader": evader_actions[game]}
             observations, rewards, terminations, truncations, infos = env.step(actions)
             info = infos["pursuer"]
+            assert env.config == games.configs[game]
             where = f"game {game} at step {info['time'] / config.dt:.0f}"
             ours = np.array([games.pursuer[game], games.evader[game]])
             theirs = np.array([info["pursuer_position"], info["evader_position"]])
@@ -101,16 +119,18 @@ def into_the_tip(games: BatchedGame, rng: np.random.Generator) -> tuple[np.ndarr
 
 
 def along_the_edges(games: BatchedGame, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
-    """Agents run along an edge's direction with a tiny component into the obstacle (down to
-    below Munk2D's parallel-face guard), or straight at the edge."""
-    alpha = games.config.corner_angle
-    edges = np.array([[-1.0, 0.0], [math.cos(math.pi + alpha), math.sin(math.pi + alpha)]])
-    inward = np.array([[0.0, -1.0], [-edges[1, 1], edges[1, 0]]])  # normals into the obstacle
+    """Agents run along an edge's direction (of each game's own corner) with a tiny component
+    into the obstacle (down to below Munk2D's parallel-face guard), or straight at the edge."""
     n = games.n_games
+    alpha = [c.corner_angle for c in games.configs]
+    e2 = np.array([[math.cos(math.pi + a), math.sin(math.pi + a)] for a in alpha])
+    edges = np.stack([np.tile([-1.0, 0.0], (n, 1)), e2], axis=1)  # (n, edge, 2)
+    inward = np.stack([np.tile([0.0, -1.0], (n, 1)), np.stack([-e2[:, 1], e2[:, 0]], 1)], 1)
     which = rng.integers(0, 2, (2, n))
     tilt = rng.choice([0.0, 1e-8, 1e-4, 1e-2, 0.3, 10.0], (2, n, 1))
     sign = rng.choice([-1.0, 1.0], (2, n, 1))
-    commands = sign * edges[which] + tilt * inward[which]
+    game = np.arange(n)
+    commands = sign * edges[game, which] + tilt * inward[game, which]
     return commands[0], commands[1]
 
 
@@ -150,6 +170,81 @@ def test_every_step_matches_the_pymunk_env(config_name: str, policy_name: str) -
     counts = play_side_by_side(config, POLICIES[policy_name], n_games=24, n_steps=120, seed=seed)
     assert counts["exact"] >= 0.95 * 24 * 120  # all but the games after a tie, bit for bit
     assert sum(counts[outcome] for outcome in OUTCOMES[1:]) > 0  # games ended, were restarted
+
+
+def draw_game_of(base: GameConfig) -> Callable[[np.random.Generator], GameConfig]:
+    """Games of `base` with a corner angle drawn wide (the `angles` suite's range and past) and
+    speeds from half the base's to the base's (the speed ratio over the `speeds` suite's range
+    and past), so moves no longer than the base's. (Longer ones, of 14.5 units a step with
+    --evader-speed 29 and --dt 0.5, are where the engine leaves pymunk's path with one config
+    too: not what these tests are about.)"""
+
+    def draw(rng: np.random.Generator) -> GameConfig:
+        return replace(
+            base,
+            corner_angle=float(rng.uniform(0.2, 2.9)),
+            pursuer_speed=float(base.pursuer_speed * rng.choice([1.0, rng.uniform(0.5, 1.0)])),
+            evader_speed=float(base.evader_speed * rng.uniform(0.5, 1.0)),
+        )
+
+    return draw
+
+
+@pytest.mark.parametrize("config_name", ["default", "long_moves"])
+@pytest.mark.parametrize("policy_name", sorted(POLICIES))
+def test_every_step_matches_the_pymunk_env_with_a_game_per_game(
+    config_name: str, policy_name: str
+) -> None:
+    config = CONFIGS[config_name]
+    seed = 100 + sorted(CONFIGS).index(config_name) * 10 + sorted(POLICIES).index(policy_name)
+    counts = play_side_by_side(
+        config, POLICIES[policy_name], n_games=16, n_steps=160, seed=seed,
+        draw_game=draw_game_of(config),
+    )  # fmt: skip
+    assert counts["exact"] >= 0.95 * 16 * 160
+    assert sum(counts[outcome] for outcome in OUTCOMES[1:]) > 0
+
+
+def test_a_game_per_game_draws_its_starts_in_its_game_and_keeps_it() -> None:
+    """Starts of a wide and a narrow corner (KS against each game's env); resets without
+    configs keep each game's own; a reset back to the engine's config plays it again."""
+    wide, narrow = GameConfig(corner_angle=2.5), GameConfig(corner_angle=0.5, evader_speed=1.2)
+    games = BatchedGame(2000, GameConfig(), seed=0)
+    games.reset(configs=[wide, narrow] * 1000)
+    assert games.configs[:4] == (wide, narrow, wide, narrow)
+    for k, config in enumerate((wide, narrow)):
+        env = parallel_env(**asdict(config))
+        theirs = np.array([env.reset(seed=s)[1]["pursuer"]["evader_position"] for s in range(800)])
+        ours = games.evader_start[k::2]
+        for measure in (np.arctan2, lambda y, x: np.hypot(x, y)):
+            assert stats.ks_2samp(measure(ours[:, 1], ours[:, 0]),
+                                  measure(theirs[:, 1], theirs[:, 0])).pvalue > 1e-3  # fmt: skip
+    games.reset(np.arange(0, 2000, 2))
+    assert games.configs[:2] == (wide, narrow)
+    games.reset([0], configs=[GameConfig()])
+    assert games.configs[0] == GameConfig() and games._rows[0] == 0
+
+
+def test_bad_configs_name_the_game_and_change_nothing() -> None:
+    games = BatchedGame(3, GameConfig(), seed=0)
+    games.reset()
+    before, configs = games.observations(), games.configs
+    state = games._rng.bit_generator.state
+    only = r"game 1: configs may differ .* only in corner_angle, pursuer_speed, evader_speed"
+    with pytest.raises(ValueError, match=only + r"; its dt is 0.1"):
+        games.reset([0, 1], configs=[GameConfig(), GameConfig(dt=0.1)])
+    with pytest.raises(ValueError, match=r"one GameConfig per reset game \(2\), got 1"):
+        games.reset([0, 1], configs=[GameConfig()])
+    with pytest.raises(ValueError, match=r"game 2: configs\[0\] must be a GameConfig"):
+        games.reset([2], configs=[{"corner_angle": 1.0}])
+    with pytest.raises(ValueError, match="a sequence of GameConfig"):
+        games.reset([2], configs=GameConfig())
+    with pytest.raises(ValueError, match=r"game 1: pursuer start \(1.0, -2.0\) is in the obstacle"):
+        # Given starts are checked in the new game: a corner of 2.5 rad reaches polar -0.64.
+        wide = GameConfig(corner_angle=2.5)
+        games.reset([0, 1], pursuer=[[1, -2], [1, -2]], configs=[GameConfig(), wide])
+    assert np.array_equal(games.observations(), before) and games.configs == configs
+    assert games._rng.bit_generator.state == state
 
 
 def test_the_scenarios_reach_the_surfaces() -> None:
