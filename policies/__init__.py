@@ -8,7 +8,7 @@ scripted players.
 
 from corner_env import __version__
 from policies.paths import PursuitPlan, SpiralSegment, StraightSegment
-from policies.planner import GameValue, plan_pursuit, tracking_time
+from policies.planner import GameValue, game_values, plan_pursuit, tracking_time
 from policies.players import (
     DominantPursuer,
     PlanAwareEvader,
@@ -28,6 +28,7 @@ __all__ = [
     "StraightEvader",
     "StraightSegment",
     "__version__",
+    "game_values",
     "plan_pursuit",
     "tracking_time",
 ]
