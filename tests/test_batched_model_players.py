@@ -12,16 +12,19 @@ from __future__ import annotations
 import json
 from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
 import gymnasium
 import numpy as np
 import pytest
 import torch
 from stable_baselines3 import PPO, SAC
+from stable_baselines3.common.vec_env import DummyVecEnv
 
 from corner_env import GameConfig, SingleAgentEnv, other_role
 from corner_env.batched import BatchedGame
 from corner_env.vector import PerGamePlayers
+from corner_env.vector_sb3 import RoleVecEnv
 from policies.batched_players import BatchedDominantPursuer
 from training.players import (
     BatchedOpponentPool,
@@ -251,6 +254,52 @@ def test_a_pool_plays_each_game_as_env_gs_opponent_pool(models, role: str) -> No
     # Every member played, and games drew differently from one another.
     assert set(np.concatenate(draws).tolist()) == set(range(len(specs)))
     assert len({tuple(column) for column in np.array(draws).T}) > 1
+
+
+def test_a_pool_in_the_sb3_vec_env_plays_the_pymunk_envs_episodes() -> None:
+    """RoleVecEnv against a pool of pursuers, and SB3's DummyVecEnv of pymunk envs each against
+    env g's OpponentPool, replaying the same starts: the same observations, rewards and ends."""
+    config = GameConfig(corner_angle=1.7, max_cycles=30)
+    specs, seed, n = ["analytic", "star_seeking"], 4, 6
+    pool = batched_pool(specs, "pursuer", config, n, seed)
+    venv = RoleVecEnv("evader", pool, n_games=n, config=config, seed=seed)
+    games = venv.vector.game.games
+    first = venv.reset()
+    starts: list[list[tuple[tuple, tuple]]] = [[] for _ in range(n)]
+
+    def record(index: np.ndarray) -> None:
+        for g in index:
+            starts[g].append((tuple(games.pursuer_start[g]), tuple(games.evader_start[g])))
+
+    record(np.arange(n))
+    rng = np.random.default_rng(5)
+    history, drawn = [], set()
+    for _ in range(100):
+        angle = rng.uniform(-np.pi, np.pi, n)
+        actions = np.stack([np.cos(angle), np.sin(angle)], axis=1).astype(np.float32)
+        history.append((actions, venv.step(actions)))
+        record(np.flatnonzero(games.steps == 0))
+        drawn.update(pool.current.tolist())
+
+    class Replay(SingleAgentEnv):
+        def __init__(self, game: int) -> None:
+            pool = OpponentPool(specs, "pursuer", config, seed + game)
+            super().__init__("evader", pool, config=config)
+            self.starts = list(starts[game])
+
+        def reset(self, **kwargs: Any) -> Any:
+            pursuer, evader = self.starts.pop(0)
+            return super().reset(options={"pursuer": pursuer, "evader": evader})
+
+    reference = DummyVecEnv([lambda g=g: Replay(g) for g in range(n)])
+    assert np.array_equal(reference.reset(), first)
+    for actions, (observations, rewards, dones, _) in history:
+        ref_observations, ref_rewards, ref_dones, _ = reference.step(actions)
+        assert np.array_equal(observations, ref_observations)
+        assert np.array_equal(rewards, ref_rewards)
+        assert np.array_equal(dones, ref_dones)
+    assert sum(len(s) for s in starts) >= 3 * n
+    assert drawn == {0, 1}
 
 
 def test_pool_draws_are_uniform_and_seeded() -> None:
