@@ -18,6 +18,10 @@ have just started and all games' observations, before its first action in them.
 `PerGamePlayers` turns any single-game player of the project (`DominantPursuer`, the scripted
 evaders, a callable) into one, a player per game; `policies.batched_players` has batched ones.
 
+The games start from the env's start distribution, or from a *start sampler* given as `starts`
+(`StartSampler`: `draw(games, seed)` gives the starts of the games that (re)start), as the
+training scripts' winnable starts (`training.starts.BatchedWinnableStarts`).
+
 >>> import numpy as np
 >>> from corner_env import CornerRushEvader, GameConfig
 >>> from corner_env.vector import PerGamePlayers, RoleVectorEnv
@@ -44,10 +48,15 @@ from corner_env.batched import OUTCOMES, BatchedGame
 from corner_env.config import GameConfig
 from corner_env.corner_tracking import EVADER, PURSUER, Role, check_role, other_role, raw_env
 
+# Starts a game may have refused in a row before the start sampler is taken to be broken (a
+# refusal is a grazing sight line, rare: see `TwoRoleVectorEnv._restart`).
+START_REDRAWS = 100
+
 __all__ = [
     "BatchedPlayer",
     "PerGamePlayers",
     "RoleVectorEnv",
+    "StartSampler",
     "TwoRoleVectorEnv",
 ]
 
@@ -57,6 +66,15 @@ class BatchedPlayer(Protocol):
     """A player of N games at once: (N, 10) observations to (N, 2) actions."""
 
     def act(self, observations: np.ndarray) -> ArrayLike: ...
+
+
+@runtime_checkable
+class StartSampler(Protocol):
+    """Starts for the games that (re)start: `draw(games, seed)` returns the (k, 2) pursuer and
+    evader world positions of the k games `games` (indices). A `seed` (from `reset(seed=...)`)
+    reseeds the sampler first, also when `games` is empty (the reset's options gave the starts)."""
+
+    def draw(self, games: np.ndarray, seed: int | None = None) -> tuple[ArrayLike, ArrayLike]: ...
 
 
 class PerGamePlayers:
@@ -128,13 +146,23 @@ class TwoRoleVectorEnv:
     infos a dict of arrays: "los", "time", "outcome", "pursuer_position", "evader_position" after
     the step, and for the games that ended "final_obs" ((N, 10), rows of the other games are
     zero), the mask "_final_obs", and "final_info" (the same entries, of the ended episodes).
+    With `starts` (a `StartSampler`), every game that starts, by `reset` or once ended, starts
+    where the sampler says, unless `reset`'s options give the starts.
     """
 
     possible_agents = (PURSUER, EVADER)
 
     def __init__(
-        self, n_games: int, config: GameConfig | None = None, *, seed: int | None = None
+        self,
+        n_games: int,
+        config: GameConfig | None = None,
+        *,
+        seed: int | None = None,
+        starts: StartSampler | None = None,
     ) -> None:
+        if starts is not None and not callable(getattr(starts, "draw", None)):
+            raise ValueError(f"starts must have draw(games, seed) or be None, got {starts!r}")
+        self.starts = starts
         self.games = BatchedGame(n_games, config, seed=seed)
         self.n_games = self.games.n_games
         game = raw_env(**_game_kwargs(self.games.config))
@@ -150,10 +178,48 @@ class TwoRoleVectorEnv:
     ) -> tuple[np.ndarray, dict[str, np.ndarray]]:
         """Start all games; `options` may give (N, 2) "pursuer" and "evader" starts."""
         options = options or {}
-        observations = self.games.reset(
-            seed=seed, pursuer=options.get(PURSUER), evader=options.get(EVADER)
-        )
+        pursuer, evader = options.get(PURSUER), options.get(EVADER)
+        if self.starts is None or pursuer is not None or evader is not None:
+            observations = self.games.reset(seed=seed, pursuer=pursuer, evader=evader)
+            if self.starts is not None and seed is not None:
+                self.starts.draw(np.empty(0, dtype=np.int64), seed)
+        else:
+            observations = self._restart(np.arange(self.n_games), seed)
         return observations, _step_infos(self.games)
+
+    def _restart(self, index: np.ndarray, seed: int | None = None) -> np.ndarray:
+        """Start the games `index` from the start sampler's draws (or the engine's own)."""
+        if self.starts is None:
+            return self.games.reset(index, seed=seed)
+        pursuers, evaders = self.starts.draw(index, seed)
+        try:
+            return self.games.reset(index, seed=seed, pursuer=pursuers, evader=evaders)
+        except ValueError:
+            pass
+        # The engine refused a start (nothing changed): its sight test, pymunk's with a
+        # tolerance, can disagree with a sampler's (the planner's) on a grazing sight line. The
+        # refused games draw again until one passes, as `training.starts.WinnableStarts` does.
+        pursuers, evaders = np.array(pursuers, dtype=np.float64), np.array(evaders, np.float64)
+        for k, game in enumerate(index.tolist()):
+            for _ in range(START_REDRAWS):
+                try:
+                    self.games.reset(
+                        [game],
+                        seed=seed if k == 0 else None,
+                        pursuer=pursuers[k : k + 1],
+                        evader=evaders[k : k + 1],
+                    )
+                    break
+                except ValueError as error:
+                    refused = error
+                    again = self.starts.draw(np.array([game]))
+                    pursuers[k], evaders[k] = np.reshape(again[0], 2), np.reshape(again[1], 2)
+            else:
+                raise ValueError(
+                    f"starts: the engine refused {START_REDRAWS} starts in a row, the last: "
+                    f"{refused}"
+                ) from refused
+        return self.games.observations()
 
     def step(
         self, actions: dict[str, ArrayLike]
@@ -175,7 +241,7 @@ class TwoRoleVectorEnv:
             infos["_final_obs"] = ended
             infos["final_info"] = _step_infos(self.games, index) | {"games": index}
             infos["_final_info"] = ended
-            observations = self.games.reset(index)
+            observations = self._restart(index)
             for key in ("los", "time", "outcome", "pursuer_position", "evader_position"):
                 infos[key][index] = _step_infos(self.games, index)[key]
         rewards = {PURSUER: result.rewards, EVADER: 0.0 - result.rewards}
@@ -200,6 +266,7 @@ class RoleVectorEnv(gymnasium.vector.VectorEnv):
     for `role`, stacked; `infos` as `TwoRoleVectorEnv`'s, in Gymnasium's layout ("final_obs" an
     object array with None for games that did not end, "final_info" a dict of arrays with
     "_"-masks). The opponent acts on the same observation the learner sees, before the step.
+    `starts` is a `StartSampler`, as for `TwoRoleVectorEnv`.
     """
 
     metadata = {"autoreset_mode": AutoresetMode.SAME_STEP}  # noqa: RUF012 (Gymnasium's layout)
@@ -212,13 +279,14 @@ class RoleVectorEnv(gymnasium.vector.VectorEnv):
         n_games: int,
         config: GameConfig | None = None,
         seed: int | None = None,
+        starts: StartSampler | None = None,
     ) -> None:
         self.role = check_role(role)
         self.opponent_role: Role = other_role(role)
         if not callable(getattr(opponent, "act", None)):
             raise ValueError(f"opponent must have act(observations), got {opponent!r}")
         self.opponent = opponent
-        self.game = TwoRoleVectorEnv(n_games, config, seed=seed)
+        self.game = TwoRoleVectorEnv(n_games, config, seed=seed, starts=starts)
         self.num_envs = self.game.n_games
         self.single_observation_space = self.game.single_observation_space
         self.single_action_space = self.game.single_action_space

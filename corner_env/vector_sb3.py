@@ -1,5 +1,5 @@
-"""`RoleVecEnv`: the batched engine as a stable-baselines3 `VecEnv`, for one role; and
-`VecHeadingActions`, heading actions for it.
+"""`RoleVecEnv`: the batched engine as a stable-baselines3 `VecEnv`, for one role (the training
+scripts' wrappers of it are in `training.vec_envs`).
 
 A module of its own because it needs stable-baselines3 (the `train` extra);
 `corner_env.vector.RoleVecEnv` imports it on first use.
@@ -11,11 +11,12 @@ from typing import Any
 
 import gymnasium
 import numpy as np
-from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
+from stable_baselines3.common.vec_env import VecEnv
 from stable_baselines3.common.vec_env.base_vec_env import VecEnvIndices, VecEnvStepReturn
 
+from corner_env.batched import BatchedGame
 from corner_env.config import GameConfig
-from corner_env.vector import BatchedPlayer, Role, RoleVectorEnv
+from corner_env.vector import BatchedPlayer, Role, RoleVectorEnv, StartSampler
 
 
 class RoleVecEnv(VecEnv):
@@ -27,6 +28,12 @@ class RoleVecEnv(VecEnv):
     the env's last "los", "time", "outcome" and positions. The infos of games that go on are
     empty. `seed(s)` seeds the next `reset()` (one
     generator for all games, seeded with s). Wrap it in SB3's `VecMonitor` for episode returns.
+    `starts` is a `corner_env.vector.StartSampler`, as for `TwoRoleVectorEnv`.
+
+    After each step `games` is the engine (the games' state, ended ones already restarted) and
+    `step_rewards` the step's rewards in float64, before SB3's float32: a wrapper that adds to
+    them (`training.vec_envs.VecValueShaping`) rounds the sum once, as a DummyVecEnv rounds
+    a single env's shaped reward.
     """
 
     def __init__(
@@ -37,8 +44,11 @@ class RoleVecEnv(VecEnv):
         n_games: int,
         config: GameConfig | None = None,
         seed: int | None = None,
+        starts: StartSampler | None = None,
     ) -> None:
-        self.vector = RoleVectorEnv(role, opponent, n_games=n_games, config=config, seed=seed)
+        self.vector = RoleVectorEnv(
+            role, opponent, n_games=n_games, config=config, seed=seed, starts=starts
+        )
         self.render_mode = None
         super().__init__(
             self.vector.num_envs,
@@ -46,10 +56,16 @@ class RoleVecEnv(VecEnv):
             self.vector.single_action_space,
         )
         self._actions: np.ndarray | None = None
+        self.step_rewards = np.zeros(self.num_envs)
 
     @property
     def config(self) -> GameConfig:
         return self.vector.config
+
+    @property
+    def games(self) -> BatchedGame:
+        """The engine: every game's positions, steps and line of sight now."""
+        return self.vector.game.games
 
     def reset(self) -> np.ndarray:
         seed = self._seeds[0]
@@ -63,6 +79,7 @@ class RoleVecEnv(VecEnv):
 
     def step_wait(self) -> VecEnvStepReturn:
         observations, rewards, terminations, truncations, infos = self.vector.step(self._actions)
+        self.step_rewards = rewards
         dones = terminations | truncations
         # Empty dicts for the games that go on: SB3 reads infos only where a game ended (and
         # VecMonitor adds its "episode" there); thousands of full dicts a step would cost more
@@ -109,22 +126,3 @@ class RoleVecEnv(VecEnv):
     ) -> list[bool]:
         """No game is wrapped: there are no single envs inside."""
         return [False for _ in self._get_indices(indices)]
-
-
-class VecHeadingActions(VecEnvWrapper):
-    """Every game's action scaled to unit length (zero stays zero): the learner picks a heading
-    and its agent runs at top speed. `training.wrappers.as_heading` of each row, for a VecEnv."""
-
-    def step_async(self, actions: np.ndarray) -> None:
-        actions = np.asarray(actions, dtype=np.float32)
-        length = np.hypot(actions[:, 0], actions[:, 1])
-        moving = length > 0.0
-        headings = actions.copy()
-        headings[moving] = actions[moving] / length[moving, None]
-        self.venv.step_async(headings)
-
-    def reset(self) -> np.ndarray:
-        return self.venv.reset()
-
-    def step_wait(self) -> VecEnvStepReturn:
-        return self.venv.step_wait()

@@ -224,11 +224,3 @@ def test_ctrl_c_to_the_whole_group_during_start_up(tmp_path: Path) -> None:
     assert proc.returncode == 2, err
     assert err.startswith("error: interrupted during start-up") and err.count("\n") == 1, err
     assert not (tmp_path / "runs").exists()
-
-
-def test_batched_vec_env_refuses_what_it_cannot_play_in_one_line(tmp_path, capsys) -> None:
-    # The defaults draw winnable starts, which the batched engine cannot do yet.
-    argv = [*TINY, "--total-timesteps", "256", "--vec-env", "batched", "--runs-dir", str(tmp_path)]
-    err = one_line_error(capsys, train_evader.main, argv)
-    assert "vec_env 'batched' does not do winnable starts: pass --no-winnable-starts" in err
-    assert files_under(tmp_path) == []

@@ -229,12 +229,4 @@ def test_training_factory_makes_the_batched_vec_env() -> None:
         ours = headed.step(actions)
         theirs = plain.step(np.array([as_heading(a) for a in actions]))
         assert all(np.array_equal(a, b) for a, b in zip(ours[:3], theirs[:3], strict=True))
-    for missing, option in (
-        ({"game": GameArgs(winnable_starts=True)}, "--no-winnable-starts"),
-        ({"shaping_gamma": 0.99}, "--no-value-shaping"),
-        ({"canonical_frame": True}, "--no-canonical-frame"),
-        ({"opponents": ["analytic", "star_seeking"]}, "a pool of opponents"),
-    ):
-        kwargs = {"game": game, "opponents": ["analytic"], **missing}
-        with pytest.raises(ValueError, match=option):
-            make_vec_env("evader", n_envs=2, seed=0, vec_env="batched", **kwargs)
+    # The rest of the training scripts' stack: tests/test_batched_training.py.

@@ -17,7 +17,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from corner_env import GameConfig, SingleAgentEnv, draw_positions
-from policies import tracking_time
+from policies.planner import game_values
 
 Terminal = Literal["bar", "corner"]
 
@@ -87,19 +87,32 @@ def winnable(
 ) -> tuple[np.ndarray, np.ndarray]:
     """Which of the pursuer starts (shape (n, 2)) make a winnable start with `evader` by `rule`
     (see `draw_winnable_start`), and their t_f*."""
+    p = np.asarray(pursuers, dtype=float).reshape(-1, 2)
+    return _winnable(p, np.broadcast_to(np.asarray(evader, dtype=float), p.shape), config, rule)
+
+
+def _winnable(
+    pursuers: np.ndarray, evaders: np.ndarray, config: GameConfig, rule: WinnableRule
+) -> tuple[np.ndarray, np.ndarray]:
+    """`winnable` of every pair (pursuers[k], evaders[k]) as a game of its own: one
+    `game_values` call for all pairs, one more for the margin of those that pass."""
     game = dict(
         corner_angle=config.corner_angle,
         pursuer_speed=config.pursuer_speed,
         evader_speed=config.evader_speed,
     )
-    value = tracking_time(pursuers, evader, **game)
+    value = game_values(pursuers, evaders, **game)
     t = value.tracking_time
     accept = (t > 0.0) & (t >= rule.min_value) & (t < config.horizon)
     accept &= np.isin(value.terminal, list(rule.terminals))
     if rule.margin_steps and accept.any():
-        back = 1.0 + rule.margin_steps * config.evader_speed * config.dt / math.hypot(*evader)
-        farther = (evader[0] * back, evader[1] * back)
-        accept &= ~tracking_time(pursuers, farther, **game).pursuer_wins
+        near = evaders[accept]
+        # math.hypot, not np.hypot: the two can differ in the last bit, and the margin's test is
+        # a verdict on the edge of a win.
+        distance = np.array([math.hypot(x, y) for x, y in near.tolist()])
+        back = 1.0 + rule.margin_steps * config.evader_speed * config.dt / distance
+        farther = near * back[:, None]
+        accept[accept] = ~game_values(pursuers[accept], farther, **game).pursuer_wins
     return accept, t
 
 
@@ -120,25 +133,63 @@ def draw_winnable_start(
     2 ms each, 9 tries per accepted start); instead one evader start is paired with a batch of
     pursuer starts, planned at once, and one of the accepted pairs is returned at random. The
     planner's t_f* = 0 ("hidden") marks pairs out of sight, which the env would not draw either.
+    `draw_winnable_starts` draws many games' starts at once, this one's draws game by game.
+    """
+    pursuers, evaders, values = draw_winnable_starts([rng], config, rule)
+    pursuer, evader = pursuers[0].tolist(), evaders[0].tolist()
+    return (pursuer[0], pursuer[1]), (evader[0], evader[1]), float(values[0])
+
+
+def draw_winnable_starts(
+    rngs: Sequence[np.random.Generator], config: GameConfig, rule: WinnableRule | None = None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """One winnable start per generator: (pursuers (n, 2), evaders (n, 2), t_f* (n,)), row k
+    being exactly what `draw_winnable_start(rngs[k], config, rule)` would return (the same
+    draws, the same generator left in the same state).
+
+    Each round draws every game still without a start its evader and its batch of pursuer
+    starts, from its own generator, and plans all the batches in one `game_values` call, so n
+    games cost about one round of planning rather than n. One generator per game (not one for
+    all) is what makes a batched env's game g play the starts of env g of a `DummyVecEnv`.
     """
     rule = rule if rule is not None else WinnableRule()
     rule.check_game(config)
+    n = len(rngs)
+    pursuers, evaders, values = np.empty((n, 2)), np.empty((n, 2)), np.empty(n)
+    alpha = config.corner_angle
+    waiting = np.arange(n)
     for _ in range(MAX_START_BATCHES):
-        alpha = config.corner_angle
-        evaders = draw_positions(rng, alpha, config.evader_distance, 1, outside_star=False)
-        pursuers = draw_positions(rng, alpha, config.pursuer_distance, START_BATCH, True)
-        if len(evaders) == 0 or len(pursuers) == 0:
+        if not waiting.size:
+            break
+        drawn: list[tuple[int, np.ndarray, np.ndarray]] = []
+        for game in waiting.tolist():
+            rng = rngs[game]
+            evader = draw_positions(rng, alpha, config.evader_distance, 1, outside_star=False)
+            batch = draw_positions(rng, alpha, config.pursuer_distance, START_BATCH, True)
+            if len(evader) and len(batch):
+                drawn.append((game, evader[0], batch))
+        if not drawn:
             continue
-        evader = (float(evaders[0, 0]), float(evaders[0, 1]))
-        accept, t = winnable(pursuers, evader, config, rule)
-        ok = np.flatnonzero(accept)
-        if ok.size:
-            k = int(rng.choice(ok))
-            return (float(pursuers[k, 0]), float(pursuers[k, 1])), evader, float(t[k])
-    raise ValueError(
-        f"no start the evader wins found in {MAX_START_BATCHES * START_BATCH} draws: with these "
-        f"speeds and distances the pursuer may win from everywhere; turn winnable_starts off"
-    )
+        sizes = [len(batch) for _, _, batch in drawn]
+        paired = np.repeat(np.array([evader for _, evader, _ in drawn]), sizes, axis=0)
+        accept, t = _winnable(np.concatenate([b for _, _, b in drawn]), paired, config, rule)
+        found = np.zeros(n, dtype=bool)
+        first = 0
+        for game, evader, batch in drawn:
+            ok = np.flatnonzero(accept[first : first + len(batch)])
+            if ok.size:
+                k = int(rngs[game].choice(ok))
+                pursuers[game], evaders[game], values[game] = batch[k], evader, t[first + k]
+                found[game] = True
+            first += len(batch)
+        waiting = waiting[~found[waiting]]
+    if waiting.size:
+        raise ValueError(
+            f"no start the evader wins found in {MAX_START_BATCHES * START_BATCH} draws: with "
+            "these speeds and distances the pursuer may win from everywhere; turn "
+            "winnable_starts off"
+        )
+    return pursuers, evaders, values
 
 
 class WinnableStarts(gymnasium.Wrapper):
@@ -169,3 +220,48 @@ class WinnableStarts(gymnasium.Wrapper):
                 # The env's sight test, which allows a tolerance, disagreed with the planner's on
                 # a grazing line of sight: draw again.
                 continue
+
+
+class BatchedWinnableStarts:
+    """Winnable starts for the games of a batched vector env (the `starts` of
+    `corner_env.vector`'s envs): `draw(games)` gives a start to each game in `games`.
+
+    Game g draws from a generator of its own, seeded seed + g (at construction, and again by
+    `draw(..., seed=s)` with s + g): the starts that `WinnableStarts` draws around env g of a
+    `DummyVecEnv` seeded seed, so the batched env and `make_vec_env`'s start the same games.
+    """
+
+    def __init__(
+        self,
+        config: GameConfig,
+        n_games: int,
+        rule: WinnableRule | None = None,
+        *,
+        seed: int | None = None,
+    ) -> None:
+        self.config = config
+        self.rule = rule if rule is not None else WinnableRule()
+        self.rule.check_game(config)
+        self.n_games = n_games
+        self._rngs = self._generators(seed)
+
+    def _generators(self, seed: int | None) -> list[np.random.Generator]:
+        return [
+            np.random.default_rng(None if seed is None else seed + g) for g in range(self.n_games)
+        ]
+
+    def draw(self, games: np.ndarray, seed: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """(pursuers, evaders), (k, 2) each, for the k games `games` (their indices); `seed`
+        first reseeds every game's generator, even with no game to draw for. A draw that fails
+        (no winnable start found) leaves the generators as they were."""
+        rngs = self._rngs if seed is None else self._generators(seed)
+        picked = [rngs[g] for g in np.asarray(games, dtype=np.int64).tolist()]
+        states = [rng.bit_generator.state for rng in picked]
+        try:
+            pursuers, evaders, _ = draw_winnable_starts(picked, self.config, self.rule)
+        except ValueError:
+            for rng, state in zip(picked, states, strict=True):
+                rng.bit_generator.state = state
+            raise
+        self._rngs = rngs
+        return pursuers, evaders

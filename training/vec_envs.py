@@ -1,22 +1,39 @@
 """Vectorised training envs: SB3's DummyVecEnv or SubprocVecEnv over the pymunk env, or the batched
-engine (`--vec-env`)."""
+engine (`--vec-env`); and the VecEnv twins of `training.wrappers` for the batched engine.
+
+`make_batched_vec_env` stacks, around `corner_env.vector_sb3.RoleVecEnv`, the same layers in the
+same order as `make_env_factory` around each single env (starts, frame, heading, monitor,
+shaping), each tested to give what its single-env twin gives under a DummyVecEnv.
+"""
 
 from __future__ import annotations
 
 import functools
+import math
 import os
 import signal
 from collections.abc import Callable, Sequence
 from typing import Any
 
 import gymnasium
+import numpy as np
+from stable_baselines3.common.vec_env import VecEnvWrapper
+from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvStepReturn
 
-from corner_env import Role, SingleAgentEnv, other_role
+from corner_env import Role, SingleAgentEnv, check_role, other_role
+from corner_env.geometry import reflect_across_bisector
+from corner_env.vector_sb3 import RoleVecEnv
 from training.args import GameArgs, VecEnvKind
 from training.game_draw import GameDraw, drawn_games_factory
-from training.players import OpponentPool, batched_player
-from training.starts import WinnableStarts
-from training.wrappers import CanonicalFrame, HeadingActions, ValueShaping
+from training.players import OpponentPool, batched_pool
+from training.starts import BatchedWinnableStarts, WinnableStarts
+from training.wrappers import (
+    CanonicalFrame,
+    HeadingActions,
+    ValueShaping,
+    to_canonical,
+    value_potentials,
+)
 
 
 def make_env_factory(
@@ -155,25 +172,133 @@ def make_batched_vec_env(
     canonical_frame: bool = False,
     shaping_gamma: float | None = None,
 ) -> Any:
-    """`n_games` games for `role` in the batched engine, as one SB3 VecEnv (`RoleVecEnv` under
-    `VecMonitor`), against one opponent spec. What it cannot do yet raises ValueError naming the
-    option to turn off: opponent pools, winnable starts, the canonical frame, value shaping."""
+    """`n_games` games for `role` in the batched engine, as one SB3 VecEnv: `make_vec_env`'s
+    DummyVecEnv of the same arguments, played in `RoleVecEnv`.
+
+    Game g is env g there: its opponent pool (`batched_pool`), its winnable starts
+    (`BatchedWinnableStarts`) and their generators seeded seed + g, then the canonical frame,
+    heading actions, `VecMonitor` (unshaped returns) and value shaping in that order.
+    """
     from stable_baselines3.common.vec_env import VecMonitor
 
-    from corner_env.vector_sb3 import RoleVecEnv, VecHeadingActions
-
-    missing = [
-        (len(opponents) != 1, f"a pool of opponents ({list(opponents)}): give one"),
-        (game.start_rule() is not None, "winnable starts: pass --no-winnable-starts"),
-        (canonical_frame, "the canonical frame: pass --no-canonical-frame"),
-        (shaping_gamma is not None, "value shaping: pass --no-value-shaping"),
-    ]
-    for lacking, what in missing:
-        if lacking:
-            raise ValueError(f"vec_env 'batched' does not do {what}")
     config = game.config()
-    opponent = batched_player(opponents[0], other_role(role), config, n_games, seed)
-    venv: Any = RoleVecEnv(role, opponent, n_games=n_games, config=config, seed=seed)
+    opponent = batched_pool(opponents, other_role(role), config, n_games, seed)
+    rule = game.start_rule()
+    starts = None if rule is None else BatchedWinnableStarts(config, n_games, rule, seed=seed)
+    venv: Any = RoleVecEnv(role, opponent, n_games=n_games, config=config, seed=seed, starts=starts)
+    if canonical_frame:
+        venv = VecCanonicalFrame(venv)
     if heading_actions:
         venv = VecHeadingActions(venv)
-    return VecMonitor(venv)
+    venv = VecMonitor(venv)
+    if shaping_gamma is not None:
+        venv = VecValueShaping(venv, role, shaping_gamma)
+    return venv
+
+
+class VecHeadingActions(VecEnvWrapper):
+    """Every game's action scaled to unit length (zero stays zero): the learner picks a heading
+    and its agent runs at top speed. `HeadingActions` (`as_heading`) of each row, for a VecEnv."""
+
+    def step_async(self, actions: np.ndarray) -> None:
+        actions = np.asarray(actions, dtype=np.float32)
+        length = np.hypot(actions[:, 0], actions[:, 1])
+        moving = length > 0.0
+        headings = actions.copy()
+        headings[moving] = actions[moving] / length[moving, None]
+        self.venv.step_async(headings)
+
+    def reset(self) -> np.ndarray:
+        return self.venv.reset()
+
+    def step_wait(self) -> VecEnvStepReturn:
+        return self.venv.step_wait()
+
+
+class VecCanonicalFrame(VecEnvWrapper):
+    """`CanonicalFrame` in every game of a VecEnv: a game whose pursuer is in the upper component
+    is seen reflected across S*'s bisector (`to_canonical`, its terminal observation too) and
+    its action is reflected back, game by game; the observation space widened as there."""
+
+    def __init__(self, venv: VecEnv) -> None:
+        self.corner_angle = venv.unwrapped.config.corner_angle
+        space = venv.observation_space
+        low, high = space.low.copy(), space.high.copy()
+        low[:8], high[:8] = -math.sqrt(2.0), math.sqrt(2.0)
+        super().__init__(venv, gymnasium.spaces.Box(low, high, dtype=np.float32))
+        self._mirrored = np.zeros(self.num_envs, dtype=bool)
+
+    def reset(self) -> np.ndarray:
+        observations, self._mirrored = to_canonical(self.venv.reset(), self.corner_angle)
+        return observations
+
+    def step_async(self, actions: np.ndarray) -> None:
+        mirrored = self._mirrored
+        if mirrored.any():
+            # As CanonicalFrame: a reflected action is float32, the others go on as they came.
+            actions = np.array(actions)
+            back = reflect_across_bisector(actions[mirrored], self.corner_angle)
+            actions[mirrored] = back.astype(np.float32)
+        self.venv.step_async(actions)
+
+    def step_wait(self) -> VecEnvStepReturn:
+        observations, rewards, dones, infos = self.venv.step_wait()
+        observations, self._mirrored = to_canonical(observations, self.corner_angle)
+        for game in np.flatnonzero(dones):
+            final, _ = to_canonical(infos[game]["terminal_observation"], self.corner_angle)
+            infos[game] = {**infos[game], "terminal_observation": final}
+        return observations, rewards, dones, infos
+
+
+class VecValueShaping(VecEnvWrapper):
+    """`ValueShaping` in every game of the batched engine's VecEnv (a `RoleVecEnv` at its core,
+    under layers that leave its rewards as they are): F = gamma V(s') - V(s) per game, added to
+    the pursuer's reward or taken from the evader's.
+
+    V (`value_potentials`) comes from one `game_values` call on every game per step, read from
+    the engine's state; a game that ended has V = 0 (terminated, or at the horizon where the cap
+    H - t is 0) and goes on from the potential of its new start. The shaped rewards are the
+    engine's float64 rewards plus F, rounded to float32 once, as DummyVecEnv rounds a single
+    env's. `shaping` holds the last step's terms as added (float64, one per game).
+    """
+
+    def __init__(self, venv: VecEnv, role: Role, gamma: float) -> None:
+        super().__init__(venv)
+        engine = venv.unwrapped
+        if not isinstance(engine, RoleVecEnv):
+            raise TypeError(
+                f"VecValueShaping needs the batched engine's RoleVecEnv inside, got {engine!r}"
+            )
+        self.engine = engine
+        self.sign = 1.0 if check_role(role) == "pursuer" else -1.0
+        self.gamma = gamma
+        self.config = engine.config
+        self._potential = np.zeros(self.num_envs)
+        self.shaping = np.zeros(self.num_envs)
+
+    def _potentials_now(self) -> np.ndarray:
+        games = self.engine.games
+        times = games.steps * self.config.dt
+        return value_potentials(games.pursuer, games.evader, games.los, times, self.config)
+
+    def reset(self) -> np.ndarray:
+        observations = self.venv.reset()
+        self._potential = self._potentials_now()
+        return observations
+
+    def step_wait(self) -> VecEnvStepReturn:
+        observations, rewards, dones, infos = self.venv.step_wait()
+        engine_rewards = self.engine.step_rewards
+        if not np.array_equal(rewards, engine_rewards.astype(np.float32)):
+            raise ValueError(
+                "VecValueShaping must see the RoleVecEnv's own rewards, but a wrapper between "
+                "them changed the rewards: put reward wrappers outside VecValueShaping"
+            )
+        now = self._potentials_now()  # an ended game's is its new start's
+        # V = 0 where a game ended: after a termination by definition, and at the horizon
+        # because min(t_f*, H - t) = 0 there (so the ended state's positions are not needed).
+        reached = np.where(dones, 0.0, now)
+        self.shaping = self.sign * (self.gamma * reached - self._potential)
+        self._potential = now
+        shaped = (engine_rewards + self.shaping).astype(np.float32)
+        return observations, shaped, dones, infos

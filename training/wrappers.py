@@ -1,5 +1,8 @@
 """Wrappers of the single-agent env that the training scripts put around it: heading actions, the
-canonical frame and value shaping."""
+canonical frame and value shaping. Their twins for the batched engine's SB3 VecEnv are in
+`training.vec_envs` (`VecHeadingActions`, `VecCanonicalFrame`, `VecValueShaping`: they need
+stable-baselines3 at import, which this module and the tools that import it do without); the
+arithmetic each pair shares is here (`as_heading`, `to_canonical`, `value_potentials`)."""
 
 from __future__ import annotations
 
@@ -12,7 +15,7 @@ from numpy.typing import ArrayLike
 
 from corner_env import GameConfig, Role, check_role
 from corner_env.geometry import polar_angle, reflect_across_bisector
-from policies import plan_pursuit
+from policies.planner import game_values
 
 
 def as_heading(action: ArrayLike) -> np.ndarray:
@@ -22,7 +25,9 @@ def as_heading(action: ArrayLike) -> np.ndarray:
     return a / n if n > 0.0 else a
 
 
-def to_canonical(observation: ArrayLike, corner_angle: float) -> tuple[np.ndarray, bool]:
+def to_canonical(
+    observation: ArrayLike, corner_angle: float
+) -> tuple[np.ndarray, bool | np.ndarray]:
     """The observation in the canonical frame, and whether it had to be reflected for that.
 
     The planner's reduction (`policies.planner`, step 1): a game whose pursuer is in the upper
@@ -30,13 +35,19 @@ def to_canonical(observation: ArrayLike, corner_angle: float) -> tuple[np.ndarra
     bisector, of one whose pursuer is in the lower component. Its four positions are reflected;
     the time and the line of sight stay. Reflect the action chosen there back with
     `reflect_across_bisector` (a reflection is its own inverse).
+
+    One observation (10,) gives a bool; a stack (N, 10), one game per row, gives the rows in the
+    canonical frame and an (N,) mask of the reflected ones (the same test and arithmetic).
     """
     obs = np.asarray(observation, dtype=np.float32)
-    if float(polar_angle(obs[0], obs[1], corner_angle)) <= corner_angle:
-        return obs, False
-    mirrored = obs.copy()
-    mirrored[:8] = reflect_across_bisector(obs[:8].reshape(4, 2), corner_angle).reshape(8)
-    return mirrored, True
+    rows = obs.reshape(-1, obs.shape[-1])
+    upper = ~(polar_angle(rows[:, 0], rows[:, 1], corner_angle) <= corner_angle)
+    if upper.any():
+        rows = rows.copy()
+        positions = rows[upper, :8].reshape(-1, 4, 2)
+        rows[upper, :8] = reflect_across_bisector(positions, corner_angle).reshape(-1, 8)
+        obs = rows.reshape(obs.shape)
+    return obs, (bool(upper[0]) if obs.ndim == 1 else upper)
 
 
 class HeadingActions(gymnasium.ActionWrapper):
@@ -81,6 +92,27 @@ class CanonicalFrame(gymnasium.Wrapper):
         return observation, reward, terminated, truncated, info
 
 
+def value_potentials(
+    pursuers: ArrayLike, evaders: ArrayLike, los: ArrayLike, times: ArrayLike, config: GameConfig
+) -> np.ndarray:
+    """`ValueShaping`'s potential V(s) of N game states at once: min(t_f*, H - t) where the
+    pursuer sees the evader, 0 where it does not; positions (N, 2), `los` and `times` (N,).
+    One `game_values` call for the games in sight (t_f* bit for bit `plan_pursuit`'s)."""
+    seen = np.asarray(los, dtype=bool)
+    potentials = np.zeros(len(seen))
+    if seen.any():
+        c = config
+        t = game_values(
+            np.asarray(pursuers, dtype=float)[seen],
+            np.asarray(evaders, dtype=float)[seen],
+            corner_angle=c.corner_angle,
+            pursuer_speed=c.pursuer_speed,
+            evader_speed=c.evader_speed,
+        ).tracking_time
+        potentials[seen] = np.minimum(t, c.horizon - np.asarray(times, dtype=float)[seen])
+    return potentials
+
+
 class ValueShaping(gymnasium.Wrapper):
     """Potential-based reward shaping (Ng, Harada & Russell, 1999) with the game's value.
 
@@ -90,7 +122,7 @@ class ValueShaping(gymnasium.Wrapper):
     to the evader's, with V = 0 after a termination. Shaping of this form leaves the optimal
     policies unchanged; what it adds is a dense signal: without it an evader that has not yet
     found an escape sees the same return (-H) in every episode, since the pursuer reaches S*.
-    It costs one plan per step (about 2 ms).
+    It costs one value of the game per step (about 1 ms; `value_potentials`).
     """
 
     def __init__(self, env: gymnasium.Env, role: Role, gamma: float) -> None:
@@ -102,17 +134,14 @@ class ValueShaping(gymnasium.Wrapper):
 
     def value(self, info: dict[str, Any]) -> float:
         """V(s) from an info dict of the game (positions, time, line of sight)."""
-        if not info["los"]:
-            return 0.0
-        c = self.config
-        plan = plan_pursuit(
-            info["pursuer_position"],
-            info["evader_position"],
-            corner_angle=c.corner_angle,
-            pursuer_speed=c.pursuer_speed,
-            evader_speed=c.evader_speed,
+        potential = value_potentials(
+            [info["pursuer_position"]],
+            [info["evader_position"]],
+            [info["los"]],
+            [info["time"]],
+            self.config,
         )
-        return min(plan.tracking_time, c.horizon - info["time"])
+        return float(potential[0])
 
     def reset(self, **kwargs: Any) -> tuple[np.ndarray, dict[str, Any]]:
         observation, info = self.env.reset(**kwargs)
@@ -121,7 +150,8 @@ class ValueShaping(gymnasium.Wrapper):
 
     def step(self, action: ArrayLike) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         observation, reward, terminated, truncated, info = self.env.step(action)
-        potential = 0.0 if terminated else self.value(info)
+        # At the horizon (truncated) V = min(t_f*, H - t) = 0 as well: no plan needed.
+        potential = 0.0 if terminated or truncated else self.value(info)
         shaping = self.gamma * potential - self._potential
         self._potential = potential
         return observation, float(reward) + self.sign * shaping, terminated, truncated, info

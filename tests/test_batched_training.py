@@ -1,0 +1,417 @@
+"""The training scripts' layers on the batched engine against their single-env twins.
+
+Each batched piece (winnable starts for every game, the canonical frame, value shaping, the whole
+`make_vec_env(..., vec_env="batched")` stack) is played beside what the training scripts built
+before it: single pymunk envs in SB3's `DummyVecEnv` with `WinnableStarts`, `CanonicalFrame`,
+`HeadingActions`, `Monitor` and `ValueShaping`, seeded alike and given the same actions. Where
+the test can, it also checks against something neither side uses: the planner's `plan_pursuit`
+for the start rule and the shaping's potential, and a mirror-image game for the frame.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+import gymnasium
+import numpy as np
+import pytest
+import torch
+from stable_baselines3.common.monitor import Monitor
+from stable_baselines3.common.vec_env import DummyVecEnv, VecEnvWrapper, VecMonitor
+
+from corner_env import GameConfig, SingleAgentEnv
+from corner_env.geometry import polar_angle, reflect_across_bisector
+from corner_env.vector import START_REDRAWS, TwoRoleVectorEnv
+from corner_env.vector_sb3 import RoleVecEnv
+from policies import plan_pursuit
+from training import starts as starts_module
+from training import train_evader, train_pursuer
+from training.args import GameArgs
+from training.model_io import load_model
+from training.players import OpponentPool, batched_player
+from training.starts import (
+    BatchedWinnableStarts,
+    WinnableRule,
+    WinnableStarts,
+    draw_winnable_start,
+    draw_winnable_starts,
+)
+from training.vec_envs import VecCanonicalFrame, VecValueShaping, make_vec_env
+from training.wrappers import ValueShaping, to_canonical
+
+CONFIG = GameConfig(corner_angle=1.3, max_cycles=40)  # short games: ends and truncations
+RULES = [
+    (GameConfig(), WinnableRule()),
+    (GameConfig(corner_angle=1.2, evader_speed=0.7), WinnableRule(("bar",), 0, 0.0)),
+    (GameConfig(corner_angle=2.0), WinnableRule(("corner",), 3, 0.5)),
+]
+
+
+def generators(seeds: range) -> list[np.random.Generator]:
+    return [np.random.default_rng(seed) for seed in seeds]
+
+
+# --- winnable starts ---------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(("config", "rule"), RULES)
+def test_bulk_starts_are_the_single_samplers_draws_game_by_game(
+    config: GameConfig, rule: WinnableRule
+) -> None:
+    bulk, single = generators(range(6)), generators(range(6))
+    pursuers, evaders, values = draw_winnable_starts(bulk, config, rule)
+    for k, rng in enumerate(single):
+        pursuer, evader, value = draw_winnable_start(rng, config, rule)
+        assert (tuple(pursuers[k]), tuple(evaders[k]), values[k]) == (pursuer, evader, value)
+        # Each generator is left where the single sampler leaves it: the next draws agree too.
+        assert rng.bit_generator.state == bulk[k].bit_generator.state
+
+
+@pytest.mark.parametrize(("config", "rule"), RULES)
+def test_every_drawn_start_passes_the_rule_by_plan_pursuit(
+    config: GameConfig, rule: WinnableRule
+) -> None:
+    pursuers, evaders, values = draw_winnable_starts(generators(range(11, 27)), config, rule)
+    game = dict(
+        corner_angle=config.corner_angle,
+        pursuer_speed=config.pursuer_speed,
+        evader_speed=config.evader_speed,
+    )
+    for p, e, value in zip(pursuers, evaders, values, strict=True):
+        plan = plan_pursuit(p, e, **game)
+        assert value == plan.tracking_time  # the bulk value is the planner's, bit for bit
+        assert 0.0 < plan.tracking_time < config.horizon
+        assert plan.tracking_time >= rule.min_value
+        assert plan.terminal in rule.terminals
+        # The evader still wins from margin_steps of its travel farther out on its ray.
+        farther = e * (1.0 + rule.margin_steps * config.evader_speed * config.dt / np.hypot(*e))
+        assert not plan_pursuit(p, farther, **game).pursuer_wins
+
+
+def test_same_seed_same_starts_and_game_g_draws_as_env_g() -> None:
+    config, n = GameConfig(), 5
+    first = BatchedWinnableStarts(config, n, seed=3).draw(np.arange(n))
+    again = BatchedWinnableStarts(config, n, seed=3)
+    assert all(np.array_equal(a, b) for a, b in zip(first, again.draw(np.arange(n)), strict=True))
+    # Reseeding restarts every game's generator; game g's is seeded 3 + g.
+    reseeded = again.draw(np.array([4, 1]), seed=3)
+    for row, game in enumerate((4, 1)):
+        pursuer, evader, _ = draw_winnable_start(np.random.default_rng(3 + game), config)
+        assert (tuple(reseeded[0][row]), tuple(reseeded[1][row])) == (pursuer, evader)
+    other = BatchedWinnableStarts(config, n, seed=4).draw(np.arange(n))
+    assert not np.array_equal(first[0], other[0])
+
+
+def test_a_failed_draw_leaves_every_generator_as_it_was(monkeypatch: pytest.MonkeyPatch) -> None:
+    # t_f* in [0.999 H, H) is as good as never drawn: every game runs out of batches.
+    config = GameConfig(max_cycles=20)
+    sampler = BatchedWinnableStarts(config, 3, WinnableRule(min_value=0.999), seed=0)
+    before = [rng.bit_generator.state for rng in sampler._rngs]
+    monkeypatch.setattr(starts_module, "MAX_START_BATCHES", 2)
+    with pytest.raises(ValueError, match="no start the evader wins"):
+        sampler.draw(np.arange(3))
+    assert [rng.bit_generator.state for rng in sampler._rngs] == before
+
+
+class ListedStarts:
+    """A start sampler that hands out given starts per game, in order."""
+
+    def __init__(self, starts: dict[int, list[tuple[tuple, tuple]]]) -> None:
+        self.starts = {game: list(queue) for game, queue in starts.items()}
+        self.seeds: list[int | None] = []
+
+    def draw(self, games: np.ndarray, seed: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+        self.seeds.append(seed)
+        picked = [self.starts[int(game)].pop(0) for game in games]
+        return (
+            np.array([p for p, _ in picked], dtype=float).reshape(-1, 2),
+            np.array([e for _, e in picked], dtype=float).reshape(-1, 2),
+        )
+
+
+BLOCKED = ((1.0, -3.0), (-3.0, 1.0))  # the obstacle (third quadrant at pi/2) between them
+SEEN = [((3.0, -4.0), (2.0, 3.0)), ((4.0, -1.0), (3.0, 2.0)), ((2.0, -5.0), (4.0, 4.0))]
+
+
+def test_a_start_the_engine_refuses_is_drawn_again_for_that_game_only() -> None:
+    sampler = ListedStarts({0: [SEEN[0]], 1: [BLOCKED, BLOCKED, SEEN[1]], 2: [SEEN[2]]})
+    envs = TwoRoleVectorEnv(3, GameConfig(), seed=0, starts=sampler)
+    envs.reset(seed=9)
+    for game, (pursuer, evader) in enumerate(SEEN):
+        assert tuple(envs.games.pursuer_start[game]) == pursuer
+        assert tuple(envs.games.evader_start[game]) == evader
+    assert sampler.seeds == [9, None, None]  # the reset's seed, then game 1's two redraws
+    broken = ListedStarts({0: [BLOCKED] * (START_REDRAWS + 1)})
+    with pytest.raises(ValueError, match=f"refused {START_REDRAWS} starts in a row"):
+        TwoRoleVectorEnv(1, seed=0, starts=broken).reset()
+    with pytest.raises(ValueError, match=r"starts must have draw\(games, seed\)"):
+        TwoRoleVectorEnv(1, starts=object())  # type: ignore[arg-type]
+
+
+def test_starts_given_to_reset_win_over_the_sampler_which_is_reseeded() -> None:
+    sampler = BatchedWinnableStarts(GameConfig(), 2, seed=0)
+    envs = TwoRoleVectorEnv(2, GameConfig(), seed=0, starts=sampler)
+    pursuers, evaders = np.array([s[0] for s in SEEN[:2]]), np.array([s[1] for s in SEEN[:2]])
+    envs.reset(seed=5, options={"pursuer": pursuers, "evader": evaders})
+    assert np.array_equal(envs.games.pursuer_start, pursuers)
+    # The sampler's generators are those of seed 5 now, as WinnableStarts' after reset(seed=5).
+    drawn = sampler.draw(np.array([1]))
+    assert tuple(drawn[0][0]) == draw_winnable_start(np.random.default_rng(6), GameConfig())[0]
+
+
+# --- the whole stack against make_vec_env's DummyVecEnv ----------------------------------------
+
+
+def play(venv: Any, steps: int, seed: int = 1) -> tuple[list, int]:
+    """The venv's reset and `steps` steps of random actions (the same for every venv), and for
+    the batched engine how many game steps began with the pursuer above the corner."""
+    rng = np.random.default_rng(seed)
+    results = [venv.reset()]
+    engine = venv.unwrapped
+    upper = 0
+    for _ in range(steps):
+        if isinstance(engine, RoleVecEnv):
+            where = engine.games.pursuer
+            alpha = engine.config.corner_angle
+            upper += int(np.sum(polar_angle(where[:, 0], where[:, 1], alpha) > alpha))
+        actions = rng.uniform(-1.2, 1.2, (venv.num_envs, 2)).astype(np.float32)
+        results.append(venv.step(actions))
+    return results, upper
+
+
+@pytest.mark.parametrize(
+    ("role", "opponents"),
+    [("evader", ["analytic"]), ("pursuer", ["plan_aware", "corner_rush", "random"])],
+)
+def test_batched_factory_plays_the_dummy_vec_env_step_for_step(
+    role: str, opponents: list[str]
+) -> None:
+    """The training scripts' default stack (winnable starts, heading actions, value shaping, the
+    canonical frame for the pursuer) on both vec envs: the same games, bit for bit."""
+    game = GameArgs(max_cycles=40)
+    options = dict(
+        n_envs=4,
+        seed=5,
+        heading_actions=True,
+        canonical_frame=role == "pursuer",
+        shaping_gamma=0.99,
+    )
+    dummy = make_vec_env(role, opponents, game, vec_env="dummy", **options)
+    batched = make_vec_env(role, opponents, game, vec_env="batched", **options)
+    (ours, upper), (theirs, _) = play(batched, 200), play(dummy, 200)
+    assert np.array_equal(ours[0], theirs[0])
+    ends = truncations = 0
+    for (obs, rewards, dones, infos), (ref_obs, ref_rewards, ref_dones, ref_infos) in zip(
+        ours[1:], theirs[1:], strict=True
+    ):
+        assert np.array_equal(obs, ref_obs)
+        assert np.array_equal(rewards, ref_rewards)
+        assert np.array_equal(dones, ref_dones)
+        for g in np.flatnonzero(dones):
+            ends += 1
+            truncations += ref_infos[g]["TimeLimit.truncated"]
+            assert infos[g]["TimeLimit.truncated"] == ref_infos[g]["TimeLimit.truncated"]
+            final, ref_final = (
+                infos[g]["terminal_observation"],
+                ref_infos[g]["terminal_observation"],
+            )
+            assert np.array_equal(final, ref_final)
+            # Monitor rounds its return to 6 digits, VecMonitor sums float32 rewards.
+            assert infos[g]["episode"]["r"] == pytest.approx(ref_infos[g]["episode"]["r"], abs=1e-4)
+            assert infos[g]["episode"]["l"] == ref_infos[g]["episode"]["l"]
+    assert ends >= 8 and truncations >= 1
+    assert upper >= 50 or role == "evader"  # the pursuer's canonical frame reflected games
+
+
+# --- value shaping -----------------------------------------------------------------------------
+
+SCRIPTED = {"pursuer": "corner_rush", "evader": "analytic"}  # the opponent of each role
+
+
+class Rewards(gymnasium.Wrapper):
+    """Records every step's reward as the wrapped env gives it (a Python float)."""
+
+    def __init__(self, env: gymnasium.Env, log: list[float]) -> None:
+        super().__init__(env)
+        self.log = log
+
+    def step(self, action: Any) -> Any:
+        result = self.env.step(action)
+        self.log.append(float(result[1]))
+        return result
+
+
+def batched_shaped(role: str, config: GameConfig, gamma: float, rule: Any, n: int = 4) -> Any:
+    other = "evader" if role == "pursuer" else "pursuer"
+    opponent = batched_player(SCRIPTED[role], other, config, n, 5)
+    starts = None if rule is None else BatchedWinnableStarts(config, n, rule, seed=5)
+    venv = RoleVecEnv(role, opponent, n_games=n, config=config, seed=5, starts=starts)
+    return VecValueShaping(VecMonitor(venv), role, gamma)
+
+
+@pytest.mark.parametrize("role", ["pursuer", "evader"])
+def test_value_shaping_adds_what_value_shaping_adds_under_dummy_vec_env(role: str) -> None:
+    config, gamma, n = GameConfig(max_cycles=30), 0.9, 4
+    other = "evader" if role == "pursuer" else "pursuer"
+    raw: list[list[float]] = [[] for _ in range(n)]
+    shaped: list[list[float]] = [[] for _ in range(n)]
+
+    def single(g: int) -> gymnasium.Env:
+        pool = OpponentPool([SCRIPTED[role]], other, config, 5 + g)
+        env = WinnableStarts(SingleAgentEnv(role, pool, config=config), WinnableRule())
+        env = ValueShaping(Rewards(Monitor(env), raw[g]), role, gamma)
+        return Rewards(env, shaped[g])
+
+    reference = DummyVecEnv([lambda g=g: single(g) for g in range(n)])
+    reference.seed(5)
+    ours = batched_shaped(role, config, gamma, WinnableRule(), n)
+    assert np.array_equal(ours.reset(), reference.reset())
+    rng = np.random.default_rng(1)
+    ends = truncations = 0
+    for _ in range(120):
+        actions = rng.uniform(-1.2, 1.2, (n, 2)).astype(np.float32)
+        _, rewards, dones, _ = ours.step(actions)
+        _, ref_rewards, ref_dones, ref_infos = reference.step(actions)
+        assert np.array_equal(dones, ref_dones)  # the same episode ends
+        assert np.array_equal(rewards, ref_rewards)  # shaped rewards, float32, bit for bit
+        terms = np.array([shaped[g][-1] - raw[g][-1] for g in range(n)])
+        np.testing.assert_allclose(ours.shaping, terms, rtol=0, atol=1e-12)
+        for g in np.flatnonzero(dones):
+            ends += 1
+            truncations += ref_infos[g]["TimeLimit.truncated"]
+    assert ends >= 6 and truncations >= 1
+
+
+def test_value_shaping_telescopes_to_the_start_value_by_plan_pursuit() -> None:
+    """With gamma = 1 an episode's shaping terms sum to V(end) - V(start) = -V(start): V is 0
+    after a termination, and min(t_f*, H - t) = 0 at the horizon. The pursuer's games start
+    where the env draws them, so t_f* = inf (V = H) happens too."""
+    config, n = GameConfig(max_cycles=30), 6
+    envs = batched_shaped("pursuer", config, 1.0, None, n)
+    envs.reset()
+    games = envs.engine.games
+
+    def start_value(g: int) -> float:
+        plan = plan_pursuit(
+            games.pursuer_start[g], games.evader_start[g], corner_angle=config.corner_angle
+        )
+        return min(plan.tracking_time, config.horizon)
+
+    starts = [start_value(g) for g in range(n)]
+    sums = np.zeros(n)
+    rng = np.random.default_rng(2)
+    checked = won_by_pursuer = 0
+    for _ in range(150):
+        _, _, dones, _ = envs.step(rng.uniform(-1.0, 1.0, (n, 2)).astype(np.float32))
+        sums += envs.shaping
+        for g in np.flatnonzero(dones):
+            assert sums[g] == pytest.approx(-starts[g], abs=1e-9)
+            checked += 1
+            won_by_pursuer += starts[g] == config.horizon
+            sums[g], starts[g] = 0.0, start_value(g)
+    assert checked >= 10 and won_by_pursuer >= 1
+
+
+def test_value_shaping_refuses_what_it_cannot_shape() -> None:
+    class DoubledRewards(VecEnvWrapper):
+        def reset(self) -> np.ndarray:
+            return self.venv.reset()
+
+        def step_wait(self) -> Any:
+            observations, rewards, dones, infos = self.venv.step_wait()
+            return observations, 2 * rewards, dones, infos
+
+    config = GameConfig()
+    engine = RoleVecEnv("evader", batched_player("analytic", "pursuer", config, 2, 0), n_games=2)
+    shaped = VecValueShaping(DoubledRewards(engine), "evader", 0.99)
+    shaped.reset()
+    with pytest.raises(ValueError, match="put reward wrappers outside VecValueShaping"):
+        shaped.step(np.zeros((2, 2), np.float32))
+    single = DummyVecEnv([lambda: SingleAgentEnv("evader", config=config)])
+    with pytest.raises(TypeError, match="needs the batched engine's RoleVecEnv"):
+        VecValueShaping(single, "evader", 0.99)
+
+
+# --- the canonical frame -----------------------------------------------------------------------
+
+ALPHA = 1.2  # a corner whose bisector (0.6 rad) is no axis of the arena's box
+UPPER = ((-3.0, 2.5), (2.0, 3.0))  # a pursuer above the corner, an evader in its sight
+
+
+def mirror(point: tuple[float, float]) -> tuple[float, float]:
+    x, y = reflect_across_bisector(point, ALPHA)
+    return float(x), float(y)
+
+
+def test_a_stack_of_observations_goes_to_the_canonical_frame_row_by_row() -> None:
+    """`to_canonical` of an (N, 10) stack: each row as the single form gives it, and reflected
+    exactly where the pursuer's polar angle exceeds the corner angle (just above it too)."""
+    angles = np.array([ALPHA + 1e-3, (ALPHA + math.pi) / 2, -0.5, ALPHA - math.pi + 1e-3, 3.1])
+    rng = np.random.default_rng(0)
+    rows = rng.uniform(-0.5, 0.5, (len(angles), 10)).astype(np.float32)
+    rows[:, 0], rows[:, 1] = 0.3 * np.cos(angles), 0.3 * np.sin(angles)
+    canonical, mirrored = to_canonical(rows, ALPHA)
+    assert mirrored.tolist() == (angles > ALPHA).tolist()
+    for row, single_row, flag in zip(rows, canonical, mirrored, strict=True):
+        single, single_flag = to_canonical(row, ALPHA)
+        assert np.array_equal(single, single_row) and single_flag is bool(flag)
+    after = polar_angle(canonical[:, 0], canonical[:, 1], ALPHA)
+    assert (after <= 0.0).all()  # every pursuer in the lower component now
+
+
+def test_canonical_frame_plays_a_start_and_its_mirror_image_as_one_game() -> None:
+    config = GameConfig(corner_angle=ALPHA)
+    (p, e), spare = UPPER, SEEN[0]
+    sampler = ListedStarts({0: [UPPER, spare], 1: [(mirror(p), mirror(e)), spare]})
+    opponent = batched_player("corner_rush", "evader", config, 2, 0)
+    engine = RoleVecEnv("pursuer", opponent, n_games=2, config=config, starts=sampler)
+    envs = VecCanonicalFrame(engine)
+    assert envs.observation_space.high[0] == pytest.approx(math.sqrt(2.0))
+    observations = envs.reset()
+    assert float(polar_angle(*p, ALPHA)) > ALPHA  # game 0 is the reflected one
+    np.testing.assert_allclose(observations[0], observations[1], atol=1e-6)
+    rng = np.random.default_rng(0)
+    for _ in range(30):
+        action = rng.uniform(-1.0, 1.0, 2).astype(np.float32)
+        observations, rewards, dones, _ = envs.step(np.array([action, action]))
+        assert not dones.any(), "the episode should outlast the 30 steps compared"
+        assert envs.observation_space.contains(observations[0])
+        np.testing.assert_allclose(observations[0], observations[1], atol=1e-6)
+        assert rewards[0] == rewards[1]
+        # The one canonical action moved the real pursuers as mirror images.
+        for world in (engine.games.pursuer, engine.games.evader):
+            np.testing.assert_allclose(mirror(tuple(world[0])), world[1], atol=1e-6)
+
+
+# --- the training scripts ----------------------------------------------------------------------
+
+BATCHED = [
+    "--vec-env", "batched", "--n-envs", "8", "--n-steps", "32", "--batch-size", "128",
+    "--n-epochs", "1", "--eval-episodes", "2", "--no-progress-bar", "--checkpoint-every", "256",
+]  # fmt: skip
+
+
+def test_the_scripts_train_on_the_batched_engine_with_their_defaults(tmp_path: Path) -> None:
+    """Winnable starts, value shaping, heading actions, corner features, and for the pursuer
+    the canonical frame and a pool of evaders: all on by default, all batched. Same seed, same
+    model; checkpoints, evaluations and --resume work as on the DummyVecEnv."""
+
+    def evader(steps: int, runs: str, *extra: str) -> Any:
+        argv = [*BATCHED, "--total-timesteps", str(steps), "--eval-every", "256"]
+        return train_evader.main([*argv, "--runs-dir", str(tmp_path / runs), *extra])
+
+    first, again = evader(512, "first"), evader(512, "again")
+    weights = load_model(first.model_path).policy.state_dict()
+    for name, tensor in load_model(again.model_path).policy.state_dict().items():
+        assert torch.equal(tensor, weights[name]), name
+    rows = (first.run_dir / "eval.csv").read_text().splitlines()
+    assert [row.split(",")[0] for row in rows[1:]] == ["256", "512"]
+    assert len(list((first.run_dir / "checkpoints").iterdir())) == 2
+    resumed = evader(768, "resumed", "--resume", str(first.model_path))
+    assert resumed.timesteps == 768
+    pursuer = train_pursuer.main(
+        [*BATCHED, "--total-timesteps", "256", "--eval-every", "0", "--runs-dir", str(tmp_path)]
+    )
+    assert load_model(pursuer.model_path).corner_tracking["canonical_frame"] is True
