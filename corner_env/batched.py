@@ -829,19 +829,7 @@ class BatchedGame:
         """
         index = self._game_index(games)
         new_configs = self._new_configs(configs, index)
-        groups: dict[GameConfig, list[int]] = {}  # each config's reset games, by position
-        geometries: dict[GameConfig, _Geometry] = {}
-        for k, config in enumerate(new_configs):
-            groups.setdefault(config, []).append(k)
-            if config in geometries:
-                continue
-            g = int(index[k])
-            if config == self._config:
-                geometries[config] = self._geometry
-            elif config == self._configs[g]:  # a game that keeps its own game: its row has it
-                geometries[config] = self._table.geometry(int(self._rows[g]), self._geometry.rules)
-            else:
-                geometries[config] = _geometry(config)
+        groups, geometries = self._group(index, new_configs)
         given_pursuer = self._given(PURSUER, pursuer, index, new_configs)
         given_evader = self._given(EVADER, evader, index, new_configs)
         if given_pursuer is not None and given_evader is not None:
@@ -874,17 +862,7 @@ class BatchedGame:
             generator.bit_generator.state = saved
             raise
         for config, ks in groups.items():
-            own = index[ks]
-            if config == self._config:
-                self._rows[own] = 0
-            else:  # each game its own row: 1 + its index (already there where it kept its game)
-                self._table.grow(self._n + 1)
-                for g in own.tolist():
-                    if self._rows[g] != 1 + g or self._configs[g] != config:
-                        self._table.store(1 + g, geometries[config], config)
-                self._rows[own] = 1 + own
-            for g in own.tolist():
-                self._configs[g] = config
+            self._adopt(index[ks], config, geometries[config])
         self._positions[index] = starts
         self._starts[index] = starts
         self._steps[index] = 0
@@ -1003,6 +981,39 @@ class BatchedGame:
         if np.unique(index).size != index.size:
             raise ValueError(f"games must not repeat a game, got {games!r}")
         return index
+
+    def _group(
+        self, index: np.ndarray, configs: list[GameConfig]
+    ) -> tuple[dict[GameConfig, list[int]], dict[GameConfig, _Geometry]]:
+        """The reset games' positions in `index` by config (in the order the configs first
+        appear), and each config's geometry: the engine's, a kept game's row, or a new one."""
+        groups: dict[GameConfig, list[int]] = {}
+        geometries: dict[GameConfig, _Geometry] = {}
+        for k, config in enumerate(configs):
+            groups.setdefault(config, []).append(k)
+            if config in geometries:
+                continue
+            g = int(index[k])
+            if config == self._config:
+                geometries[config] = self._geometry
+            elif config == self._configs[g]:  # a game that keeps its own game: its row has it
+                geometries[config] = self._table.geometry(int(self._rows[g]), self._geometry.rules)
+            else:
+                geometries[config] = _geometry(config)
+        return groups, geometries
+
+    def _adopt(self, games: np.ndarray, config: GameConfig, geometry: _Geometry) -> None:
+        """`games` play `config`'s game (of `geometry`) from now on."""
+        if config == self._config:
+            self._rows[games] = 0
+        else:  # each game its own row, 1 + its index (already there where it kept its game)
+            self._table.grow(self._n + 1)
+            for g in games.tolist():
+                if self._rows[g] != 1 + g or self._configs[g] != config:
+                    self._table.store(1 + g, geometry, config)
+            self._rows[games] = 1 + games
+        for g in games.tolist():
+            self._configs[g] = config
 
     def _new_configs(
         self, configs: Sequence[GameConfig] | None, index: np.ndarray
