@@ -1,0 +1,63 @@
+"""What drawing every episode's game costs: PPO training steps per second with and without it.
+
+    python -m benchmarks.bench_game_draw [--steps 20000] [--rounds 3] [--shaping off on]
+
+With a game draw (`--corner-angle-range 0.5 2.5 --evader-speed-range 0.3 1.3`, the `angles` and
+`speeds` suites' ranges) `training.game_draw.DrawnGames` builds a new env per episode (the game,
+its analytic pursuer, its winnable start) and appends the game's parameters to every
+observation. This times train_evader's workload (PPO, DummyVecEnv x 4, heading actions, winnable
+starts, the open-loop analytic pursuer, evaluation off) both ways, alternating in one run so
+that the machine's load falls on both alike, and prints steps per CPU second and the ratio.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+from training.args import AlgoArgs, GameArgs
+from training.game_draw import GameDraw
+from training.vec_envs import make_vec_env
+
+DRAW = GameDraw(corner_angle=(0.5, 2.5), evader_speed=(0.3, 1.3))
+
+
+def measure(draw: GameDraw | None, steps: int, shaping: bool, seed: int = 0) -> float:
+    """PPO training steps per CPU second of this process, with or without `draw`."""
+    import torch
+
+    torch.set_num_threads(1)
+    env = make_vec_env(
+        "evader", ["analytic"], GameArgs(), n_envs=4, seed=seed, heading_actions=True,
+        shaping_gamma=0.99 if shaping else None, game_draw=draw,
+    )  # fmt: skip
+    try:
+        model = AlgoArgs(n_steps=512).build(env, seed, None)
+        model.learn(2048)  # warm-up: the first rollout, torch's first update
+        start = time.process_time()
+        model.learn(steps, reset_num_timesteps=False)
+        return steps / (time.process_time() - start)
+    finally:
+        env.close()
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--steps", type=int, default=20_000)
+    parser.add_argument("--rounds", type=int, default=3, help="alternations of the two")
+    parser.add_argument("--shaping", nargs="+", choices=["off", "on"], default=["off", "on"])
+    args = parser.parse_args()
+    for shaping in args.shaping:
+        one, drawn = [], []
+        for _ in range(args.rounds):
+            one.append(measure(None, args.steps, shaping == "on"))
+            drawn.append(measure(DRAW, args.steps, shaping == "on"))
+        best_one, best_drawn = max(one), max(drawn)
+        print(
+            f"value shaping {shaping}: one game {best_one:,.0f} steps per CPU second, drawn "
+            f"games {best_drawn:,.0f} (x {best_drawn / best_one:.2f}; best of {args.rounds})"
+        )
+
+
+if __name__ == "__main__":
+    main()
