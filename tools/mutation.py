@@ -53,6 +53,7 @@ MODULE_TESTS: dict[str, list[str]] = {
         "tests/test_planner_vs_grid.py",
         "tests/test_planner_bulk.py",
         "tests/test_mutation_gaps_spirals.py",
+        "tests/test_mutation_gaps_planner.py",
     ],
     "policies/spirals.py": [
         "tests/test_planner.py",
@@ -80,6 +81,7 @@ MODULE_TESTS: dict[str, list[str]] = {
         # and the zoomed render's view is the env's too.
         "tests/test_batched.py::test_commands_are_the_envs_scaled_commands_bit_for_bit",
         "tests/test_figures.py::test_zoomed_render_frames_the_agents_with_a_round_scale_bar",
+        "tests/test_mutation_gaps_env.py",
     ],
     "corner_env/geometry.py": [
         "tests/test_env_geometry.py",
