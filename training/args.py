@@ -219,6 +219,9 @@ class RunArgs:
     """Episodes per imitation round (against the training opponents, on the training starts)."""
     imitation_epochs: int = 80
     """Passes of the fit over all states gathered so far, after each round."""
+    imitation_spiral_share: float = 0.0
+    """Share of imitation episodes (drawn at random) that start where the optimal pursuit rides
+    a spiral, a curriculum for the rare words learners miss (`training.imitation`)."""
 
     def game_draw(self) -> GameDraw | None:
         """The games training draws from (`training.game_draw.GameDraw`), or None for one game."""
@@ -227,6 +230,10 @@ class RunArgs:
         return GameDraw(self.corner_angle_range, self.evader_speed_range)
 
     def _validate_imitation(self, role: Role | None, game_draw: GameDraw | None) -> None:
+        if not 0.0 <= self.imitation_spiral_share <= 1.0:
+            raise ValueError(
+                f"imitation_spiral_share must lie in [0, 1], got {self.imitation_spiral_share}"
+            )
         if not self.imitate:
             return
         if role is not None:

@@ -33,13 +33,15 @@ import numpy as np
 
 from corner_env import GameConfig, Role, SingleAgentEnv, other_role
 from corner_env.geometry import reflect_across_bisector
+from policies import plan_pursuit
 from training.args import GameArgs
 from training.players import OpponentPool, PolicyPlayer, make_player
-from training.starts import WinnableStarts
+from training.starts import WinnableRule, WinnableStarts, draw_winnable_start
 from training.wrappers import as_heading, to_canonical
 
 FIT_BATCH = 512  # states per gradient step of the fit
 FIT_LEARNING_RATE = 1e-3  # Adam's step size for the fit (larger than PPO's: a plain regression)
+MAX_SPIRAL_DRAWS = 5000  # winnable starts drawn before `draw_spiral_start` gives up
 # Seeds of imitation's episodes are drawn apart from training's and evaluation's.
 IMITATION_SEED_OFFSET = 20_000
 
@@ -83,9 +85,12 @@ def collect(
     learner: PolicyPlayer | None,
     heading: bool,
     canonical: bool,
+    spiral_share: float = 0.0,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Play `episodes` games against a pool of `opponents`, the teacher acting where `learner` is
-    None, else the learner; every state seen, in the learner's frame, and the teacher's label."""
+    None, else the learner; every state seen, in the learner's frame, and the teacher's label.
+    With winnable starts, a `spiral_share` of the episodes (at random) start where the optimal
+    pursuit rides a spiral (`draw_spiral_start`)."""
     config = game.config()
     teacher = make_player(teacher_spec, role, config, seed)
     pool = OpponentPool(opponents, other_role(role), config, seed)
@@ -93,9 +98,14 @@ def collect(
     rule = game.start_rule()
     if rule is not None:
         env = WinnableStarts(env, rule)
+    rng = np.random.default_rng(seed)
     states, labels = [], []
     for episode in range(episodes):
-        observation, _ = env.reset(seed=seed + episode)
+        options = None
+        if rule is not None and rng.random() < spiral_share:
+            pursuer, evader = draw_spiral_start(rng, config, rule)
+            options = {"pursuer": pursuer, "evader": evader}
+        observation, _ = env.reset(seed=seed + episode, options=options)
         teacher.reset()
         done = False
         while not done:
@@ -108,6 +118,29 @@ def collect(
             done = terminated or truncated
     env.close()
     return np.array(states), np.array(labels)
+
+
+def draw_spiral_start(
+    rng: np.random.Generator, config: GameConfig, rule: WinnableRule
+) -> tuple[tuple[float, float], tuple[float, float]]:
+    """A winnable start (`draw_winnable_start`) whose optimal pursuit rides a spiral (its word has
+    a C), by rejection: a curriculum for the words that learners miss. They are about 2 % of the
+    winnable starts of the default game, too few for cloning to learn the ride from."""
+    for _ in range(MAX_SPIRAL_DRAWS):
+        pursuer, evader, _ = draw_winnable_start(rng, config, rule)
+        plan = plan_pursuit(
+            pursuer,
+            evader,
+            corner_angle=config.corner_angle,
+            pursuer_speed=config.pursuer_speed,
+            evader_speed=config.evader_speed,
+        )
+        if "C" in plan.word:
+            return pursuer, evader
+    raise ValueError(
+        f"no winnable start that rides a spiral in {MAX_SPIRAL_DRAWS} draws: set the spiral "
+        f"share of imitation to 0 for this game"
+    )
 
 
 def policy_means(model: Any, states: np.ndarray) -> np.ndarray:
@@ -169,6 +202,7 @@ def imitate(
     episodes: int,
     epochs: int,
     seed: int,
+    spiral_share: float = 0.0,
 ) -> list[ImitationRound]:
     """Behaviour cloning then `rounds` DAgger rounds on `model` (a PPO model whose
     `corner_tracking` metadata says how it acts); returns what each round did."""
@@ -192,6 +226,7 @@ def imitate(
             learner=None if k == 0 else learner,
             heading=heading,
             canonical=canonical,
+            spiral_share=spiral_share,
         )
         error = float(np.mean(np.sum((policy_means(model, states) - labels) ** 2, axis=1)))
         all_states.append(states)

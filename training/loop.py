@@ -313,6 +313,7 @@ def _imitate(
             episodes=run.imitation_episodes,
             epochs=run.imitation_epochs,
             seed=run.seed,
+            spiral_share=run.imitation_spiral_share,
         )
     except KeyboardInterrupt:
         print("\ninterrupted during imitation: no model saved")
