@@ -36,13 +36,16 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
-from typing import Any, TypeVar
+from typing import TYPE_CHECKING, Any, TypeVar
 
 import gymnasium
 import numpy as np
 from numpy.typing import ArrayLike
 
 from corner_env import GameConfig, Role
+
+if TYPE_CHECKING:  # training.args imports this module
+    from training.args import GameArgs
 
 SEES_GAME = "game_parameters"  # the key of a model's `corner_tracking` metadata
 GAME_PARAMETERS = 3  # entries the observation gains: cos, sin of the corner angle, v_e / v_p
@@ -182,7 +185,7 @@ class DrawnGames(gymnasium.Env):
     metadata = {"render_modes": []}  # noqa: RUF012 (Gymnasium's convention)
 
     def __init__(
-        self, build: Callable[[Game, int], gymnasium.Env], base: Game, draw: GameDraw
+        self, build: Callable[[Any, int], gymnasium.Env], base: GameConfig, draw: GameDraw
     ) -> None:
         self.build = build
         self.base = base
@@ -239,7 +242,7 @@ def drawn_games_factory(
     game_draw: GameDraw,
     role: Role,
     opponents: Sequence[str],
-    game: Any,
+    game: GameArgs,
     seed: int,
     **stack: Any,
 ) -> Callable[[], gymnasium.Env]:
@@ -256,7 +259,7 @@ def drawn_games_factory(
                 f"opponent pools do not feed it yet: give opponents trained without them"
             )
 
-    def build(drawn: Any, opponent_seed: int) -> gymnasium.Env:
+    def build(drawn: GameArgs, opponent_seed: int) -> gymnasium.Env:
         return make_env_factory(role, opponents, drawn, opponent_seed, **stack)()
 
     def factory() -> gymnasium.Env:
