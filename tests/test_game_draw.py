@@ -16,7 +16,7 @@ from scipy import stats
 
 from corner_env import GameConfig, raw_env
 from policies import DominantPursuer, plan_pursuit
-from training import benchmark, train_evader
+from training import benchmark, evaluate, train_evader
 from training.args import GameArgs, RunArgs
 from training.benchmark import read_suite
 from training.evaluate import play_episode
@@ -248,6 +248,28 @@ def test_the_benchmark_feeds_a_drawn_model_each_starts_game(
                          evader_speed=config.evader_speed).tracking_time
         )  # fmt: skip
     assert sensitive == 3  # the model's action depends on the parameters: this test could fail
+
+
+def test_the_evaluation_feeds_a_drawn_model_its_games_parameters(
+    drawn_model, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    spec = str(drawn_model)
+    made: list[Recording] = []
+
+    def recorded(name: str, role: str, config: GameConfig, seed: int = 0):
+        player = make_player(name, role, config, seed)
+        if name == spec:
+            made.append(Recording(player))
+            return made[-1]
+        return player
+
+    monkeypatch.setattr(evaluate, "make_player", recorded)
+    report = evaluate.main(
+        ["--evader", spec, "--episodes", "2", "--corner-angle", "1.0", "--evader-speed", "0.8"]
+    )
+    assert len(report["episodes"][spec]) == 2 and len(made) == 1
+    game = GameConfig(corner_angle=1.0, evader_speed=0.8)
+    assert {tuple(o[10:].tolist()) for o in made[0].seen} == {tuple(parameters_of(game))}
 
 
 def test_models_without_the_option_play_the_ten_numbers(tmp_path: Path) -> None:
