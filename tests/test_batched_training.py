@@ -102,6 +102,9 @@ def test_same_seed_same_starts_and_game_g_draws_as_env_g() -> None:
         assert (tuple(reseeded[0][row]), tuple(reseeded[1][row])) == (pursuer, evader)
     other = BatchedWinnableStarts(config, n, seed=4).draw(np.arange(n))
     assert not np.array_equal(first[0], other[0])
+    for bad in (0, 2.0, True):
+        with pytest.raises(ValueError, match="n_games must be a whole number >= 1"):
+            BatchedWinnableStarts(config, bad, seed=0)  # type: ignore[arg-type]
 
 
 def test_a_failed_draw_leaves_every_generator_as_it_was(monkeypatch: pytest.MonkeyPatch) -> None:

@@ -65,6 +65,12 @@ SMALL_EXTRAS = {
     "benchmarks/bench_planner.py": {"--starts": "5"},
     "benchmarks/fuzz_env.py": {"--seconds": "0.01"},
     "benchmarks.bench_batched": {"--seconds": "0.01", "--sizes": "1", "--ppo-steps": "0"},
+    "benchmarks.bench_batched_training": {
+        "--steps": "1",
+        "--rounds": "1",
+        "--sizes": "2",
+        "--env-seconds": "0.01",
+    },
     "policies.partition": {"--size": "20", "--word-size": "6"},
 }
 

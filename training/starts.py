@@ -239,6 +239,8 @@ class BatchedWinnableStarts:
         *,
         seed: int | None = None,
     ) -> None:
+        if isinstance(n_games, bool) or not isinstance(n_games, int) or n_games < 1:
+            raise ValueError(f"n_games must be a whole number >= 1, got {n_games!r}")
         self.config = config
         self.rule = rule if rule is not None else WinnableRule()
         self.rule.check_game(config)
