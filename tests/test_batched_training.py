@@ -23,7 +23,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv, VecEnvWrapper, VecMoni
 
 from corner_env import GameConfig, SingleAgentEnv
 from corner_env.geometry import polar_angle, reflect_across_bisector
-from corner_env.vector import START_REDRAWS, TwoRoleVectorEnv
+from corner_env.vector import START_REDRAWS, RoleVectorEnv, TwoRoleVectorEnv
 from corner_env.vector_sb3 import RoleVecEnv
 from policies import plan_pursuit
 from training import starts as starts_module
@@ -151,6 +151,18 @@ def test_a_start_the_engine_refuses_is_drawn_again_for_that_game_only() -> None:
         TwoRoleVectorEnv(1, seed=0, starts=broken).reset()
     with pytest.raises(ValueError, match=r"starts must have draw\(games, seed\)"):
         TwoRoleVectorEnv(1, starts=object())  # type: ignore[arg-type]
+
+
+def test_the_gymnasium_vector_env_starts_its_games_from_the_sampler() -> None:
+    config, n = GameConfig(), 3
+    opponent = batched_player("analytic", "pursuer", config, n, 0)
+    starts = BatchedWinnableStarts(config, n, seed=8)
+    envs = RoleVectorEnv("evader", opponent, n_games=n, config=config, starts=starts)
+    _, infos = envs.reset()
+    for game in range(n):
+        pursuer, evader, _ = draw_winnable_start(np.random.default_rng(8 + game), config)
+        assert tuple(infos["pursuer_position"][game]) == pursuer
+        assert tuple(infos["evader_position"][game]) == evader
 
 
 def test_starts_given_to_reset_win_over_the_sampler_which_is_reseeded() -> None:
