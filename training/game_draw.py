@@ -27,8 +27,10 @@ A model trained with a draw records `"game_parameters": true` in its `corner_tra
 the training's evaluations, `training.evaluate` and `training.benchmark` feed it the observation
 of the very game each start is played in (`GameSeeingPlayer`, `seeing_game`). Models without the
 entry play the 10 numbers as before. Not yet: such a model as an opponent in a training pool
-(`training.players.OpponentPool` feeds it the 10 numbers; refused by name), and drawn games on
-`--vec-env batched` (the engine's per-game parameters are there, its vector envs do not draw).
+or in self-play (`training.players.OpponentPool` feeds its players the 10 numbers: refused by
+name where games are drawn, by SB3's shape check elsewhere), and drawn games on
+`--vec-env batched` (the engine plays a game per game, `BatchedGame.reset(configs=...)`, but
+its vector envs and batched opponents play one).
 """
 
 from __future__ import annotations
