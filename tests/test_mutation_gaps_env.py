@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 
+from corner_env import colours, parallel_env
 from corner_env import corner_tracking as module
-from corner_env import parallel_env
-from corner_env.corner_tracking import zoom_view
+from corner_env.corner_tracking import render_frame, zoom_view
 
 # (pursuer start, evader start, pursuer command, evader command): episodes off to one side of the
 # corner, so that a view centred anywhere but on them would cut them off.
@@ -40,3 +41,21 @@ def test_the_zoomed_view_frames_the_corner_the_start_and_both_trails(
         assert view.left + spare <= x <= view.left + width - spare or abs(x) + spare > half
         top = view.top - module.LEGEND_HEIGHT / view.pixels_per_unit
         assert top - below_legend + spare <= y <= top - spare or abs(y) + spare > half
+
+
+def test_the_scale_bar_of_the_closest_zoom_is_a_round_length() -> None:
+    """At the closest zoom (ZOOM_MIN_WIDTH framed: 160 pixels a unit) SCALE_BAR_PIXELS is 0.75
+    units, between the round lengths 0.5 and 1 (1, 2 or 5 times a power of ten): the bar is one
+    of them to the pixel (the figure test's 3 % tolerance let 10.3 ** k for 10 ** k through)."""
+    game = parallel_env(render_mode="rgb_array")
+    game.reset(options={"pursuer": (0.3, -0.3), "evader": (-0.3, 0.3)})
+    view = zoom_view(game)
+    assert view.pixels_per_unit == pytest.approx(
+        min(module.WINDOW_SIZE, module.WINDOW_SIZE - module.LEGEND_HEIGHT) / module.ZOOM_MIN_WIDTH
+    )
+    frame = render_frame(game, view)
+    # The bar's line, drawn in the text colour along the row 16 pixels from the bottom.
+    row = frame[module.WINDOW_SIZE - 16]
+    pixels = int(np.all(row == colours.TEXT, axis=-1).sum())
+    rounds = [m * 10.0**k * view.pixels_per_unit for m in (1, 2, 5) for k in (-2, -1, 0, 1)]
+    assert min(abs(pixels - r) for r in rounds) <= 2, pixels

@@ -81,3 +81,22 @@ def test_paths_are_immutable_values() -> None:
             setattr(value, field, getattr(value, field))
     again = plan_pursuit(*RIDE, corner_angle=0.4)
     assert again is not plan and again == plan and hash(again) == hash(plan)
+
+
+@pytest.mark.parametrize("dt", [0.25, 0.1, 0.07])
+def test_sample_many_samples_the_whole_plan_at_even_times(dt) -> None:
+    """Times 0, dt, 2 dt, ... to the plan's end (the last within half a step of it, not past),
+    and the plan's position at each."""
+    plan = plan_pursuit(*RIDE, corner_angle=0.4)
+    times, positions = plan.sample_many(dt)
+    count = math.floor(plan.duration / dt + 0.5) + 1  # k dt for k dt < duration + dt / 2
+    np.testing.assert_allclose(times, dt * np.arange(count), rtol=0, atol=1e-12)
+    assert abs(times[-1] - plan.duration) <= 0.5 * dt
+    np.testing.assert_array_equal(positions, [plan.position(float(t)) for t in times])
+
+
+@pytest.mark.parametrize("dt", [0.0, -0.1, math.inf, -math.inf, math.nan])
+def test_sample_many_refuses_a_step_that_is_not_positive_and_finite(dt) -> None:
+    plan = plan_pursuit(*RIDE, corner_angle=0.4)
+    with pytest.raises(ValueError, match="dt must be a positive finite number"):
+        plan.sample_many(dt)
