@@ -31,7 +31,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from corner_env import CornerRushEvader, GameConfig, Role, StarSeekingPursuer
-from corner_env.geometry import polar_angle, reflect_across_bisector
+from corner_env.geometry import reflect_across_bisector
 from policies import DominantPursuer, PlanAwareEvader, RandomEvader, ShadowSeekingEvader
 from training.model_io import load_model, model_algorithm, model_metadata, read_model_data
 from training.wrappers import as_heading, to_canonical
@@ -118,34 +118,14 @@ class PolicyPlayer:
             raise ValueError(f"observations must have shape (N, 10), got {observations.shape}")
         mirrored = np.zeros(len(observations), dtype=bool)
         if self._canonical:
-            observations, mirrored = _canonical_rows(observations, self._corner_angle)
+            observations, mirrored = to_canonical(observations, self._corner_angle)
         actions, _ = self._model.predict(observations, deterministic=True)
         actions = np.asarray(actions, np.float32)
         if self._heading:
-            actions = _as_headings(actions)
+            actions = as_heading(actions)
         if mirrored.any():
             actions[mirrored] = reflect_across_bisector(actions[mirrored], self._corner_angle)
         return actions
-
-
-def _canonical_rows(observations: np.ndarray, corner_angle: float) -> tuple[np.ndarray, np.ndarray]:
-    """`to_canonical` of every row of float32 observations (N, 10): the rows in the canonical
-    frame and which of them were reflected, by `to_canonical`'s own test and arithmetic."""
-    angles = polar_angle(observations[:, 0], observations[:, 1], corner_angle)
-    mirrored = ~(angles <= corner_angle)
-    out = observations.copy()
-    positions = observations[mirrored, :8].reshape(-1, 4, 2)
-    out[mirrored, :8] = reflect_across_bisector(positions, corner_angle).reshape(-1, 8)
-    return out, mirrored
-
-
-def _as_headings(actions: np.ndarray) -> np.ndarray:
-    """`as_heading` of every row of float32 actions (N, 2)."""
-    lengths = np.hypot(actions[:, 0], actions[:, 1])
-    moving = lengths > 0.0
-    out = actions.copy()
-    out[moving] = actions[moving] / lengths[moving, None]
-    return out
 
 
 class ModelPlayer(PolicyPlayer):

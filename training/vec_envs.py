@@ -31,6 +31,7 @@ from training.wrappers import (
     CanonicalFrame,
     HeadingActions,
     ValueShaping,
+    as_heading,
     to_canonical,
     value_potentials,
 )
@@ -201,12 +202,7 @@ class VecHeadingActions(VecEnvWrapper):
     and its agent runs at top speed. `HeadingActions` (`as_heading`) of each row, for a VecEnv."""
 
     def step_async(self, actions: np.ndarray) -> None:
-        actions = np.asarray(actions, dtype=np.float32)
-        length = np.hypot(actions[:, 0], actions[:, 1])
-        moving = length > 0.0
-        headings = actions.copy()
-        headings[moving] = actions[moving] / length[moving, None]
-        self.venv.step_async(headings)
+        self.venv.step_async(as_heading(actions))
 
     def reset(self) -> np.ndarray:
         return self.venv.reset()

@@ -19,10 +19,12 @@ from policies.planner import game_values
 
 
 def as_heading(action: ArrayLike) -> np.ndarray:
-    """`action` scaled to unit length (zero stays zero): full speed in the commanded direction."""
+    """`action` scaled to unit length (zero stays zero): full speed in the commanded direction.
+    One action (2,), or a stack (N, 2) of them, one per row (float32 either way)."""
     a = np.asarray(action, dtype=np.float32)
-    n = float(np.hypot(a[0], a[1]))
-    return a / n if n > 0.0 else a
+    length = np.hypot(a[..., 0], a[..., 1])
+    moving = length > 0.0
+    return np.where(moving[..., None], a / np.where(moving, length, 1.0)[..., None], a)
 
 
 def to_canonical(
