@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
@@ -82,3 +84,32 @@ def test_agents_driven_into_the_arenas_corners_stay_in_the_arena(corner) -> None
         driven = np.array([push[0] != 0.0, push[1] != 0.0] * 2)
         gap = half * (1.0 - np.abs(game.state()[0:4].astype(float)))
         assert np.all(gap[driven] <= 1e-5 * half), (push, gap)
+
+
+@pytest.mark.parametrize("corner_angle", [0.3, 0.6 * math.pi, 0.78 * math.pi])
+def test_the_render_fills_the_obstacle_and_s_star_to_the_arenas_corners(corner_angle) -> None:
+    """Pixels well inside the obstacle (polar angles in (pi, pi + corner_angle)) are drawn in its
+    colour and pixels well inside S* (polar angles in (0, corner_angle)) in S*'s, out to the
+    arena's corners: the clipped wedge keeps the arena corners it spans (a corner's angle taken
+    wrong dropped one, and a triangle of the obstacle was drawn as free space)."""
+    game = parallel_env(render_mode="rgb_array", corner_angle=corner_angle)
+    half = game.config.arena_half_width
+    # The agents and what is drawn about them (the reachable disc, the bar) near one spot.
+    game.reset(options={"pursuer": (0.6, -0.4), "evader": (-0.5, 0.45)})
+    frame = render_frame(game)
+    view = module._arena_view(game.config)
+    side = np.linspace(-0.97 * half, 0.97 * half, 60)
+    x, y = (a.ravel() for a in np.meshgrid(side, side))
+    far = np.hypot(x, y) > 3.0  # clear of the agents, the disc and the legend's corner
+    angle = np.mod(np.arctan2(y, x), 2 * math.pi)
+    rows = ((view.top - y) * view.pixels_per_unit).astype(int)
+    cols = ((x - view.left) * view.pixels_per_unit).astype(int)
+    legend = (rows < module.LEGEND_HEIGHT) | (rows > module.WINDOW_SIZE - 60)
+    for inside, colour in (
+        ((angle > math.pi + 0.05) & (angle < math.pi + corner_angle - 0.05), colours.OBSTACLE),
+        ((angle > 0.05) & (angle < corner_angle - 0.05), colours.STAR),
+    ):
+        pick = inside & far & ~legend
+        assert pick.sum() > 20
+        drawn = np.all(frame[rows[pick], cols[pick]] == colour, axis=-1)
+        assert drawn.mean() >= 0.98, (colour, drawn.mean())
