@@ -402,6 +402,12 @@ def test_the_plain_python_kernel_gives_the_same_games() -> None:
         "    tip = rng.uniform(-1e-9, 1e-9, (8, 2))\n"
         "    r = games.step(rng.uniform(-2, 2, (8, 2)), 5 * (tip - games.evader))\n"
         "    out.append(r.observations.tobytes().hex())\n"
+        "games.reset(configs=[GameConfig(corner_angle=a, evader_speed=0.9) for a in\n"
+        "    rng.uniform(0.5, 2.5, 8)])\n"  # a game per game too
+        "for _ in range(40):\n"
+        "    games.reset(np.flatnonzero(~games.running))\n"
+        "    r = games.step(rng.uniform(-2, 2, (8, 2)), rng.uniform(-2, 2, (8, 2)))\n"
+        "    out.append(r.observations.tobytes().hex())\n"
         "print(json.dumps(out))\n"
     )
     results = []
@@ -412,7 +418,7 @@ def test_the_plain_python_kernel_gives_the_same_games() -> None:
         )
         results.append(json.loads(run.stdout))
     compiled, plain = results
-    assert len(compiled) == 40
+    assert len(compiled) == 80
     assert compiled == plain
 
 
