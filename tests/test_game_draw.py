@@ -146,10 +146,12 @@ def test_run_args_validate_the_ranges_and_the_batched_engine_refuses_a_draw() ->
 
 @pytest.fixture(scope="module")
 def drawn_model(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """An evader trained 256 steps on drawn angles and speeds, through the real CLI."""
+    """An evader trained 256 steps on drawn angles and speeds, through the real CLI (on the
+    pymunk env: the batched engine's vector envs do not draw games)."""
     tmp = tmp_path_factory.mktemp("drawn")
     result = train_evader.main([
-        "--n-envs", "2", "--n-steps", "128", "--batch-size", "64", "--n-epochs", "2",
+        "--vec-env", "dummy", "--n-envs", "2", "--n-steps", "128", "--batch-size", "64",
+        "--n-epochs", "2",
         "--total-timesteps", "256", "--eval-every", "256", "--eval-episodes", "2",
         "--no-progress-bar", "--runs-dir", str(tmp / "runs"),
         "--corner-angle-range", *map(str, ANGLES), "--evader-speed-range", *map(str, SPEEDS),
@@ -274,7 +276,8 @@ def test_the_evaluation_feeds_a_drawn_model_its_games_parameters(
 
 def test_models_without_the_option_play_the_ten_numbers(tmp_path: Path) -> None:
     result = train_evader.main([
-        "--n-envs", "2", "--n-steps", "64", "--batch-size", "64", "--n-epochs", "1",
+        "--vec-env", "dummy", "--n-envs", "2", "--n-steps", "64", "--batch-size", "64",
+        "--n-epochs", "1",
         "--total-timesteps", "128", "--eval-every", "0", "--no-progress-bar",
         "--no-value-shaping", "--runs-dir", str(tmp_path / "runs"),
     ])  # fmt: skip

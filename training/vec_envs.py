@@ -125,7 +125,10 @@ def make_vec_env(
         raise ValueError(f"n_envs must be a whole number >= 1, got {n_envs}")
     if vec_env == "batched":
         if game_draw is not None:
-            raise ValueError("vec_env 'batched' does not draw games yet: pass --vec-env dummy")
+            raise ValueError(
+                "vec_env 'batched' does not draw games yet: pass --vec-env dummy (with the pymunk "
+                "env's PPO settings: --n-envs 4 --n-steps 512 --batch-size 256)"
+            )
         return make_batched_vec_env(
             role,
             opponents,
