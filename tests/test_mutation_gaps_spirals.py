@@ -19,7 +19,10 @@ from policies.spirals import (
     N_LINE_SAMPLES,
     REFINE_LEAD,
     REFINE_POINTS,
+    leave_leg,
     line_margin,
+    ride_spiral,
+    spiral_family,
 )
 
 DENSE = 200_001  # points of the brute-force lead along each leg
@@ -223,3 +226,25 @@ def test_a_straight_leg_that_grazes_the_bar_is_the_plan(corner_angle, ratio, pur
     assert plan.tracking_time >= best * (1.0 - 1e-8)
     assert plan.word == "ST" and plan.terminal == "bar"
     assert plan.tracking_time == pytest.approx(best, rel=1e-8)
+
+
+def test_the_tables_riding_estimate_is_the_exact_rides_value() -> None:
+    """What riding on from a bar point is worth, read from the tabulated family (`value_at` of
+    its `label`), against the spiral ridden exactly from that point (`ride_spiral`) and left on
+    its best feasible terminal leg (eq. (18), `leave_leg`). The planner trusts the table to about
+    1e-5 (RIDE_MARGIN is 1e-3); 1e-4 is six times the largest error seen here. Rides that reach
+    the corner win (the table then says 1) and are left out."""
+    family = spiral_family()
+    rng = np.random.default_rng(5)
+    checked = 0
+    while checked < 40:
+        theta = rng.uniform(0.05, 1.3)
+        rho = rng.uniform(0.05, 0.95) * np.cos(theta)
+        nodes, radii, to_corner = ride_spiral(theta, rho, 256)
+        if to_corner:
+            continue
+        tau_end, _, feasible = leave_leg(nodes, radii)
+        exact = tau_end[feasible].max() if feasible.any() else np.sin(nodes[-1])
+        estimate = family.value_at(np.array(theta), family.label(np.array(theta), np.array(rho)))
+        assert float(estimate) == pytest.approx(exact, abs=1e-4), (theta, rho)
+        checked += 1
