@@ -25,8 +25,8 @@ The last column is each row's rate over VMAS's at the same number of games, per 
 
 PPO training steps per second (`--ppo-steps` timed steps after a warm-up), the evader against the
 open-loop analytic pursuer, the network and PPO settings of `training.args.AlgoArgs`:
-- today's default: `make_vec_env` DummyVecEnv x 4 with winnable starts, heading actions and the
-  value shaping (a plan per step), as `train_evader` runs;
+- the pymunk env's DummyVecEnv x 4 (`make_vec_env`, `PYMUNK_PPO`) with winnable starts, heading
+  actions and value shaping (a plan per step), as `train_evader --vec-env dummy` runs;
 - the same without shaping and winnable starts (the env's own start distribution);
 - the batched SB3 VecEnv (`RoleVecEnv`) with 4 games and the same PPO settings;
 - the batched SB3 VecEnv with 256 games, 32 steps per rollout and minibatches of 2048.
@@ -154,11 +154,11 @@ def ppo_rate(case: str, steps: int, seed: int = 0) -> Rates:
     from stable_baselines3.common.vec_env import VecMonitor
 
     from corner_env.vector_sb3 import RoleVecEnv
-    from training.args import AlgoArgs, GameArgs
+    from training.args import PYMUNK_PPO, AlgoArgs, GameArgs
     from training.vec_envs import make_vec_env
 
     torch.set_num_threads(1)
-    algo = AlgoArgs()
+    algo = AlgoArgs(**PYMUNK_PPO)
     if case == "dummy_default":
         env = make_vec_env(
             "evader", ["analytic"], GameArgs(winnable_starts=True), n_envs=4, seed=seed,
@@ -195,10 +195,10 @@ def _learn_rate(model: Any, steps: int) -> float:
 
 
 PPO_CASES = {
-    "dummy_default": "DummyVecEnv x 4, today's default (winnable starts, shaping)",
+    "dummy_default": "DummyVecEnv x 4, winnable starts, shaping (n_steps 512, batch 256)",
     "dummy_plain": "DummyVecEnv x 4, unshaped, env's starts",
-    "batched_4": "batched RoleVecEnv, 4 games, same PPO settings",
-    "batched_256": "batched RoleVecEnv, 256 games, n_steps 32, batch 2048",
+    "batched_4": "batched RoleVecEnv, 4 games, same PPO settings, unshaped",
+    "batched_256": "batched RoleVecEnv, 256 games, n_steps 32, batch 2048, unshaped",
 }
 
 
@@ -272,7 +272,8 @@ def main(argv: list[str] | None = None) -> None:
     if args.ppo_steps:
         print()
         print(
-            "| PPO, evader vs open-loop analytic pursuer | steps/s | per CPU second | x default |"
+            "| PPO, evader vs open-loop analytic pursuer | steps/s | per CPU second "
+            "| x DummyVecEnv |"
         )
         print("|---|---|---|---|")
         base = None

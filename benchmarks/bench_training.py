@@ -32,7 +32,7 @@ def measure(vec_env: str, n_envs: int, steps: int, shaping: bool, seed: int = 0)
         heading_actions=True, shaping_gamma=0.99 if shaping else None,
     )  # fmt: skip
     try:
-        model = AlgoArgs(n_steps=max(256, 2048 // n_envs)).build(env, seed, None)
+        model = AlgoArgs(n_steps=max(256, 2048 // n_envs), batch_size=256).build(env, seed, None)
         model.learn(2048)  # warm-up: worker start, first rollout
         start = time.perf_counter()
         model.learn(steps, reset_num_timesteps=False)

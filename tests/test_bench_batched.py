@@ -62,9 +62,11 @@ def test_each_batched_row_is_compared_with_vmas_at_its_own_size() -> None:
     compared = 0
     for (name, n), (cpu, versus) in rows.items():
         if name.startswith(("BatchedGame", "RoleVectorEnv")):
-            # The printed ratio is the quotient of the printed (rounded) rates, to two decimals.
+            # The printed ratio is the quotient of the rates, to two decimals; the printed rates
+            # are rounded to whole steps, which moves their quotient by up to half a step each.
             quotient = cpu / vmas[n]
-            assert float(versus) == pytest.approx(quotient, abs=0.005 + quotient * 1e-3)
+            rounding = quotient * (0.5 / cpu + 0.5 / vmas[n])
+            assert float(versus) == pytest.approx(quotient, abs=0.005 + rounding + quotient * 1e-6)
             compared += 1
         else:  # one game of another env per step: no VMAS row of the same kind to divide by
             assert versus == "", name

@@ -19,6 +19,8 @@ from pathlib import Path
 
 import pytest
 
+from training.args import AlgoArgs, RunArgs
+
 README = (Path(__file__).resolve().parents[1] / "README.md").read_text()
 FENCE = re.compile(r"^```(\w*)\n(.*?)^```$", flags=re.S | re.M)
 BLOCKS = [(m.group(1), m.group(2), m.start(), m.end()) for m in FENCE.finditer(README)]
@@ -55,7 +57,8 @@ SMALL_VALUES = {
 # Options a command is given where it leaves a long default, by the script or module it runs:
 # self_play evaluates each round's models and each training on 50 and 30 starts, the training
 # scripts run 200k steps, the benchmarks time for seconds or over hundreds of starts.
-TRAINING = {"--total-timesteps": "2048", "--eval-episodes": SMALL_EPISODES}
+ROLLOUT = AlgoArgs().n_steps * RunArgs().n_envs  # steps of one PPO rollout with the defaults
+TRAINING = {"--total-timesteps": str(ROLLOUT), "--eval-episodes": SMALL_EPISODES}
 SMALL_EXTRAS = {
     "training.train_evader": TRAINING,
     "training.train_pursuer": TRAINING,
@@ -90,16 +93,16 @@ def run_fresh(argv: list[str], cwd: Path, timeout: float = 600) -> subprocess.Co
 
 
 def small(command: str) -> list[str]:
-    """`command` (one README line) as argv at small sizes: every step count divided by 1000 and
-    rounded up to whole PPO rollouts of 2048 steps (so that a resumed run still has more steps to
-    go than its checkpoint), the options of SMALL_VALUES set to theirs, and those of SMALL_EXTRAS
-    that the command leaves out added."""
+    """`command` (one README line) as argv at small sizes: every step count made one default PPO
+    rollout per million steps, rounded up (so that a resumed run still has more steps to go than
+    its checkpoint), the options of SMALL_VALUES set to theirs, and those of SMALL_EXTRAS that the
+    command leaves out added."""
     argv = shlex.split(command)
     assert argv[0] == "python", f"README command {command!r} does not start with python"
     argv[0] = sys.executable
     for k, word in enumerate(argv[:-1]):
         if word in STEP_OPTIONS:
-            argv[k + 1] = str(2048 * math.ceil(int(argv[k + 1]) / 1000 / 2048))
+            argv[k + 1] = str(ROLLOUT * math.ceil(int(argv[k + 1]) / 1_000_000))
         elif word in SMALL_VALUES:
             argv[k + 1] = SMALL_VALUES[word]
     module = argv[2] if argv[1] == "-m" else argv[1]
@@ -171,16 +174,17 @@ def test_shell_block_runs_at_small_sizes(index: int, tmp_path: Path) -> None:
 
 def test_small_sizes_cut_counts_and_keep_resumes_ahead_of_their_checkpoint() -> None:
     argv = small("python -m training.train_evader --total-timesteps 2000000 --eval-episodes 60")
-    assert argv[3:] == ["--total-timesteps", "2048", "--eval-episodes", "2"]
-    assert small("python x.py --total-timesteps 3000000")[-1] == "4096"  # resumes past 2048
+    assert argv[3:] == ["--total-timesteps", str(2 * ROLLOUT), "--eval-episodes", "2"]
+    # A resume to 3 M steps goes past the 2 M-step run it continues.
+    assert small("python x.py --total-timesteps 3000000")[-1] == str(3 * ROLLOUT)
     assert small("python -m training.self_play --steps-per-round 150000")[3:] == [
-        *("--steps-per-round", "2048"),
+        *("--steps-per-round", str(ROLLOUT)),
         *("--final-episodes", "2", "--eval-episodes", "2"),
     ]
     # A long run time is cut; a training command without a step count gets a small one.
     assert small("python benchmarks/fuzz_env.py --seconds 3600")[2:] == ["--seconds", "0.01"]
     assert small("python -m training.train_pursuer --n-envs 8")[3:] == [
-        *("--n-envs", "8", "--total-timesteps", "2048", "--eval-episodes", "2"),
+        *("--n-envs", "8", "--total-timesteps", str(ROLLOUT), "--eval-episodes", "2"),
     ]
 
 

@@ -76,6 +76,7 @@ def test_evader_run_folder_holds_config_logs_checkpoints_and_model(evader_run) -
         "algorithm": "ppo",
         "heading_actions": True,
         "canonical_frame": False,
+        "game_parameters": False,
     }
 
 

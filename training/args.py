@@ -25,6 +25,9 @@ from training.runs import check_creatable_dir, check_experiment
 from training.starts import MARGIN_STEPS, MIN_VALUE, Terminal, WinnableRule
 
 VecEnvKind = Literal["dummy", "subproc", "batched"]
+# PPO settings for the pymunk env's vec envs (--vec-env dummy or subproc, --n-envs 4): rollouts
+# of 2048 steps, the defaults before the batched engine.
+PYMUNK_PPO = {"n_steps": 512, "batch_size": 256}
 # A range of one game parameter to draw from (`training.game_draw.GameDraw`), or None.
 ParameterRange = Annotated[tuple[float, float] | None, tyro.conf.arg(metavar="LOW HIGH")]
 
@@ -70,8 +73,9 @@ class GameArgs(GameConfig):
 
 @dataclass
 class AlgoArgs:
-    """Hyperparameters of the learner. PPO's are CleanRL's continuous-control defaults with a
-    larger minibatch (fewer, cheaper updates on a CPU); SAC's are SB3's. Not tuned per game."""
+    """Hyperparameters of the learner. PPO's are CleanRL's continuous-control defaults but for a
+    short rollout per game and a large minibatch, for the batched engine's many games (fewer,
+    cheaper updates on a CPU); SAC's are SB3's. Not tuned per game."""
 
     algorithm: Algorithm = "ppo"
     """Learning algorithm: ppo or sac."""
@@ -79,10 +83,12 @@ class AlgoArgs:
     """Adam step size."""
     gamma: float = 0.99
     """Discount factor, in (0, 1]."""
-    n_steps: int = 512
-    """PPO: steps per environment per rollout (x n_envs = 2048 by default)."""
-    batch_size: int = 256
-    """Minibatch size (PPO and SAC)."""
+    n_steps: int = 32
+    """PPO: steps per environment per rollout (x n_envs = 8192 by default: 256 games of the
+    batched engine; with the pymunk env's vec envs, --n-envs 4 --n-steps 512 --batch-size 256)."""
+    batch_size: int = 2048
+    """Minibatch size (PPO and SAC): large, since SB3's update costs about the same per
+    minibatch whatever its size (benchmarks/bench_batched_training.py)."""
     n_epochs: int = 10
     """PPO: passes over each rollout."""
     ent_coef: float = 0.0
@@ -164,16 +170,14 @@ class RunArgs:
     rounded up to whole rollouts (n_steps * n_envs for PPO, n_envs for SAC)."""
     seed: int = 0
     """Seed of everything: networks, envs' starts, opponent pools."""
-    n_envs: int = 4
-    """Parallel copies of the game (4 trained faster than 2 on 2 cores: the network acts on
-    all copies in one batch; benchmarks/bench_training.py)."""
-    vec_env: VecEnvKind = "dummy"
-    """dummy (one process) or subproc (a process per env). PPO steps/s on 2 cores, 4 envs, in
-    benchmarks/bench_training.py: dummy 2969 vs subproc 1792 unshaped, 944 vs 1052 with value
-    shaping (one plan per step), so dummy unless the env's own work dominates. batched: the
-    batched engine, n_envs games in one process (`make_batched_vec_env`: one opponent, no
-    winnable starts, canonical frame or value shaping yet; PPO settings for many games, such
-    as --n-steps 32 --batch-size 2048 with 256 games, in benchmarks/bench_batched.py)."""
+    n_envs: int = 256
+    """Games played at once: 256 in the batched engine (with --vec-env dummy or subproc, 4:
+    the network acts on all copies in one batch; benchmarks/bench_training.py)."""
+    vec_env: VecEnvKind = "batched"
+    """batched: n_envs games in the batched engine, each playing what its DummyVecEnv twin
+    would, every option included (14.7x DummyVecEnv x 4 in PPO steps per CPU second at 256
+    games, benchmarks/bench_batched_training.py); dummy (one process) or subproc (a process per
+    env) run the pymunk env, with --n-envs 4 --n-steps 512 --batch-size 256."""
     runs_dir: Path = Path("runs")
     """Folder under which each run gets its own folder."""
     experiment: str = ""
@@ -201,10 +205,9 @@ class RunArgs:
     value_shaping: bool = False
     """Add potential-based shaping with the game's value to the rewards (`ValueShaping`)."""
     corner_angle_range: ParameterRange = None
-    """Draw every training episode's corner angle uniformly from [LOW, HIGH] radians (the
-    `angles` suite's: 0.5 2.5), and show the learner each game's parameters after the env's
-    observation (`training.game_draw`); saved with the model, which evaluation and the benchmark
-    then feed them. Its evaluations during training play the base game (--corner-angle)."""
+    """Draw each training episode's corner angle uniformly from [LOW, HIGH] radians (`angles`
+    suite: 0.5 2.5) and show the learner the game's parameters (`training.game_draw`; saved with
+    the model, fed by evaluation and the benchmark). Needs --vec-env dummy or subproc."""
     evader_speed_range: ParameterRange = None
     """Draw every training episode's evader speed uniformly from [LOW, HIGH] (the `speeds`
     suite's: 0.3 1.3, with --pursuer-speed 1), as --corner-angle-range does the angle; with both,
