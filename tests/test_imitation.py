@@ -120,9 +120,10 @@ def test_dagger_rounds_follow_the_learner_and_label_with_the_teacher() -> None:
         observation = env.step(learner.act(observation))[0]
 
 
-def test_train_pursuer_imitates_then_learns_and_saves_the_imitated_policy(tmp_path: Path) -> None:
-    """`--imitate` runs cloning and DAgger before PPO; the imitated policy is saved on its own,
-    loads through the safe loader, and is closer to the teacher than a fresh network."""
+def test_train_pursuer_imitates_and_saves_the_imitated_policy(tmp_path: Path) -> None:
+    """`--imitate` runs cloning and DAgger before PPO (none here: --total-timesteps 0); the
+    imitated policy is saved, loads through the safe loader and is closer to the teacher than a
+    fresh network."""
     command = [
         sys.executable,
         "-m",
@@ -138,7 +139,7 @@ def test_train_pursuer_imitates_then_learns_and_saves_the_imitated_policy(tmp_pa
         "--evader",
         "plan_aware",
         "--total-timesteps",
-        "64",
+        "0",
         "--n-steps",
         "16",
         "--batch-size",
@@ -153,8 +154,14 @@ def test_train_pursuer_imitates_then_learns_and_saves_the_imitated_policy(tmp_pa
     done = subprocess.run(command, cwd=REPO, capture_output=True, text=True, timeout=600)
     assert done.returncode == 0, done.stderr
     assert "imitation round 1 (learner plays)" in done.stdout
+    assert "imitation only" in done.stdout
     (saved,) = tmp_path.glob("*/checkpoints/ppo_imitation.zip")
     imitated = load_model(saved)
+    (final,) = tmp_path.glob("*/model.zip")
+    for a, b in zip(
+        imitated.policy.parameters(), load_model(final).policy.parameters(), strict=True
+    ):
+        assert torch.equal(a, b)  # no reinforcement learning after it
     # The states of the cloning round (seeded apart from training's, as `imitate` does).
     states, labels = collect(
         "pursuer",

@@ -167,7 +167,8 @@ class RunArgs:
 
     total_timesteps: int = 200_000
     """Environment steps to train for in all (a resumed run counts the steps it already has),
-    rounded up to whole rollouts (n_steps * n_envs for PPO, n_envs for SAC)."""
+    rounded up to whole rollouts (n_steps * n_envs for PPO, n_envs for SAC); 0 with --imitate
+    saves the imitated policy alone."""
     seed: int = 0
     """Seed of everything: networks, envs' starts, opponent pools."""
     n_envs: int = 256
@@ -253,7 +254,12 @@ class RunArgs:
 
     def validate(self, role: Role | None = None) -> None:
         """ValueError naming the first argument out of range (or a --resume of another role)."""
-        at_least_one = ("total_timesteps", "n_envs", "checkpoint_every", "torch_threads")
+        at_least_one = ("n_envs", "checkpoint_every", "torch_threads")
+        if self.total_timesteps < (0 if self.imitate else 1):
+            raise ValueError(
+                f"total_timesteps must be a whole number >= 1 (>= 0 with --imitate), "
+                f"got {self.total_timesteps}"
+            )
         for name in (*at_least_one, "imitation_episodes", "imitation_epochs"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be a whole number >= 1, got {getattr(self, name)}")

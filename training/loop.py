@@ -252,41 +252,45 @@ def train(
         # so a run ends on the first whole rollout at or past total_timesteps; asking for exactly
         # that many keeps the progress bar's total true.
         rollout = run.n_envs * (algo.n_steps if prefix == "ppo" else 1)
-        remaining = run.total_timesteps - model.num_timesteps  # > 0: RunArgs.validate
+        # > 0 (RunArgs.validate), or 0 for imitation alone.
+        remaining = run.total_timesteps - model.num_timesteps
         remaining = -(-remaining // rollout) * rollout
-        print(
-            f"training the {role} against {', '.join(opponents)} for {remaining} steps "
-            f"({model.num_timesteps + remaining} in all) in {run_dir}",
-            flush=True,
-        )
-        callbacks: list[BaseCallback] = [
-            CheckpointCallback(
-                save_freq=max(run.checkpoint_every // run.n_envs, 1),
-                save_path=str(checkpoints),
-                name_prefix=prefix,
+        if remaining > 0:
+            print(
+                f"training the {role} against {', '.join(opponents)} for {remaining} steps "
+                f"({model.num_timesteps + remaining} in all) in {run_dir}",
+                flush=True,
             )
-        ]
-        if evaluator is not None:
-            evaluator.csv_path = run_dir / "eval.csv"
-            callbacks.append(evaluator)
-        try:
-            model.learn(
-                total_timesteps=remaining,
-                callback=CallbackList(callbacks),
-                progress_bar=run.progress_bar,
-                reset_num_timesteps=run.resume is None,
-                tb_log_name="run",
-            )
-        except KeyboardInterrupt:
-            # Interrupted inside SubprocVecEnv.step_wait, some workers' replies may be read and
-            # others not; close() would then wait for replies that never come. Forget the
-            # pending step: unread replies stay in their pipes and the workers still obey close.
-            if getattr(env, "waiting", False):
-                env.waiting = False
-            path = checkpoints / f"{prefix}_{model.num_timesteps}_steps.zip"
-            model.save(str(path))
-            print(f"\ninterrupted: saved {path}; continue with --resume {path}")
-            raise SystemExit(130) from None
+            callbacks: list[BaseCallback] = [
+                CheckpointCallback(
+                    save_freq=max(run.checkpoint_every // run.n_envs, 1),
+                    save_path=str(checkpoints),
+                    name_prefix=prefix,
+                )
+            ]
+            if evaluator is not None:
+                evaluator.csv_path = run_dir / "eval.csv"
+                callbacks.append(evaluator)
+            try:
+                model.learn(
+                    total_timesteps=remaining,
+                    callback=CallbackList(callbacks),
+                    progress_bar=run.progress_bar,
+                    reset_num_timesteps=run.resume is None,
+                    tb_log_name="run",
+                )
+            except KeyboardInterrupt:
+                # Interrupted inside SubprocVecEnv.step_wait, some workers' replies may be read and
+                # others not; close() would then wait for replies that never come. Forget the
+                # pending step: unread replies stay in their pipes and the workers still obey close.
+                if getattr(env, "waiting", False):
+                    env.waiting = False
+                path = checkpoints / f"{prefix}_{model.num_timesteps}_steps.zip"
+                model.save(str(path))
+                print(f"\ninterrupted: saved {path}; continue with --resume {path}")
+                raise SystemExit(130) from None
+        else:
+            print(f"imitation only (--total-timesteps 0): no reinforcement learning in {run_dir}")
         model_path = run_dir / "model.zip"
         model.save(str(model_path))
     finally:
