@@ -38,7 +38,7 @@ def _model(canonical: bool = True, heading: bool = True) -> object:
         heading_actions=heading,
         canonical_frame=canonical,
     )
-    model = AlgoArgs().build(env, 0, None)
+    model = AlgoArgs(batch_size=32).build(env, 0, None)  # one game: a rollout of 32 steps
     model.corner_tracking = {
         "role": "pursuer",
         "algorithm": "ppo",
