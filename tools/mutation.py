@@ -100,6 +100,7 @@ MODULE_TESTS: dict[str, list[str]] = {
         "tests/test_training.py::test_winnable_starts_are_won_by_the_evader_in_time",
         "tests/test_training.py::test_value_shaping_telescopes_to_minus_the_starting_value",
         "tests/test_mutation_gaps_training.py",
+        "tests/test_batched_training.py",
     ],
     "training/wrappers.py": [
         "tests/test_wrappers.py",
@@ -107,6 +108,8 @@ MODULE_TESTS: dict[str, list[str]] = {
         "tests/test_training.py::test_winnable_starts_are_won_by_the_evader_in_time",
         "tests/test_training.py::test_value_shaping_telescopes_to_minus_the_starting_value",
         "tests/test_mutation_gaps_training.py",
+        "tests/test_batched_training.py",
+        "tests/test_imitation.py",
     ],
     "training/players.py": [
         "tests/test_wrappers.py",
@@ -114,7 +117,10 @@ MODULE_TESTS: dict[str, list[str]] = {
         "tests/test_training.py::test_winnable_starts_are_won_by_the_evader_in_time",
         "tests/test_training.py::test_value_shaping_telescopes_to_minus_the_starting_value",
         "tests/test_mutation_gaps_training.py",
+        "tests/test_batched_model_players.py",
     ],
+    "training/game_draw.py": ["tests/test_game_draw.py"],
+    "training/imitation.py": ["tests/test_imitation.py"],
 }
 # Where a module is mostly command-line plumbing, only these top-level functions and classes are
 # mutated: the ones the results rest on (training/players.py: how a model and a pool play).
