@@ -12,11 +12,19 @@ import pytest
 import torch
 
 from corner_env import CornerRushEvader, GameConfig, SingleAgentEnv
-from policies import DominantPursuer
+from policies import DominantPursuer, plan_pursuit
 from training.args import AlgoArgs, GameArgs
-from training.imitation import IMITATION_SEED_OFFSET, _labels, collect, fit, policy_means
+from training.imitation import (
+    IMITATION_SEED_OFFSET,
+    _labels,
+    collect,
+    draw_spiral_start,
+    fit,
+    policy_means,
+)
 from training.model_io import load_model
 from training.players import PolicyPlayer
+from training.starts import WinnableStarts, winnable
 from training.vec_envs import make_vec_env
 from training.wrappers import CanonicalFrame, HeadingActions, as_heading
 
@@ -196,3 +204,23 @@ def test_imitation_options_out_of_range_are_refused_in_one_line(
     assert message in done.stderr
     assert len(done.stderr.strip().splitlines()) == 1
     assert not any(tmp_path.iterdir())
+
+
+def test_spiral_starts_ride_a_spiral_and_only_their_share_replaces_the_envs_starts() -> None:
+    """`draw_spiral_start` gives winnable starts whose optimal pursuit rides a spiral (checked
+    with the planner and the winnable rule directly); with a share of 0 every episode starts
+    where the env's winnable-start wrapper puts it."""
+    game = GameArgs()
+    config, rule = game.config(), game.start_rule()
+    rng = np.random.default_rng(5)
+    for _ in range(2):
+        pursuer, evader = draw_spiral_start(rng, config, rule)
+        plan = plan_pursuit(pursuer, evader)
+        assert "C" in plan.word and not plan.pursuer_wins
+        accept, _ = winnable(np.array([pursuer]), evader, config, rule)
+        assert accept[0]
+    kwargs = dict(learner=None, heading=True, canonical=False, episodes=2, seed=7)
+    states, _ = collect("pursuer", "analytic_feedback", ("plan_aware",), game, **kwargs)
+    env = WinnableStarts(SingleAgentEnv("pursuer", CornerRushEvader(CONFIG), config=CONFIG), rule)
+    first, _ = env.reset(seed=7)
+    np.testing.assert_array_equal(states[0], first)
