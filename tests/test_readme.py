@@ -53,6 +53,9 @@ SMALL_VALUES = {
     "--eval-episodes": SMALL_EPISODES,
     "--final-episodes": SMALL_EPISODES,
     "--first": SMALL_EPISODES,
+    "--imitation-episodes": "2",
+    "--imitation-rounds": "1",
+    "--imitation-epochs": "2",
 }
 # Options a command is given where it leaves a long default, by the script or module it runs:
 # self_play evaluates each round's models and each training on 50 and 30 starts, the training
