@@ -21,7 +21,8 @@ import pytest
 
 from training.args import AlgoArgs, RunArgs
 
-README = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+REPO = Path(__file__).resolve().parents[1]
+README = (REPO / "README.md").read_text()
 FENCE = re.compile(r"^```(\w*)\n(.*?)^```$", flags=re.S | re.M)
 BLOCKS = [(m.group(1), m.group(2), m.start(), m.end()) for m in FENCE.finditer(README)]
 
@@ -164,6 +165,8 @@ def test_readme_has_blocks_of_each_kind_and_stated_outputs() -> None:
 def test_shell_block_runs_at_small_sizes(index: int, tmp_path: Path) -> None:
     commands = shell_commands(BLOCKS[index][1])
     skipped = [c for c in commands if any(c.startswith(prefix) for prefix in NOT_RUN)]
+    # The commands run where a reader runs them, beside the shipped models.
+    (tmp_path / "models").symlink_to(REPO / "models")
     printed = ""
     for command in commands:
         if command not in skipped:

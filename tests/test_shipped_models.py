@@ -19,9 +19,9 @@ FIRST = 10  # starts of each card replayed here (the whole card is `training.ben
 MAX_BYTES = 1_000_000  # a shipped model stays small
 
 
-def _card(model: Path) -> dict:
-    (card,) = json.loads(model.with_suffix(".card.json").read_text())
-    return card
+def _cards(model: Path) -> list[dict]:
+    """The model's score cards, one per suite (`training.benchmark --json`)."""
+    return json.loads(model.with_suffix(".card.json").read_text())
 
 
 def test_every_shipped_model_has_its_card_and_training_record() -> None:
@@ -29,16 +29,20 @@ def test_every_shipped_model_has_its_card_and_training_record() -> None:
     for model in MODELS:
         assert model.stat().st_size < MAX_BYTES, model
         record = json.loads(model.with_suffix(".json").read_text())
-        card = _card(model)
         meta = model_metadata(read_model_data(model))
-        assert meta["role"] == card["role"] == record["role"], model
         assert record["command"].startswith("python -m training."), model
-        assert card["player"] == f"models/{model.name}", model
+        assert [card["suite"] for card in _cards(model)] == record["suites"], model
+        for card in _cards(model):
+            assert meta["role"] == card["role"] == record["role"], model
+            assert card["player"] == f"models/{model.name}", model
 
 
-@pytest.mark.parametrize("model", MODELS, ids=[m.stem for m in MODELS])
-def test_a_shipped_model_replays_the_first_starts_of_its_card(model: Path) -> None:
-    card = _card(model)
+CARDS = [(model, k) for model in MODELS for k in range(len(_cards(model)))]
+
+
+@pytest.mark.parametrize(("model", "k"), CARDS, ids=[f"{m.stem}-{k}" for m, k in CARDS])
+def test_a_shipped_model_replays_the_first_starts_of_its_card(model: Path, k: int) -> None:
+    card = _cards(model)[k]
     again = score(card["role"], str(model), read_suite(card["suite"], first=FIRST))
     assert again["opponents"] == card["opponents"]
     for opponent in card["opponents"]:
