@@ -176,7 +176,7 @@ class RunArgs:
     the network acts on all copies in one batch; benchmarks/bench_training.py)."""
     vec_env: VecEnvKind = "batched"
     """batched: n_envs games in the batched engine, each playing what its DummyVecEnv twin
-    would, every option included (14.7x DummyVecEnv x 4 in PPO steps per CPU second at 256
+    would, every option included (15x DummyVecEnv x 4 in PPO steps per CPU second at 256
     games, benchmarks/bench_batched_training.py); dummy (one process) or subproc (a process per
     env) run the pymunk env, with --n-envs 4 --n-steps 512 --batch-size 256."""
     runs_dir: Path = Path("runs")
