@@ -34,9 +34,9 @@ from training.args import AlgoArgs, GameArgs, RunArgs
 from training.evaluate import draw_starts, evaluate, play_episode, print_report, to_json, write_json
 from training.players import make_player
 
-# Steps of the demo's evader training: `make demo` from a fresh clone took 5.8 to 6.6 minutes on
-# 2 cores, install included (two runs of an earlier version); the job alone took 5.8 minutes on
-# this version, beside another job, which with the install is the README's "about 7 minutes".
+# Steps of the demo's evader training: `make demo` from a fresh clone took 100 seconds on 2 cores,
+# install included, with training on the batched engine (5.8 to 6.6 minutes on the pymunk env's
+# DummyVecEnv before it).
 DEMO_TRAIN_STEPS = 300_000
 DEMO_EVAL_EPISODES = 50  # starts the learned evader is evaluated on
 
