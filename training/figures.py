@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 
 PAPER_EXAMPLE = {"pursuer": (1.66, -2.85), "evader": (-1.0, 1.732)}  # the README's plan_pursuit
-X
+FIGURE_TRAIN_STEPS = 300_000  # the demo's evader: the curve has 8 evaluations
 SMALL_TRAIN_STEPS = 512
 # With --small: PPO rollouts and updates as small as they go, so that the check takes seconds.
 SMALL_PPO = ["--n-envs", "2", "--n-steps", "128", "--batch-size", "64", "--n-epochs", "2"]
