@@ -14,8 +14,9 @@ action): the same decoding of the float32 observation, the same arithmetic, vect
 | `BatchedRandomEvader`        | `RandomEvader` (seeded)           | arrays only                   |
 
 The planner plans one game at a time (about 0.3 ms), so the two plan-based players cost that per
-game start; between starts they only look up tables. Any other player (the feedback pursuer,
-the shadow-seeking evader, a saved model) plays batched through `corner_env.vector.PerGamePlayers`.
+game start; between starts they only look up tables. A saved model plays all games with one
+predict per step (`training.players.BatchedPolicyPlayer`); any other player (the feedback
+pursuer, the shadow-seeking evader) plays through `corner_env.vector.PerGamePlayers`.
 """
 
 from __future__ import annotations
