@@ -45,6 +45,14 @@ MIN_TIMEOUT_S = 30.0
 
 # Each result-carrying module and the tests that are meant to catch its faults (files, or pytest
 # node ids where a file's other tests train models and would cost minutes per mutant).
+# What the training modules' results rest on: the wrappers, the winnable rule, value shaping.
+TRAINING_TESTS = [
+    "tests/test_wrappers.py",
+    "tests/test_evaluate.py",
+    "tests/test_training.py::test_winnable_starts_are_won_by_the_evader_in_time",
+    "tests/test_training.py::test_value_shaping_telescopes_to_minus_the_starting_value",
+    "tests/test_mutation_gaps_training.py",
+]
 MODULE_TESTS: dict[str, list[str]] = {
     "policies/planner.py": [
         "tests/test_planner.py",
@@ -94,31 +102,13 @@ MODULE_TESTS: dict[str, list[str]] = {
         "tests/test_benchmark.py",
         "tests/test_mutation_gaps_evaluate.py",
     ],
-    "training/starts.py": [
-        "tests/test_wrappers.py",
-        "tests/test_evaluate.py",
-        "tests/test_training.py::test_winnable_starts_are_won_by_the_evader_in_time",
-        "tests/test_training.py::test_value_shaping_telescopes_to_minus_the_starting_value",
-        "tests/test_mutation_gaps_training.py",
-        "tests/test_batched_training.py",
-    ],
+    "training/starts.py": [*TRAINING_TESTS, "tests/test_batched_training.py"],
     "training/wrappers.py": [
-        "tests/test_wrappers.py",
-        "tests/test_evaluate.py",
-        "tests/test_training.py::test_winnable_starts_are_won_by_the_evader_in_time",
-        "tests/test_training.py::test_value_shaping_telescopes_to_minus_the_starting_value",
-        "tests/test_mutation_gaps_training.py",
+        *TRAINING_TESTS,
         "tests/test_batched_training.py",
         "tests/test_imitation.py",
     ],
-    "training/players.py": [
-        "tests/test_wrappers.py",
-        "tests/test_evaluate.py",
-        "tests/test_training.py::test_winnable_starts_are_won_by_the_evader_in_time",
-        "tests/test_training.py::test_value_shaping_telescopes_to_minus_the_starting_value",
-        "tests/test_mutation_gaps_training.py",
-        "tests/test_batched_model_players.py",
-    ],
+    "training/players.py": [*TRAINING_TESTS, "tests/test_batched_model_players.py"],
     "training/game_draw.py": ["tests/test_game_draw.py"],
     "training/imitation.py": ["tests/test_imitation.py"],
 }
