@@ -17,10 +17,12 @@ trajectory bit for bit (tests/test_batched.py checks it step by step), Chipmunk'
 included: a face that a cast crosses by less than 1e-5 pymunk units along its normal is skipped,
 a cast that starts on a surface has no normal, a point query's gradient within 1e-5 of a surface
 is the nearest face's normal. Where a point is equally near two shapes, both take the first
-shape in the order pymunk's bounding-box tree visits them. One tie is not repeated: a cast that
-hits two shapes at exactly the same point (straight into an arena corner) takes, in pymunk, the
-shape whose box the tree meets first along the cast, here the first in that fixed order; the
-stop can then differ in the last bit (about 1e-15), far inside the 1e-9 the tests allow.
+shape in the order pymunk's bounding-box tree visits them. A cast that hits two shapes at exactly
+the same point (straight into an arena corner) stops, as in pymunk, on the shape whose box the
+tree meets first along that cast (the kernel rebuilds the tree as Chipmunk builds it, `_box_tree`,
+and consults it only at such a tie). That is more than the last bit: the stops off the two walls
+differ by about 1e-15, and a move from there back along the diagonal through the obstacle's tip
+passes the tip from one of them and slides off it from the other, 0.1 to 10 units apart.
 
 The kernel is plain Python over floats, compiled by numba when it is installed (the `train`
 extra brings it) and run as it is otherwise: the same code either way, numba only makes it fast.
@@ -278,10 +280,53 @@ def _segment_query(
 
 
 @_kernel
+def _box_segment_query(box: np.ndarray, ax: float, ay: float, bx: float, by: float) -> float:
+    """cpBBSegmentQuery: the fraction along the segment at which it enters `box` (left, bottom,
+    right, top), 0 if it starts inside, infinity if it misses it."""
+    delta_x, delta_y = bx - ax, by - ay
+    t_min, t_max = -math.inf, math.inf
+    if delta_x == 0.0:
+        if ax < box[0] or box[2] < ax:
+            return math.inf
+    else:
+        t1, t2 = (box[0] - ax) / delta_x, (box[2] - ax) / delta_x
+        near, far = (t1 if t1 < t2 else t2), (t1 if t1 > t2 else t2)  # cpfmin, cpfmax
+        t_min, t_max = (t_min if t_min > near else near), (t_max if t_max < far else far)
+    if delta_y == 0.0:
+        if ay < box[1] or box[3] < ay:
+            return math.inf
+    else:
+        t1, t2 = (box[1] - ay) / delta_y, (box[3] - ay) / delta_y
+        near, far = (t1 if t1 < t2 else t2), (t1 if t1 > t2 else t2)
+        t_min, t_max = (t_min if t_min > near else near), (t_max if t_max < far else far)
+    if t_min <= t_max and 0.0 <= t_max and t_min <= 1.0:
+        return t_min if t_min > 0.0 else 0.0
+    return math.inf
+
+
+@_kernel
+def _visited_before(
+    splits: np.ndarray, s: int, other: int, ax: float, ay: float, bx: float, by: float
+) -> bool:
+    """Whether pymunk's bounding-box tree, walking along the segment, reaches shape s (a table
+    index) before shape `other` (its game's index): at the node where their paths part, the
+    tree takes first the child whose box the segment enters first, B where both tie (Munk2D
+    cpBBTree.c SubtreeSegmentQuery), and finishes it before the other. (The tree also skips a
+    child whose box the segment enters no earlier than the best hit so far: that could skip the
+    first of two tied shapes only where a third is hit within rounding of the same alpha.)"""
+    t_own = _box_segment_query(splits[s, other, 0:4], ax, ay, bx, by)
+    t_other = _box_segment_query(splits[s, other, 4:8], ax, ay, bx, by)
+    if splits[s, other, 8] == 1.0:  # s under child A: first if t_A < t_B
+        return t_own < t_other
+    return not t_other < t_own
+
+
+@_kernel
 def _segment_query_first(
     planes: np.ndarray,
     counts: np.ndarray,
     boxes: np.ndarray,
+    splits: np.ndarray,
     first: int,
     last: int,
     ax: float,
@@ -291,13 +336,16 @@ def _segment_query_first(
     margin: float,
 ) -> tuple:
     """cpSpaceSegmentQueryFirst, radius 0: the hit of smallest alpha < 1 over the shapes
-    first, ..., last - 1 of the table (one game's).
+    first, ..., last - 1 of the table (one game's); of two hit at the same alpha (a cast into
+    the point where two shapes meet), the one pymunk's tree visits first (`_visited_before`),
+    which keeps its hit: Chipmunk takes a later shape's only at a strictly smaller alpha.
 
     A shape whose bounding box lies more than `margin` off the segment's can neither be hit nor
     hold the start, so it is skipped unasked (pymunk's tree skips it too).
     """
     found = False
     best, hx, hy, hit_nx, hit_ny = 1.0, bx, by, 0.0, 0.0
+    best_shape = first
     low_x, high_x = min(ax, bx) - margin, max(ax, bx) + margin
     low_y, high_y = min(ay, by) - margin, max(ay, by) + margin
     for s in range(first, last):
@@ -309,9 +357,17 @@ def _segment_query_first(
         ):
             continue
         hit, alpha, px, py, nx, ny = _segment_query(planes, s, counts[s], ax, ay, bx, by, margin)
-        if hit and alpha < best:
+        if hit and (
+            alpha < best
+            or (
+                found
+                and alpha == best
+                and _visited_before(splits, s, best_shape - first, ax, ay, bx, by)
+            )
+        ):
             found = True
             best, hx, hy, hit_nx, hit_ny = alpha, px, py, nx, ny
+            best_shape = s
     return found, hx, hy, hit_nx, hit_ny
 
 
@@ -389,6 +445,7 @@ def _slide(
     planes: np.ndarray,
     counts: np.ndarray,
     boxes: np.ndarray,
+    splits: np.ndarray,
     first: int,
     last: int,
     rules: np.ndarray,
@@ -409,6 +466,7 @@ def _slide(
             planes,
             counts,
             boxes,
+            splits,
             first,
             last,
             x * PYMUNK_SCALE,
@@ -492,6 +550,7 @@ def _move_all(
     planes: np.ndarray,
     counts: np.ndarray,
     boxes: np.ndarray,
+    splits: np.ndarray,
     shapes: int,
     blockers: np.ndarray,
     blocker_counts: np.ndarray,
@@ -512,6 +571,7 @@ def _move_all(
                 planes,
                 counts,
                 boxes,
+                splits,
                 first,
                 first + shapes,
                 rules,
@@ -611,10 +671,101 @@ def _planes(vertices: list[tuple[float, float]]) -> np.ndarray:
     return planes
 
 
+class _Node:
+    """A node of Chipmunk's bounding-box tree: a leaf (a shape) or two children, A and B."""
+
+    __slots__ = ("a", "b", "box", "parent", "shape")
+
+    def __init__(self, box: tuple, shape: Any = None, a: Any = None, b: Any = None) -> None:
+        self.box, self.shape, self.a, self.b, self.parent = box, shape, a, b, None
+
+
+def _box_tree(space: pymunk.Space) -> _Node:
+    """The bounding-box tree of the space's static shapes, built as Chipmunk builds it: each
+    shape inserted in the order it was added (Munk2D cpBBTree.c SubtreeInsert, NodeNew,
+    cpBBMerge, cpBBArea, cpBBMergedArea, cpBBProximity; boxes in pymunk's units)."""
+
+    def merge(a: tuple, b: tuple) -> tuple:  # cpfmin, cpfmax: (a < b) ? a : b and (a > b) ? a : b
+        return (
+            a[0] if a[0] < b[0] else b[0],
+            a[1] if a[1] < b[1] else b[1],
+            a[2] if a[2] > b[2] else b[2],
+            a[3] if a[3] > b[3] else b[3],
+        )
+
+    def area(box: tuple) -> float:
+        return (box[2] - box[0]) * (box[3] - box[1])
+
+    def proximity(a: tuple, b: tuple) -> float:
+        return abs(a[0] + a[2] - b[0] - b[2]) + abs(a[1] + a[3] - b[1] - b[3])
+
+    def join(a: _Node, b: _Node) -> _Node:  # NodeNew(tree, a, b)
+        node = _Node(merge(a.box, b.box), None, a, b)
+        a.parent = b.parent = node
+        return node
+
+    root: _Node | None = None
+    for shape in space.shapes:
+        leaf = _Node((shape.bb.left, shape.bb.bottom, shape.bb.right, shape.bb.top), shape)
+        if root is None:
+            root = leaf
+            continue
+        if root.shape is not None:
+            root = join(leaf, root)
+            continue
+        node = root
+        while node.shape is None:
+            cost_a = area(node.b.box) + area(merge(node.a.box, leaf.box))
+            cost_b = area(node.a.box) + area(merge(node.b.box, leaf.box))
+            if cost_a == cost_b:
+                cost_a, cost_b = proximity(node.a.box, leaf.box), proximity(node.b.box, leaf.box)
+            node = node.b if cost_b < cost_a else node.a
+        parent = node.parent
+        joined = join(leaf, node)
+        joined.parent = parent
+        if parent.a is node:
+            parent.a = joined
+        else:
+            parent.b = joined
+        while parent is not None:
+            parent.box = merge(parent.box, leaf.box)
+            parent = parent.parent
+    assert root is not None
+    return root
+
+
+def _splits(root: _Node, shapes: list) -> np.ndarray:
+    """For each two shapes i, j (indices into `shapes`), where the tree's paths to them part:
+    splits[i, j] is the box of the child above i, that of the child above j, and 1.0 if i's is
+    child A (else 0.0); what `_visited_before` reads."""
+    index = {id(shape): k for k, shape in enumerate(shapes)}
+    splits = np.zeros((len(shapes), len(shapes), 2 * 4 + 1))
+    order = []
+
+    def walk(node: _Node) -> list[int]:
+        if node.shape is not None:
+            order.append(index[id(node.shape)])
+            return [order[-1]]
+        under_a, under_b = walk(node.a), walk(node.b)
+        for i in under_a:
+            for j in under_b:
+                splits[i, j] = (*node.a.box, *node.b.box, 1.0)
+                splits[j, i] = (*node.b.box, *node.a.box, 0.0)
+        return under_a + under_b
+
+    walk(root)
+    # The box query's order is this tree's, leaf by leaf, A before B (SubtreeQuery): the tree
+    # built here is pymunk's, or it is not the one `_visited_before` assumes.
+    if order != list(range(len(shapes))):
+        raise RuntimeError("pymunk's bounding-box tree is not the one corner_env.batched models")
+    return splits
+
+
 class _Geometry(NamedTuple):
     planes: np.ndarray  # (shapes, most faces, 4), padded
     counts: np.ndarray  # (shapes,) faces of each
     boxes: np.ndarray  # (shapes, 4) bounding boxes: left, bottom, right, top
+    splits: np.ndarray  # (shapes, shapes, 9) where pymunk's tree parts them (see `_splits`)
     blocker: np.ndarray  # (1, faces, 4) the sight blocker's planes, one shape
     rules: np.ndarray  # the game's scalars, indexed by the RULE_ constants
 
@@ -635,6 +786,7 @@ def _geometry(config: GameConfig) -> _Geometry:
         planes[s, : len(table)] = table
     counts = np.array([len(table) for table in tables], dtype=np.int64)
     boxes = np.array([(s.bb.left, s.bb.bottom, s.bb.right, s.bb.top) for s in shapes])
+    splits = _splits(_box_tree(space), shapes)
     blocker = _planes([(v.x, v.y) for v in _sight_blocker(config).get_vertices()])[None]
     reach = CAST_REACH * (config.arena_half_width + WALL_THICKNESS)
     rules = np.empty(4)
@@ -642,21 +794,22 @@ def _geometry(config: GameConfig) -> _Geometry:
     rules[RULE_REACH] = reach
     rules[RULE_CONTACT_GAP] = CONTACT_GAP
     rules[RULE_MARGIN] = MARGIN * reach * PYMUNK_SCALE
-    return _Geometry(planes, counts, boxes, blocker, rules)
+    return _Geometry(planes, counts, boxes, splits, blocker, rules)
 
 
 class _Table:
     """The games' geometries in the arrays the kernel reads, a row per game played: each row's
-    shapes (`shapes` of them, consecutive in `planes`, `counts`, `boxes`, in pymunk's order), its
-    sight blocker, the sine and cosine of its corner angle (S*) and its top speeds. Row 0 is
-    the engine's own config; row 1 + g is game g's own game where it plays another (so the
-    table's size is bounded, and games of the engine's config all read one row, as before)."""
+    shapes (`shapes` of them, consecutive in `planes`, `counts`, `boxes`, `splits`, in pymunk's
+    order), its sight blocker, the sine and cosine of its corner angle (S*) and its top speeds.
+    Row 0 is the engine's own config; row 1 + g is game g's own game where it plays another (so
+    the table's size is bounded, and games of the engine's config all read one row, as before)."""
 
     def __init__(self, geometry: _Geometry, config: GameConfig) -> None:
         self.shapes = int(geometry.counts.shape[0])
         self.planes = geometry.planes.copy()
         self.counts = geometry.counts.copy()
         self.boxes = geometry.boxes.copy()
+        self.splits = geometry.splits.copy()
         self.blockers = geometry.blocker.copy()
         self.blocker_counts = np.array([geometry.blocker.shape[1]], dtype=np.int64)
         self.star_sin = np.array([math.sin(config.corner_angle)])
@@ -680,6 +833,7 @@ class _Table:
         self.planes = extend(self.planes, self.shapes)
         self.counts = extend(self.counts, self.shapes)
         self.boxes = extend(self.boxes, self.shapes)
+        self.splits = extend(self.splits, self.shapes)
         self.blockers = extend(self.blockers)
         self.blocker_counts = extend(self.blocker_counts)
         self.star_sin, self.star_cos = extend(self.star_sin), extend(self.star_cos)
@@ -691,7 +845,7 @@ class _Table:
         counts = self.counts[shapes]
         planes = self.planes[shapes, : int(counts.max())]
         blocker = self.blockers[row : row + 1, : int(self.blocker_counts[row])]
-        return _Geometry(planes, counts, self.boxes[shapes], blocker, rules)
+        return _Geometry(planes, counts, self.boxes[shapes], self.splits[shapes], blocker, rules)
 
     def store(self, row: int, geometry: _Geometry, config: GameConfig) -> None:
         """Row `row` becomes `config`'s game (`geometry` is `_geometry(config)`)."""
@@ -707,6 +861,7 @@ class _Table:
         self.planes[shapes, : geometry.planes.shape[1]] = geometry.planes
         self.counts[shapes] = geometry.counts
         self.boxes[shapes] = geometry.boxes
+        self.splits[shapes] = geometry.splits
         self.blockers[row] = 0.0
         self.blockers[row, : geometry.blocker.shape[1]] = geometry.blocker[0]
         self.blocker_counts[row] = geometry.blocker.shape[1]
@@ -896,6 +1051,7 @@ class BatchedGame:
             table.planes,
             table.counts,
             table.boxes,
+            table.splits,
             table.shapes,
             table.blockers,
             table.blocker_counts,

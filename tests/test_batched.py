@@ -26,10 +26,8 @@ from corner_env.batched import OUTCOMES, BatchedGame, _commands
 from corner_env.config import CONTACT_GAP
 from corner_env.corner_tracking import scale_command
 
-# The issue's bound. Positions agree bit for bit, except after a move that hits two shapes at
-# exactly the same point (a cast straight into an arena corner): pymunk takes the shape its
-# bounding-box tree visits first along the cast, the engine the first in the tree's fixed order,
-# and the stop differs in the last bit (seen: 2e-15), which that game then carries until reset.
+# The issue's bound. Positions agree bit for bit, casts straight into an arena corner included
+# (both engines stop on the wall pymunk's bounding-box tree visits first along the cast).
 POSITION_TOLERANCE = 1e-9
 
 Policy = Callable[[BatchedGame, np.random.Generator], tuple[np.ndarray, np.ndarray]]
@@ -168,16 +166,43 @@ def test_every_step_matches_the_pymunk_env(config_name: str, policy_name: str) -
     config = CONFIGS[config_name]
     seed = sorted(CONFIGS).index(config_name) * 10 + sorted(POLICIES).index(policy_name)
     counts = play_side_by_side(config, POLICIES[policy_name], n_games=24, n_steps=120, seed=seed)
-    assert counts["exact"] >= 0.95 * 24 * 120  # all but the games after a tie, bit for bit
+    assert counts["exact"] == 24 * 120  # every step bit for bit
     assert sum(counts[outcome] for outcome in OUTCOMES[1:]) > 0  # games ended, were restarted
+
+
+@pytest.mark.parametrize("corner", [(1.0, -1.0), (-1.0, 1.0), (1.0, 1.0)])
+def test_a_run_into_an_arena_corner_and_back_past_the_tip_is_the_envs(
+    corner: tuple[float, float],
+) -> None:
+    """The evader runs at full speed straight into an arena corner: its cast hits two walls at
+    the same point, and pymunk stops it off the wall its bounding-box tree meets first along the
+    cast; off the other, the stop differs in the last bit. Its next move, back along the
+    diagonal through the obstacle's tip (14.47 units a step), passes the tip from one stop and
+    slides off it from the other (0.1 to 0.28 units apart): the engine must stop where pymunk
+    does. From (10, -10) the evader passes the tip."""
+    config = GameConfig(corner_angle=2.0, pursuer_speed=15.0, evader_speed=28.94, dt=0.5)
+    pursuer, evader = (5.0, -1.0), (3.0 * corner[0], 3.0 * corner[1])
+    games = BatchedGame(1, config, seed=0)
+    games.reset(pursuer=[pursuer], evader=[evader])
+    env = parallel_env(**asdict(config))
+    env.reset(options={"pursuer": pursuer, "evader": evader})
+    standing = np.zeros(2)
+    for move in (np.array(corner), -np.array(corner)):
+        result = games.step(standing[None], move[None])
+        _, rewards, terminations, _, infos = env.step({"pursuer": standing, "evader": move})
+        assert games.evader[0].tolist() == list(infos["pursuer"]["evader_position"])
+        assert rewards["pursuer"] == result.rewards[0]
+        assert terminations["pursuer"] == result.terminated[0]
+    if corner == (1.0, -1.0):
+        assert np.abs(games.evader[0] - [-0.2318351247693, 0.2318351247693]).max() < 1e-12
 
 
 def draw_game_of(base: GameConfig) -> Callable[[np.random.Generator], GameConfig]:
     """Games of `base` with a corner angle drawn wide (the `angles` suite's range and past) and
     speeds from half the base's to the base's (the speed ratio over the `speeds` suite's range
     and past), so moves no longer than the base's. (Longer ones, of 14.5 units a step with
-    --evader-speed 29 and --dt 0.5, are where the engine leaves pymunk's path with one config
-    too: not what these tests are about.)"""
+    --evader-speed 29 and --dt 0.5, run into the arena's corners and back past the tip: see
+    test_a_run_into_an_arena_corner_and_back_past_the_tip_is_the_envs.)"""
 
     def draw(rng: np.random.Generator) -> GameConfig:
         return replace(
@@ -201,7 +226,7 @@ def test_every_step_matches_the_pymunk_env_with_a_game_per_game(
         config, POLICIES[policy_name], n_games=16, n_steps=160, seed=seed,
         draw_game=draw_game_of(config),
     )  # fmt: skip
-    assert counts["exact"] >= 0.95 * 16 * 160
+    assert counts["exact"] == 16 * 160
     assert sum(counts[outcome] for outcome in OUTCOMES[1:]) > 0
 
 
