@@ -72,7 +72,10 @@ class BatchedPlayer(Protocol):
 class StartSampler(Protocol):
     """Starts for the games that (re)start: `draw(games, seed)` returns the (k, 2) pursuer and
     evader world positions of the k games `games` (indices). A `seed` (from `reset(seed=...)`)
-    reseeds the sampler first, also when `games` is empty (the reset's options gave the starts)."""
+    reseeds the sampler first, also when `games` is empty (the reset's options gave the starts).
+    A sampler may also have `record(games, final_info)`, which the vector envs call with the
+    games that just ended and their last infos ("time", "outcome", ...) before restarting them
+    (`training.starts.HardStarts` learns from it where the learner plays worst)."""
 
     def draw(self, games: np.ndarray, seed: int | None = None) -> tuple[ArrayLike, ArrayLike]: ...
 
@@ -241,6 +244,9 @@ class TwoRoleVectorEnv:
             infos["_final_obs"] = ended
             infos["final_info"] = _step_infos(self.games, index) | {"games": index}
             infos["_final_info"] = ended
+            record = getattr(self.starts, "record", None)
+            if callable(record):
+                record(index, infos["final_info"])
             observations = self._restart(index)
             for key in ("los", "time", "outcome", "pursuer_position", "evader_position"):
                 infos[key][index] = _step_infos(self.games, index)[key]

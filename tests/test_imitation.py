@@ -16,10 +16,12 @@ from policies import DominantPursuer, plan_pursuit
 from training.args import AlgoArgs, GameArgs
 from training.imitation import (
     IMITATION_SEED_OFFSET,
+    CriticWarmup,
     _labels,
     collect,
     draw_spiral_start,
     fit,
+    mean_parameters,
     policy_means,
 )
 from training.model_io import load_model
@@ -144,6 +146,8 @@ def test_train_pursuer_imitates_and_saves_the_imitated_policy(tmp_path: Path) ->
         "4",
         "--imitation-epochs",
         "150",
+        "--imitation-log-std",
+        "-1.5",
         "--evader",
         "plan_aware",
         "--total-timesteps",
@@ -166,10 +170,12 @@ def test_train_pursuer_imitates_and_saves_the_imitated_policy(tmp_path: Path) ->
     (saved,) = tmp_path.glob("*/checkpoints/ppo_imitation.zip")
     imitated = load_model(saved)
     (final,) = tmp_path.glob("*/model.zip")
-    for a, b in zip(
-        imitated.policy.parameters(), load_model(final).policy.parameters(), strict=True
-    ):
+    final_policy = load_model(final).policy
+    for a, b in zip(mean_parameters(imitated.policy), mean_parameters(final_policy), strict=True):
         assert torch.equal(a, b)  # no reinforcement learning after it
+    # The imitated policy is saved as fitted; the action noise is set after it, for RL.
+    assert torch.equal(imitated.policy.log_std, torch.zeros_like(imitated.policy.log_std))
+    assert torch.equal(final_policy.log_std, torch.full_like(final_policy.log_std, -1.5))
     # The states of the cloning round (seeded apart from training's, as `imitate` does).
     states, labels = collect(
         "pursuer",
@@ -193,6 +199,8 @@ def test_train_pursuer_imitates_and_saves_the_imitated_policy(tmp_path: Path) ->
         (["--imitate", "plan_aware"], "imitate: pursuer must be one of"),
         (["--imitate", "analytic_feedback", "--algorithm", "sac"], "imitate fits a PPO policy"),
         (["--imitate", "analytic_feedback", "--imitation-epochs", "0"], "imitation_epochs must"),
+        (["--imitation-critic-steps", "-1"], "imitation_critic_steps must be a whole number >= 0"),
+        (["--imitation-log-std", "3"], "imitation_log_std must lie in [-10, 2]"),
     ],
 )
 def test_imitation_options_out_of_range_are_refused_in_one_line(
@@ -204,6 +212,30 @@ def test_imitation_options_out_of_range_are_refused_in_one_line(
     assert message in done.stderr
     assert len(done.stderr.strip().splitlines()) == 1
     assert not any(tmp_path.iterdir())
+
+
+def _parameters(parameters: list[torch.Tensor]) -> list[torch.Tensor]:
+    return [p.detach().clone() for p in parameters]
+
+
+@pytest.mark.parametrize("rollouts", [2, 3])
+def test_critic_warmup_trains_the_value_network_alone_then_both(rollouts: int) -> None:
+    """With a warm-up of two rollouts, PPO's updates on them leave the actor (its mean and its
+    action noise) exactly as it was and move the value network; a third rollout, past the
+    warm-up, moves the actor too. Every parameter is trainable again afterwards."""
+    model = _model()  # one game, rollouts of 32 steps
+    policy = model.policy
+    actor = [*mean_parameters(policy), policy.log_std]
+    critic = [*policy.mlp_extractor.value_net.parameters(), *policy.value_net.parameters()]
+    actor_before, critic_before = _parameters(actor), _parameters(critic)
+    model.learn(total_timesteps=32 * rollouts, callback=CriticWarmup(64))
+    actor_moved = [not torch.equal(a, b) for a, b in zip(actor, actor_before, strict=True)]
+    assert any(not torch.equal(a, b) for a, b in zip(critic, critic_before, strict=True))
+    if rollouts == 2:
+        assert not any(actor_moved)
+    else:
+        assert all(actor_moved[:-1])  # every layer of the mean (log_std may sit still)
+    assert all(p.requires_grad for p in policy.parameters())
 
 
 def test_spiral_starts_ride_a_spiral_and_only_their_share_replaces_the_envs_starts() -> None:

@@ -213,6 +213,9 @@ class RunArgs:
     """Draw every training episode's evader speed uniformly from [LOW, HIGH] (the `speeds`
     suite's: 0.3 1.3, with --pursuer-speed 1), as --corner-angle-range does the angle; with both,
     both are drawn."""
+    hard_start_share: float = 0.0
+    """Share of the episodes that replay a start where the learner did worst, a curriculum
+    (`training.starts.HardStarts`; needs --vec-env batched and --winnable-starts)."""
     imitate: str = ""
     """Before reinforcement learning, fit the policy to this teacher, a player of the learner's
     role (analytic_feedback for a pursuer): behaviour cloning, then --imitation-rounds rounds of
@@ -226,6 +229,12 @@ class RunArgs:
     imitation_spiral_share: float = 0.0
     """Share of imitation episodes (drawn at random) that start where the optimal pursuit rides
     a spiral, a curriculum for the rare words learners miss (`training.imitation`)."""
+    imitation_critic_steps: int = 0
+    """With --imitate, the first this many steps of reinforcement learning train the value
+    network alone, the imitated actor frozen (`training.imitation.CriticWarmup`)."""
+    imitation_log_std: float | None = None
+    """With --imitate, the log standard deviation of the action noise that reinforcement learning
+    starts from (None: PPO's initial 0, a standard deviation of 1)."""
 
     def game_draw(self) -> GameDraw | None:
         """The games training draws from (`training.game_draw.GameDraw`), or None for one game."""
@@ -238,6 +247,14 @@ class RunArgs:
             raise ValueError(
                 f"imitation_spiral_share must lie in [0, 1], got {self.imitation_spiral_share}"
             )
+        if self.imitation_critic_steps < 0:
+            raise ValueError(
+                f"imitation_critic_steps must be a whole number >= 0, "
+                f"got {self.imitation_critic_steps}"
+            )
+        log_std = self.imitation_log_std
+        if log_std is not None and not -10.0 <= log_std <= 2.0:
+            raise ValueError(f"imitation_log_std must lie in [-10, 2], got {log_std}")
         if not self.imitate:
             return
         if role is not None:
@@ -272,6 +289,8 @@ class RunArgs:
             raise ValueError(
                 f"vec_env must be 'dummy', 'subproc' or 'batched', got {self.vec_env!r}"
             )
+        if not 0.0 <= self.hard_start_share <= 1.0:
+            raise ValueError(f"hard_start_share must lie in [0, 1], got {self.hard_start_share}")
         game_draw = self.game_draw()  # its ranges validated
         self._validate_imitation(role, game_draw)
         if self.resume is not None:

@@ -19,8 +19,13 @@ States and labels are in the frame the learner plays in: with the canonical fram
 `to_canonical` of the observation and the teacher's action is reflected with it; with heading
 actions the label is the teacher's heading (`as_heading`). The learner acts through
 `training.players.PolicyPlayer`, the same code that plays it in evaluation. Only the actor's mean
-is fitted; the value network and the action noise are left to the reinforcement learning that
-follows (PPO only: SAC's squashed actor is another fit).
+is fitted (PPO only: SAC's squashed actor is another fit).
+
+The reinforcement learning that follows starts with an untrained value network, and PPO's first
+advantages are then noise that moves the imitated mean away from the teacher's. `CriticWarmup`
+(`--imitation-critic-steps`) trains the value network alone for a while first, the actor frozen
+(the critic warm-up of Ramrakhya et al., PIRLNav, 2023); `--imitation-log-std` sets the action
+noise the learner explores with, which imitation does not fit.
 """
 
 from __future__ import annotations
@@ -30,6 +35,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from stable_baselines3.common.callbacks import BaseCallback
 
 from corner_env import GameConfig, Role, SingleAgentEnv, other_role
 from corner_env.geometry import reflect_across_bisector
@@ -158,18 +164,24 @@ def _mean(policy: Any, x: Any) -> Any:
     return policy.action_net(policy.mlp_extractor.forward_actor(features))
 
 
-def fit(model: Any, states: np.ndarray, labels: np.ndarray, *, epochs: int, seed: int) -> float:
-    """Fit the PPO policy's mean action to `labels` (least squares); the last epoch's mean loss."""
-    import torch
-
-    policy = model.policy
+def mean_parameters(policy: Any) -> list[Any]:
+    """The parameters of a PPO policy's mean action: its feature extractors (shared ones once),
+    the actor's layers and its action head."""
     params = [
         *policy.features_extractor.parameters(),
         *policy.pi_features_extractor.parameters(),
         *policy.mlp_extractor.policy_net.parameters(),
         *policy.action_net.parameters(),
     ]
-    params = list({id(p): p for p in params}.values())  # shared extractors once
+    return list({id(p): p for p in params}.values())
+
+
+def fit(model: Any, states: np.ndarray, labels: np.ndarray, *, epochs: int, seed: int) -> float:
+    """Fit the PPO policy's mean action to `labels` (least squares); the last epoch's mean loss."""
+    import torch
+
+    policy = model.policy
+    params = mean_parameters(policy)
     optimizer = torch.optim.Adam(params, lr=FIT_LEARNING_RATE)
     x = torch.as_tensor(states, dtype=torch.float32)
     y = torch.as_tensor(labels, dtype=torch.float32)
@@ -241,3 +253,47 @@ def imitate(
             flush=True,
         )
     return history
+
+
+class CriticWarmup(BaseCallback):
+    """PPO's rollouts that end within `steps` environment steps of the start of learning train
+    the value network alone: the actor's parameters (`mean_parameters` and the action noise's
+    log_std) are frozen, so PPO's loss moves only the critic, and Adam skips parameters without
+    gradients. Every later rollout trains both, as PPO does."""
+
+    def __init__(self, steps: int) -> None:
+        super().__init__()
+        self.steps = steps
+        self._until = 0
+        self._frozen: list[Any] = []
+
+    def _on_training_start(self) -> None:
+        self._until = self.model.num_timesteps + self.steps
+        policy = self.model.policy
+        self._frozen = [*mean_parameters(policy), policy.log_std] if self.steps else []
+        for parameter in self._frozen:
+            parameter.requires_grad_(False)
+
+    def _on_rollout_end(self) -> None:
+        # Called after each rollout, before the update on it.
+        if self._frozen and self.model.num_timesteps > self._until:
+            self._thaw()
+
+    def _on_training_end(self) -> None:
+        self._thaw()  # a run shorter than the warm-up leaves no frozen model behind
+
+    def _thaw(self) -> None:
+        for parameter in self._frozen:
+            parameter.requires_grad_(True)
+        self._frozen = []
+
+    def _on_step(self) -> bool:
+        return True
+
+
+def set_action_noise(model: Any, log_std: float) -> None:
+    """Set the PPO policy's action noise: every entry of its log standard deviation."""
+    import torch
+
+    with torch.no_grad():
+        model.policy.log_std.fill_(log_std)

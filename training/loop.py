@@ -28,7 +28,7 @@ from training.args import AlgoArgs, GameArgs, RunArgs
 from training.cli import fail
 from training.evaluate import draw_starts, evaluate, suite_results, summarize
 from training.game_draw import SEES_GAME, GameSeeingPlayer, sees_game
-from training.imitation import imitate
+from training.imitation import CriticWarmup, imitate, set_action_noise
 from training.model_io import load_model
 from training.players import PolicyPlayer
 from training.runs import check_experiment, new_run_dir, save_config, seed_everything
@@ -208,6 +208,7 @@ def train(
             canonical_frame=run.canonical_frame,
             shaping_gamma=algo.gamma if run.value_shaping else None,
             game_draw=run.game_draw(),
+            hard_start_share=run.hard_start_share,
         )
     except KeyboardInterrupt:
         fail(STARTUP_INTERRUPTED)
@@ -268,6 +269,8 @@ def train(
                     name_prefix=prefix,
                 )
             ]
+            if run.imitate and run.imitation_critic_steps:
+                callbacks.append(CriticWarmup(run.imitation_critic_steps))
             if evaluator is not None:
                 evaluator.csv_path = run_dir / "eval.csv"
                 callbacks.append(evaluator)
@@ -324,6 +327,8 @@ def _imitate(
         raise SystemExit(130) from None
     folder.mkdir(parents=True, exist_ok=True)
     model.save(str(folder / "ppo_imitation.zip"))
+    if run.imitation_log_std is not None:  # after the save: the imitated policy's mean is the same
+        set_action_noise(model, run.imitation_log_std)
 
 
 def resumed_run_settings(checkpoint: Path) -> dict[str, Any]:

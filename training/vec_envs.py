@@ -26,7 +26,7 @@ from corner_env.vector_sb3 import RoleVecEnv
 from training.args import GameArgs, VecEnvKind
 from training.game_draw import GameDraw, drawn_games_factory
 from training.players import OpponentPool, batched_pool
-from training.starts import BatchedWinnableStarts, WinnableStarts
+from training.starts import BatchedWinnableStarts, HardStarts, WinnableStarts
 from training.wrappers import (
     CanonicalFrame,
     HeadingActions,
@@ -111,6 +111,7 @@ def make_vec_env(
     canonical_frame: bool = False,
     shaping_gamma: float | None = None,
     game_draw: GameDraw | None = None,
+    hard_start_share: float = 0.0,
 ) -> Any:
     """`n_envs` copies of the single-agent game for `role`, seeded seed, seed + 1, ...
 
@@ -118,11 +119,17 @@ def make_vec_env(
     process) or "subproc" (one process each); see benchmarks/bench_training.py for which is faster.
     "batched" plays the n_envs games in the batched engine instead (`make_batched_vec_env`).
     With `game_draw`, each copy draws every episode's game (`training.game_draw.DrawnGames`).
+    A `hard_start_share` (the curriculum `training.starts.HardStarts`) needs "batched".
     """
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 
     if n_envs < 1:
         raise ValueError(f"n_envs must be a whole number >= 1, got {n_envs}")
+    if hard_start_share and vec_env != "batched":
+        raise ValueError(
+            f"hard_start_share replays starts in the batched engine only: give --vec-env batched "
+            f"(or a share of 0), not {vec_env!r}"
+        )
     if vec_env == "batched":
         if game_draw is not None:
             raise ValueError(
@@ -138,6 +145,7 @@ def make_vec_env(
             heading_actions=heading_actions,
             canonical_frame=canonical_frame,
             shaping_gamma=shaping_gamma,
+            hard_start_share=hard_start_share,
         )
     make_factory: Callable[..., Callable[[], gymnasium.Env]] = make_env_factory
     if game_draw is not None:
@@ -175,20 +183,29 @@ def make_batched_vec_env(
     heading_actions: bool = False,
     canonical_frame: bool = False,
     shaping_gamma: float | None = None,
+    hard_start_share: float = 0.0,
 ) -> Any:
     """`n_games` games for `role` in the batched engine, as one SB3 VecEnv: `make_vec_env`'s
     DummyVecEnv of the same arguments, played in `RoleVecEnv`.
 
     Game g is env g there: its opponent pool (`batched_pool`), its winnable starts
     (`BatchedWinnableStarts`) and their generators seeded seed + g, then the canonical frame,
-    heading actions, `VecMonitor` (unshaped returns) and value shaping in that order.
+    heading actions, `VecMonitor` (unshaped returns) and value shaping in that order. A
+    `hard_start_share` replays that share of the starts from the hardest ones (`HardStarts`,
+    which needs winnable starts); the games are then no longer their DummyVecEnv twins.
     """
     from stable_baselines3.common.vec_env import VecMonitor
 
     config = game.config()
     opponent = batched_pool(opponents, other_role(role), config, n_games, seed)
     rule = game.start_rule()
-    starts = None if rule is None else BatchedWinnableStarts(config, n_games, rule, seed=seed)
+    starts: Any = None if rule is None else BatchedWinnableStarts(config, n_games, rule, seed=seed)
+    if hard_start_share:
+        if starts is None:
+            raise ValueError(
+                "hard_start_share replays winnable starts (rated by t_f*): give --winnable-starts"
+            )
+        starts = HardStarts(starts, role, hard_start_share, seed=seed)
     venv: Any = RoleVecEnv(role, opponent, n_games=n_games, config=config, seed=seed, starts=starts)
     if canonical_frame:
         venv = VecCanonicalFrame(venv)
