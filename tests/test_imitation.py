@@ -130,10 +130,9 @@ def test_dagger_rounds_follow_the_learner_and_label_with_the_teacher() -> None:
         observation = env.step(learner.act(observation))[0]
 
 
-def test_train_pursuer_imitates_and_saves_the_imitated_policy(tmp_path: Path) -> None:
-    """`--imitate` runs cloning and DAgger before PPO (none here: --total-timesteps 0); the
-    imitated policy is saved, loads through the safe loader and is closer to the teacher than a
-    fresh network."""
+def _imitating_pursuer(tmp_path: Path, steps: int, *extra: str) -> subprocess.CompletedProcess:
+    """`train_pursuer --imitate analytic_feedback` (one DAgger round of 4 episodes) then `steps`
+    steps of PPO (rollouts of 16 steps of 256 games)."""
     command = [
         sys.executable,
         "-m",
@@ -151,7 +150,7 @@ def test_train_pursuer_imitates_and_saves_the_imitated_policy(tmp_path: Path) ->
         "--evader",
         "plan_aware",
         "--total-timesteps",
-        "0",
+        str(steps),
         "--n-steps",
         "16",
         "--batch-size",
@@ -162,8 +161,16 @@ def test_train_pursuer_imitates_and_saves_the_imitated_policy(tmp_path: Path) ->
         "--no-progress-bar",
         "--runs-dir",
         str(tmp_path),
+        *extra,
     ]
-    done = subprocess.run(command, cwd=REPO, capture_output=True, text=True, timeout=600)
+    return subprocess.run(command, cwd=REPO, capture_output=True, text=True, timeout=600)
+
+
+def test_train_pursuer_imitates_and_saves_the_imitated_policy(tmp_path: Path) -> None:
+    """`--imitate` runs cloning and DAgger before PPO (none here: --total-timesteps 0); the
+    imitated policy is saved, loads through the safe loader and is closer to the teacher than a
+    fresh network."""
+    done = _imitating_pursuer(tmp_path, 0)
     assert done.returncode == 0, done.stderr
     assert "imitation round 1 (learner plays)" in done.stdout
     assert "imitation only" in done.stdout
@@ -173,9 +180,10 @@ def test_train_pursuer_imitates_and_saves_the_imitated_policy(tmp_path: Path) ->
     final_policy = load_model(final).policy
     for a, b in zip(mean_parameters(imitated.policy), mean_parameters(final_policy), strict=True):
         assert torch.equal(a, b)  # no reinforcement learning after it
-    # The imitated policy is saved as fitted; the action noise is set after it, for RL.
-    assert torch.equal(imitated.policy.log_std, torch.zeros_like(imitated.policy.log_std))
-    assert torch.equal(final_policy.log_std, torch.full_like(final_policy.log_std, -1.5))
+    # With no reinforcement learning the action noise is left as it was: the saved policy is
+    # the imitated one, bit for bit.
+    for log_std in (imitated.policy.log_std, final_policy.log_std):
+        assert torch.equal(log_std, torch.zeros_like(log_std))
     # The states of the cloning round (seeded apart from training's, as `imitate` does).
     states, labels = collect(
         "pursuer",
@@ -191,6 +199,23 @@ def test_train_pursuer_imitates_and_saves_the_imitated_policy(tmp_path: Path) ->
     error = np.mean(np.sum((policy_means(imitated, states) - labels) ** 2, axis=1))
     fresh = np.mean(np.sum((policy_means(_model(), states) - labels) ** 2, axis=1))
     assert error < 0.5 * fresh
+
+
+def test_reinforcement_learning_after_imitation_starts_with_the_noise_and_the_critic_warmup(
+    tmp_path: Path,
+) -> None:
+    """After imitation, PPO starts from --imitation-log-std; with a critic warm-up longer than the
+    run, PPO's rollout moves the value network only: the saved actor is the imitated one and its
+    noise exactly the one given."""
+    done = _imitating_pursuer(tmp_path, 4096, "--imitation-critic-steps", "8192")
+    assert done.returncode == 0, done.stderr
+    imitated = load_model(next(tmp_path.glob("*/checkpoints/ppo_imitation.zip"))).policy
+    final = load_model(next(tmp_path.glob("*/model.zip"))).policy
+    for a, b in zip(mean_parameters(imitated), mean_parameters(final), strict=True):
+        assert torch.equal(a, b)
+    assert torch.equal(final.log_std, torch.full_like(final.log_std, -1.5))
+    critic = zip(imitated.value_net.parameters(), final.value_net.parameters(), strict=True)
+    assert any(not torch.equal(a, b) for a, b in critic)
 
 
 @pytest.mark.parametrize(

@@ -257,6 +257,8 @@ def train(
         remaining = run.total_timesteps - model.num_timesteps
         remaining = -(-remaining // rollout) * rollout
         if remaining > 0:
+            if run.imitate and run.imitation_log_std is not None:
+                set_action_noise(model, run.imitation_log_std)  # the noise RL explores with
             print(
                 f"training the {role} against {', '.join(opponents)} for {remaining} steps "
                 f"({model.num_timesteps + remaining} in all) in {run_dir}",
@@ -327,8 +329,6 @@ def _imitate(
         raise SystemExit(130) from None
     folder.mkdir(parents=True, exist_ok=True)
     model.save(str(folder / "ppo_imitation.zip"))
-    if run.imitation_log_std is not None:  # after the save: the imitated policy's mean is the same
-        set_action_noise(model, run.imitation_log_std)
 
 
 def resumed_run_settings(checkpoint: Path) -> dict[str, Any]:

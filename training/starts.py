@@ -1,8 +1,10 @@
-"""Starts the evader can win: the rule, the sampler and the wrapper that draws them.
+"""Starts the evader can win: the rule, the sampler and the wrapper that draws them, and a
+curriculum of the hard ones.
 
 From most of the env's random starts the pursuer reaches S* whatever happens, and there no
 ratio T / t_f* exists to learn or to measure; training and evaluation draw from the env's start
 distribution conditioned on the evader winning (`WinnableRule`, `draw_winnable_start`).
+`HardStarts` (`--hard-start-share`) replays a share of them from those the learner played worst.
 """
 
 from __future__ import annotations
