@@ -29,10 +29,17 @@ from training.cli import fail
 from training.evaluate import draw_starts, evaluate, suite_results, summarize
 from training.game_draw import SEES_GAME, GameSeeingPlayer, sees_game
 from training.imitation import CriticWarmup, imitate, set_action_noise
-from training.model_io import load_model
+from training.model_io import (
+    HEADING_BOUND_KEY,
+    load_model,
+    model_metadata,
+    read_model_data,
+    saved_heading_bound,
+)
 from training.players import PolicyPlayer
 from training.runs import check_experiment, new_run_dir, save_config, seed_everything
 from training.vec_envs import make_vec_env
+from training.wrappers import HEADING_BOUND
 
 STARTUP_INTERRUPTED = "interrupted during start-up, before training began: nothing was written"
 # Run options a resumed run takes from the run it continues, where the command line leaves them
@@ -194,6 +201,7 @@ def train(
         run = inherit_run_settings(run, resumed_run_settings(run.resume))
     torch.set_num_threads(run.torch_threads)
     seed_everything(run.seed)
+    heading_bound = run_heading_bound(run)
     # Start-up (workers, network) comes before the run folder, so that a Ctrl-C in it leaves
     # nothing behind.
     try:
@@ -209,6 +217,7 @@ def train(
             shaping_gamma=algo.gamma if run.value_shaping else None,
             game_draw=run.game_draw(),
             hard_start_share=run.hard_start_share,
+            heading_bound=heading_bound,
         )
     except KeyboardInterrupt:
         fail(STARTUP_INTERRUPTED)
@@ -242,6 +251,7 @@ def train(
             "role": role,
             "algorithm": "sac" if type(model).__name__ == "SAC" else "ppo",
             "heading_actions": run.heading_actions,
+            HEADING_BOUND_KEY: heading_bound,
             "canonical_frame": run.canonical_frame,
             SEES_GAME: run.game_draw() is not None,
         }
@@ -303,6 +313,15 @@ def train(
     return TrainResult(
         run_dir, model_path, model.num_timesteps, evaluator.history if evaluator else []
     )
+
+
+def run_heading_bound(run: RunArgs) -> float:
+    """The half-width of the run's heading action space (`training.wrappers.heading_space`):
+    HEADING_BOUND for a new model, the one a resumed model was trained in (read from its
+    metadata: 1, the env's box, for models from before the entry)."""
+    if run.resume is None:
+        return HEADING_BOUND
+    return saved_heading_bound(model_metadata(read_model_data(run.resume)))
 
 
 def _imitate(

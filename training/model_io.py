@@ -74,6 +74,20 @@ def model_metadata(data: dict[str, Any]) -> dict[str, Any]:
     return meta if isinstance(meta, dict) else {}
 
 
+# The `corner_tracking` metadata entry of a heading model's action space half-width.
+HEADING_BOUND_KEY = "heading_bound"
+
+
+def saved_heading_bound(meta: dict[str, Any]) -> float:
+    """The half-width of the heading action space a model with this metadata was trained in
+    (`training.wrappers.heading_space`): its "heading_bound" entry, 1 (the env's box) where it
+    has none. A file is data: an entry that is no number in [1, 1e6] is refused (ValueError)."""
+    bound = meta.get(HEADING_BOUND_KEY, 1.0)
+    if isinstance(bound, bool) or not isinstance(bound, int | float) or not 1.0 <= bound <= 1e6:
+        raise ValueError(f"a model's heading_bound must be a number in [1, 1e6], got {bound!r}")
+    return float(bound)
+
+
 def model_algorithm(path: str | Path) -> Algorithm:
     """Which algorithm saved the model at `path` (ValueError if it is not an SB3 PPO/SAC zip)."""
     return _algorithm(read_model_data(path), path)
@@ -246,13 +260,17 @@ def _space(
 def _game_spaces(data: dict[str, Any]) -> tuple[gymnasium.spaces.Box, gymnasium.spaces.Box]:
     """New copies of the observation and action spaces of the game as the saved model played it:
     the single-agent env, in the canonical frame and followed by the game's parameters where
-    its metadata says so (the spaces do not depend on the parameters' values)."""
+    its metadata says so (the spaces do not depend on the parameters' values), its heading
+    actions in the box it records (`training.wrappers.heading_space`)."""
     from training.game_draw import SEES_GAME
 
     meta = model_metadata(data)
     role = meta.get("role") if meta.get("role") in ("pursuer", "evader") else "pursuer"
     observation, action = _played_spaces(
-        role, meta.get("canonical_frame") is True, meta.get(SEES_GAME) is True
+        role,
+        meta.get("canonical_frame") is True,
+        meta.get(SEES_GAME) is True,
+        saved_heading_bound(meta) if meta.get("heading_actions") is True else 1.0,
     )
     # Copies: a model seeds its action space, which must not seed another model's.
     return (
@@ -263,15 +281,17 @@ def _game_spaces(data: dict[str, Any]) -> tuple[gymnasium.spaces.Box, gymnasium.
 
 @functools.cache
 def _played_spaces(
-    role: str, canonical: bool, sees_game: bool = False
+    role: str, canonical: bool, sees_game: bool = False, heading_bound: float = 1.0
 ) -> tuple[gymnasium.spaces.Box, gymnasium.spaces.Box]:
     from corner_env import SingleAgentEnv
     from training.game_draw import game_observation_space
-    from training.wrappers import CanonicalFrame  # training.players imports this module
+    from training.wrappers import CanonicalFrame, HeadingActions  # training.players imports this
 
     env: gymnasium.Env = SingleAgentEnv(role, lambda observation: np.zeros(2, np.float32))
     if canonical:
         env = CanonicalFrame(env)
+    if heading_bound != 1.0:
+        env = HeadingActions(env, heading_bound)
     if sees_game:  # the game's parameters after the observation (`training.game_draw`)
         return game_observation_space(env.observation_space), env.action_space
     return env.observation_space, env.action_space

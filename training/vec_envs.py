@@ -32,6 +32,7 @@ from training.wrappers import (
     HeadingActions,
     ValueShaping,
     as_heading,
+    heading_space,
     to_canonical,
     value_potentials,
 )
@@ -46,9 +47,11 @@ def make_env_factory(
     heading_actions: bool,
     canonical_frame: bool = False,
     shaping_gamma: float | None = None,
+    heading_bound: float = 1.0,
 ) -> Callable[[], gymnasium.Env]:
     """A picklable factory of one monitored training env (rank given by `seed`); with
-    `shaping_gamma`, its rewards are shaped by `ValueShaping` (Monitor records the unshaped)."""
+    `shaping_gamma`, its rewards are shaped by `ValueShaping` (Monitor records the unshaped);
+    heading actions come from `heading_space(heading_bound)`."""
     parent = os.getpid()
 
     def factory() -> gymnasium.Env:
@@ -70,7 +73,7 @@ def make_env_factory(
         if canonical_frame:
             env = CanonicalFrame(env)
         if heading_actions:
-            env = HeadingActions(env)
+            env = HeadingActions(env, heading_bound)
         env = Monitor(env)
         if shaping_gamma is not None:
             env = ValueShaping(env, role, shaping_gamma)
@@ -112,6 +115,7 @@ def make_vec_env(
     shaping_gamma: float | None = None,
     game_draw: GameDraw | None = None,
     hard_start_share: float = 0.0,
+    heading_bound: float = 1.0,
 ) -> Any:
     """`n_envs` copies of the single-agent game for `role`, seeded seed, seed + 1, ...
 
@@ -146,6 +150,7 @@ def make_vec_env(
             canonical_frame=canonical_frame,
             shaping_gamma=shaping_gamma,
             hard_start_share=hard_start_share,
+            heading_bound=heading_bound,
         )
     make_factory: Callable[..., Callable[[], gymnasium.Env]] = make_env_factory
     if game_draw is not None:
@@ -159,6 +164,7 @@ def make_vec_env(
             heading_actions=heading_actions,
             canonical_frame=canonical_frame,
             shaping_gamma=shaping_gamma,
+            heading_bound=heading_bound,
         )
         for rank in range(n_envs)
     ]
@@ -184,6 +190,7 @@ def make_batched_vec_env(
     canonical_frame: bool = False,
     shaping_gamma: float | None = None,
     hard_start_share: float = 0.0,
+    heading_bound: float = 1.0,
 ) -> Any:
     """`n_games` games for `role` in the batched engine, as one SB3 VecEnv: `make_vec_env`'s
     DummyVecEnv of the same arguments, played in `RoleVecEnv`.
@@ -210,7 +217,7 @@ def make_batched_vec_env(
     if canonical_frame:
         venv = VecCanonicalFrame(venv)
     if heading_actions:
-        venv = VecHeadingActions(venv)
+        venv = VecHeadingActions(venv, heading_bound)
     venv = VecMonitor(venv)
     if shaping_gamma is not None:
         venv = VecValueShaping(venv, role, shaping_gamma)
@@ -219,7 +226,11 @@ def make_batched_vec_env(
 
 class VecHeadingActions(VecEnvWrapper):
     """Every game's action scaled to unit length (zero stays zero): the learner picks a heading
-    and its agent runs at top speed. `HeadingActions` (`as_heading`) of each row, for a VecEnv."""
+    and its agent runs at top speed. `HeadingActions` (`as_heading`) of each row, for a VecEnv,
+    in the same action space (`heading_space`)."""
+
+    def __init__(self, venv: VecEnv, bound: float = 1.0) -> None:
+        super().__init__(venv, action_space=heading_space(bound))
 
     def step_async(self, actions: np.ndarray) -> None:
         self.venv.step_async(as_heading(actions))

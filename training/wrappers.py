@@ -52,12 +52,38 @@ def to_canonical(
     return obs, (bool(upper[0]) if obs.ndim == 1 else upper)
 
 
+# The half-width of a new heading learner's action space (`heading_space`); a model records its
+# own (`training.model_io.saved_heading_bound`).
+HEADING_BOUND = 1000.0
+
+
+def heading_space(bound: float = 1.0) -> gymnasium.spaces.Box:
+    """The action space a heading learner acts in: [-bound, bound]^2 (the env's box is bound 1).
+
+    Why wider than the env's box: SB3 clips a PPO policy's action to its action space before the
+    env sees it, component by component, and a mean outside the box then loses its direction:
+    every heading whose components both exceed the bound becomes a diagonal. Measured: the
+    shipped `models/pursuer_default.zip`, trained in the env's box, runs at exactly 45 degrees
+    from its worst starts, its mean (1.66, 2.39) clipped to (1, 1), where the optimal heading is
+    63 degrees. `as_heading` needs only a direction, so the training scripts give new models
+    HEADING_BOUND: finite, as SB3 requires, and far beyond the policy's means (of order 0.01 at
+    initialisation, at most 2.6 in that pursuer's states). SAC squashes its actions by tanh and
+    scales them to the bounds, so its headings are the same in any box.
+    """
+    return gymnasium.spaces.Box(-bound, bound, (2,), np.float32)
+
+
 class HeadingActions(gymnasium.ActionWrapper):
-    """The learner picks a heading; the agent always moves at top speed (`as_heading`).
+    """The learner picks a heading; the agent always moves at top speed (`as_heading`). The
+    learner acts in `heading_space(bound)` (which says why the training scripts widen it).
 
     The evader's optimal play is always at top speed (it runs straight to the final bar or to the
     corner), so this removes speeds below the top one from what it must learn to avoid.
     """
+
+    def __init__(self, env: gymnasium.Env, bound: float = 1.0) -> None:
+        super().__init__(env)
+        self.action_space = heading_space(bound)
 
     def action(self, action: ArrayLike) -> np.ndarray:
         return as_heading(action)
