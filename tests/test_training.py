@@ -75,6 +75,7 @@ def test_evader_run_folder_holds_config_logs_checkpoints_and_model(evader_run) -
         "role": "evader",
         "algorithm": "ppo",
         "heading_actions": True,
+        "heading_bound": 1000.0,
         "canonical_frame": False,
         "game_parameters": False,
     }

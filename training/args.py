@@ -13,12 +13,14 @@ import tyro
 from corner_env import GameConfig, Role
 from training.game_draw import GameDraw, sees_game
 from training.model_io import (
+    MAX_HEADING_BOUND,
     Algorithm,
     algorithm_class,
     load_model,
     model_algorithm,
     model_metadata,
     read_model_data,
+    saved_heading_bound,
 )
 from training.players import check_spec
 from training.runs import check_creatable_dir, check_experiment
@@ -28,6 +30,10 @@ VecEnvKind = Literal["dummy", "subproc", "batched"]
 # PPO settings for the pymunk env's vec envs (--vec-env dummy or subproc, --n-envs 4): rollouts
 # of 2048 steps, the defaults before the batched engine.
 PYMUNK_PPO = {"n_steps": 512, "batch_size": 256}
+# The evader's heading bound (`training.wrappers.heading_space`): measured in the README, a PPO
+# evader trained in this box beats one trained in the env's (<= 1.05 on 83 % of the default
+# suite's starts, against 66 %); the pursuer's default stays the env's box, 1.
+WIDE_HEADING_BOUND = 1000.0
 # A range of one game parameter to draw from (`training.game_draw.GameDraw`), or None.
 ParameterRange = Annotated[tuple[float, float] | None, tyro.conf.arg(metavar="LOW HIGH")]
 
@@ -200,6 +206,9 @@ class RunArgs:
     """Threads torch may use (small networks on 2 cores train fastest with one)."""
     heading_actions: bool = False
     """Actions are headings at top speed (`HeadingActions`); saved with the model."""
+    heading_bound: float = 1.0
+    """Half-width of the heading learner's action box, in [1, 1e6]; SB3 clips actions to it,
+    see `training.wrappers.heading_space`. Saved with the model; a resumed one keeps its own."""
     canonical_frame: bool = False
     """The learner plays every game mirrored so that the pursuer is below the corner: the
     planner's reduction, done by `CanonicalFrame`; saved with the model."""
@@ -215,7 +224,7 @@ class RunArgs:
     both are drawn."""
     hard_start_share: float = 0.0
     """Share of the episodes that replay a start where the learner did worst, a curriculum
-    (`training.starts.HardStarts`; needs --vec-env batched and --winnable-starts)."""
+    that needs --vec-env batched and --winnable-starts (`training.starts.HardStarts`)."""
     imitate: str = ""
     """Before reinforcement learning, fit the policy to this teacher, a player of the learner's
     role (analytic_feedback for a pursuer): behaviour cloning, then --imitation-rounds rounds of
@@ -271,6 +280,37 @@ class RunArgs:
         if self.resume is not None:
             raise ValueError("imitate starts a new policy: give no --resume with it")
 
+    def _validate_resume(self, resume: Path, role: Role | None, draws_games: bool) -> None:
+        """ValueError unless `resume` is a model this run can go on training."""
+        model_algorithm(resume)
+        data = read_model_data(resume)
+        if sees_game(model_metadata(data)) != draws_games:
+            raise ValueError(
+                f"resume: {str(resume)!r} was trained "
+                f"{'with' if not draws_games else 'without'} the game's parameters in its "
+                f"observation: give --corner-angle-range or --evader-speed-range exactly "
+                f"when it was"
+            )
+        saved_bound = saved_heading_bound(model_metadata(data))
+        if self.heading_bound not in (1.0, saved_bound):
+            raise ValueError(
+                f"heading_bound: {str(resume)!r} was trained with heading bound "
+                f"{saved_bound:g}, and a resumed run keeps it: give no --heading-bound"
+            )
+        saved_role = model_metadata(data).get("role", role)
+        if saved_role != role:
+            raise ValueError(
+                f"resume: {str(resume)!r} was trained as the {saved_role}, not the {role}"
+            )
+        done = int(data.get("num_timesteps", 0))
+        if self.total_timesteps <= done:
+            raise ValueError(
+                f"total_timesteps ({self.total_timesteps}) must exceed the {done} steps the "
+                f"resumed checkpoint already has"
+            )
+        # All of it: a file that cannot load, or not train on, fails before any output.
+        load_model(resume, for_training=True)
+
     def validate(self, role: Role | None = None) -> None:
         """ValueError naming the first argument out of range (or a --resume of another role)."""
         at_least_one = ("n_envs", "checkpoint_every", "torch_threads")
@@ -291,33 +331,16 @@ class RunArgs:
             raise ValueError(
                 f"vec_env must be 'dummy', 'subproc' or 'batched', got {self.vec_env!r}"
             )
+        if not 1.0 <= self.heading_bound <= MAX_HEADING_BOUND:
+            raise ValueError(
+                f"heading_bound must lie in [1, {MAX_HEADING_BOUND:g}], got {self.heading_bound}"
+            )
         if not 0.0 <= self.hard_start_share <= 1.0:
             raise ValueError(f"hard_start_share must lie in [0, 1], got {self.hard_start_share}")
         game_draw = self.game_draw()  # its ranges validated
         self._validate_imitation(role, game_draw)
         if self.resume is not None:
-            model_algorithm(self.resume)
-            data = read_model_data(self.resume)
-            if sees_game(model_metadata(data)) != (game_draw is not None):
-                raise ValueError(
-                    f"resume: {str(self.resume)!r} was trained "
-                    f"{'with' if game_draw is None else 'without'} the game's parameters in its "
-                    f"observation: give --corner-angle-range or --evader-speed-range exactly "
-                    f"when it was"
-                )
-            saved_role = model_metadata(data).get("role", role)
-            if saved_role != role:
-                raise ValueError(
-                    f"resume: {str(self.resume)!r} was trained as the {saved_role}, not the {role}"
-                )
-            done = int(data.get("num_timesteps", 0))
-            if self.total_timesteps <= done:
-                raise ValueError(
-                    f"total_timesteps ({self.total_timesteps}) must exceed the {done} steps the "
-                    f"resumed checkpoint already has"
-                )
-            # All of it: a file that cannot load, or not train on, fails before any output.
-            load_model(self.resume, for_training=True)
+            self._validate_resume(self.resume, role, game_draw is not None)
         if self.experiment:
             check_experiment(self.experiment)
         check_creatable_dir(self.runs_dir, "runs_dir")

@@ -39,7 +39,6 @@ from training.model_io import (
 from training.players import PolicyPlayer
 from training.runs import check_experiment, new_run_dir, save_config, seed_everything
 from training.vec_envs import make_vec_env
-from training.wrappers import HEADING_BOUND
 
 STARTUP_INTERRUPTED = "interrupted during start-up, before training began: nothing was written"
 # Run options a resumed run takes from the run it continues, where the command line leaves them
@@ -317,10 +316,10 @@ def train(
 
 def run_heading_bound(run: RunArgs) -> float:
     """The half-width of the run's heading action space (`training.wrappers.heading_space`):
-    HEADING_BOUND for a new model, the one a resumed model was trained in (read from its
+    --heading-bound for a new model, the one a resumed model was trained in (read from its
     metadata: 1, the env's box, for models from before the entry)."""
     if run.resume is None:
-        return HEADING_BOUND
+        return run.heading_bound
     return saved_heading_bound(model_metadata(read_model_data(run.resume)))
 
 

@@ -74,8 +74,10 @@ def model_metadata(data: dict[str, Any]) -> dict[str, Any]:
     return meta if isinstance(meta, dict) else {}
 
 
-# The `corner_tracking` metadata entry of a heading model's action space half-width.
+# The `corner_tracking` metadata entry of a heading model's action space half-width, and its
+# largest value (SB3 needs finite bounds; float32 actions keep headings to 1e-7 of it).
 HEADING_BOUND_KEY = "heading_bound"
+MAX_HEADING_BOUND = 1e6
 
 
 def saved_heading_bound(meta: dict[str, Any]) -> float:
@@ -83,7 +85,8 @@ def saved_heading_bound(meta: dict[str, Any]) -> float:
     (`training.wrappers.heading_space`): its "heading_bound" entry, 1 (the env's box) where it
     has none. A file is data: an entry that is no number in [1, 1e6] is refused (ValueError)."""
     bound = meta.get(HEADING_BOUND_KEY, 1.0)
-    if isinstance(bound, bool) or not isinstance(bound, int | float) or not 1.0 <= bound <= 1e6:
+    number = isinstance(bound, int | float) and not isinstance(bound, bool)
+    if not number or not 1.0 <= bound <= MAX_HEADING_BOUND:
         raise ValueError(f"a model's heading_bound must be a number in [1, 1e6], got {bound!r}")
     return float(bound)
 

@@ -19,7 +19,7 @@ from typing import Annotated
 
 import tyro
 
-from training.args import AlgoArgs, GameArgs, RunArgs
+from training.args import WIDE_HEADING_BOUND, AlgoArgs, GameArgs, RunArgs
 from training.cli import parse
 from training.loop import TrainResult, train
 from training.players import check_spec
@@ -33,7 +33,9 @@ class TrainEvaderArgs:
     """Pursuers, one drawn per episode: analytic (open loop), analytic_feedback, star_seeking, or
     saved pursuer models (.zip)."""
     run: Annotated[RunArgs, tyro.conf.OmitArgPrefixes] = field(
-        default_factory=lambda: RunArgs(heading_actions=True, value_shaping=True)
+        default_factory=lambda: RunArgs(
+            heading_actions=True, value_shaping=True, heading_bound=WIDE_HEADING_BOUND
+        )
     )
     algo: Annotated[AlgoArgs, tyro.conf.OmitArgPrefixes] = field(default_factory=AlgoArgs)
     game: Annotated[GameArgs, tyro.conf.OmitArgPrefixes] = field(default_factory=GameArgs)

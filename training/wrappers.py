@@ -52,11 +52,6 @@ def to_canonical(
     return obs, (bool(upper[0]) if obs.ndim == 1 else upper)
 
 
-# The half-width of a new heading learner's action space (`heading_space`); a model records its
-# own (`training.model_io.saved_heading_bound`).
-HEADING_BOUND = 1000.0
-
-
 def heading_space(bound: float = 1.0) -> gymnasium.spaces.Box:
     """The action space a heading learner acts in: [-bound, bound]^2 (the env's box is bound 1).
 
@@ -65,10 +60,14 @@ def heading_space(bound: float = 1.0) -> gymnasium.spaces.Box:
     every heading whose components both exceed the bound becomes a diagonal. Measured: the
     shipped `models/pursuer_default.zip`, trained in the env's box, runs at exactly 45 degrees
     from its worst starts, its mean (1.66, 2.39) clipped to (1, 1), where the optimal heading is
-    63 degrees. `as_heading` needs only a direction, so the training scripts give new models
-    HEADING_BOUND: finite, as SB3 requires, and far beyond the policy's means (of order 0.01 at
-    initialisation, at most 2.6 in that pursuer's states). SAC squashes its actions by tanh and
-    scales them to the bounds, so its headings are the same in any box.
+    63 degrees. `as_heading` needs only a direction, so a wide box (`--heading-bound 1000`:
+    finite, as SB3 requires, far beyond the policy's means) keeps every heading the network
+    means. It is not the pursuer's default, by measurement (README): a PPO pursuer trained in it
+    did worse on the bar starts (worst 0.145 against 0.823 after 3 M steps), though both policies'
+    means and noise are of the same size (|mean| about 3, standard deviation about 0.43); in the
+    box the pursuer plays a clipped diagonal from 61 % of the suite's starts, near enough to the
+    optimal heading on most of them. SAC squashes its actions by tanh and scales them to the
+    bounds, so its headings are the same in any box.
     """
     return gymnasium.spaces.Box(-bound, bound, (2,), np.float32)
 
