@@ -85,9 +85,18 @@ def test_suites_hold_winnable_starts_of_their_games(name: str) -> None:
 
 @pytest.mark.parametrize("name", sorted(CHECKSUMS))
 def test_a_new_draw_repeats_the_shipped_starts(name: str) -> None:
+    """The same games and starts, bit for bit, and the same plans; t_f* to 1e-12, since the
+    planner's last bit follows the installed numpy's math functions (a fresh install, numpy 2.4.6,
+    moved one start's t_f* by an ulp, on this version's code and the last one's alike), and the
+    suite's starts, not a recomputed t_f*, are what the checksums pin."""
     shipped = json.loads(suite_path(name).read_text())
     again = json.loads(json.dumps(draw_suite(name, 4)))  # as written: tuples become lists
-    assert again["starts"] == shipped["starts"][:4]
+    for new, old in zip(again["starts"], shipped["starts"][:4], strict=True):
+        assert new["tf_star"] == pytest.approx(old["tf_star"], rel=1e-12, abs=0.0)
+        assert {k: v for k, v in new.items() if k != "tf_star"} == {
+            k: v for k, v in old.items() if k != "tf_star"
+        }
+    assert len(again["starts"]) == 4
     assert {k: v for k, v in again.items() if k != "starts"} == {
         k: v for k, v in shipped.items() if k != "starts"
     }
