@@ -18,7 +18,7 @@ import gymnasium
 import numpy as np
 from numpy.typing import ArrayLike
 
-from corner_env import GameConfig, SingleAgentEnv, draw_positions
+from corner_env import GameConfig, SingleAgentEnv, check_role, draw_positions
 from policies.planner import game_values
 
 Terminal = Literal["bar", "corner"]
@@ -258,17 +258,24 @@ class BatchedWinnableStarts:
         """(pursuers, evaders), (k, 2) each, for the k games `games` (their indices); `seed`
         first reseeds every game's generator, even with no game to draw for. A draw that fails
         (no winnable start found) leaves the generators as they were."""
+        pursuers, evaders, _ = self.draw_with_values(games, seed)
+        return pursuers, evaders
+
+    def draw_with_values(
+        self, games: np.ndarray, seed: int | None = None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """`draw`, and the t_f* of each start, which the draw has planned anyway."""
         rngs = self._rngs if seed is None else self._generators(seed)
         picked = [rngs[g] for g in np.asarray(games, dtype=np.int64).tolist()]
         states = [rng.bit_generator.state for rng in picked]
         try:
-            pursuers, evaders, _ = draw_winnable_starts(picked, self.config, self.rule)
+            drawn = draw_winnable_starts(picked, self.config, self.rule)
         except ValueError:
             for rng, state in zip(picked, states, strict=True):
                 rng.bit_generator.state = state
             raise
         self._rngs = rngs
-        return pursuers, evaders
+        return drawn
 
 
 # Starts a `HardStarts` buffer keeps: about four rollouts' worth of episodes at the defaults.
@@ -301,11 +308,9 @@ class HardStarts:
     ) -> None:
         if not 0.0 <= share <= 1.0:
             raise ValueError(f"hard_start_share must lie in [0, 1], got {share}")
-        if role not in ("pursuer", "evader"):
-            raise ValueError(f"role must be 'pursuer' or 'evader', got {role!r}")
         self.fresh = fresh
         self.config = fresh.config
-        self.role = role
+        self.role = check_role(role)
         self.share = float(share)
         self._rng = _coin_generator(seed)
         n = fresh.n_games
@@ -320,10 +325,6 @@ class HardStarts:
         self._playing = np.zeros((n, 4))
         self._playing_value = np.ones(n)
         self._playing_serial = np.full(n, -1, dtype=np.int64)
-
-    @property
-    def n_games(self) -> int:
-        return self.fresh.n_games
 
     def draw(self, games: np.ndarray, seed: int | None = None) -> tuple[np.ndarray, np.ndarray]:
         """(pursuers, evaders) for `games`, as `BatchedWinnableStarts.draw`: a `share` of them
@@ -343,13 +344,12 @@ class HardStarts:
         )
         pursuers, evaders = np.empty((games.size, 2)), np.empty((games.size, 2))
         fresh = ~replay
-        drawn_p, drawn_e = self.fresh.draw(games[fresh], seed)
-        pursuers[fresh], evaders[fresh] = drawn_p, drawn_e
-        pursuers[replay], evaders[replay] = self.starts[picks, :2], self.starts[picks, 2:]
         values = np.empty(games.size)
+        pursuers[fresh], evaders[fresh], values[fresh] = self.fresh.draw_with_values(
+            games[fresh], seed
+        )
+        pursuers[replay], evaders[replay] = self.starts[picks, :2], self.starts[picks, 2:]
         values[replay] = self.values[picks]
-        if fresh.any():
-            values[fresh] = _values(drawn_p, drawn_e, self.config)
         self._playing[games] = np.concatenate([pursuers, evaders], axis=1)
         self._playing_value[games] = values
         self._playing_serial[games] = -1
@@ -392,14 +392,3 @@ def _coin_generator(seed: int | None) -> np.random.Generator:
     """The replay choices' generator for `seed`: (seed, 1) as entropy, a stream apart from the
     games' own generators (seeded seed + g)."""
     return np.random.default_rng(None if seed is None else (seed, 1))
-
-
-def _values(pursuers: np.ndarray, evaders: np.ndarray, config: GameConfig) -> np.ndarray:
-    """t_f* of each (pursuer, evader) start of `config`'s game."""
-    return game_values(
-        pursuers,
-        evaders,
-        corner_angle=config.corner_angle,
-        pursuer_speed=config.pursuer_speed,
-        evader_speed=config.evader_speed,
-    ).tracking_time
