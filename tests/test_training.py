@@ -18,6 +18,7 @@ import torch
 from corner_env import GameConfig, SingleAgentEnv, raw_env
 from policies import DominantPursuer, plan_pursuit, tracking_time
 from training import evaluate, plots, self_play, train_evader, train_pursuer
+from training.args import WIDE_HEADING_BOUND
 from training.evaluate import play_episode
 from training.loop import checkpoint_step
 from training.model_io import load_model
@@ -153,6 +154,11 @@ def test_self_play_alternates_rounds_against_snapshots(tmp_path: Path) -> None:
     first_evader = json.loads((root / "round_0_evader" / "config.json").read_text())
     assert first_evader["opponents"] == ["analytic"]
     assert load_model(root / "round_1_evader" / "model.zip").num_timesteps == 512
+    # Each side acts in its own script's heading box, the evader in train_evader's wide one.
+    for role, bound in (("evader", WIDE_HEADING_BOUND), ("pursuer", 1.0)):
+        for k in (0, 1):
+            model = load_model(root / f"round_{k}_{role}" / "model.zip")
+            assert model.action_space.high.tolist() == [bound, bound]
     rounds = json.loads((root / "rounds.json").read_text())
     assert [r["round"] for r in rounds] == [0, 1]
 
@@ -272,6 +278,7 @@ def test_plots_draw_learning_curves_and_trajectories(evader_run, tmp_path: Path)
         (train_pursuer, ["--experiment", "a b"], "experiment must be letters"),
         (self_play, ["--rounds", "0"], "rounds must be a whole number >= 1"),
         (self_play, ["--scripted-pursuer", "random"], "pursuer must be one of"),
+        (self_play, ["--evader-heading-bound", "0.5"], "evader_heading_bound must lie in [1, 1e"),
         (evaluate, ["--episodes", "0"], "episodes must be a whole number >= 1"),
         (evaluate, ["--pursuer", "plan_aware"], "pursuer must be one of"),
         (evaluate, ["--evader-speed", "-1"], "evader_speed must be a positive"),

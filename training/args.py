@@ -331,10 +331,7 @@ class RunArgs:
             raise ValueError(
                 f"vec_env must be 'dummy', 'subproc' or 'batched', got {self.vec_env!r}"
             )
-        if not 1.0 <= self.heading_bound <= MAX_HEADING_BOUND:
-            raise ValueError(
-                f"heading_bound must lie in [1, {MAX_HEADING_BOUND:g}], got {self.heading_bound}"
-            )
+        check_heading_bound(self.heading_bound, "heading_bound")
         if not 0.0 <= self.hard_start_share <= 1.0:
             raise ValueError(f"hard_start_share must lie in [0, 1], got {self.hard_start_share}")
         game_draw = self.game_draw()  # its ranges validated
@@ -344,6 +341,12 @@ class RunArgs:
         if self.experiment:
             check_experiment(self.experiment)
         check_creatable_dir(self.runs_dir, "runs_dir")
+
+
+def check_heading_bound(bound: float, name: str) -> None:
+    """ValueError naming the option `name` unless `bound` is a heading box's half-width."""
+    if not 1.0 <= bound <= MAX_HEADING_BOUND:
+        raise ValueError(f"{name} must lie in [1, {MAX_HEADING_BOUND:g}], got {bound}")
 
 
 def pursuer_run_args() -> RunArgs:

@@ -21,7 +21,14 @@ from typing import Annotated, Any
 import tyro
 
 from corner_env import Role, other_role
-from training.args import AlgoArgs, GameArgs, RunArgs, pursuer_run_args
+from training.args import (
+    WIDE_HEADING_BOUND,
+    AlgoArgs,
+    GameArgs,
+    RunArgs,
+    check_heading_bound,
+    pursuer_run_args,
+)
 from training.cli import parse
 from training.evaluate import cell, draw_starts, evaluate, write_json
 from training.loop import EVAL_SEED_OFFSET, train
@@ -60,12 +67,15 @@ class SelfPlayArgs:
         default_factory=lambda: SelfPlayRunArgs(**asdict(pursuer_run_args()))
     )
     """The pursuer's run options (`train_pursuer`'s defaults); the evader's rounds take them too,
-    but for the evader's own heading actions and value shaping options below."""
+    but for the evader's own heading and value shaping options below."""
     algo: Annotated[AlgoArgs, tyro.conf.OmitArgPrefixes] = field(default_factory=AlgoArgs)
     game: Annotated[GameArgs, tyro.conf.OmitArgPrefixes] = field(default_factory=GameArgs)
     evader_heading_actions: bool = True
     """The evader picks headings at top speed (`HeadingActions`); the pursuer does so with the
     option --heading-actions."""
+    evader_heading_bound: float = WIDE_HEADING_BOUND
+    """Half-width of the evader's heading action box, as train_evader's --heading-bound (whose
+    default this is, by measurement); the pursuer's is --heading-bound."""
     evader_value_shaping: bool = True
     """The evader's rewards are shaped with the game's value (`ValueShaping`), as in
     train_evader; the pursuer's are with the option --value-shaping."""
@@ -85,6 +95,7 @@ class SelfPlayArgs:
             raise ValueError("resume is not supported by self_play; resume a round's script")
         self.game.config()
         self.run.validate()
+        check_heading_bound(self.evader_heading_bound, "evader_heading_bound")
         self.algo.validate()
 
 
@@ -120,6 +131,7 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
                 resume=previous,
                 total_timesteps=(k + 1) * args.steps_per_round,
                 heading_actions=args.evader_heading_actions if evader else args.run.heading_actions,
+                heading_bound=args.evader_heading_bound if evader else args.run.heading_bound,
                 value_shaping=args.evader_value_shaping if evader else args.run.value_shaping,
             )
             run_dir = root / f"round_{k}_{role}"
