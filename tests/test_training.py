@@ -279,6 +279,8 @@ def test_plots_draw_learning_curves_and_trajectories(evader_run, tmp_path: Path)
         (self_play, ["--rounds", "0"], "rounds must be a whole number >= 1"),
         (self_play, ["--scripted-pursuer", "random"], "pursuer must be one of"),
         (self_play, ["--evader-heading-bound", "0.5"], "evader_heading_bound must lie in [1, 1e"),
+        (train_evader, ["--imitation-rounds", "2"], "imitation_rounds takes effect only with"),
+        (train_pursuer, ["--imitation-log-std", "None"], "imitation_log_std takes effect only"),
         (evaluate, ["--episodes", "0"], "episodes must be a whole number >= 1"),
         (evaluate, ["--pursuer", "plan_aware"], "pursuer must be one of"),
         (evaluate, ["--evader-speed", "-1"], "evader_speed must be a positive"),

@@ -267,6 +267,14 @@ class RunArgs:
         if log_std is not None and not -10.0 <= log_std <= 2.0:
             raise ValueError(f"imitation_log_std must lie in [-10, 2], got {log_std}")
         if not self.imitate:
+            # Imitation's options mean nothing without a teacher: say so, not ignore them.
+            for option in fields(self):
+                if option.name.startswith("imitation_"):
+                    if getattr(self, option.name) != option.default:
+                        raise ValueError(
+                            f"{option.name} takes effect only with --imitate: give a teacher "
+                            f"with --imitate, or leave the option out"
+                        )
             return
         if role is not None:
             try:
