@@ -3,6 +3,7 @@ fit, DAgger's rollouts by the learner, and the `--imitate` option of the trainin
 
 from __future__ import annotations
 
+import math
 import subprocess
 import sys
 from pathlib import Path
@@ -14,6 +15,7 @@ import torch
 from corner_env import CornerRushEvader, GameConfig, SingleAgentEnv
 from policies import DominantPursuer, plan_pursuit
 from training.args import AlgoArgs, GameArgs
+from training.game_draw import GameDraw
 from training.imitation import (
     IMITATION_SEED_OFFSET,
     CriticWarmup,
@@ -25,7 +27,7 @@ from training.imitation import (
     policy_means,
 )
 from training.model_io import load_model
-from training.players import PolicyPlayer
+from training.players import PolicyPlayer, make_player
 from training.starts import WinnableStarts, winnable
 from training.vec_envs import make_vec_env
 from training.wrappers import CanonicalFrame, HeadingActions, as_heading
@@ -113,7 +115,7 @@ def test_dagger_rounds_follow_the_learner_and_label_with_the_teacher() -> None:
     game = GameArgs(winnable_starts=False)
     kwargs = dict(episodes=1, seed=3, heading=True, canonical=True)
     states, labels = collect(
-        "pursuer", "analytic_feedback", ("corner_rush",), game, learner=learner, **kwargs
+        "pursuer", "analytic_feedback", ("corner_rush",), game, learner=model, **kwargs
     )
     taught, _ = collect(
         "pursuer", "analytic_feedback", ("corner_rush",), game, learner=None, **kwargs
@@ -281,3 +283,93 @@ def test_spiral_starts_ride_a_spiral_and_only_their_share_replaces_the_envs_star
     env = WinnableStarts(SingleAgentEnv("pursuer", CornerRushEvader(CONFIG), config=CONFIG), rule)
     first, _ = env.reset(seed=7)
     np.testing.assert_array_equal(states[0], first)
+
+
+DRAW = GameDraw(corner_angle=(0.5, 2.5), evader_speed=(0.3, 1.3))
+
+
+def _drawn_game(state: np.ndarray) -> GameConfig:
+    """The game whose parameters end `state` (`training.game_draw`'s table), read back."""
+    cos, sin, ratio = (float(x) for x in state[-3:])
+    return GameConfig(corner_angle=math.atan2(sin, cos), evader_speed=ratio * CONFIG.pursuer_speed)
+
+
+def test_on_drawn_games_every_episode_is_its_own_game_labelled_by_its_own_teacher() -> None:
+    """With a game draw, each episode's states end with its game's parameters (a new game per
+    episode, within the ranges), and every label is the heading of a teacher made for that game
+    (read back from the parameters), not for the base game."""
+    states, labels = collect(
+        "evader",
+        "plan_aware",
+        ("analytic",),
+        GameArgs(),
+        episodes=3,
+        seed=11,
+        learner=None,
+        heading=True,
+        canonical=False,
+        game_draw=DRAW,
+    )
+    assert states.shape[1] == 13
+    games = np.unique(states[:, -3:], axis=0)
+    assert len(games) == 3
+    angles = np.arctan2(games[:, 1], games[:, 0])
+    assert np.all((angles >= 0.5 - 1e-6) & (angles <= 2.5 + 1e-6))
+    assert np.all((games[:, 2] >= 0.3 - 1e-6) & (games[:, 2] <= 1.3 + 1e-6))
+    base_differs = 0
+    for state, label in zip(states[::7], labels[::7], strict=True):
+        game = _drawn_game(state)
+        teacher = make_player("plan_aware", "evader", game, 0)
+        np.testing.assert_allclose(label, as_heading(teacher.act(state[:10])), atol=1e-5)
+        base = as_heading(make_player("plan_aware", "evader", CONFIG, 0).act(state[:10]))
+        base_differs += not np.allclose(label, base, atol=1e-3)
+    assert base_differs > 0  # the base game's teacher would have labelled otherwise
+
+
+def test_imitation_on_drawn_games_gets_closer_to_the_teacher_in_every_game(
+    tmp_path: Path,
+) -> None:
+    """`train_evader --imitate plan_aware` with game ranges: the saved policy sees the game's
+    parameters, and on fresh drawn games it is nearer the teacher's headings than a new one."""
+    command = [
+        sys.executable, "-m", "training.train_evader", "--imitate", "plan_aware",
+        "--imitation-rounds", "1", "--imitation-episodes", "6", "--imitation-epochs", "60",
+        "--corner-angle-range", "0.5", "2.5", "--evader-speed-range", "0.3", "1.3",
+        "--vec-env", "dummy", "--total-timesteps", "0", "--eval-every", "0",
+        "--no-progress-bar", "--runs-dir", str(tmp_path),
+    ]  # fmt: skip
+    done = subprocess.run(command, cwd=REPO, capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr
+    imitated = load_model(next(tmp_path.glob("*/model.zip")))
+    assert imitated.observation_space.shape == (13,)
+    states, labels = collect(
+        "evader",
+        "plan_aware",
+        ("analytic",),
+        GameArgs(),
+        episodes=4,
+        seed=99,
+        learner=None,
+        heading=True,
+        canonical=False,
+        game_draw=DRAW,
+    )
+    error = np.mean(np.sum((policy_means(imitated, states) - labels) ** 2, axis=1))
+    torch.manual_seed(0)
+    fresh = load_model(next(tmp_path.glob("*/model.zip")))
+    for p in mean_parameters(fresh.policy):
+        torch.nn.init.normal_(p, std=0.1)
+    before = np.mean(np.sum((policy_means(fresh, states) - labels) ** 2, axis=1))
+    assert error < 0.5 * before
+
+
+def test_spiral_starts_are_refused_where_games_are_drawn(tmp_path: Path) -> None:
+    command = [
+        sys.executable, "-m", "training.train_evader", "--imitate", "plan_aware",
+        "--imitation-spiral-share", "0.3", "--corner-angle-range", "0.5", "2.5",
+        "--vec-env", "dummy", "--runs-dir", str(tmp_path),
+    ]  # fmt: skip
+    done = subprocess.run(command, cwd=REPO, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 2
+    assert "imitation_spiral_share draws its starts in one game" in done.stderr
+    assert not any(tmp_path.iterdir())

@@ -281,9 +281,9 @@ class RunArgs:
                 check_spec(self.imitate, role)
             except ValueError as error:
                 raise ValueError(f"imitate: {error}") from None
-        if game_draw is not None:
+        if game_draw is not None and self.imitation_spiral_share:
             raise ValueError(
-                "imitate plays one game: give no --corner-angle-range or --evader-speed-range"
+                "imitation_spiral_share draws its starts in one game: give 0 where games are drawn"
             )
         if self.resume is not None:
             raise ValueError("imitate starts a new policy: give no --resume with it")

@@ -19,7 +19,10 @@ States and labels are in the frame the learner plays in: with the canonical fram
 `to_canonical` of the observation and the teacher's action is reflected with it; with heading
 actions the label is the teacher's heading (`as_heading`). The learner acts through
 `training.players.PolicyPlayer`, the same code that plays it in evaluation. Only the actor's mean
-is fitted (PPO only: SAC's squashed actor is another fit).
+is fitted (PPO only: SAC's squashed actor is another fit). Where training draws its games
+(`--corner-angle-range`, `--evader-speed-range`), so does imitation: each episode a game drawn as
+`training.game_draw.DrawnGames` draws it, a teacher for that game, and states that end with its
+parameters, as the learner sees them.
 
 The reinforcement learning that follows starts with an untrained value network, and PPO's first
 advantages are then noise that moves the imitated mean away from the teacher's. `CriticWarmup`
@@ -41,6 +44,14 @@ from corner_env import GameConfig, Role, SingleAgentEnv, other_role
 from corner_env.geometry import reflect_across_bisector
 from policies import plan_pursuit
 from training.args import GameArgs
+from training.game_draw import (
+    GAME_PARAMETERS,
+    DrawnGames,
+    GameDraw,
+    GameSeeingPlayer,
+    game_parameters,
+    observe_game,
+)
 from training.players import OpponentPool, PolicyPlayer, make_player
 from training.starts import WinnableRule, WinnableStarts, draw_winnable_start
 from training.wrappers import as_heading, to_canonical
@@ -80,6 +91,18 @@ def _labels(
     return action, state, label
 
 
+def _game_env(
+    role: Role, opponents: Sequence[str], game: GameArgs, seed: int
+) -> SingleAgentEnv | WinnableStarts:
+    """The env imitation plays one game of `game` in: the learner's role against a pool of
+    `opponents` seeded by `seed`, on the game's starts (winnable ones if its rule says so)."""
+    config = game.config()
+    pool = OpponentPool(opponents, other_role(role), config, seed)
+    env: SingleAgentEnv | WinnableStarts = SingleAgentEnv(role, pool, config=config)
+    rule = game.start_rule()
+    return env if rule is None else WinnableStarts(env, rule)
+
+
 def collect(
     role: Role,
     teacher_spec: str,
@@ -88,23 +111,35 @@ def collect(
     *,
     episodes: int,
     seed: int,
-    learner: PolicyPlayer | None,
+    learner: Any | None,
     heading: bool,
     canonical: bool,
     spiral_share: float = 0.0,
+    game_draw: GameDraw | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Play `episodes` games against a pool of `opponents`, the teacher acting where `learner` is
-    None, else the learner; every state seen, in the learner's frame, and the teacher's label.
-    With winnable starts, a `spiral_share` of the episodes (at random) start where the optimal
-    pursuit rides a spiral (`draw_spiral_start`)."""
+    """Play `episodes` games against a pool of `opponents`, the teacher acting where `learner` (a
+    PPO model) is None, else the learner's policy; every state seen, in the learner's frame, and
+    the teacher's label. With winnable starts, a `spiral_share` of the episodes (at random) start
+    where the optimal pursuit rides a spiral (`draw_spiral_start`).
+
+    With `game_draw`, every episode is a game drawn as training draws it (`DrawnGames`: the
+    game, then its opponents and its start), the teacher is made for that game, and the states
+    are followed by its parameters (`observe_game`), as the learner sees them."""
+    if game_draw is not None and spiral_share:
+        raise ValueError(
+            "imitation_spiral_share draws its starts in one game: give 0 where games are drawn"
+        )
     config = game.config()
-    teacher = make_player(teacher_spec, role, config, seed)
-    pool = OpponentPool(opponents, other_role(role), config, seed)
-    env = SingleAgentEnv(role, pool, config=config)
+    env: Any
+    if game_draw is None:
+        env = _game_env(role, opponents, game, seed)
+    else:
+        env = DrawnGames(lambda drawn, k: _game_env(role, opponents, drawn, k), game, game_draw)
     rule = game.start_rule()
-    if rule is not None:
-        env = WinnableStarts(env, rule)
     rng = np.random.default_rng(seed)
+    teacher = make_player(teacher_spec, role, config, seed)
+    player = None if learner is None else PolicyPlayer(learner, config.corner_angle)
+    parameters = None
     states, labels = [], []
     for episode in range(episodes):
         options = None
@@ -112,15 +147,24 @@ def collect(
             pursuer, evader = draw_spiral_start(rng, config, rule)
             options = {"pursuer": pursuer, "evader": evader}
         observation, _ = env.reset(seed=seed + episode, options=options)
+        if game_draw is not None:  # this episode's game: its teacher, its learner's view
+            config = env.game
+            teacher = make_player(teacher_spec, role, config, seed)
+            if learner is not None:
+                player = GameSeeingPlayer(PolicyPlayer(learner, config.corner_angle), config)
+            parameters = game_parameters(config)
+            observation = observation[:-GAME_PARAMETERS]
         teacher.reset()
         done = False
         while not done:
             action, state, label = _labels(teacher, observation, config, heading, canonical)
-            states.append(state)
+            states.append(state if parameters is None else observe_game(state, parameters))
             labels.append(label)
-            if learner is not None:
-                action = learner.act(observation)
+            if player is not None:
+                action = player.act(observation)
             observation, _, terminated, truncated, _ = env.step(action)
+            if parameters is not None:
+                observation = observation[:-GAME_PARAMETERS]
             done = terminated or truncated
     env.close()
     return np.array(states), np.array(labels)
@@ -215,15 +259,15 @@ def imitate(
     epochs: int,
     seed: int,
     spiral_share: float = 0.0,
+    game_draw: GameDraw | None = None,
 ) -> list[ImitationRound]:
     """Behaviour cloning then `rounds` DAgger rounds on `model` (a PPO model whose
-    `corner_tracking` metadata says how it acts); returns what each round did."""
+    `corner_tracking` metadata says how it acts), on games drawn by `game_draw` if given;
+    returns what each round did."""
     if type(model).__name__ != "PPO":
         raise ValueError(f"imitation fits a PPO policy's mean action, got {type(model).__name__}")
     meta = model.corner_tracking
     heading, canonical = bool(meta["heading_actions"]), bool(meta["canonical_frame"])
-    config = game.config()
-    learner = PolicyPlayer(model, config.corner_angle)
     base = seed + IMITATION_SEED_OFFSET
     all_states, all_labels = [], []
     history = []
@@ -235,10 +279,11 @@ def imitate(
             game,
             episodes=episodes,
             seed=base + k * episodes,
-            learner=None if k == 0 else learner,
+            learner=None if k == 0 else model,
             heading=heading,
             canonical=canonical,
             spiral_share=spiral_share,
+            game_draw=game_draw,
         )
         error = float(np.mean(np.sum((policy_means(model, states) - labels) ** 2, axis=1)))
         all_states.append(states)

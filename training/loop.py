@@ -341,6 +341,7 @@ def _imitate(
             epochs=run.imitation_epochs,
             seed=run.seed,
             spiral_share=run.imitation_spiral_share,
+            game_draw=run.game_draw(),
         )
     except KeyboardInterrupt:
         print("\ninterrupted during imitation: no model saved")
