@@ -238,10 +238,10 @@ class RunArgs:
     imitation_spiral_share: float = 0.0
     """Share of imitation episodes (drawn at random) that start where the optimal pursuit rides
     a spiral, a curriculum for the rare words learners miss (`training.imitation`)."""
-    imitation_critic_steps: int = 200_000
+    imitation_critic_steps: int = 0
     """With --imitate, the first this many steps of reinforcement learning train the value
-    network alone, the imitated actor frozen (`training.imitation.CriticWarmup`; measured in
-    the README with --imitation-log-std: the imitated evader kept, not undone)."""
+    network alone, the imitated actor frozen (`training.imitation.CriticWarmup`). Off: measured
+    in the README, PPO kept the imitated evader better without it (on 3 of 3 pairs of runs)."""
     imitation_log_std: float | None = -1.0
     """With --imitate, the log standard deviation of the action noise that reinforcement learning
     starts from (None: PPO's initial 0, a standard deviation of 1, which undid most of the

@@ -27,8 +27,10 @@ parameters, as the learner sees them.
 The reinforcement learning that follows starts with an untrained value network, and PPO's first
 advantages are then noise that moves the imitated mean away from the teacher's. `CriticWarmup`
 (`--imitation-critic-steps`) trains the value network alone for a while first, the actor frozen
-(the critic warm-up of Ramrakhya et al., PIRLNav, 2023); `--imitation-log-std` sets the action
-noise the learner explores with, which imitation does not fit.
+(the critic warm-up of Ramrakhya et al., PIRLNav, 2023; off by default, since measured it did
+not help here: README); `--imitation-log-std` sets the action noise the learner explores with,
+which imitation does not fit (-1 by default: PPO's initial noise, a standard deviation of 1,
+undid most of the imitated evader's gain).
 """
 
 from __future__ import annotations
