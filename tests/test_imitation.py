@@ -294,22 +294,27 @@ def _drawn_game(state: np.ndarray) -> GameConfig:
     return GameConfig(corner_angle=math.atan2(sin, cos), evader_speed=ratio * CONFIG.pursuer_speed)
 
 
-def test_on_drawn_games_every_episode_is_its_own_game_labelled_by_its_own_teacher() -> None:
-    """With a game draw, each episode's states end with its game's parameters (a new game per
-    episode, within the ranges), and every label is the heading of a teacher made for that game
-    (read back from the parameters), not for the base game."""
-    states, labels = collect(
+def _teacher_on_drawn_games(episodes: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """The plan-aware teacher's states and headings on `episodes` games drawn from DRAW."""
+    return collect(
         "evader",
         "plan_aware",
         ("analytic",),
         GameArgs(),
-        episodes=3,
-        seed=11,
+        episodes=episodes,
+        seed=seed,
         learner=None,
         heading=True,
         canonical=False,
         game_draw=DRAW,
     )
+
+
+def test_on_drawn_games_every_episode_is_its_own_game_labelled_by_its_own_teacher() -> None:
+    """With a game draw, each episode's states end with its game's parameters (a new game per
+    episode, within the ranges), and every label is the heading of a teacher made for that game
+    (read back from the parameters), not for the base game."""
+    states, labels = _teacher_on_drawn_games(episodes=3, seed=11)
     assert states.shape[1] == 13
     games = np.unique(states[:, -3:], axis=0)
     assert len(games) == 3
@@ -342,18 +347,7 @@ def test_imitation_on_drawn_games_gets_closer_to_the_teacher_in_every_game(
     assert done.returncode == 0, done.stderr
     imitated = load_model(next(tmp_path.glob("*/model.zip")))
     assert imitated.observation_space.shape == (13,)
-    states, labels = collect(
-        "evader",
-        "plan_aware",
-        ("analytic",),
-        GameArgs(),
-        episodes=4,
-        seed=99,
-        learner=None,
-        heading=True,
-        canonical=False,
-        game_draw=DRAW,
-    )
+    states, labels = _teacher_on_drawn_games(episodes=4, seed=99)
     error = np.mean(np.sum((policy_means(imitated, states) - labels) ** 2, axis=1))
     torch.manual_seed(0)
     fresh = load_model(next(tmp_path.glob("*/model.zip")))
