@@ -6,7 +6,8 @@ about which game is played, so a policy trained on one game plays every other on
 `--corner-angle-range LOW HIGH` and/or `--evader-speed-range LOW HIGH` (`RunArgs`), the training
 scripts draw each episode's game uniformly from those ranges (`GameDraw`), then its start by
 that game's own rule (winnable starts, if on), its opponents for that game, and the learner sees
-the env's observation followed by the game's parameters (`observe_game`):
+the env's observation followed by the game's parameters (`observe_game`). `--imitate` plays its
+episodes in games drawn the same way (`training.imitation.collect`):
 
 | Index | Observation                                            | Min | Max |
 |-------|--------------------------------------------------------|-----|-----|
