@@ -281,10 +281,7 @@ class RunArgs:
                 check_spec(self.imitate, role)
             except ValueError as error:
                 raise ValueError(f"imitate: {error}") from None
-        if game_draw is not None and self.imitation_spiral_share:
-            raise ValueError(
-                "imitation_spiral_share draws its starts in one game: give 0 where games are drawn"
-            )
+        check_spiral_share(self.imitation_spiral_share, game_draw)
         if self.resume is not None:
             raise ValueError("imitate starts a new policy: give no --resume with it")
 
@@ -349,6 +346,15 @@ class RunArgs:
         if self.experiment:
             check_experiment(self.experiment)
         check_creatable_dir(self.runs_dir, "runs_dir")
+
+
+def check_spiral_share(share: float, game_draw: GameDraw | None) -> None:
+    """ValueError unless imitation's spiral starts (drawn in the base game) can be had: a share
+    of 0 where games are drawn (`training.imitation.collect` and --imitate both check it)."""
+    if game_draw is not None and share:
+        raise ValueError(
+            "imitation_spiral_share draws its starts in one game: give 0 where games are drawn"
+        )
 
 
 def check_heading_bound(bound: float, name: str) -> None:

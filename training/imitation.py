@@ -45,7 +45,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 from corner_env import GameConfig, Role, SingleAgentEnv, other_role
 from corner_env.geometry import reflect_across_bisector
 from policies import plan_pursuit
-from training.args import GameArgs
+from training.args import GameArgs, check_spiral_share
 from training.game_draw import (
     GAME_PARAMETERS,
     DrawnGames,
@@ -127,10 +127,7 @@ def collect(
     With `game_draw`, every episode is a game drawn as training draws it (`DrawnGames`: the
     game, then its opponents and its start), the teacher is made for that game, and the states
     are followed by its parameters (`observe_game`), as the learner sees them."""
-    if game_draw is not None and spiral_share:
-        raise ValueError(
-            "imitation_spiral_share draws its starts in one game: give 0 where games are drawn"
-        )
+    check_spiral_share(spiral_share, game_draw)
     config = game.config()
     env: Any
     if game_draw is None:
