@@ -28,14 +28,14 @@ from collections import defaultdict
 
 import numpy as np
 
-import policies.planner
+import policies.solver
 from corner_env import GameConfig, parallel_env
 from corner_env.batched import BatchedGame
 from corner_env.geometry import in_obstacle
 from policies import plan_pursuit, tracking_time
 from policies.batched_players import BatchedDominantPursuer, BatchedRandomEvader
-from policies.planner import game_values
 from policies.spirals import build_spiral_family, spiral_family
+from policies.value import game_values
 
 ANGLES = (0.4, 0.7, math.pi / 2, 2 * math.pi / 3, 2.6)
 RATIOS = (0.3, 0.6, 1.0, 1.5)
@@ -132,7 +132,7 @@ def episode_states(config: GameConfig, seed: int) -> tuple[np.ndarray, np.ndarra
 def ride_share(pursuers: np.ndarray, evaders: np.ndarray, game: dict) -> tuple[float, float]:
     """Share of the games whose value rides a spiral, and of the bulk time the rides take
     (counted by wrapping the planner's `_rides`, in an untimed call of its own)."""
-    rides = policies.planner._rides
+    rides = policies.solver._rides
     spent = [0.0, 0]
 
     def timed(theta1: np.ndarray, *args: np.ndarray) -> list:
@@ -142,13 +142,13 @@ def ride_share(pursuers: np.ndarray, evaders: np.ndarray, game: dict) -> tuple[f
         spent[1] += theta1.size
         return out
 
-    policies.planner._rides = timed
+    policies.solver._rides = timed
     try:
         t0 = time.perf_counter()
         game_values(pursuers, evaders, **game)
         total = time.perf_counter() - t0
     finally:
-        policies.planner._rides = rides
+        policies.solver._rides = rides
     return spent[1] / len(pursuers), spent[0] / total
 
 

@@ -8,7 +8,7 @@ scripted players.
 
 from corner_env import __version__
 from policies.paths import PursuitPlan, SpiralSegment, StraightSegment
-from policies.planner import GameValue, game_values, plan_pursuit, tracking_time
+from policies.planner import plan_pursuit
 from policies.players import (
     DominantPursuer,
     PlanAwareEvader,
@@ -16,6 +16,7 @@ from policies.players import (
     ShadowSeekingEvader,
     StraightEvader,
 )
+from policies.value import GameValue, game_values, tracking_time
 
 __all__ = [
     "DominantPursuer",

@@ -21,7 +21,8 @@ import numpy as np
 
 from corner_env import colours
 from corner_env.geometry import in_obstacle
-from policies.planner import plan_pursuit, tracking_time
+from policies.planner import plan_pursuit
+from policies.value import tracking_time
 
 if TYPE_CHECKING:  # matplotlib is the render extra's, imported only to draw
     from matplotlib.axes import Axes

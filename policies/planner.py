@@ -1,56 +1,7 @@
-"""The dominant pursuer of Zou & Bhattacharya (T-RO 2019) for every start, and the game's value.
+"""The dominant pursuer's plan for one game: the path behind the value, in world coordinates.
 
-How a start is solved
----------------------
-1. *Reduce to one bar* (PAPER-NOTES: "a simplification that holds for every start"). A pursuer in
-   the lower component of free space (polar angle in (alpha - pi, 0)) keeps the evader's whole
-   reachable set in view exactly while its polar angle stays ahead of the bar,
-   phi_p(t) >= phi_e - pi + asin(v_e t / R_e), and until t = R_e / v_e, when the evader reaches the
-   corner. A pursuer in the upper component is reflected across the bisector of S*, which maps the
-   obstacle and S* onto themselves. This covers the paper's Algorithms 1 and 2 (evader in the second
-   or first quadrant), the evader in S* and in the pursuer's own component, any corner angle.
-2. *Normalise* (see `policies.spirals`): lengths in k = v_p R_e / v_e, time tau = v_e t / R_e, and
-   angles measured from the initial bar. The pursuer sits at (rho0, psi0), the bar is at asin(tau),
-   the boundary of S* at the angle `goal` = pi - phi_e. Speeds, R_e and the corner angle are gone.
-3. *Solve the universal problem*: the longest time tau* a unit-speed point can stay ahead of the bar
-   (capped at 1, the corner escape). Its optimal paths are ST, C-ST, ST-C-ST (section V): go
-   straight to the innermost spiral reachable (or straight to termination, Prop. 1), ride it (C),
-   leave on the
-   terminal straight leg (eq. (18), Prop. 2). We search the first contact with the bar over a grid
-   of bar angles (every contact is the nearest point of the pursuer's reachable disc on that bar,
-   so Property 4 picks the innermost spiral) and refine the innermost one locally; the tabulated
-   spiral family estimates what riding on is worth. Where riding may pay (or may win), that one
-   spiral is then ridden exactly (`policies.spirals.ride_spiral`) and left on the best feasible
-   terminal leg from one of its nodes: the value claimed is what that very path delivers, and the
-   plan's SpiralSegment runs through the same nodes.
-4. *Decide the winner*. If the bar reaches the boundary of S* (goal <= pi/2, the evader starts at
-   or beyond the bisector-side of the corner, Algorithm 1), staying ahead of the bar past
-   tau = sin(goal) means being inside S*: the pursuer wins iff tau* >= sin(goal). Otherwise
-   (Algorithm 2's l_T, or the evader in S*) the bar never sweeps S*'s boundary and the pursuer wins
-   iff some straight leg, from the start or from the innermost spiral, reaches S* in time while
-   staying ahead of the bar. The innermost spiral is the right one to test whatever the values of
-   the contacts (which tie at the corner time when the bar never sweeps S*): on any bar, a rider
-   closer to the corner can follow any path of one farther out, scaled towards the corner (same
-   polar angles, lower speed). Reaching the corner itself always wins (every bar passes through
-   it).
-
-Where the paper is silent or wrong, and what is done here (each is tested):
-  * eq. (14)'s typo and eq. (19)'s sign are avoided by integrating the corrected ODE;
-  * eq. (39) is used only in tests, inside its validity regime (PAPER-NOTES); the planner finds the
-    terminal time of a direct ST as the last bar the pursuer's disc reaches (eq. (38), unsquared);
-  * the C-to-ST switch is the *best* feasible leave point (the first one, per Prop. 2, in practice);
-    where the junction of the first leg with the spiral already is that point, the C has zero
-    length (the limit of ST-C-ST; the value then meets the direct ST's bound of eq. (38));
-  * the corner escape: nothing outside S* is safe after R_e / v_e, so the pursuer's guarantee is
-    capped there (terminal "corner"), also for pursuers above the x-axis that Algorithm 1 sends
-    straight to S*;
-  * the evader at the corner (R_e = 0): t_f* = 0 unless the pursuer is in S*; the pursuer at the
-    corner counts as in S* (one step takes it there);
-  * an evader that the pursuer does not see at the start: t_f* = 0, terminal "hidden";
-  * the obstacle itself, which the one-bar reduction forgets: while the bar is still turned
-    behind the edge E2 (inside the obstacle) a contact on it would lie in the obstacle, so the
-    first contact is sought only on bars at or past E2's angle. From a start beside E2 an
-    unrestricted search could take a first leg through the obstacle.
+`policies.solver` reduces the game to the canonical frame and decides it; here the decision is
+turned into the word (ST, C-ST, ST-C-ST, ...) and its segments, mapped back to the world.
 """
 
 from __future__ import annotations
@@ -59,666 +10,21 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import ArrayLike
 
-from corner_env.geometry import in_obstacle, wrap_angle
 from policies.paths import PursuitPlan, Segment, SpiralSegment, StraightSegment
-from policies.spirals import (
-    FEASIBILITY_TOL,
-    HALF_PI,
-    bar_rate,
-    leave_leg,
-    line_margin,
-    ride_spiral,
-    spiral_family,
-    spiral_heading,
-    turn_rate,
+from policies.solver import (
+    CORNER_TOL,
+    Ride,
+    check_free,
+    check_parameters,
+    decide,
+    reduce_games,
+    star_legs,
 )
+from policies.spirals import HALF_PI, spiral_heading
 
-# Bar angles at which the first contact with the bar is tried before refinement.
-N_CONTACTS = 65
-N_LOCAL = 33  # points of the local refinement grid around the best contact
-# Radii (fractions of the leg's start radius) of targets on S*'s boundary tried by straight legs.
-# Tried in this order after the nearest point; the corner last: a path that grazes it is fragile
-# in the environment's discrete steps.
-STAR_TARGETS = np.array([1.0, 0.85, 0.7, 1.2, 0.5, 0.3, 0.15, 0.05, 1e-3])
-# Every N-th node of a ridden spiral is tried as the start of a straight leg into S*.
-STAR_LEG_STRIDE = 4
 # Winning plans end with a step this long (seconds) into S* along its bisector (see `_entry`).
 STAR_ENTRY_TIME = 0.1
-# Normalised tracking times this close to 1 are the corner escape (tau = 1, t = R_e / v_e).
-CORNER_TOL = 1e-6
-# A pursuer this close to the corner (world units) is treated as already in S*.
-CORNER_RADIUS = 1e-9
-CHUNK = 1024  # pursuer starts processed together by `tracking_time`
-# The innermost spiral is ridden exactly where the table's estimate of riding it comes within
-# this (normalised time) of the best straight leg; the table is good to about 1e-5.
-RIDE_MARGIN = 1e-3
-# A disc that misses a bar by this little (in squared normalised length) still touches it: the
-# direct ST's contact is exactly tangent, and rounding must not lose it.
-TANGENCY_TOL = 1e-12
-
-
-def _validate(corner_angle: float, pursuer_speed: float, evader_speed: float) -> None:
-    if not (math.isfinite(corner_angle) and 0.0 < corner_angle < math.pi):
-        raise ValueError(f"corner_angle must be in (0, pi) radians, got {corner_angle}")
-    for name, value in (("pursuer_speed", pursuer_speed), ("evader_speed", evader_speed)):
-        if not (math.isfinite(value) and value > 0.0):
-            raise ValueError(f"{name} must be a positive finite speed, got {value}")
-
-
-def _check_free(
-    name: str, x: np.ndarray, y: np.ndarray, corner_angle: float, games: bool = False
-) -> None:
-    """Refuse non-finite positions and positions inside the obstacle; with `games`, the message
-    names the first bad game's index (x and y are then 1-D, one entry per game)."""
-    x, y = np.ravel(x), np.ravel(y)
-    where = (lambda i: f" of game {i}") if games else (lambda i: "")
-    # The corner itself belongs to the closed obstacle but is a legal (degenerate) position.
-    for bad, what in (
-        (~(np.isfinite(x) & np.isfinite(y)), "must be finite"),
-        (
-            in_obstacle(x, y, corner_angle) & (np.hypot(x, y) > 0.0),
-            "is inside the obstacle (polar angles [pi, pi + corner_angle])",
-        ),
-    ):
-        if bad.any():
-            i = int(np.flatnonzero(bad)[0])
-            raise ValueError(f"{name} position{where(i)} {what}, got ({x[i]:.6g}, {y[i]:.6g})")
-
-
-@dataclass(frozen=True)
-class _Reduced:
-    """A batch of games in the canonical, normalised frame (step 1 and 2 of the module doc)."""
-
-    rho0: np.ndarray
-    psi0: np.ndarray
-    goal: np.ndarray
-    edge: np.ndarray  # angle of the obstacle edge E2 (the component's other side), from bar0
-    mirrored: np.ndarray
-    in_star: np.ndarray
-    hidden: np.ndarray
-    bar0: np.ndarray  # canonical polar angle of the bar at t = 0 (= phi_e - pi there)
-    length_unit: np.ndarray  # k = v_p R_e / v_e; 0 where the evader starts at the corner
-    time_unit: np.ndarray  # R_e / v_e
-
-
-def _reduce(
-    px: np.ndarray,
-    py: np.ndarray,
-    ex: np.ndarray,
-    ey: np.ndarray,
-    corner_angle: float,
-    pursuer_speed: float,
-    evader_speed: float,
-) -> _Reduced:
-    """Steps 1 and 2 for 1-D arrays of games, each with its own pursuer (px, py) and evader."""
-    r_e = np.hypot(ex, ey)
-    phi_p = wrap_angle(np.arctan2(py, px), corner_angle)
-    phi_e = wrap_angle(np.arctan2(ey, ex), corner_angle)
-    r_p = np.hypot(px, py)
-    in_star = ((phi_p >= 0.0) & (phi_p <= corner_angle)) | (r_p <= CORNER_RADIUS)
-    mirrored = phi_p > corner_angle
-    phi_p = np.where(mirrored, corner_angle - phi_p, phi_p)
-    phi_e_c = np.where(mirrored, corner_angle - phi_e, phi_e)
-    bar0 = phi_e_c - math.pi
-    psi0 = phi_p - bar0
-    hidden = (psi0 < 0.0) & ~in_star
-    k = pursuer_speed * r_e / evader_speed
-    with np.errstate(divide="ignore", invalid="ignore"):
-        rho0 = np.where(k > 0, r_p / k, np.inf)
-    return _Reduced(
-        rho0=rho0,
-        psi0=psi0,
-        goal=-bar0,
-        edge=corner_angle - math.pi - bar0,
-        mirrored=mirrored,
-        in_star=in_star,
-        hidden=hidden,
-        bar0=bar0,
-        length_unit=k,
-        time_unit=r_e / evader_speed,
-    )
-
-
-@dataclass(frozen=True)
-class _Contacts:
-    """First contacts with the bar at angles theta (broadcast against the starts)."""
-
-    theta: np.ndarray
-    rho: np.ndarray  # contact radius; 0 where the pursuer's disc swallows the corner
-    feasible: np.ndarray  # reachable, and the straight leg there stays ahead of the bar
-    usable: np.ndarray  # inside the usable part: the pursuer can ride on from there
-    sigma: np.ndarray  # label of the spiral through the contact (where usable)
-    value: np.ndarray  # normalised tracking time of running straight there (-inf: infeasible)
-    estimate: np.ndarray  # the spiral table's estimate of riding on from there (where usable)
-    wins: np.ndarray  # the straight leg reaches the corner
-
-
-def _contacts(rho0: np.ndarray, psi0: np.ndarray, edge: np.ndarray, theta: np.ndarray) -> _Contacts:
-    """The nearest point of bar(theta) that the pursuer's disc reaches at tau = sin(theta).
-
-    Contacts on a bar still turned behind the obstacle edge E2 (theta < edge) lie in the
-    obstacle: infeasible. Every other leg, and all that follows a contact, stays in the wedge
-    between E2 and S*'s far side, which is convex (PAPER-NOTES' component argument).
-    """
-    fam = spiral_family()
-    tau = np.sin(theta)
-    d = theta - psi0
-    h = rho0 * np.sin(d)
-    foot = rho0 * np.cos(d)
-    disc = tau * tau - h * h
-    root = np.sqrt(np.maximum(disc, 0.0))
-    reach = (disc >= -TANGENCY_TOL) & (foot + root >= 0.0)
-    rho = np.maximum(foot - root, 0.0)
-    x0, y0 = rho0 * np.cos(psi0), rho0 * np.sin(psi0)
-    dx, dy = rho * np.cos(theta) - x0, rho * np.sin(theta) - y0
-    length = np.hypot(dx, dy)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        ux, uy = np.where(length > 0, dx / length, 0.0), np.where(length > 0, dy / length, 0.0)
-    # Arriving on the bar from ahead: at the contact the leg turns no faster than the bar (exact
-    # where the interior samples are blind); trivially true for legs that end at the corner.
-    ex, ey = rho * np.cos(theta), rho * np.sin(theta)
-    arrives = (
-        (rho <= 0.0)
-        | (length <= 0.0)
-        | (turn_rate(ex, ey, ux, uy) <= bar_rate(tau) + FEASIBILITY_TOL)
-    )
-    candidate = reach & arrives & (theta >= edge)
-    margin = line_margin(x0, y0, ux, uy, 0.0, length, psi0, only=candidate)
-    feasible = candidate & (margin >= -FEASIBILITY_TOL)
-    usable = rho < np.cos(theta)
-    # The table is read only where its answer is used (each entry on its own: the same values).
-    theta, tau = np.broadcast_to(theta, rho.shape), np.broadcast_to(tau, rho.shape)
-    sigma = np.full(rho.shape, np.inf)
-    sigma[usable] = fam.label(theta[usable], rho[usable])
-    rides_on = usable & feasible
-    estimate = np.full(rho.shape, -np.inf)
-    estimate[rides_on] = np.maximum(fam.value_at(theta[rides_on], sigma[rides_on]), tau[rides_on])
-    wins = feasible & (rho <= 0.0)
-    value = np.where(feasible, tau, -np.inf)
-    return _Contacts(theta, rho, feasible, usable, sigma, value, estimate, wins)
-
-
-def _terminal_contact_angle(rho0: np.ndarray, psi0: np.ndarray) -> np.ndarray:
-    """Last bar angle the pursuer's disc reaches: where a direct ST terminates (eqs. (38), (39)).
-
-    At tau = sin(theta) the disc of radius tau around the start just touches bar(theta): the
-    farthest-turned point the pursuer can be at, reached on the straight leg orthogonal to that bar
-    (Prop. 1). Touching means sin(theta) = rho0 sin(theta - psi0) (eq. (38), unsquared), i.e.
-    A sin(theta) + B cos(theta) = 0 with A = 1 - rho0 cos(psi0), B = rho0 sin(psi0), whose first
-    root after psi0 is below; sin of it is eq. (39) in normalised units. Which root, and whether the
-    leg to it stays ahead of the bar, is what eq. (39) alone does not say (PAPER-NOTES): the caller
-    checks the leg. pi/2 when the disc keeps reaching the bar until the corner escape.
-    """
-    phase = np.arctan2(rho0 * np.sin(psi0), 1.0 - rho0 * np.cos(psi0))
-    theta = psi0 + np.mod(math.pi - phase - psi0, 2.0 * math.pi)
-    return np.minimum(theta, HALF_PI)
-
-
-@dataclass(frozen=True)
-class _Search:
-    """What the search over first contacts found for a batch of starts (normalised units)."""
-
-    value: np.ndarray  # best tracking time of a straight leg to a contact, caught there
-    theta: np.ndarray  # that contact
-    rho: np.ndarray
-    to_corner: np.ndarray  # a straight leg reaches the corner: the pursuer wins
-    inner: np.ndarray  # a usable contact exists: the innermost spiral's contact is below
-    inner_theta: np.ndarray
-    inner_rho: np.ndarray
-    inner_sigma: np.ndarray
-    estimate: np.ndarray  # the table's estimate of riding the innermost spiral
-    bound: np.ndarray  # no path outlasts the direct ST's termination, sin(theta_up)
-    out_of_reach: np.ndarray  # turned past the last bar: the corner escape, whatever it does
-
-
-def _search(rho0: np.ndarray, psi0: np.ndarray, edge: np.ndarray) -> _Search:
-    """Step 3 of the module doc, for 1-D arrays of normalised starts and their E2 angles.
-
-    Only the innermost spiral reachable is a candidate for riding: by Property 4 (nested spirals,
-    and a path scaled towards the corner keeps its polar angles at a lower speed) a rider on it
-    can do whatever a rider on an outer spiral can, from the same bar. The caller rides it exactly.
-    """
-    grid = np.linspace(0.0, HALF_PI, N_CONTACTS)
-    theta_up = _terminal_contact_angle(rho0, psi0)
-    # Three contacts beside the grid: the direct ST's termination; the bar reaching the pursuer
-    # while it runs straight at the corner (always feasible: its polar angle stays psi0); and the
-    # first bar out of the obstacle, on E2, for a pursuer that the obstacle keeps from the bars
-    # before it (where a straight leg would have cut through the obstacle).
-    own = np.minimum(psi0, HALF_PI)
-    first_free = np.clip(edge, 0.0, HALF_PI)
-    thetas = np.concatenate(
-        [
-            np.broadcast_to(grid, (rho0.size, grid.size)),
-            theta_up[:, None],
-            own[:, None],
-            first_free[:, None],
-        ],
-        1,
-    )
-    c = _contacts(rho0[:, None], psi0[:, None], edge[:, None], thetas)
-    n = rho0.size
-    pick = np.arange(n)
-    best = np.argmax(c.value, axis=1)
-    usable = c.usable & c.feasible
-    inner = usable.any(axis=1)
-    inner_theta, inner_rho = np.zeros(n), np.zeros(n)
-    inner_sigma, estimate = np.full(n, np.inf), np.full(n, -np.inf)
-    rides = np.flatnonzero(inner)
-    if rides.size:
-        r = _refine_spiral_contact(
-            rho0[rides], psi0[rides], edge[rides], thetas[rides], c.sigma[rides], usable[rides]
-        )
-        ok = r.feasible & r.usable
-        # Where no local contact is usable (float noise at the grid's end) keep the grid's best.
-        m = np.argmin(np.where(usable[rides], c.sigma[rides], np.inf), axis=1)
-        inner_theta[rides] = np.where(ok, r.theta, c.theta[rides, m])
-        inner_rho[rides] = np.where(ok, r.rho, c.rho[rides, m])
-        inner_sigma[rides] = np.where(ok, r.sigma, c.sigma[rides, m])
-        estimate[rides] = np.where(ok, r.estimate, c.estimate[rides, m])
-    out_of_reach = psi0 >= HALF_PI
-    bound = np.sin(theta_up)
-    value = np.where(out_of_reach, 1.0, np.clip(c.value[pick, best], 0.0, bound))
-    return _Search(
-        value=value,
-        # Out of reach the pursuer holds still: its "contact" is where it stands.
-        theta=np.where(out_of_reach, psi0, c.theta[pick, best]),
-        rho=np.where(out_of_reach, rho0, c.rho[pick, best]),
-        to_corner=c.wins.any(axis=1) & ~out_of_reach,
-        inner=inner & ~out_of_reach,
-        inner_theta=inner_theta,
-        inner_rho=inner_rho,
-        inner_sigma=inner_sigma,
-        estimate=estimate,
-        bound=bound,
-        out_of_reach=out_of_reach,
-    )
-
-
-def _refine_spiral_contact(
-    rho0: np.ndarray,
-    psi0: np.ndarray,
-    edge: np.ndarray,
-    thetas: np.ndarray,
-    sigma: np.ndarray,
-    usable: np.ndarray,
-) -> _Contacts:
-    """The contact on the innermost spiral reachable, refined between grid angles.
-
-    sigma is smooth along the contacts with a single minimum at the tangency of the first leg with
-    the spiral (the smooth "ST-C" junction): one vectorised local grid of N_LOCAL angles spanning
-    the grid cells either side of the best contact. Being quadratic at the minimum, sigma (and the
-    tracking time that follows) is then off by O(step^2) ~ 1e-6.
-    """
-    score = np.where(usable, sigma, np.inf)
-    m = np.argmin(score, axis=1)
-    step = HALF_PI / (N_CONTACTS - 1)
-    centre = thetas[np.arange(m.size), m]
-    local = np.clip(centre[:, None] + step * np.linspace(-1.0, 1.0, N_LOCAL)[None, :], 0, HALF_PI)
-    cl = _contacts(rho0[:, None], psi0[:, None], edge[:, None], local)
-    s = np.where(cl.feasible & cl.usable, cl.sigma, np.inf)
-    i = np.argmin(s, axis=1)
-    pick = np.arange(rho0.size)
-    return _Contacts(*(getattr(cl, f)[pick, i] for f in _Contacts.__dataclass_fields__))
-
-
-def _star_targets(r0: np.ndarray, angle: np.ndarray, goal: np.ndarray) -> np.ndarray:
-    """Radii on S*'s boundary aimed at by straight legs into S*: STAR_TARGETS and the nearest."""
-    foot = np.where(goal - angle < HALF_PI, r0 * np.cos(goal - angle), 0.0)
-    return np.concatenate([foot[..., None], r0[..., None] * STAR_TARGETS], axis=-1)
-
-
-def _star_legs(
-    x0: np.ndarray,
-    y0: np.ndarray,
-    angle: np.ndarray,
-    tau0: np.ndarray,
-    goal: np.ndarray,
-    targets: slice = slice(None),
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Straight legs from (x0, y0) at tau0 to the `_star_targets` on S*'s boundary.
-
-    Returns (feasible, length, ux, uy) with a last axis over the targets (or the slice `targets`
-    of them): feasible where the leg arrives by the corner escape and before the bar reaches S*'s
-    boundary, staying ahead of the bar. `angle` is the start's polar angle in the canonical frame
-    (it may exceed pi, so it is passed rather than recomputed). Each leg is checked on its own:
-    its verdict is the same whatever other legs are checked with it.
-    """
-    q = _star_targets(np.hypot(x0, y0), angle, goal)[..., targets]
-    g = np.asarray(goal)[..., None]
-    dx, dy = q * np.cos(g) - x0[..., None], q * np.sin(g) - y0[..., None]
-    length = np.hypot(dx, dy)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        ux, uy = dx / length, dy / length
-    arrival = tau0[..., None] + length
-    in_time = (arrival <= 1.0) & (np.arcsin(np.minimum(arrival, 1.0)) <= g) & (length > 0)
-    margin = line_margin(
-        x0[..., None],
-        y0[..., None],
-        ux,
-        uy,
-        tau0[..., None],
-        length,
-        angle[..., None],
-        only=in_time,
-    )
-    return in_time & (margin >= -FEASIBILITY_TOL), length, ux, uy
-
-
-def _star_leg_feasible(
-    x0: np.ndarray, y0: np.ndarray, angle: np.ndarray, tau0: np.ndarray, goal: np.ndarray
-) -> np.ndarray:
-    """Whether some straight leg from the 1-D arrays of starts (x0, y0) at tau0 wins (see
-    `_star_legs`).
-
-    The nearest target is tried first, the others only from the starts it does not win: of the
-    starts that a leg wins, the nearest target wins nearly all (99 % of training-like states),
-    and checking every target of every start was half the bulk value's time.
-    """
-    wins = _star_legs(x0, y0, angle, tau0, goal, slice(0, 1))[0][:, 0]
-    rest = np.flatnonzero(~wins)
-    if rest.size:
-        others = (a[rest] for a in (x0, y0, angle, tau0, goal))
-        wins[rest] = _star_legs(*others, slice(1, None))[0].any(axis=-1)
-    return wins
-
-
-@dataclass(frozen=True)
-class GameValue:
-    """Value of the game for a batch of games (arrays of the batch's shape)."""
-
-    tracking_time: np.ndarray  # t_f* in seconds; inf where the pursuer wins
-    pursuer_wins: np.ndarray
-    terminal: np.ndarray  # "bar", "corner", "star" or "hidden" (see policies.paths.Terminal)
-
-
-def _positions(name: str, value: ArrayLike, shape: str) -> np.ndarray:
-    """`value` as a float array of world positions; TypeError for what is not real numbers."""
-    try:
-        array = np.asarray(value)
-    except ValueError as error:  # rows of different lengths
-        raise ValueError(f"{name} must have shape {shape}: {error}") from None
-    if array.dtype.kind not in "iuf":
-        raise TypeError(f"{name} must be real numbers, got an array of dtype {array.dtype}")
-    array = array.astype(float)
-    if array.ndim == 0 or array.shape[-1:] != (2,):
-        raise ValueError(f"{name} must have shape {shape}, got {array.shape}")
-    return array
-
-
-def game_values(
-    pursuers: ArrayLike,
-    evaders: ArrayLike,
-    *,
-    corner_angle: float = math.pi / 2,
-    pursuer_speed: float = 1.0,
-    evader_speed: float = 0.6,
-) -> GameValue:
-    """The value of the game, t_f*, for N games at once, each with its own pursuer and evader.
-
-    `pursuers` and `evaders` are world positions of shape (N, 2): game i is
-    `plan_pursuit(pursuers[i], evaders[i])`, whose tracking_time, winner and terminal it returns
-    bit for bit (the same reduction and decision, without building the paths). Raises TypeError
-    for positions that are not real numbers, ValueError (naming the argument and the game) for
-    shapes other than (N, 2) each, non-finite positions and positions inside the obstacle, and
-    for parameters out of range.
-    """
-    _validate(corner_angle, pursuer_speed, evader_speed)
-    p = _positions("pursuers", pursuers, "(N, 2)")
-    e = _positions("evaders", evaders, "(N, 2)")
-    if p.ndim != 2 or e.shape != p.shape:
-        raise ValueError(
-            f"pursuers and evaders must both have shape (N, 2), got {p.shape} and {e.shape}"
-        )
-    _check_free("pursuers", p[:, 0], p[:, 1], corner_angle, games=True)
-    _check_free("evaders", e[:, 0], e[:, 1], corner_angle, games=True)
-    return _game_values(p, e, corner_angle, pursuer_speed, evader_speed)
-
-
-def tracking_time(
-    pursuer: ArrayLike,
-    evader: tuple[float, float],
-    *,
-    corner_angle: float = math.pi / 2,
-    pursuer_speed: float = 1.0,
-    evader_speed: float = 0.6,
-) -> GameValue:
-    """The value of the game, t_f*, for one evader start and many pursuer starts at once.
-
-    `pursuer` is an array of shape (..., 2) of world positions (or one (x, y)); the result has
-    shape (...). Raises ValueError for positions inside the obstacle or non-finite, and for
-    parameters out of range. (`game_values` gives every game its own evader.)
-    """
-    _validate(corner_angle, pursuer_speed, evader_speed)
-    p = _positions("pursuer", pursuer, "(..., 2)")
-    e = np.asarray(evader, dtype=float)
-    if e.shape != (2,):
-        raise ValueError(f"evader must be one (x, y) position, got shape {e.shape}")
-    _check_free("pursuer", p[..., 0], p[..., 1], corner_angle)
-    _check_free("evader", e[0:1], e[1:2], corner_angle)
-    flat = p.reshape(-1, 2)
-    value = _game_values(
-        flat, np.broadcast_to(e, flat.shape), corner_angle, pursuer_speed, evader_speed
-    )
-    shape = p.shape[:-1]
-    return GameValue(
-        value.tracking_time.reshape(shape),
-        value.pursuer_wins.reshape(shape),
-        value.terminal.reshape(shape),
-    )
-
-
-def _game_values(
-    pursuers: np.ndarray,
-    evaders: np.ndarray,
-    corner_angle: float,
-    pursuer_speed: float,
-    evader_speed: float,
-) -> GameValue:
-    """`game_values` of checked (N, 2) float arrays, CHUNK games at a time (memory)."""
-    n = pursuers.shape[0]
-    times = np.empty(n)
-    terminal = np.empty(n, dtype=object)
-    for start in range(0, n, CHUNK):
-        sl = slice(start, start + CHUNK)
-        # Contiguous columns: numpy's vector kernels then see the same layout as a single game.
-        px, py, ex, ey = (
-            np.ascontiguousarray(a[sl, j]) for a in (pursuers, evaders) for j in (0, 1)
-        )
-        times[sl], terminal[sl] = _value_batch(
-            px, py, ex, ey, corner_angle, pursuer_speed, evader_speed
-        )
-    return GameValue(times, terminal == "star", terminal)
-
-
-@dataclass(frozen=True)
-class _Ride:
-    """The innermost spiral ridden exactly from its contact (one start, normalised units)."""
-
-    theta: np.ndarray  # bar angles of the nodes (`policies.spirals.ride_spiral`)
-    rho: np.ndarray
-    heading: np.ndarray  # of the terminal straight leg from each node
-    tau_end: np.ndarray  # when that leg is caught (eq. (18))
-    leave: int | None  # node of the best feasible terminal leg (None: ride to the BUP)
-    value: float  # tracking time of riding and leaving there: what this path delivers
-    win: int | None  # first node from which the pursuer reaches S* (None: it never does)
-
-
-def _rides(theta1: np.ndarray, rho1: np.ndarray, goal: np.ndarray) -> list[_Ride]:
-    """Ride the spiral from each contact (theta1, rho1); where to leave it, and whether it wins.
-
-    The value is that of the path itself: the terminal leg leaves from a node the plan's
-    SpiralSegment passes through, and its feasibility is checked along the leg (refined). The ride
-    wins from the first node where the pursuer, riding on, is on S*'s boundary (the bar sweeps it,
-    goal <= pi/2), where a straight leg into S* stays ahead of the bar, where the terminal leg
-    crosses into S*, or at the corner.
-
-    Each spiral is integrated on its own; the legs from the nodes of all of them are checked in
-    one batch (each leg on its own, so with the same verdicts as ride by ride): checked ride by
-    ride, numpy's cost per call was most of a ride's time.
-    """
-    if theta1.size == 0:
-        return []
-    pairs = zip(theta1.tolist(), rho1.tolist(), strict=True)
-    spirals = [ride_spiral(t, r, SPIRAL_STEPS) for t, r in pairs]
-    cuts = np.cumsum([theta.size for theta, _, _ in spirals])[:-1]
-    every_leave = leave_leg(*(np.concatenate([s[i] for s in spirals]) for i in (0, 1)))
-    tau_end_of, heading_of, feasible_of = (np.split(a, cuts) for a in every_leave)
-    leave_of, value_of, ends_of, nodes_of = [], [], [], []
-    for (theta, _, to_corner), tau_end, feasible, g in zip(
-        spirals, tau_end_of, feasible_of, goal.tolist(), strict=True
-    ):
-        leave = int(np.argmax(np.where(feasible, tau_end, -np.inf))) if feasible.any() else None
-        value = float(tau_end[leave]) if leave is not None else float(np.sin(theta[-1:])[0])
-        ends = [theta.size - 1] if to_corner else []
-        if g <= HALF_PI:
-            on_star = theta >= g
-            if on_star.any():
-                ends.append(int(np.argmax(on_star)))
-            if leave is not None and value >= math.sin(g):
-                ends.append(leave)
-        # Where the bar never sweeps S* only legs into it (or the corner) win; where it does,
-        # the value decides, and legs are sought only for a way in before riding on to the
-        # corner: from every STAR_LEG_STRIDE-th node, and the last.
-        nodes = np.zeros(0, dtype=np.int64)
-        if g > HALF_PI or ends:
-            nodes = np.unique(np.append(np.arange(0, theta.size, STAR_LEG_STRIDE), theta.size - 1))
-        leave_of.append(leave)
-        value_of.append(value)
-        ends_of.append(ends)
-        nodes_of.append(nodes)
-    th = np.concatenate([s[0][nodes] for s, nodes in zip(spirals, nodes_of, strict=True)])
-    r = np.concatenate([s[1][nodes] for s, nodes in zip(spirals, nodes_of, strict=True)])
-    counts = [nodes.size for nodes in nodes_of]
-    legs = _star_legs(r * np.cos(th), r * np.sin(th), th, np.sin(th), np.repeat(goal, counts))[0]
-    wins_of = np.split(legs.any(axis=1) & (r > 0), np.cumsum(counts)[:-1])
-    out = []
-    for k, (theta, rho, _) in enumerate(spirals):
-        ends = ends_of[k]
-        if wins_of[k].any():
-            ends.append(int(nodes_of[k][np.argmax(wins_of[k])]))
-        win = min(ends) if ends else None
-        out.append(_Ride(theta, rho, heading_of[k], tau_end_of[k], leave_of[k], value_of[k], win))
-    return out
-
-
-def _may_reach_star(sigma: np.ndarray, theta1: np.ndarray, goal: np.ndarray) -> np.ndarray:
-    """Whether a straight leg into a S* that the bar never sweeps (goal > pi/2) could leave the
-    spiral sigma after bar angle theta1 and arrive by the corner time: a necessary condition.
-
-    Read from the table row just inside sigma (spirals nest, so its radius is smaller at every
-    bar angle and it lasts longer), with RIDE_MARGIN to spare: the distance from a bar point to
-    S*'s boundary grows with its radius, so where even that row is too far, the spiral is too.
-    """
-    out = np.zeros(sigma.shape, dtype=bool)
-    idx = np.flatnonzero((goal > HALF_PI) & np.isfinite(sigma))
-    if idx.size == 0:
-        return out
-    fam = spiral_family()
-    j = np.clip(np.searchsorted(fam.sigma, sigma[idx], side="right") - 1, 0, fam.sigma.size - 1)
-    rho = fam.rho[j]  # (k, I), NaN past each spiral's end
-    theta = fam.theta[None, :]
-    step = fam.theta[1] - fam.theta[0]
-    off = goal[idx, None] - theta
-    distance = np.where(off < HALF_PI, rho * np.sin(np.minimum(off, HALF_PI)), rho)
-    need = np.sin(theta) + distance
-    after = (theta >= theta1[idx, None] - step) & ~np.isnan(rho)
-    out[idx] = np.where(after, need, np.inf).min(axis=1) <= 1.0 + RIDE_MARGIN
-    return out
-
-
-@dataclass(frozen=True)
-class _Decision:
-    """The universal solution of a batch of active starts and who wins."""
-
-    value: np.ndarray  # tau*, normalised tracking time of the universal problem
-    wins: np.ndarray
-    theta: np.ndarray  # first contact of the best path (or of the winning ride)
-    rho: np.ndarray
-    rides: list[_Ride | None]  # the ride behind the value or the win, where the path rides
-
-
-def _decide(rho0: np.ndarray, psi0: np.ndarray, goal: np.ndarray, edge: np.ndarray) -> _Decision:
-    """Steps 3 and 4 of the module doc for 1-D arrays of active (visible, outside S*) starts.
-
-    A straight leg into S* is tried first: it decides most winning starts at once, and it also
-    decides where the bar sweeps S*'s boundary, since the universal search looks at the nearest
-    point of each bar only while any point of S*'s boundary reached ahead of the bar wins (which
-    matters where that boundary is swept only at the deadline, goal = pi/2). The search runs for
-    the other starts; then the innermost spiral is ridden exactly wherever it may beat the best
-    straight leg (by the table's estimate, within RIDE_MARGIN), may reach the corner, or may lead
-    into a S* that the bar never sweeps (goal > pi/2; `_may_reach_star`), which only a ride or a
-    straight leg decides.
-    """
-    n = rho0.size
-    x0, y0 = rho0 * np.cos(psi0), rho0 * np.sin(psi0)
-    wins = _star_leg_feasible(x0, y0, psi0, np.zeros(n), goal)
-    value, theta, rho = np.ones(n), np.zeros(n), np.zeros(n)
-    rides: list[_Ride | None] = [None] * n
-    rest = np.flatnonzero(~wins)
-    if rest.size:
-        sub = _search(rho0[rest], psi0[rest], edge[rest])
-        value[rest], theta[rest], rho[rest] = sub.value, sub.theta, sub.rho
-        g = goal[rest]
-        won = sub.to_corner.copy()
-        corner_label = spiral_family().corner_label
-        worth = sub.inner & ~won
-        worth &= (
-            (sub.estimate >= sub.value - RIDE_MARGIN)
-            | (sub.inner_sigma <= corner_label + RIDE_MARGIN)
-            | _may_reach_star(sub.inner_sigma, sub.inner_theta, g)
-        )
-        ridden = np.flatnonzero(worth)
-        for k, ride in zip(
-            ridden, _rides(sub.inner_theta[ridden], sub.inner_rho[ridden], g[ridden]), strict=True
-        ):
-            better = min(ride.value, float(sub.bound[k])) > value[rest[k]]
-            if ride.win is not None or better:
-                rides[rest[k]] = ride
-                theta[rest[k]], rho[rest[k]] = sub.inner_theta[k], sub.inner_rho[k]
-            won[k] |= ride.win is not None
-            if better:
-                value[rest[k]] = min(ride.value, float(sub.bound[k]))
-        won |= (g <= HALF_PI) & (value[rest] >= np.sin(np.minimum(g, HALF_PI)))
-        wins[rest] = won
-    return _Decision(value, wins, theta, rho, rides)
-
-
-def _terminal(value: np.ndarray) -> np.ndarray:
-    """How a lost game ends: at the corner when the value is the corner time (to CORNER_TOL)."""
-    return np.where(value >= 1.0 - CORNER_TOL, "corner", "bar")
-
-
-def _value_batch(
-    px: np.ndarray,
-    py: np.ndarray,
-    ex: np.ndarray,
-    ey: np.ndarray,
-    corner_angle: float,
-    pursuer_speed: float,
-    evader_speed: float,
-) -> tuple[np.ndarray, np.ndarray]:
-    """Tracking times and terminals of 1-D arrays of games, as `plan_pursuit` decides each."""
-    red = _reduce(px, py, ex, ey, corner_angle, pursuer_speed, evader_speed)
-    times = np.zeros(px.shape)
-    terminal = np.full(px.shape, "hidden", dtype=object)
-    at_corner = red.length_unit == 0.0  # the evader starts at the corner: it slips behind at once
-    terminal[at_corner] = "bar"
-    idx = np.flatnonzero(~red.in_star & ~red.hidden & ~at_corner)
-    if idx.size:
-        dec = _decide(red.rho0[idx], red.psi0[idx], red.goal[idx], red.edge[idx])
-        times[idx] = np.where(dec.wins, np.inf, dec.value * red.time_unit[idx])
-        terminal[idx] = np.where(dec.wins, "star", _terminal(dec.value))
-    times[red.in_star] = np.inf
-    terminal[red.in_star] = "star"
-    return times, terminal
-
-
-# ---------------------------------------------------------------------------------------------
-# Plans: the path behind the value, in world coordinates.
-
-SPIRAL_STEPS = 256  # RK4 steps when integrating the one spiral a plan rides
 # Normalised length under which a first leg is dropped: the start is on the bar up to float noise.
 MIN_LEG = 1e-6
 
@@ -804,7 +110,7 @@ def _crossing(leg: _Leg, goal: float) -> float | None:
 
 def _star_leg(x: float, y: float, angle: float, tau0: float, goal: float) -> _Leg | None:
     """The first feasible straight leg from (x, y) at tau0 onto S*'s boundary, if any."""
-    ok, length, ux, uy = _star_legs(
+    ok, length, ux, uy = star_legs(
         np.array(x), np.array(y), np.array(angle), np.array(tau0), np.array(goal)
     )
     if not ok.any():
@@ -826,15 +132,15 @@ def plan_pursuit(
     Returns a `PursuitPlan`: word, segments, tracking_time (t_f*, inf when the pursuer wins),
     terminal ("bar", "corner", "star" or "hidden"). See the module docstring for the method.
     """
-    _validate(corner_angle, pursuer_speed, evader_speed)
+    check_parameters(corner_angle, pursuer_speed, evader_speed)
     p = np.asarray(pursuer, dtype=float)
     e = np.asarray(evader, dtype=float)
     if p.shape != (2,) or e.shape != (2,):
         raise ValueError(f"pursuer and evader must be (x, y) pairs, got {p.shape} and {e.shape}")
-    _check_free("pursuer", p[0:1], p[1:2], corner_angle)
-    _check_free("evader", e[0:1], e[1:2], corner_angle)
+    check_free("pursuer", p[0:1], p[1:2], corner_angle)
+    check_free("evader", e[0:1], e[1:2], corner_angle)
     start = (float(p[0]), float(p[1]))
-    red = _reduce(p[0:1], p[1:2], e[0:1], e[1:2], corner_angle, pursuer_speed, evader_speed)
+    red = reduce_games(p[0:1], p[1:2], e[0:1], e[1:2], corner_angle, pursuer_speed, evader_speed)
     if red.in_star[0]:
         return PursuitPlan("S*", (), math.inf, "star", start)
     if red.length_unit[0] == 0.0:
@@ -842,7 +148,7 @@ def plan_pursuit(
     if red.hidden[0]:
         return PursuitPlan("", (), 0.0, "hidden", start)
     rho0, psi0, goal = red.rho0, red.psi0, red.goal
-    dec = _decide(rho0, psi0, goal, red.edge)
+    dec = decide(rho0, psi0, goal, red.edge)
     frame = _Frame(
         bar0=float(red.bar0[0]),
         mirrored=bool(red.mirrored[0]),
@@ -874,7 +180,7 @@ def _first_leg(x0: float, y0: float, theta1: float, rho1: float, min_length: flo
 
 
 def _universal_path(
-    frame: _Frame, x0: float, y0: float, first: _Leg | None, ride: _Ride | None, value: float
+    frame: _Frame, x0: float, y0: float, first: _Leg | None, ride: Ride | None, value: float
 ) -> tuple[list[Segment], str]:
     """Segments of the longest-tracking path (the start is not winning)."""
     if ride is None:
@@ -911,7 +217,7 @@ def _winning_plan(
     y0: float,
     a0: float,
     first: _Leg | None,
-    ride: _Ride | None,
+    ride: Ride | None,
     goal: float,
 ) -> PursuitPlan:
     """A path into S* (any feasible one: in the pursuer's winning region there is no optimum).
@@ -926,7 +232,7 @@ def _winning_plan(
     if direct is not None:
         return _won(frame, start, "ST", [direct], goal)
     if ride is None or ride.win is None:
-        raise AssertionError("a won start without a winning path")  # _decide's invariant
+        raise AssertionError("a won start without a winning path")  # decide's invariant
     segments: list[Segment | _Leg] = []
     word = "C"
     if first is not None:

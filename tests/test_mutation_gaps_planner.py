@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from policies import plan_pursuit
-from policies.planner import game_values
+from policies.value import game_values
 
 
 def _sees_all_free_space(point: tuple[float, float], corner_angle: float) -> bool:

@@ -15,14 +15,8 @@ import pytest
 
 from corner_env.geometry import in_obstacle
 from policies import plan_pursuit
-from policies.planner import (
-    CHUNK,
-    _reduce,
-    _star_leg_feasible,
-    _star_legs,
-    game_values,
-    tracking_time,
-)
+from policies.solver import _star_leg_feasible, reduce_games, star_legs
+from policies.value import CHUNK, game_values, tracking_time
 
 ARENA = 10.0  # half width of the default arena
 # (corner angle, evader speed) with the pursuer at speed 1: narrow to wide corners, slow to fast
@@ -116,11 +110,11 @@ def test_trying_the_nearest_target_first_changes_no_verdict() -> None:
     rng = np.random.default_rng(11)
     alpha, speed = 0.6, 1.0
     p, e = free_positions(rng, 4096, alpha), free_positions(rng, 4096, alpha)
-    red = _reduce(p[:, 0], p[:, 1], e[:, 0], e[:, 1], alpha, 1.0, speed)
+    red = reduce_games(p[:, 0], p[:, 1], e[:, 0], e[:, 1], alpha, 1.0, speed)
     active = ~red.in_star & ~red.hidden
     rho0, psi0, goal = red.rho0[active], red.psi0[active], red.goal[active]
     starts = (rho0 * np.cos(psi0), rho0 * np.sin(psi0), psi0, np.zeros(rho0.size), goal)
-    every = _star_legs(*starts)[0]
+    every = star_legs(*starts)[0]
     assert (every[:, 0]).sum() >= 100
     assert (~every[:, 0] & every[:, 1:].any(axis=1)).sum() >= 5  # won by later targets only
     np.testing.assert_array_equal(_star_leg_feasible(*starts), every.any(axis=1))

@@ -19,7 +19,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from corner_env import GameConfig, SingleAgentEnv, check_role, draw_positions
-from policies.planner import game_values
+from policies.value import game_values
 
 Terminal = Literal["bar", "corner"]
 

@@ -15,7 +15,7 @@ from numpy.typing import ArrayLike
 
 from corner_env import GameConfig, Role, check_role
 from corner_env.geometry import polar_angle, reflect_across_bisector
-from policies.planner import game_values
+from policies.value import game_values
 
 
 def as_heading(action: ArrayLike) -> np.ndarray:
