@@ -130,7 +130,7 @@ def plan_pursuit(
     """The dominant pursuer's plan from world positions `pursuer` and `evader` (x, y).
 
     Returns a `PursuitPlan`: word, segments, tracking_time (t_f*, inf when the pursuer wins),
-    terminal ("bar", "corner", "star" or "hidden"). See the module docstring for the method.
+    terminal ("bar", "corner", "star" or "hidden"). The method: docs/planner.md.
     """
     check_parameters(corner_angle, pursuer_speed, evader_speed)
     p = np.asarray(pursuer, dtype=float)

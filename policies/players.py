@@ -161,8 +161,9 @@ def _shadow_target(alpha: float, pursuer: np.ndarray, evader: np.ndarray) -> np.
     """Nearest point (geodesically) of the pursuer's shadow to the evader.
 
     For a pursuer in the lower component the shadow is bounded by the ray from the corner pointing
-    away from it (PAPER-NOTES); the nearest point is the foot of the perpendicular on that ray, or
-    the corner when the ray is more than a right angle away. Mirrored for the upper component.
+    away from it (docs/planner.md, "The game in one bar"); the nearest point is the foot of the
+    perpendicular on that ray, or the corner when the ray is more than a right angle away.
+    Mirrored for the upper component.
     """
     mirrored = _canonical(alpha, pursuer)
     p = reflect_across_bisector(pursuer, alpha) if mirrored else pursuer

@@ -1,57 +1,22 @@
-"""The universal problem every start reduces to, and its solution (tau*, who wins, the path's
-first contact and ride).
+"""The universal problem every start reduces to, and its solution: t_f*, who wins, the path's
+first contact with the bar and the spiral it rides.
 
-How a start is solved
----------------------
-1. *Reduce to one bar* (PAPER-NOTES: "a simplification that holds for every start"). A pursuer in
-   the lower component of free space (polar angle in (alpha - pi, 0)) keeps the evader's whole
+The method is in docs/planner.md ("The game in one bar", "The canonical frame", "The words and how
+each is found"), with the paper's errata this module relies on ("Errata and where the paper is
+silent") and what each tolerance below is for ("Tolerances and resolutions"). In short:
+
+1. *Reduce to one bar* (`reduce_games`): a pursuer in the lower component keeps the evader's whole
    reachable set in view exactly while its polar angle stays ahead of the bar,
-   phi_p(t) >= phi_e - pi + asin(v_e t / R_e), and until t = R_e / v_e, when the evader reaches the
-   corner. A pursuer in the upper component is reflected across the bisector of S*, which maps the
-   obstacle and S* onto themselves. This covers the paper's Algorithms 1 and 2 (evader in the second
-   or first quadrant), the evader in S* and in the pursuer's own component, any corner angle.
-2. *Normalise* (see `policies.spirals`): lengths in k = v_p R_e / v_e, time tau = v_e t / R_e, and
-   angles measured from the initial bar. The pursuer sits at (rho0, psi0), the bar is at asin(tau),
-   the boundary of S* at the angle `goal` = pi - phi_e. Speeds, R_e and the corner angle are gone.
-3. *Solve the universal problem*: the longest time tau* a unit-speed point can stay ahead of the bar
-   (capped at 1, the corner escape). Its optimal paths are ST, C-ST, ST-C-ST (section V): go
-   straight to the innermost spiral reachable (or straight to termination, Prop. 1), ride it (C),
-   leave on the
-   terminal straight leg (eq. (18), Prop. 2). We search the first contact with the bar over a grid
-   of bar angles (every contact is the nearest point of the pursuer's reachable disc on that bar,
-   so Property 4 picks the innermost spiral) and refine the innermost one locally; the tabulated
-   spiral family estimates what riding on is worth. Where riding may pay (or may win), that one
-   spiral is then ridden exactly (`policies.spirals.ride_spiral`) and left on the best feasible
-   terminal leg from one of its nodes: the value claimed is what that very path delivers, and the
-   plan's SpiralSegment runs through the same nodes.
-4. *Decide the winner*. If the bar reaches the boundary of S* (goal <= pi/2, the evader starts at
-   or beyond the bisector-side of the corner, Algorithm 1), staying ahead of the bar past
-   tau = sin(goal) means being inside S*: the pursuer wins iff tau* >= sin(goal). Otherwise
-   (Algorithm 2's l_T, or the evader in S*) the bar never sweeps S*'s boundary and the pursuer wins
-   iff some straight leg, from the start or from the innermost spiral, reaches S* in time while
-   staying ahead of the bar. The innermost spiral is the right one to test whatever the values of
-   the contacts (which tie at the corner time when the bar never sweeps S*): on any bar, a rider
-   closer to the corner can follow any path of one farther out, scaled towards the corner (same
-   polar angles, lower speed). Reaching the corner itself always wins (every bar passes through
-   it).
-
-Where the paper is silent or wrong, and what is done here (each is tested):
-  * eq. (14)'s typo and eq. (19)'s sign are avoided by integrating the corrected ODE;
-  * eq. (39) is used only in tests, inside its validity regime (PAPER-NOTES); the planner finds the
-    terminal time of a direct ST as the last bar the pursuer's disc reaches (eq. (38), unsquared);
-  * the C-to-ST switch is the *best* feasible leave point (the first one, per Prop. 2, in practice);
-    where the junction of the first leg with the spiral already is that point, the C has zero
-    length (the limit of ST-C-ST; the value then meets the direct ST's bound of eq. (38));
-  * the corner escape: nothing outside S* is safe after R_e / v_e, so the pursuer's guarantee is
-    capped there (terminal "corner"), also for pursuers above the x-axis that Algorithm 1 sends
-    straight to S*;
-  * the evader at the corner (R_e = 0): t_f* = 0 unless the pursuer is in S*; the pursuer at the
-    corner counts as in S* (one step takes it there);
-  * an evader that the pursuer does not see at the start: t_f* = 0, terminal "hidden";
-  * the obstacle itself, which the one-bar reduction forgets: while the bar is still turned
-    behind the edge E2 (inside the obstacle) a contact on it would lie in the obstacle, so the
-    first contact is sought only on bars at or past E2's angle. From a start beside E2 an
-    unrestricted search could take a first leg through the obstacle.
+   phi_p(t) >= phi_e - pi + asin(v_e t / R_e), and until the deadline R_e / v_e; the upper
+   component is reflected across the bisector of S*.
+2. *Normalise*: lengths in k = v_p R_e / v_e, time tau = v_e t / R_e, angles from the initial bar.
+   The pursuer sits at (rho0, psi0), the bar at asin(tau), S*'s boundary at `goal`, the edge E2 at
+   `edge`.
+3. *Solve* (`decide`): straight legs into S*; first contacts with the bar on a grid of bar
+   angles, the innermost spiral's refined; that spiral ridden exactly where riding may pay or
+   win, and left on the best feasible terminal leg from one of its nodes.
+4. *Decide the winner*: where the bar sweeps S*'s boundary, tau* >= sin(goal); elsewhere a
+   feasible straight leg into S* or reaching the corner.
 """
 
 from __future__ import annotations
@@ -196,7 +161,8 @@ def _contacts(rho0: np.ndarray, psi0: np.ndarray, edge: np.ndarray, theta: np.nd
 
     Contacts on a bar still turned behind the obstacle edge E2 (theta < edge) lie in the
     obstacle: infeasible. Every other leg, and all that follows a contact, stays in the wedge
-    between E2 and S*'s far side, which is convex (PAPER-NOTES' component argument).
+    between E2 and S*'s far side, which is convex (docs/planner.md, "Cases the paper leaves
+    out").
     """
     fam = spiral_family()
     tau = np.sin(theta)
@@ -244,8 +210,9 @@ def _terminal_contact_angle(rho0: np.ndarray, psi0: np.ndarray) -> np.ndarray:
     (Prop. 1). Touching means sin(theta) = rho0 sin(theta - psi0) (eq. (38), unsquared), i.e.
     A sin(theta) + B cos(theta) = 0 with A = 1 - rho0 cos(psi0), B = rho0 sin(psi0), whose first
     root after psi0 is below; sin of it is eq. (39) in normalised units. Which root, and whether the
-    leg to it stays ahead of the bar, is what eq. (39) alone does not say (PAPER-NOTES): the caller
-    checks the leg. pi/2 when the disc keeps reaching the bar until the corner escape.
+    leg to it stays ahead of the bar, is what eq. (39) alone does not say (docs/planner.md,
+    "Eq. (39): where it is and is not valid"): the caller checks the leg. pi/2 when the disc
+    keeps reaching the bar until the corner escape.
     """
     phase = np.arctan2(rho0 * np.sin(psi0), 1.0 - rho0 * np.cos(psi0))
     theta = psi0 + np.mod(math.pi - phase - psi0, 2.0 * math.pi)
@@ -409,8 +376,8 @@ def _star_leg_feasible(
     `star_legs`).
 
     The nearest target is tried first, the others only from the starts it does not win: of the
-    starts that a leg wins, the nearest target wins nearly all (99 % of training-like states),
-    and checking every target of every start was half the bulk value's time.
+    starts that a leg wins, the nearest target wins nearly all, and the other targets then need
+    checking only for the few starts left.
     """
     wins = star_legs(x0, y0, angle, tau0, goal, slice(0, 1))[0][:, 0]
     rest = np.flatnonzero(~wins)
@@ -443,8 +410,8 @@ def _rides(theta1: np.ndarray, rho1: np.ndarray, goal: np.ndarray) -> list[Ride]
     crosses into S*, or at the corner.
 
     Each spiral is integrated on its own; the legs from the nodes of all of them are checked in
-    one batch (each leg on its own, so with the same verdicts as ride by ride): checked ride by
-    ride, numpy's cost per call was most of a ride's time.
+    one batch (each leg on its own, so with the same verdicts as ride by ride), so that numpy's
+    cost per call is paid once, not once per ride.
     """
     if theta1.size == 0:
         return []

@@ -21,7 +21,8 @@ exactly from its contact (`ride_spiral`).
 Also derived here: eq. (18) (the terminal ST leg from a point on the bar) in these units reads
     tau_2 / tau_1 = (1 - rho^2) / (1 + rho^2 - 2 rho cos theta_1),
 so the value of leaving a spiral, and whether that straight leg stays ahead of the bar, are
-universal too and are tabulated with the spirals.
+universal too and are tabulated with the spirals. docs/planner.md ("The canonical frame", "Eq.
+(14): the spiral's radial speed", "The spiral cache") says more.
 """
 
 from __future__ import annotations
@@ -369,7 +370,7 @@ def _bilinear(table: np.ndarray, i: np.ndarray, j: np.ndarray) -> np.ndarray:
 def spiral_family() -> SpiralFamily:
     """The universal spiral family, tabulated once per machine and loaded once per process.
 
-    Built in about a second, it is kept in `cache_path()` (a .npz of plain float arrays and
+    Built on first use, it is kept in `cache_path()` (a .npz of plain float arrays and
     their SHA-256, read with allow_pickle=False: reading it runs no code). A loaded file is used
     only if its digest, its shapes and its stored angles are right and three of its spirals,
     integrated again, match it to rounding; otherwise (or when the cache cannot be read or
@@ -452,7 +453,7 @@ def _matches(family: SpiralFamily) -> bool:
 
 
 def build_spiral_family() -> SpiralFamily:
-    """Integrate and tabulate the whole family (about a second)."""
+    """Integrate and tabulate the whole family."""
     u = np.linspace(0.0, 1.0, N_LABELS)
     sigma = 1.0 - (1.0 - u) ** 2  # denser near 1, where spirals are short and change fastest
     n = sigma.size

@@ -39,7 +39,7 @@ def episode(
 
 class Standing:
     """A player that never moves. As the pursuer its shadow stays where it is, so an evader's
-    best escape time is the closed form of PAPER-NOTES, D / v_e; as the evader it never escapes
+    best escape time is the closed form of docs/planner.md, D / v_e; as the evader it never escapes
     a pursuer that keeps it in sight."""
 
     def act(self, observation: np.ndarray) -> np.ndarray:
@@ -252,8 +252,9 @@ def test_cli_rejects_a_least_value_beyond_the_horizon(capsys: pytest.CaptureFixt
 
 
 def _shadow_distance(pursuer: tuple[float, float], evader: tuple[float, float]) -> float:
-    """PAPER-NOTES' D(x) for a pursuer in the lower component of the default game (alpha = pi/2):
-    the geodesic distance from the evader to the ray from the corner pointing away from x."""
+    """D(x) of docs/planner.md for a pursuer in the lower component of the default game
+    (alpha = pi/2): the geodesic distance from the evader to the ray from the corner pointing away
+    from x."""
     ray = math.atan2(pursuer[1], pursuer[0]) + math.pi
     delta = ray - math.atan2(evader[1], evader[0])
     return math.hypot(*evader) * math.sin(min(max(delta, 0.0), math.pi / 2))

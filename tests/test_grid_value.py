@@ -248,8 +248,8 @@ def test_regression_thin_shadow_next_to_the_star_region(pursuer, evader, evader_
 
 
 def test_exact_deadline_is_the_closed_form() -> None:
-    """The table-free deadline the planner's tests judge paths by equals PAPER-NOTES' closed form
-    to rounding, at every angle and on both sides of S*."""
+    """The table-free deadline the planner's tests judge paths by equals the closed form of
+    docs/planner.md ("The game in one bar") to rounding, at every angle and on both sides of S*."""
     rng = np.random.default_rng(6)
     for _ in range(12):
         alpha = rng.uniform(0.3, 2.9)

@@ -39,8 +39,8 @@ def test_players_never_reset_replan_for_a_new_start() -> None:
 
 @pytest.mark.parametrize("start", [((2.0, -3.0), (2.0, -1.0)), ((1.0, -4.0), (3.0, -1.0))])
 def test_shadow_seeking_evader_runs_for_the_corner_when_the_shadow_is_behind_it(start) -> None:
-    # PAPER-NOTES' D(x): the shadow's boundary ray points away from the pursuer; more than a right
-    # angle from the evader, the nearest shadow point is the corner, |e| away.
+    # D(x) of docs/planner.md: the shadow's boundary ray points away from the pursuer; more than a
+    # right angle from the evader, the nearest shadow point is the corner, |e| away.
     (p, e), env = start, parallel_env()
     ray = math.atan2(p[1], p[0]) + math.pi
     assert ray - math.atan2(e[1], e[0]) > math.pi / 2

@@ -30,8 +30,9 @@ def eq39(p, e, vp=1.0, ve=0.6) -> float:
 
 
 def random_st_regime(rng: np.random.Generator, n: int):
-    """Starts inside eq. (39)'s validity regime (PAPER-NOTES): v_p/R_p <= (v_e/R_e) cos(dphi0)
-    and t_f < |y_e| / v_e; evader in the second quadrant, pursuer in the fourth."""
+    """Starts inside eq. (39)'s validity regime (docs/planner.md, "Eq. (39): where it is and is
+    not valid"): v_p/R_p <= (v_e/R_e) cos(dphi0) and t_f < |y_e| / v_e; evader in the second
+    quadrant, pursuer in the fourth."""
     out = []
     while len(out) < n:
         e = polar(rng.uniform(0.5, 3.0), rng.uniform(95, 175))

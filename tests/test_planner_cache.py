@@ -1,8 +1,7 @@
 """The spiral family's cache file: read back exactly, refused when it does not match, never run.
 
-Issue 8, item 5: the family is computed on first use and kept under the user cache dir; reading
-the file must not run code from it, and a file that does not match what this code would build
-must not be used.
+The family is computed on first use and kept under the user cache dir; reading the file must not
+run code from it, and a file that does not match what this code would build must not be used.
 """
 
 from __future__ import annotations

@@ -1,9 +1,9 @@
 """Plans as paths: drivable on every word, out of the obstacle, and worth what they claim.
 
-Issue 8, items 2 and 3, and issue 15's check from above: `plan.position(t)` is never faster than
-the pursuer, is the integral of `plan.velocity(t)`, stays out of the obstacle, and along it the
-evader's reachable set stays in view until `tracking_time` (judged by the grid oracle's exact
-deadline, `grid_value.exact_deadline`, which shares nothing with the planner).
+`plan.position(t)` is never faster than the pursuer, is the integral of `plan.velocity(t)`, stays
+out of the obstacle, and along it the evader's reachable set stays in view until `tracking_time`
+(judged by the grid oracle's exact deadline, `grid_value.exact_deadline`, which shares nothing with
+the planner).
 """
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ from corner_env.geometry import in_obstacle
 from policies import PursuitPlan, plan_pursuit
 
 ANGLES = (0.4, 0.7, math.pi / 2, 2 * math.pi / 3, 2.6)
-# Along a plan, S(p(t)) >= t - VALUE_TOL * tracking_time (issue 8, item 3: 1e-7 relative).
+# Along a plan, S(p(t)) >= t - VALUE_TOL * tracking_time (1e-7 relative).
 VALUE_TOL = 1e-7
 
 
@@ -160,7 +160,7 @@ def test_the_claimed_value_is_achieved_along_the_plan():
 
 
 def test_regression_st_c_st_claimed_more_than_its_path():
-    """Issue 8, item 3: the planner claimed 2.6428502 s from its spiral table while its own path
+    """The planner once claimed 2.6428502 s from its spiral table while its own path
     let the reachable set out of view at 2.6427290 s (the paper's semi-analytic value 2.6427292).
     """
     alpha = 2 * math.pi / 3
@@ -173,7 +173,7 @@ def test_regression_st_c_st_claimed_more_than_its_path():
 
 
 def test_regression_spiral_faster_than_the_pursuer():
-    """Issue 8, item 2: finite differences of position at 1e-4 s were 0.5 % over the speed."""
+    """Finite differences of position at 1e-4 s were once 0.5 % over the speed."""
     plan = plan_pursuit(
         (-5.299452, 1.629361), (2.806016, -0.834492), corner_angle=0.7, evader_speed=0.45
     )

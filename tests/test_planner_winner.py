@@ -1,13 +1,13 @@
 """Who wins: a plan that says the evader wins must mean that no strategy reaches S* in time.
 
-Issue 8, item 1: where the evader's bar never sweeps S*'s boundary, every contact's value is capped
+Where the evader's bar never sweeps S*'s boundary, every contact's value is capped
 at the corner time, and the planner once picked an outer spiral on that tie and tested only it for
 a way into S*. The scan below checks the planner's verdict against every contact on a grid of bar
 angles, each followed by its spiral, integrated here in physical units (eq. (14), corrected) by a
 fixed-step RK4 of its own, and by straight legs into S* that must stay ahead of the bar at every
-sample (PAPER-NOTES' reduction, written here in world units; the grid oracle checks the planner's
-values without it in test_planner_vs_grid): nothing here depends on the planner's tie-breaks,
-tables or normalisation.
+sample (the one-bar reduction of docs/planner.md, written here in world units; the grid oracle
+checks the planner's values without it in test_planner_vs_grid): nothing here depends on the
+planner's tie-breaks, tables or normalisation.
 """
 
 from __future__ import annotations
@@ -180,7 +180,7 @@ def test_regression_the_capped_tie_picked_a_spiral_that_cannot_reach_s_star():
 
 
 def test_no_strategy_wins_where_the_plan_says_the_evader_does():
-    """The scan of issue 8: many acute starts, the capped-at-the-corner ones among them."""
+    """A scan of many acute starts, the capped-at-the-corner ones among them."""
     lost = capped = 0
     for p, e, alpha, vp, ve in acute_starts(300, seed=8):
         plan = plan_pursuit(p, e, corner_angle=alpha, pursuer_speed=vp, evader_speed=ve)
