@@ -28,9 +28,11 @@ universal too and are tabulated with the spirals. docs/planner.md ("The canonica
 from __future__ import annotations
 
 import functools
-import hashlib
+import logging
 import math
 import os
+import zipfile
+import zlib
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -46,9 +48,13 @@ SUBSTEPS = 4  # RK4 substeps between stored bar angles
 # Nodes of a ridden spiral lie at most (1 - NODE_SLACK) times the pursuer's run apart (see
 # `ride_spiral`); 1e-12 is far above float rounding and far below any effect on a plan's value.
 NODE_SLACK = 1e-12
-# Bump when the tabulation changes, so that a cached family of an older version is not read.
-CACHE_VERSION = 1
-CHECK_ANGLES = 32  # stored angles over which a loaded family's spirals are integrated again
+# Bump when the tabulation or the cache file's layout changes, so that an older file is not read.
+CACHE_VERSION = 2
+# A cached family is used only if these many of its spirals (labels spread evenly over the family,
+# the first and the last included), integrated again here, and the values of riding them, and as
+# many rows of its label grid, equal the file's to CHECK_TOL (absolute).
+CHECK_ROWS = 17
+CHECK_TOL = 1e-12
 N_LINE_SAMPLES = 24  # samples along a straight leg when checking that it stays ahead of the bar
 # A straight leg may touch the bar at its ends; in between it may dip behind it by no more than
 # this angle (radians) before it counts as crossing. Absorbs float noise at the tangent points.
@@ -370,15 +376,17 @@ def _bilinear(table: np.ndarray, i: np.ndarray, j: np.ndarray) -> np.ndarray:
 def spiral_family() -> SpiralFamily:
     """The universal spiral family, tabulated once per machine and loaded once per process.
 
-    Built on first use, it is kept in `cache_path()` (a .npz of plain float arrays and
-    their SHA-256, read with allow_pickle=False: reading it runs no code). A loaded file is used
-    only if its digest, its shapes and its stored angles are right and three of its spirals,
-    integrated again, match it to rounding; otherwise (or when the cache cannot be read or
-    written) the family is built here.
+    Built on first use, it is kept in `cache_path()`: a .npz of plain float arrays and the build
+    parameters, read with allow_pickle=False (reading it runs no code). A file is used only if it
+    checks out against what it must be (`_check`); one that does not (empty, truncated, foreign,
+    edited) is reported in one warning line and replaced by a fresh build. When the cache cannot
+    be written, every process builds the family again.
     """
     path = cache_path()
-    family = _load(path)
+    family, problem = _load(path)
     if family is None:
+        if problem is not None:
+            _log.warning("spiral cache %s %s: rebuilt", path, problem)
         family = build_spiral_family()
         _save(family, path)
     return family
@@ -394,43 +402,29 @@ def cache_path() -> Path:
 
 
 _FIELDS = ("sigma", "theta", "rho", "theta_end", "theta_origin", "value", "label_grid")
+_log = logging.getLogger(__name__)
+# What reading a broken or foreign file may raise (zipfile: encrypted members raise RuntimeError,
+# unknown compression methods NotImplementedError).
+_READ_ERRORS = (
+    OSError,
+    EOFError,
+    ValueError,
+    KeyError,
+    RuntimeError,
+    NotImplementedError,
+    zipfile.BadZipFile,
+    zlib.error,
+)
+_NPY_HEADER = 4096  # bytes allowed for a member's .npy header beyond its data
 
 
-def _digest(arrays: dict[str, np.ndarray]) -> str:
-    sha = hashlib.sha256()
-    for f in _FIELDS:
-        sha.update(np.ascontiguousarray(arrays[f], dtype=float).tobytes())
-    return sha.hexdigest()
+def _build_parameters() -> np.ndarray:
+    """What a family's tabulation depends on besides the code: stored with it, checked on load."""
+    return np.array([CACHE_VERSION, N_LABELS, N_THETA, SUBSTEPS, N_LABEL_GRID], dtype=np.int64)
 
 
-def _save(family: SpiralFamily, path: Path) -> None:
-    arrays = {f: getattr(family, f) for f in _FIELDS}
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        partial = path.with_name(f"{path.name}.{os.getpid()}.tmp.npz")
-        np.savez(partial, digest=np.array(_digest(arrays)), **arrays)
-        os.replace(partial, path)  # atomic: a reader sees the old file or the whole new one
-    except OSError:
-        pass  # no cache: the next process builds the family again
-
-
-def _load(path: Path) -> SpiralFamily | None:
-    try:
-        with np.load(path, allow_pickle=False) as data:
-            arrays = {f: np.array(data[f], dtype=float) for f in _FIELDS}
-            digest = str(data["digest"])
-    except (OSError, KeyError, ValueError):
-        return None
-    if digest != _digest(arrays):
-        return None
-    family = SpiralFamily(**arrays)
-    return family if _matches(family) else None
-
-
-def _matches(family: SpiralFamily) -> bool:
-    """Shapes as built here, the stored angles, and three spirals integrated again (over their
-    first CHECK_ANGLES stored angles) equal to rounding."""
-    shapes = {
+def _shapes() -> dict[str, tuple[int, ...]]:
+    return {
         "sigma": (N_LABELS,),
         "theta": (N_THETA,),
         "rho": (N_LABELS, N_THETA),
@@ -439,25 +433,131 @@ def _matches(family: SpiralFamily) -> bool:
         "value": (N_LABELS, N_THETA),
         "label_grid": (N_THETA, N_LABEL_GRID),
     }
-    if any(getattr(family, f).shape != shape for f, shape in shapes.items()):
-        return False
-    if not np.array_equal(family.theta, np.linspace(0.0, HALF_PI, N_THETA)):
-        return False
-    for j in (N_LABELS // 7, N_LABELS // 2, 3 * N_LABELS // 4):
-        stop = float(family.theta[CHECK_ANGLES])
-        again = integrate_spiral(0.0, float(family.sigma[j]), stop, CHECK_ANGLES * SUBSTEPS)
-        stored = family.rho[j, : CHECK_ANGLES + 1]
-        if not np.allclose(again[::SUBSTEPS], stored, rtol=0.0, atol=1e-12):
-            return False
-    return True
+
+
+def _save(family: SpiralFamily, path: Path) -> None:
+    arrays = {f: getattr(family, f) for f in _FIELDS}
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        partial = path.with_name(f"{path.name}.{os.getpid()}.tmp.npz")
+        np.savez(partial, parameters=_build_parameters(), **arrays)
+        os.replace(partial, path)  # atomic: a reader sees the old file or the whole new one
+    except OSError:
+        pass  # no cache: the next process builds the family again
+
+
+def _load(path: Path) -> tuple[SpiralFamily | None, str | None]:
+    """The family cached at `path`, or None and why not (None too where there is no file)."""
+    if not path.exists():
+        return None, None
+    if not path.is_file():  # a folder or a pipe (which would block the reader)
+        return None, "is not a regular file"
+    try:
+        arrays = _read(path)
+    except _Unusable as error:
+        return None, str(error)
+    except _READ_ERRORS as error:
+        return None, f"cannot be read ({type(error).__name__}: {error})"
+    problem = _check(arrays)
+    if problem is not None:
+        return None, problem
+    return SpiralFamily(**{f: arrays[f] for f in _FIELDS}), None
+
+
+class _Unusable(Exception):
+    """The cache file is not a spiral table of this version (the message says how)."""
+
+
+def _read(path: Path) -> dict[str, np.ndarray]:
+    """The file's arrays, each of the dtype and shape a family of this version has.
+
+    Each member's inflated size is bounded before it is read, so a small file cannot make the
+    reader allocate more than a table's worth of memory.
+    """
+    shapes = {**_shapes(), "parameters": _build_parameters().shape}
+    with zipfile.ZipFile(path) as archive:
+        sizes = {info.filename: info.file_size for info in archive.infolist()}
+    if set(sizes) != {f"{name}.npy" for name in shapes}:
+        raise _Unusable("does not hold a spiral table's arrays")
+    for name, shape in shapes.items():
+        if sizes[f"{name}.npy"] > 8 * math.prod(shape) + _NPY_HEADER:
+            raise _Unusable(f"has an oversized member {name!r}")
+    out = {}
+    with np.load(path, allow_pickle=False) as data:
+        for name, shape in shapes.items():
+            array = data[name]
+            want = np.int64 if name == "parameters" else np.float64
+            if array.dtype != want or array.shape != shape:
+                raise _Unusable(f"has {name!r} of {array.dtype} {array.shape}, not {shape}")
+            out[name] = array
+    return out
+
+
+def _check(arrays: dict[str, np.ndarray]) -> str | None:
+    """Why the arrays are not the family this code builds, or None when they are.
+
+    The build parameters must be this code's; the labels and angles equal their closed forms;
+    CHECK_ROWS spirals, integrated again from their labels, their end and corner angles, and the
+    values of riding them must equal the file's, as must CHECK_ROWS rows of the label grid computed
+    again from the stored spirals. The sample is the whole check of the table's entries: an edit
+    confined to other rows is not seen (docs/planner.md, "The spiral cache").
+    """
+    if not np.array_equal(arrays["parameters"], _build_parameters()):
+        return "was built with other parameters"
+    close = functools.partial(np.allclose, rtol=0.0, atol=CHECK_TOL, equal_nan=True)
+    if not (close(arrays["sigma"], _labels()) and close(arrays["theta"], _angles())):
+        return "has labels or angles other than this version's"
+    rows = np.linspace(0, N_LABELS - 1, CHECK_ROWS).round().astype(int)
+    rho, theta_end, theta_origin = _integrate(arrays["sigma"][rows])
+    fresh = {
+        "rho": rho,
+        "theta_end": theta_end,
+        "theta_origin": theta_origin,
+        "value": _tabulate_values(arrays["theta"], rho, theta_end),
+    }
+    for name, again in fresh.items():
+        stored = arrays[name][rows]
+        if not (np.array_equal(np.isfinite(stored), np.isfinite(again)) and close(stored, again)):
+            return f"differs from a fresh integration in {name!r}"
+    angles = np.linspace(0, N_THETA - 1, CHECK_ROWS).round().astype(int)
+    grid = _tabulate_labels(
+        arrays["sigma"], arrays["theta"], arrays["rho"], arrays["theta_end"], angles
+    )
+    if not close(arrays["label_grid"][angles], grid):
+        return "differs from a fresh tabulation in 'label_grid'"
+    return None
+
+
+def _labels() -> np.ndarray:
+    """The family's labels sigma in [0, 1], denser near 1, where spirals are short and change
+    fastest."""
+    u = np.linspace(0.0, 1.0, N_LABELS)
+    return 1.0 - (1.0 - u) ** 2
+
+
+def _angles() -> np.ndarray:
+    """The stored bar angles."""
+    return np.linspace(0.0, HALF_PI, N_THETA)
 
 
 def build_spiral_family() -> SpiralFamily:
     """Integrate and tabulate the whole family."""
-    u = np.linspace(0.0, 1.0, N_LABELS)
-    sigma = 1.0 - (1.0 - u) ** 2  # denser near 1, where spirals are short and change fastest
+    sigma, theta = _labels(), _angles()
+    rho, theta_end, theta_origin = _integrate(sigma)
+    value = _tabulate_values(theta, rho, theta_end)
+    label_grid = _tabulate_labels(sigma, theta, rho, theta_end)
+    return SpiralFamily(sigma, theta, rho, theta_end, theta_origin, value, label_grid)
+
+
+def _integrate(sigma: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The spirals labelled `sigma` at the stored angles (RK4, SUBSTEPS steps between them).
+
+    Returns rho (NaN once a spiral has met the BUP), the angle where each meets the BUP and the
+    angle where each reaches the corner (inf if it meets the BUP first). Each spiral's numbers
+    are the same whichever others are integrated with it (elementwise arithmetic only).
+    """
     n = sigma.size
-    theta = np.linspace(0.0, HALF_PI, N_THETA)
+    theta = _angles()
     h = (theta[1] - theta[0]) / SUBSTEPS
     rho = np.full((n, N_THETA), np.nan)
     rho[:, 0] = sigma
@@ -483,9 +583,7 @@ def build_spiral_family() -> SpiralFamily:
             r = np.where(alive, r_new, r)
             t += h
         rho[alive, i] = r[alive]
-    value = _tabulate_values(theta, rho, theta_end)
-    label_grid = _tabulate_labels(sigma, theta, rho, theta_end)
-    return SpiralFamily(sigma, theta, rho, theta_end, theta_origin, value, label_grid)
+    return rho, theta_end, theta_origin
 
 
 def _tabulate_values(theta: np.ndarray, rho: np.ndarray, theta_end: np.ndarray) -> np.ndarray:
@@ -509,18 +607,26 @@ def _tabulate_values(theta: np.ndarray, rho: np.ndarray, theta_end: np.ndarray) 
 
 
 def _tabulate_labels(
-    sigma: np.ndarray, theta: np.ndarray, rho: np.ndarray, theta_end: np.ndarray
+    sigma: np.ndarray,
+    theta: np.ndarray,
+    rho: np.ndarray,
+    theta_end: np.ndarray,
+    rows: np.ndarray | None = None,
 ) -> np.ndarray:
-    """sigma on a regular (theta, rho / cos theta) grid, for vectorised bilinear look-ups."""
+    """sigma on a regular (theta, rho / cos theta) grid, for vectorised bilinear look-ups.
+
+    With `rows` (indices of stored angles), only those rows of the grid."""
     x = np.linspace(0.0, 1.0, N_LABEL_GRID)
     # The spiral that meets the BUP exactly at theta labels the BUP point there.
     order = np.argsort(theta_end)
-    grid = np.empty((theta.size, N_LABEL_GRID))
-    for i, th in enumerate(theta):
+    rows = np.arange(theta.size) if rows is None else rows
+    grid = np.empty((rows.size, N_LABEL_GRID))
+    for k, i in enumerate(rows):
+        th = theta[i]
         c = math.cos(th)
         ok = ~np.isnan(rho[:, i])
         rs = np.append(rho[ok, i], c)
         ss = np.append(sigma[ok], np.interp(th, theta_end[order], sigma[order]))
         idx = np.argsort(rs)
-        grid[i] = np.interp(x * c, rs[idx], ss[idx])
+        grid[k] = np.interp(x * c, rs[idx], ss[idx])
     return grid
