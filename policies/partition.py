@@ -11,6 +11,7 @@ word / terminal has the same colour in every map, whichever words a map happens 
 from __future__ import annotations
 
 import argparse
+import importlib
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -20,8 +21,9 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from corner_env import colours
-from corner_env.geometry import in_obstacle
+from corner_env.geometry import distance_to_obstacle, in_obstacle
 from policies.planner import plan_pursuit
+from policies.solver import check_parameters
 from policies.value import tracking_time
 
 if TYPE_CHECKING:  # matplotlib is the render extra's, imported only to draw
@@ -42,6 +44,10 @@ SPECIAL_MEANING = {
 }
 # Keys whose plans do not move: no heading arrow there.
 MOTIONLESS = ("S*/star", "bar", "hidden")
+# An evader start this close to the obstacle (relative to its distance from the corner) is on its
+# edge: the closed obstacle's test alone lets one edge through, by the rounding of its direction.
+EDGE_TOL = 1e-12
+RENDER_INSTALL = 'pip install -e ".[render]"'  # the README's install command, from the clone
 
 
 @dataclass(frozen=True)
@@ -235,6 +241,15 @@ def start_marker(ax: Axes, point: Sequence[float], colour: colours.RGB, label: s
     )
 
 
+def _missing_render_extra() -> str | None:
+    """What to install, in one line, when matplotlib (the render extra's) cannot be imported."""
+    try:
+        importlib.import_module("matplotlib")
+    except ImportError as error:
+        return f"drawing the partition needs matplotlib ({error}); install it: {RENDER_INSTALL}"
+    return None
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(
         prog="python -m policies.partition",
@@ -286,6 +301,9 @@ def main(argv: list[str] | None = None) -> None:
         help="where to write the PNG (default: reports/partition.png)",
     )
     args = parser.parse_args(argv)
+    missing = _missing_render_extra()
+    if missing is not None:  # before any work: drawing is the last step
+        parser.exit(2, f"{parser.prog}: error: {missing}\n")
     for name in ("size", "word_size"):
         if getattr(args, name) < 2:
             parser.error(f"--{name.replace('_', '-')} must be a whole number >= 2")
@@ -295,6 +313,17 @@ def main(argv: list[str] | None = None) -> None:
     if not max(abs(evader[0]), abs(evader[1])) <= args.extent:
         parser.error(
             f"--evader must lie inside the map, |x| and |y| <= --extent {args.extent:g}, "
+            f"got {evader[0]:g} {evader[1]:g}"
+        )
+    try:
+        check_parameters(args.corner_angle, args.pursuer_speed, args.evader_speed)
+    except ValueError as err:
+        parser.error(str(err))
+    r_e = math.hypot(*evader)
+    if r_e > 0 and float(distance_to_obstacle(*evader, args.corner_angle)) <= EDGE_TOL * r_e:
+        parser.error(
+            "--evader must lie in free space, not in the obstacle or on its edges (polar "
+            "angles [pi, pi + corner angle]; the corner itself is allowed), "
             f"got {evader[0]:g} {evader[1]:g}"
         )
     try:
