@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from policies.paths import PursuitPlan, Segment, SpiralSegment, StraightSegment
+from policies.paths import PursuitPlan, Segment, SpiralSegment, StraightSegment, Terminal
 from policies.solver import (
     CORNER_TOL,
     Ride,
@@ -167,7 +167,7 @@ def plan_pursuit(
         return _winning_plan(frame, start, x0, y0, a0, first, ride, g)
     value = float(dec.value[0])
     segments, word = _universal_path(frame, x0, y0, first, ride, value)
-    terminal = "corner" if value >= 1.0 - CORNER_TOL else "bar"
+    terminal: Terminal = "corner" if value >= 1.0 - CORNER_TOL else "bar"
     return PursuitPlan(word, tuple(segments), value * frame.time_unit, terminal, start)
 
 

@@ -34,14 +34,14 @@ def out_of_obstacle(point: ArrayLike, corner_angle: float) -> np.ndarray:
     point = np.asarray(point, dtype=float)
     if not in_obstacle(point[0], point[1], corner_angle):
         return point
-    best = None
+    best: tuple[float, np.ndarray] = (math.inf, point)
     # Edges E1 and E2: each one's polar angle and that of the normal to its free side.
     edges = ((math.pi, math.pi / 2), (math.pi + corner_angle, corner_angle - math.pi / 2))
     for edge, normal in edges:
         u = np.array([math.cos(edge), math.sin(edge)])
         foot = max(0.0, float(point @ u)) * u
         distance = float(np.hypot(*(point - foot)))
-        if best is None or distance < best[0]:
+        if distance < best[0]:
             best = (distance, foot + CONTACT_GAP * np.array([math.cos(normal), math.sin(normal)]))
     return best[1]
 

@@ -119,7 +119,7 @@ def reduce_games(
     phi_e = wrap_angle(np.arctan2(ey, ex), corner_angle)
     r_p = np.hypot(px, py)
     in_star = ((phi_p >= 0.0) & (phi_p <= corner_angle)) | (r_p <= CORNER_RADIUS)
-    mirrored = phi_p > corner_angle
+    mirrored = np.asarray(phi_p > corner_angle)
     phi_p = np.where(mirrored, corner_angle - phi_p, phi_p)
     phi_e_c = np.where(mirrored, corner_angle - phi_e, phi_e)
     bar0 = phi_e_c - math.pi
@@ -382,8 +382,8 @@ def _star_leg_feasible(
     wins = star_legs(x0, y0, angle, tau0, goal, slice(0, 1))[0][:, 0]
     rest = np.flatnonzero(~wins)
     if rest.size:
-        others = (a[rest] for a in (x0, y0, angle, tau0, goal))
-        wins[rest] = star_legs(*others, slice(1, None))[0].any(axis=-1)
+        x, y, a, t, g = (v[rest] for v in (x0, y0, angle, tau0, goal))
+        wins[rest] = star_legs(x, y, a, t, g, slice(1, None))[0].any(axis=-1)
     return wins
 
 

@@ -33,6 +33,7 @@ import math
 import os
 import zipfile
 import zlib
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -202,16 +203,10 @@ def bar_rate(tau: np.ndarray) -> np.ndarray:
         return 1.0 / np.sqrt(np.maximum(1.0 - np.asarray(tau) ** 2, 0.0))
 
 
-def _lead(
-    x0: np.ndarray,
-    y0: np.ndarray,
-    ux: np.ndarray,
-    uy: np.ndarray,
-    tau0: np.ndarray,
-    base: np.ndarray,
-    s: np.ndarray,
-) -> np.ndarray:
-    """Lead (radians) over the bar of the point `s` along a unit-speed straight leg."""
+def _lead(leg: Sequence[np.ndarray], s: np.ndarray) -> np.ndarray:
+    """Lead (radians) over the bar of the point `s` along a unit-speed straight leg, given as
+    (x0, y0, ux, uy, tau0, base)."""
+    x0, y0, ux, uy, tau0, base = leg
     tau = np.minimum(tau0 + s, 1.0)
     return relative_angle(base, x0 + ux * s, y0 + uy * s) - np.arcsin(tau)
 
@@ -221,7 +216,7 @@ def line_margin(
     y0: np.ndarray,
     ux: np.ndarray,
     uy: np.ndarray,
-    tau0: np.ndarray,
+    tau0: np.ndarray | float,
     duration: np.ndarray,
     base: np.ndarray,
     *,
@@ -250,11 +245,11 @@ def line_margin(
     return _margin(legs, refine)
 
 
-def _margin(legs: list[np.ndarray], refine: bool) -> np.ndarray:
+def _margin(legs: Sequence[np.ndarray], refine: bool) -> np.ndarray:
     """`line_margin` of the legs (x0, y0, ux, uy, tau0, base, duration), all of one shape."""
     *legs, dur = legs
     f = np.arange(1, N_LINE_SAMPLES + 1) / (N_LINE_SAMPLES + 1)
-    samples = _lead(*(a[..., None] for a in legs), dur[..., None] * f)
+    samples = _lead([a[..., None] for a in legs], dur[..., None] * f)
     low = samples.min(axis=-1)
     if not refine:
         return low
@@ -269,7 +264,7 @@ def _margin(legs: list[np.ndarray], refine: bool) -> np.ndarray:
     s = d[:, None] * (
         (k[:, None] + 2.0 * np.linspace(0.0, 1.0, REFINE_POINTS)) / (N_LINE_SAMPLES + 1)
     )
-    f = _lead(*sub, s)
+    f = _lead(sub, s)
     j = np.clip(np.argmin(f, axis=-1), 1, REFINE_POINTS - 2)
     rows = np.arange(d.size)
     f0, f1, f2 = f[rows, j - 1], f[rows, j], f[rows, j + 1]
