@@ -1,5 +1,5 @@
 """The analytic dominant-strategy pursuer (Zou & Bhattacharya, T-RO 2019), the game's value, and
-scripted players.
+scripted players. The method, the paper's errata it relies on and its tolerances: docs/planner.md.
 
     >>> from policies import plan_pursuit
     >>> plan = plan_pursuit((3.0, -1.0), (-2.0, 2.0))
