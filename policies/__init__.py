@@ -1,5 +1,5 @@
 """The analytic dominant-strategy pursuer (Zou & Bhattacharya, T-RO 2019), the game's value, and
-scripted players.
+scripted players. The method, the paper's errata it relies on and its tolerances: docs/planner.md.
 
     >>> from policies import plan_pursuit
     >>> plan = plan_pursuit((3.0, -1.0), (-2.0, 2.0))
@@ -8,7 +8,7 @@ scripted players.
 
 from corner_env import __version__
 from policies.paths import PursuitPlan, SpiralSegment, StraightSegment
-from policies.planner import GameValue, game_values, plan_pursuit, tracking_time
+from policies.planner import plan_pursuit
 from policies.players import (
     DominantPursuer,
     PlanAwareEvader,
@@ -16,6 +16,7 @@ from policies.players import (
     ShadowSeekingEvader,
     StraightEvader,
 )
+from policies.value import GameValue, game_values, tracking_time
 
 __all__ = [
     "DominantPursuer",
