@@ -4,7 +4,13 @@ Importing the package registers the game with PettingZoo's registry as
 ``corner_env/corner_tracking_v1`` (both ``"parallel"`` and ``"aec"``) and its single-agent views
 with Gymnasium's: ``corner_env/CornerTrackingPursuer-v1`` (the pursuer learns, against the
 scripted `CornerRushEvader`) and ``corner_env/CornerTrackingEvader-v1`` (the evader learns,
-against the scripted `StarSeekingPursuer`).
+against the scripted `StarSeekingPursuer`). `gymnasium.make(id, starts="winnable")` starts every
+episode where the learner can win (see `SingleAgentEnv`); `gymnasium.make_vec(id, num_envs=64)`
+builds the batched engine's `RoleVectorEnv` against the same scripted opponent
+(`corner_env.vector.role_vector_env`).
+
+The batched engine and its vector envs (`BatchedGame`, `RoleVectorEnv`, `TwoRoleVectorEnv`,
+`PerGamePlayers`) are exported too, loaded on first use.
 """
 
 import gymnasium
@@ -32,12 +38,16 @@ from corner_env.single_agent import SingleAgentEnv
 __all__ = [
     "CONTACT_GAP",
     "LOS_TOLERANCE",
+    "BatchedGame",
     "CornerRushEvader",
     "GameConfig",
     "Observation",
+    "PerGamePlayers",
     "Role",
+    "RoleVectorEnv",
     "SingleAgentEnv",
     "StarSeekingPursuer",
+    "TwoRoleVectorEnv",
     "__version__",
     "check_role",
     "decode_observation",
@@ -62,6 +72,7 @@ for _role in ("pursuer", "evader"):
     gymnasium.register(
         f"corner_env/CornerTracking{_role.capitalize()}-v1",
         entry_point="corner_env.single_agent:single_agent_env",
+        vector_entry_point="corner_env.vector:role_vector_env",
         kwargs={"role": _role},
         disable_env_checker=True,
     )
@@ -82,3 +93,8 @@ def __getattr__(name: str) -> object:
 
         return getattr(importlib.import_module(_BATCHED[name]), name)
     raise AttributeError(f"module 'corner_env' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    """The module's names and the lazily loaded ones, which `__getattr__` brings on first use."""
+    return sorted({*globals(), *_BATCHED})

@@ -10,7 +10,7 @@ ended episode's last observation and info come in the infos):
 | `RoleVectorEnv`       | `gymnasium.vector.VectorEnv`, one role   | the learner's; an opponent |
 |                       | (metadata["autoreset_mode"] = SAME_STEP) | plays the other            |
 | `RoleVecEnv`          | `stable_baselines3` `VecEnv`, one role   | as RoleVectorEnv           |
-|                       | (`corner_env.vector_sb3`, needs SB3)     |                            |
+|                       | (in `corner_env.vector_sb3`: needs SB3)  |                            |
 
 An opponent is a *batched player*: `act(observations)` maps the (N, 10) observations to (N, 2)
 actions, and `reset(games, observations)` (optional) is called with the indices of the games that
@@ -47,6 +47,7 @@ from numpy.typing import ArrayLike
 from corner_env.batched import OUTCOMES, BatchedGame
 from corner_env.config import GameConfig
 from corner_env.corner_tracking import EVADER, PURSUER, Role, check_role, other_role, raw_env
+from corner_env.scripted import CornerRushEvader, StarSeekingPursuer
 
 # Starts a game may have refused in a row before the start sampler is taken to be broken (a
 # refusal is a grazing sight line, rare: see `TwoRoleVectorEnv._restart`).
@@ -58,12 +59,14 @@ __all__ = [
     "RoleVectorEnv",
     "StartSampler",
     "TwoRoleVectorEnv",
+    "role_vector_env",
 ]
 
 
 @runtime_checkable
 class BatchedPlayer(Protocol):
-    """A player of N games at once: (N, 10) observations to (N, 2) actions."""
+    """A player of N games at once: (N, 10) observations to (N, 2) actions. A player built for
+    a number of games says so in `n_games`, which a vector env then checks against its own."""
 
     def act(self, observations: np.ndarray) -> ArrayLike: ...
 
@@ -100,6 +103,7 @@ class PerGamePlayers:
             make_player(config) if config is not None else make_player() for _ in range(n_games)
         ]
         self.players = players
+        self.n_games = n_games
         self._acts = [player.act if hasattr(player, "act") else player for player in players]
         if not all(callable(act) for act in self._acts):
             raise ValueError(
@@ -291,6 +295,12 @@ class RoleVectorEnv(gymnasium.vector.VectorEnv):
         self.opponent_role: Role = other_role(role)
         if not callable(getattr(opponent, "act", None)):
             raise ValueError(f"opponent must have act(observations), got {opponent!r}")
+        played = getattr(opponent, "n_games", None)
+        if played is not None and played != n_games:
+            raise ValueError(
+                f"the opponent plays {played} games but n_games is {n_games}: build it for "
+                f"n_games games"
+            )
         self.opponent = opponent
         self.game = TwoRoleVectorEnv(n_games, config, seed=seed, starts=starts)
         self.num_envs = self.game.n_games
@@ -355,11 +365,34 @@ def _masked_infos(final: dict[str, Any], ended: np.ndarray) -> dict[str, Any]:
     return out
 
 
-def __getattr__(name: str) -> Any:
-    """`RoleVecEnv` on first use: it needs stable-baselines3 (the `train` extra), which this
-    module otherwise does without."""
-    if name == "RoleVecEnv":
-        from corner_env.vector_sb3 import RoleVecEnv
+def role_vector_env(
+    num_envs: int,
+    role: Role,
+    *,
+    opponent: BatchedPlayer | None = None,
+    config: GameConfig | None = None,
+    seed: int | None = None,
+    starts: StartSampler | None = None,
+    **game_kwargs: Any,
+) -> RoleVectorEnv:
+    """The vector entry point of the Gymnasium ids: `num_envs` games of the batched engine seen
+    by `role`, what `gymnasium.make_vec(id, num_envs)` builds.
 
-        return RoleVecEnv
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    Left as None, the opponent is the single-agent view's own scripted player
+    (`StarSeekingPursuer` against a learning evader, `CornerRushEvader` against a learning
+    pursuer), one per game through `PerGamePlayers`, so that game g plays as
+    `gymnasium.make(id)` would from the same start with the same actions. The game's parameters
+    come as keyword arguments (those of `GameConfig`) or as `config`, not both, as for the view.
+    """
+    if config is not None and game_kwargs:
+        raise ValueError(
+            f"give the game's parameters either as config or as keyword arguments, not both "
+            f"(got config and {sorted(game_kwargs)})"
+        )
+    if config is None:
+        config = GameConfig(**game_kwargs)
+    if opponent is None:
+        learner = check_role(role)
+        scripted = StarSeekingPursuer if other_role(learner) == PURSUER else CornerRushEvader
+        opponent = PerGamePlayers(scripted, num_envs, config)
+    return RoleVectorEnv(role, opponent, n_games=num_envs, config=config, seed=seed, starts=starts)

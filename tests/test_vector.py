@@ -168,6 +168,8 @@ def test_bad_arguments() -> None:
         RoleVectorEnv("observer", PerGamePlayers(CornerRushEvader, 2), n_games=2)
     with pytest.raises(ValueError, match="opponent must have act"):
         RoleVectorEnv("pursuer", object(), n_games=2)
+    with pytest.raises(ValueError, match="opponent plays 3 games but n_games is 5"):
+        RoleVectorEnv("evader", PerGamePlayers(StarSeekingPursuer, 3), n_games=5)
     envs = TwoRoleVectorEnv(2, seed=0)
     envs.reset()
     with pytest.raises(ValueError, match="'pursuer' and 'evader'"):
@@ -188,6 +190,9 @@ def test_the_package_exports_the_batched_api_on_first_use() -> None:
     import corner_env.vector
 
     assert corner_env.BatchedGame is corner_env.batched.BatchedGame
+    assert {"BatchedGame", "RoleVectorEnv", "TwoRoleVectorEnv", "PerGamePlayers"} <= set(
+        corner_env.__all__
+    ) & set(dir(corner_env))
     assert corner_env.TwoRoleVectorEnv is corner_env.vector.TwoRoleVectorEnv
     with pytest.raises(AttributeError, match="no attribute 'Batched'"):
         _ = corner_env.Batched
@@ -230,3 +235,85 @@ def test_training_factory_makes_the_batched_vec_env() -> None:
         theirs = plain.step(np.array([as_heading(a) for a in actions]))
         assert all(np.array_equal(a, b) for a, b in zip(ours[:3], theirs[:3], strict=True))
     # The rest of the training scripts' stack: tests/test_batched_training.py.
+
+
+def test_a_batched_opponent_for_other_game_counts_is_refused() -> None:
+    """Regression: IndexError deep in the opponent's reset, not a ValueError naming the sizes."""
+    from policies.batched_players import BatchedDominantPursuer
+
+    with pytest.raises(ValueError, match="plays 64 games but n_games is 256"):
+        RoleVectorEnv("evader", BatchedDominantPursuer(CONFIG, 64), n_games=256, config=CONFIG)
+
+
+def test_the_lazy_exports_import_without_the_batched_engine_loaded() -> None:
+    """`from corner_env import BatchedGame` in a fresh process; the package alone loads no numba."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, corner_env\n"
+        "assert 'corner_env.batched' not in sys.modules\n"
+        "from corner_env import BatchedGame\n"
+        "print(BatchedGame.__module__)"
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert done.stdout.strip() == "corner_env.batched"
+
+
+def test_the_sb3_module_imports_the_vector_module_and_not_the_reverse() -> None:
+    import ast
+    from pathlib import Path
+
+    import corner_env.vector
+
+    tree = ast.parse(Path(corner_env.vector.__file__).read_text())
+    imported = {
+        node.module for node in ast.walk(tree) if isinstance(node, ast.ImportFrom) and node.module
+    }
+    assert "corner_env.vector_sb3" not in imported
+    assert not hasattr(corner_env.vector, "RoleVecEnv")
+
+
+@pytest.mark.parametrize("role", ["pursuer", "evader"])
+def test_make_vec_builds_the_engine_against_the_views_opponent(role: str) -> None:
+    """`gymnasium.make_vec` of a Gymnasium id gives the engine's RoleVectorEnv; its game 0 plays
+    the episode `gymnasium.make` of the same id plays from the same start with the same actions."""
+    name = f"corner_env/CornerTracking{role.capitalize()}-v1"
+    game = {"corner_angle": 1.3, "max_cycles": 40}
+    envs = gymnasium.make_vec(name, num_envs=3, vectorization_mode="vector_entry_point", **game)
+    assert isinstance(envs, RoleVectorEnv)
+    assert envs.num_envs == 3 and envs.role == role
+    observations, _ = envs.reset(seed=2)
+    assert envs.observation_space.shape == (3, 10)
+    games = envs.game.games
+    start = {"pursuer": tuple(games.pursuer_start[0]), "evader": tuple(games.evader_start[0])}
+    single = gymnasium.make(name, **game)
+    observation, _ = single.reset(options=start)
+    assert np.array_equal(observations[0], observation)
+    rng = np.random.default_rng(0)
+    for _ in range(game["max_cycles"]):
+        actions = rng.uniform(-1.0, 1.0, (3, 2)).astype(np.float32)
+        observations, rewards, terminations, truncations, infos = envs.step(actions)
+        observation, reward, terminated, truncated, info = single.step(actions[0])
+        assert rewards[0] == reward and terminations[0] == terminated
+        assert truncations[0] == truncated
+        if terminated or truncated:
+            assert np.array_equal(infos["final_obs"][0], observation)
+            assert infos["final_info"]["outcome"][0] == info["outcome"]
+            break
+        assert np.array_equal(observations[0], observation)
+    else:
+        pytest.fail("the episode did not end by the horizon")
+    assert info["time"] > 0.05  # a start that ends at once would compare little
+
+
+def test_make_vec_takes_an_opponent_and_a_config_not_both_ways() -> None:
+    from policies.batched_players import BatchedCornerRushEvader
+
+    opponent = BatchedCornerRushEvader(CONFIG, 4)
+    envs = gymnasium.make_vec(
+        "corner_env/CornerTrackingPursuer-v1", num_envs=4, opponent=opponent, config=CONFIG
+    )
+    assert envs.opponent is opponent and envs.config == CONFIG
+    with pytest.raises(ValueError, match="not both"):
+        gymnasium.make_vec("corner_env/CornerTrackingPursuer-v1", config=CONFIG, max_cycles=9)
