@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import asdict
-from typing import Any, Protocol, runtime_checkable
+from typing import Any, Literal, Protocol, runtime_checkable
 
 import cloudpickle
 import gymnasium
@@ -13,8 +13,30 @@ from gymnasium.utils import EzPickle
 from numpy.typing import ArrayLike
 
 from corner_env.config import GameConfig
-from corner_env.corner_tracking import PURSUER, Role, check_role, other_role, raw_env
+from corner_env.corner_tracking import (
+    EVADER,
+    PURSUER,
+    Role,
+    check_role,
+    draw_positions,
+    other_role,
+    raw_env,
+    start_problem,
+)
 from corner_env.scripted import CornerRushEvader, StarSeekingPursuer
+
+Starts = Literal["env", "winnable"]
+STARTS: tuple[Starts, ...] = ("env", "winnable")
+
+# Pursuer starts planned at once against one evader start by `draw_winnable_start` (the game's
+# value is vectorised, so a batch costs little more than one start), and the batches tried before
+# it gives up.
+WINNABLE_BATCH = 64
+WINNABLE_BATCHES = 1000
+
+# Drawn starts the env may refuse in a row (a grazing sight line, on which the env's sight test
+# and the planner's can disagree) before the view gives up.
+START_REDRAWS = 100
 
 
 @runtime_checkable
@@ -37,6 +59,14 @@ class SingleAgentEnv(gymnasium.Env, EzPickle):
     learning pursuer. The game's parameters come as keyword arguments (those of `raw_env`) or as
     `config=GameConfig(...)`, not both.
 
+    `starts` says where episodes start. "env" (the default): the env's start distribution, from
+    most of which the pursuer wins whatever the evader does (a learning evader mostly sees -20).
+    "winnable": the same distribution kept to the starts the learning role wins with optimal
+    play, by the game's value (`policies.planner.game_values`; the evader's win then rests on
+    playing it well, the pursuer's too): `gymnasium.make("corner_env/CornerTrackingEvader-v1",
+    starts="winnable")`. Either way `reset(seed=s)` draws the same starts again, and starts given
+    in `reset`'s options are played as they are.
+
     Spaces, observations, rewards and `reset(seed, options)` are the parallel env's for `role`.
     A line of sight that breaks or a pursuer entering S* is `terminated`; the horizon is
     `truncated`. A pickle or a deep copy goes on with the episode; the opponent travels by
@@ -52,12 +82,22 @@ class SingleAgentEnv(gymnasium.Env, EzPickle):
         *,
         config: GameConfig | None = None,
         render_mode: str | None = None,
+        starts: Starts = "env",
         **game_kwargs: Any,
     ) -> None:
         EzPickle.__init__(
-            self, role, opponent, config=config, render_mode=render_mode, **game_kwargs
+            self,
+            role,
+            opponent,
+            config=config,
+            render_mode=render_mode,
+            starts=starts,
+            **game_kwargs,
         )
         check_role(role)
+        if starts not in STARTS:
+            raise ValueError(f"starts must be one of {STARTS}, got {starts!r}")
+        self.starts = starts
         if config is not None and game_kwargs:
             raise ValueError(
                 f"give the game's parameters either as config or as keyword arguments, not both "
@@ -98,12 +138,33 @@ class SingleAgentEnv(gymnasium.Env, EzPickle):
     ) -> tuple[np.ndarray, dict[str, Any]]:
         """Start an episode; `options` may fix start positions, as in the parallel env."""
         super().reset(seed=seed)
-        observations, infos = self.game.reset(seed=seed, options=options)
+        given = options is not None and (PURSUER in options or EVADER in options)
+        if self.starts == "winnable" and not given:
+            observations, infos = self._reset_winnable(seed, options or {})
+        else:
+            observations, infos = self.game.reset(seed=seed, options=options)
         reset_opponent = getattr(self.opponent, "reset", None)
         if callable(reset_opponent):
             reset_opponent()
         self._opponent_observation = observations[self.opponent_role]
         return observations[self.role], infos[self.role]
+
+    def _reset_winnable(
+        self, seed: int | None, options: dict[str, Any]
+    ) -> tuple[dict[str, np.ndarray], dict[str, dict[str, Any]]]:
+        """Reset the game at a start the learning role wins, drawn from the view's generator."""
+        for _ in range(START_REDRAWS):
+            pursuer, evader = draw_winnable_start(self.np_random, self.config, self.role)
+            try:
+                return self.game.reset(
+                    seed=seed, options={**options, PURSUER: pursuer, EVADER: evader}
+                )
+            except ValueError as error:  # the env's sight test refused a grazing line of sight
+                refused = error
+        raise ValueError(
+            f"starts='winnable': the env refused {START_REDRAWS} drawn starts in a row, the "
+            f"last: {refused}"
+        ) from refused
 
     def step(self, action: ArrayLike) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         """Play `action` for the learning role and the opponent's answer for the other."""
@@ -154,6 +215,48 @@ class SingleAgentEnv(gymnasium.Env, EzPickle):
     def close(self) -> None:
         """Close the game's render window, if any."""
         self.game.close()
+
+
+def draw_winnable_start(
+    rng: np.random.Generator, config: GameConfig, role: Role
+) -> tuple[tuple[float, float], tuple[float, float]]:
+    """A (pursuer, evader) start of the env's distribution that `role` wins with optimal play.
+
+    One evader start is drawn with a batch of pursuer starts, as the env draws them (starts the
+    env refuses left out); the game's value of every pair is computed at once, and one of the
+    pairs `role` wins is picked at random: the pursuer's win is reaching S*, the evader's is any
+    other end but "hidden" (a pair out of sight, which the env does not draw either).
+    """
+    # Imported here, not at the top: policies imports corner_env (a top-level import would be a
+    # cycle), and only the users of winnable starts pay for loading the planner.
+    from policies.planner import game_values
+
+    alpha = config.corner_angle
+    for _ in range(WINNABLE_BATCHES):
+        evader = draw_positions(rng, alpha, config.evader_distance, 1, outside_star=False)
+        pursuers = draw_positions(rng, alpha, config.pursuer_distance, WINNABLE_BATCH, True)
+        if not len(evader) or start_problem(evader[0, 0], evader[0, 1], config) is not None:
+            continue
+        pursuers = pursuers[[start_problem(x, y, config) is None for x, y in pursuers.tolist()]]
+        if not len(pursuers):
+            continue
+        value = game_values(
+            pursuers,
+            np.broadcast_to(evader, pursuers.shape),
+            corner_angle=alpha,
+            pursuer_speed=config.pursuer_speed,
+            evader_speed=config.evader_speed,
+        )
+        wins = value.pursuer_wins if role == PURSUER else ~value.pursuer_wins
+        won = wins & (value.terminal != "hidden")
+        if won.any():
+            x, y = pursuers[int(rng.choice(np.flatnonzero(won)))].tolist()
+            ex, ey = evader[0].tolist()
+            return (x, y), (ex, ey)
+    raise ValueError(
+        f"starts='winnable': no start the {role} wins found in {WINNABLE_BATCHES * WINNABLE_BATCH} "
+        "draws; with these speeds and distances the other role may win from everywhere"
+    )
 
 
 def single_agent_env(role: Role, **kwargs: Any) -> SingleAgentEnv:

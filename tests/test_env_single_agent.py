@@ -127,6 +127,7 @@ def test_default_opponent_is_built_for_the_game():
         (("pursuer",), {"config": GameConfig(), "corner_angle": 1.0}, "not both"),
         (("pursuer",), {"config": {"corner_angle": 1.0}}, "GameConfig"),
         (("pursuer",), {"evader_speed": 0.0}, "evader_speed"),
+        (("evader",), {"starts": "easy"}, r"starts must be one of \('env', 'winnable'\)"),
     ],
 )
 def test_bad_arguments(args, kwargs, message):
@@ -207,3 +208,55 @@ def test_make_with_a_render_mode_that_is_no_string_names_the_allowed_ones():
     """Regression: gymnasium.make(..., render_mode=1) raised AttributeError inside Gymnasium."""
     with pytest.raises(ValueError, match=r"render_mode must be None or one of \['human'"):
         gymnasium.make("corner_env/CornerTrackingEvader-v1", render_mode=1)
+
+
+def drawn_starts(role: str, starts: str, seed: int, n: int) -> np.ndarray:
+    """The (pursuer, evader) starts of n episodes of the made view after reset(seed=seed)."""
+    view = gymnasium.make(f"corner_env/CornerTracking{role.capitalize()}-v1", starts=starts)
+    drawn = []
+    for episode in range(n):
+        _, info = view.reset(seed=seed if episode == 0 else None)
+        drawn.append((info["pursuer_position"], info["evader_position"]))
+    return np.array(drawn)
+
+
+@pytest.mark.parametrize("role", ["pursuer", "evader"])
+def test_winnable_starts_are_won_by_the_learner_per_the_games_value(role):
+    from policies.planner import game_values
+
+    config = GameConfig()
+    values = {}
+    for starts in ("env", "winnable"):
+        drawn = drawn_starts(role, starts, seed=3, n=24)
+        values[starts] = game_values(
+            drawn[:, 0],
+            drawn[:, 1],
+            corner_angle=config.corner_angle,
+            pursuer_speed=config.pursuer_speed,
+            evader_speed=config.evader_speed,
+        )
+    won = values["winnable"].pursuer_wins if role == "pursuer" else ~values["winnable"].pursuer_wins
+    assert won.all()
+    assert not (values["winnable"].terminal == "hidden").any()
+    # The default starts are not so chosen: the evader loses most of them, the pursuer some.
+    default = values["env"].pursuer_wins
+    assert (~default if role == "pursuer" else default).any()
+
+
+def test_winnable_starts_are_reproducible_and_given_starts_are_kept():
+    first = drawn_starts("evader", "winnable", seed=5, n=4)
+    assert np.array_equal(first, drawn_starts("evader", "winnable", seed=5, n=4))
+    assert not np.array_equal(first, drawn_starts("evader", "winnable", seed=6, n=4))
+    assert len({tuple(start.ravel()) for start in first}) == 4  # each episode a new start
+    view = gymnasium.make("corner_env/CornerTrackingEvader-v1", starts="winnable")
+    _, info = view.reset(seed=0, options=SAFE_START)
+    assert info["pursuer_position"] == SAFE_START["pursuer"]
+    assert info["evader_position"] == SAFE_START["evader"]
+
+
+def test_winnable_option_survives_a_pickle():
+    view = SingleAgentEnv("evader", starts="winnable")
+    view.reset(seed=2)
+    copy = pickle.loads(pickle.dumps(view))
+    assert copy.starts == "winnable"
+    assert np.array_equal(copy.reset(seed=9)[0], view.reset(seed=9)[0])
