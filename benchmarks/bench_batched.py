@@ -42,7 +42,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from benchmarks.bench_env import steps_per_second
+from benchmarks.bench_env import check_seconds, require_mpe2, steps_per_second
 from corner_env import GameConfig, parallel_env
 from corner_env.batched import BatchedGame, numba_enabled
 from corner_env.vector import RoleVectorEnv
@@ -189,9 +189,10 @@ def ppo_rate(case: str, steps: int, seed: int = 0) -> Rates:
 
 
 def _learn_rate(model: Any, steps: int) -> float:
-    start = time.perf_counter()
+    start, before = time.perf_counter(), model.num_timesteps
     model.learn(steps, reset_num_timesteps=False)
-    return steps / (time.perf_counter() - start)
+    # The steps PPO took, whole rollouts: more than `steps` where they are not a multiple.
+    return (model.num_timesteps - before) / (time.perf_counter() - start)
 
 
 PPO_CASES = {
@@ -214,13 +215,12 @@ def main(argv: list[str] | None = None) -> None:
         "--ppo-steps", type=int, default=20_000, help="timed PPO steps per case, >= 0 (0: skip)"
     )
     args = parser.parse_args(argv)
-    if not args.seconds > 0:  # also rejects nan
-        parser.error(f"--seconds must be > 0, got {args.seconds}")
+    check_seconds(parser, "--seconds", args.seconds)
     if min(args.sizes) < 1:
-        parser.error(f"--sizes must be >= 1, got {args.sizes}")
+        parser.error(f"--sizes must be whole numbers >= 1, got {args.sizes}")
     if args.ppo_steps < 0:
-        parser.error(f"--ppo-steps must be >= 0, got {args.ppo_steps}")
-
+        parser.error(f"--ppo-steps must be a whole number >= 0, got {args.ppo_steps}")
+    require_mpe2("benchmarks.bench_batched")
     from mpe2 import simple_tag_v4
 
     print(f"numba: {'on' if numba_enabled() else 'off (plain Python kernel)'}")

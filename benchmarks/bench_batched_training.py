@@ -19,6 +19,7 @@ is taken on the second.
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import time
 from typing import Any
@@ -79,17 +80,26 @@ def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
-    parser.add_argument("--steps", type=int, default=16_384, help="timed PPO steps per case")
-    parser.add_argument("--rounds", type=int, default=2, help="interleaved rounds (default 2)")
     parser.add_argument(
-        "--sizes", type=int, nargs="+", default=[64, 256], help="games of the batched cases"
+        "--steps", type=int, default=16_384, help="timed PPO steps per case, >= 1 (default 16384)"
     )
     parser.add_argument(
-        "--env-seconds", type=float, default=10.0, help="seconds per env-alone row (0: none)"
+        "--rounds", type=int, default=2, help="interleaved rounds, >= 1 (default 2)"
+    )
+    parser.add_argument(
+        "--sizes", type=int, nargs="+", default=[64, 256], help="games of the batched cases, >= 1"
+    )
+    parser.add_argument(
+        "--env-seconds", type=float, default=10.0, help="seconds per env-alone row, >= 0 (0: none)"
     )
     args = parser.parse_args(argv)
-    if args.steps < 1 or args.rounds < 1 or min(args.sizes) < 1 or args.env_seconds < 0:
-        parser.error("--steps, --rounds and --sizes must be whole numbers >= 1, --env-seconds >= 0")
+    for name, value in (("--steps", args.steps), ("--rounds", args.rounds)):
+        if value < 1:
+            parser.error(f"{name} must be a whole number >= 1, got {value}")
+    if min(args.sizes) < 1:
+        parser.error(f"--sizes must be whole numbers >= 1, got {args.sizes}")
+    if not 0 <= args.env_seconds < math.inf:  # also rejects nan
+        parser.error(f"--env-seconds must be a finite number >= 0, got {args.env_seconds}")
     import torch
 
     torch.set_num_threads(1)

@@ -14,12 +14,34 @@ default four agents.
 from __future__ import annotations
 
 import argparse
+import math
+import sys
 import time
 from collections.abc import Callable
 
 import numpy as np
 
 ACTION_BANK = 4096  # pre-drawn joint actions, cycled through
+
+# How to install the yardstick where it is missing: the dev extra, from the clone.
+MPE2_MISSING = 'error: {script} needs mpe2, its yardstick: pip install -e ".[dev]"'
+
+
+def require_mpe2(script: str) -> None:
+    """Exit with one line naming the extra to install (status 2) unless mpe2 is installed."""
+    try:
+        import mpe2  # noqa: F401
+    except ImportError:
+        print(MPE2_MISSING.format(script=script), file=sys.stderr)
+        raise SystemExit(2) from None
+
+
+def check_seconds(parser: argparse.ArgumentParser, name: str, seconds: float) -> None:
+    """parser.error unless `seconds` (the value of option `name`) is a finite number > 0."""
+    if not seconds > 0:  # also rejects nan
+        parser.error(f"{name} must be > 0, got {seconds}")
+    if not math.isfinite(seconds):
+        parser.error(f"{name} must be a finite number > 0, got {seconds}")
 
 
 def steps_per_second(make_env: Callable[[], object], low: float, seconds: float) -> float:
@@ -47,16 +69,15 @@ def steps_per_second(make_env: Callable[[], object], low: float, seconds: float)
             return steps / (now - start)
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
     """Print both rates and their ratio."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument(
         "--seconds", type=float, default=5.0, help="least wall time per env, > 0 (default: 5)"
     )
-    args = parser.parse_args()
-    if not args.seconds > 0:  # also rejects nan
-        parser.error(f"--seconds must be > 0, got {args.seconds}")
-
+    args = parser.parse_args(argv)
+    check_seconds(parser, "--seconds", args.seconds)
+    require_mpe2("benchmarks/bench_env.py")
     from mpe2 import simple_tag_v4
 
     from corner_env import parallel_env

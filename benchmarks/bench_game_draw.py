@@ -34,19 +34,33 @@ def measure(draw: GameDraw | None, steps: int, shaping: bool, seed: int = 0) -> 
     try:
         model = AlgoArgs(**PYMUNK_PPO).build(env, seed, None)
         model.learn(2048)  # warm-up: the first rollout, torch's first update
-        start = time.process_time()
+        start, before = time.process_time(), model.num_timesteps
         model.learn(steps, reset_num_timesteps=False)
-        return steps / (time.process_time() - start)
+        # The steps PPO took, whole rollouts: more than `steps` where they are not a multiple.
+        return (model.num_timesteps - before) / (time.process_time() - start)
     finally:
         env.close()
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--steps", type=int, default=20_000)
-    parser.add_argument("--rounds", type=int, default=3, help="alternations of the two")
-    parser.add_argument("--shaping", nargs="+", choices=["off", "on"], default=["off", "on"])
-    args = parser.parse_args()
+    parser.add_argument(
+        "--steps", type=int, default=20_000, help="timed PPO steps, >= 1 (default 20000)"
+    )
+    parser.add_argument(
+        "--rounds", type=int, default=3, help="alternations of the two, >= 1 (default 3)"
+    )
+    parser.add_argument(
+        "--shaping",
+        nargs="+",
+        choices=["off", "on"],
+        default=["off", "on"],
+        help="without and/or with the value shaping (default: both)",
+    )
+    args = parser.parse_args(argv)
+    for name, value in (("--steps", args.steps), ("--rounds", args.rounds)):
+        if value < 1:
+            parser.error(f"{name} must be a whole number >= 1, got {value}")
     for shaping in args.shaping:
         one, drawn = [], []
         for _ in range(args.rounds):

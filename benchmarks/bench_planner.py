@@ -212,7 +212,7 @@ def time_env_step(steps: int = 2000) -> float:
     return (time.perf_counter() - start) / steps
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
@@ -226,7 +226,7 @@ def main() -> None:
     parser.add_argument(
         "--seed", type=int, default=0, help="seed of the random starts, >= 0 (default: 0)"
     )
-    args = parser.parse_args()
+    args = parser.parse_args(argv)
     if args.starts < 1:
         parser.error(f"--starts must be >= 1, got {args.starts}")
     if args.seed < 0:

@@ -34,9 +34,10 @@ def measure(vec_env: str, n_envs: int, steps: int, shaping: bool, seed: int = 0)
     try:
         model = AlgoArgs(n_steps=max(256, 2048 // n_envs), batch_size=256).build(env, seed, None)
         model.learn(2048)  # warm-up: worker start, first rollout
-        start = time.perf_counter()
+        start, before = time.perf_counter(), model.num_timesteps
         model.learn(steps, reset_num_timesteps=False)
-        return steps / (time.perf_counter() - start)
+        # The steps PPO took, whole rollouts: more than `steps` where they are not a multiple.
+        return (model.num_timesteps - before) / (time.perf_counter() - start)
     finally:
         env.close()
 
@@ -67,9 +68,9 @@ def main(argv: list[str] | None = None) -> None:
     )
     args = parser.parse_args(argv)
     if args.steps < 2048:
-        parser.error("--steps must be a whole number >= 2048")
+        parser.error(f"--steps must be a whole number >= 2048, got {args.steps}")
     if min(args.n_envs) < 1:
-        parser.error("--n-envs must be whole numbers >= 1")
+        parser.error(f"--n-envs must be whole numbers >= 1, got {args.n_envs}")
     os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
     print(f"cores: {os.cpu_count()}, load average: {os.getloadavg()[0]:.2f}")
     for shaping in (choice == "on" for choice in args.shaping):

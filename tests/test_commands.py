@@ -290,7 +290,7 @@ ARGPARSE_TOOLS = [
     ["-m", "training.demo"],
     [str(ROOT / "benchmarks/bench_env.py")],
     [str(ROOT / "benchmarks/bench_planner.py")],
-    [str(ROOT / "benchmarks/fuzz_env.py")],
+    [str(ROOT / "tools/fuzz_env.py")],
     ["-m", "benchmarks.bench_training"],
     ["-m", "benchmarks.bench_batched"],
 ]

@@ -1,11 +1,11 @@
 """Property-based tests of the env (hypothesis) over configurations, starts and action sequences.
 
-After every step, benchmarks/fuzz_env.py's `StepChecker` checks against closed forms written
+After every step, tools/fuzz_env.py's `StepChecker` checks against closed forms written
 there (not taken from corner_env): finite observations, rewards and infos; both agents in the
 arena and out of the obstacle; no move longer than top speed * dt (plus the documented slack);
 line of sight as the sight line's depth into the obstacle says; zero-sum rewards of the right
 size; outcomes consistent with terminations, truncations and `agents`; observations inside the
-Box. The longer run is `python benchmarks/fuzz_env.py --seconds N`. derandomize=True: CI draws the
+Box. The longer run is `python tools/fuzz_env.py --seconds N`. derandomize=True: CI draws the
 same examples every time.
 """
 
@@ -18,7 +18,6 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from benchmarks.fuzz_env import StepChecker, clearance, surface_points
 from corner_env import CONTACT_GAP, GameConfig, parallel_env
 from corner_env.config import (
     ARENA_HALF_WIDTH_RANGE,
@@ -27,6 +26,7 @@ from corner_env.config import (
     MIN_CORNER_ANGLE,
     SPEED_RANGE,
 )
+from tools.fuzz_env import StepChecker, clearance, surface_points
 
 PROPERTY_SETTINGS = settings(
     max_examples=150,

@@ -70,8 +70,9 @@ SMALL_EXTRAS = {
     "training.benchmark": {"--first": SMALL_EPISODES},
     "benchmarks/bench_env.py": {"--seconds": "0.01"},
     "benchmarks/bench_planner.py": {"--starts": "5"},
-    "benchmarks/fuzz_env.py": {"--seconds": "0.01"},
+    "tools/fuzz_env.py": {"--seconds": "0.01"},
     "benchmarks.bench_batched": {"--seconds": "0.01", "--sizes": "1", "--ppo-steps": "0"},
+    "benchmarks.bench_game_draw": {"--steps": "1", "--rounds": "1", "--shaping": "off"},
     "benchmarks.bench_batched_training": {
         "--steps": "1",
         "--rounds": "1",
@@ -188,7 +189,7 @@ def test_small_sizes_cut_counts_and_keep_resumes_ahead_of_their_checkpoint() -> 
         *("--final-episodes", "2", "--eval-episodes", "2"),
     ]
     # A long run time is cut; a training command without a step count gets a small one.
-    assert small("python benchmarks/fuzz_env.py --seconds 3600")[2:] == ["--seconds", "0.01"]
+    assert small("python tools/fuzz_env.py --seconds 3600")[2:] == ["--seconds", "0.01"]
     assert small("python -m training.train_pursuer --n-envs 8")[3:] == [
         *("--n-envs", "8", "--total-timesteps", str(ROLLOUT), "--eval-episodes", "2"),
     ]
@@ -228,6 +229,6 @@ INLINE_COMMANDS = re.findall(r"`(python [^`]*)`", README)
 def test_command_in_the_prose_runs_at_small_size(command: str, tmp_path: Path) -> None:
     argv = small(command)
     module = argv[2] if argv[1] == "-m" else argv[1]
-    if module.startswith("benchmarks/"):  # a script of the clone, not an installed module
+    if module.startswith(("benchmarks/", "tools/")):  # a script of the clone, not installed
         argv[1] = str(Path(__file__).resolve().parents[1] / module)
     run_fresh(argv, tmp_path)

@@ -1,6 +1,6 @@
 """Fuzz the corner tracking env over every configuration `GameConfig` accepts; count failures.
 
-    python benchmarks/fuzz_env.py --seconds 600 [--total-timesteps N] [--seed 0]
+    python tools/fuzz_env.py --seconds 600 [--total-timesteps N] [--seed 0]
 
 Each episode draws a configuration from the whole accepted space (every parameter somewhere in
 its allowed range, log-uniform where the range spans decades, often at its ends), a start (a
@@ -365,18 +365,26 @@ def run_episode(rng: np.random.Generator, tally: Tally, episode_seed: int) -> No
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--seconds", type=float, default=60.0, help="how long to fuzz")
-    parser.add_argument("--seed", type=int, default=0, help="seed of everything drawn")
+    parser.add_argument("--seconds", type=float, default=60.0, help="how long to fuzz, > 0")
+    parser.add_argument("--seed", type=int, default=0, help="seed of everything drawn, >= 0")
     parser.add_argument(
-        "--total-timesteps", type=int, default=10**12, help="stop after this many env steps"
+        "--total-timesteps", type=int, default=10**12, help="stop after this many env steps, >= 1"
     )
-    parser.add_argument("--show", type=int, default=5, help="failures printed in full")
-    parser.add_argument("--report-every", type=float, default=60.0, help="seconds between tallies")
+    parser.add_argument("--show", type=int, default=5, help="failures printed in full, >= 0")
+    parser.add_argument(
+        "--report-every", type=float, default=60.0, help="seconds between tallies, > 0"
+    )
     args = parser.parse_args(argv)
-    if not args.seconds > 0:
-        parser.error(f"--seconds must be positive, got {args.seconds}")
-    if args.total_timesteps < 1:
-        parser.error(f"--total-timesteps must be positive, got {args.total_timesteps}")
+    for name, seconds in (("--seconds", args.seconds), ("--report-every", args.report_every)):
+        if not seconds > 0:  # also rejects nan
+            parser.error(f"{name} must be > 0, got {seconds}")
+    for name, value, least in (
+        ("--seed", args.seed, 0),
+        ("--total-timesteps", args.total_timesteps, 1),
+        ("--show", args.show, 0),
+    ):
+        if value < least:
+            parser.error(f"{name} must be a whole number >= {least}, got {value}")
     rng = np.random.default_rng(args.seed)
     tally = Tally()
     begin = time.perf_counter()
