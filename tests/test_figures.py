@@ -247,3 +247,46 @@ def test_figures_command_writes_every_docs_figure(tmp_path: Path) -> None:
     for path in written:
         assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
         assert path.stat().st_size < 200_000
+
+
+def _eval_csv(path: Path, rows: int) -> Path:
+    """An eval.csv of `rows` evaluations on 20 starts, the min ratio at the optimum, 1."""
+    lines = ["timesteps,mean_ratio,median_ratio,min_ratio,max_ratio,escape_rate,rated,wall_s"]
+    lines += [
+        f"{1000 * (k + 1)},{3.0 - 0.2 * k},{2.5 - 0.2 * k},1.0,8.0,0.5,20,1" for k in range(rows)
+    ]
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def test_learning_curve_legend_names_every_line_and_the_band(tmp_path: Path) -> None:
+    fig = plots.curve_figure([_eval_csv(tmp_path / "eval.csv", rows=9)], ["PPO evader"])
+    ratio_axes = fig.axes[0]
+    texts = [t.get_text() for t in ratio_axes.get_legend().get_texts()]
+    assert texts == [
+        "optimum, 1",
+        "PPO evader: mean (9 evaluations of 20 rated starts each)",
+        "PPO evader: min to max",
+        "PPO evader: min",
+        "PPO evader: median",
+    ]
+    lines = {line.get_label(): line for line in ratio_axes.get_lines()}
+    # The min line runs at 1 here: it must be drawn over the optimum's line, not under it.
+    assert lines["PPO evader: min"].get_zorder() > lines["optimum, 1"].get_zorder()
+    assert ratio_axes.get_ylim()[0] < 0.95  # and not along the frame
+    plt.close(fig)
+
+
+def test_trajectory_figure_explains_its_background_in_readable_text() -> None:
+    config = GameConfig(max_cycles=100)
+    starts = draw_starts(config, 2, 0, None)
+    report = evaluate("analytic", ["plan_aware"], config, starts, record=True)
+    fig = plots.trajectory_figure(report["episodes"]["plan_aware"], config, "title")
+    legends = list(fig.legends) + [ax.get_legend() for ax in fig.axes if ax.get_legend()]
+    texts = {t.get_text() for legend in legends for t in legend.get_texts()}
+    background = {"pursuer wins from there", "evader wins (t_f*: colour bar)", "star region S*"}
+    assert background | {"obstacle"} <= texts
+    fig.canvas.draw()
+    shown = [t for t in fig.findobj(matplotlib.text.Text) if t.get_text() and t.get_visible()]
+    assert min(t.get_fontsize() for t in shown) >= 10
+    plt.close(fig)

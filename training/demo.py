@@ -26,6 +26,7 @@ import os
 from pathlib import Path
 
 import numpy as np
+import torch
 
 from corner_env import GameConfig, raw_env
 from corner_env.corner_tracking import render_frame, zoom_view
@@ -76,14 +77,16 @@ def main(argv: list[str] | None = None) -> None:
     )
     args = parser.parse_args(argv)
     if args.episodes < 1:
-        parser.error("--episodes must be a whole number >= 1")
+        parser.error(f"--episodes must be a whole number >= 1, got {args.episodes}")
     if args.seed < 0:
         parser.error(f"--seed must be a whole number >= 0, got {args.seed}")
     if args.learned_episodes < 1:
-        parser.error("--learned-episodes must be a whole number >= 1")
+        parser.error(f"--learned-episodes must be a whole number >= 1, got {args.learned_episodes}")
     if args.train_steps < 0:
-        parser.error("--train-steps must be a whole number >= 0")
+        parser.error(f"--train-steps must be a whole number >= 0, got {args.train_steps}")
     os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
+    # One torch thread: torch's own threads fight the env for two cores, many times slower.
+    torch.set_num_threads(1)
     args.out.mkdir(parents=True, exist_ok=True)
     config = GameConfig()
     starts = draw_starts(config, args.episodes, args.seed)
@@ -138,7 +141,8 @@ def learned_evader(out: Path, steps: int, seed: int, episodes: int) -> None:
         representative(report["episodes"][learned], 3),
         config,
         out / "learned_trajectories.png",
-        f"PPO evader ({steps:,} steps) against the open-loop analytic pursuer",
+        # The steps it took: PPO learns whole rollouts, past `steps` unless they divide it.
+        f"PPO evader ({result.timesteps:,} steps) against the open-loop analytic pursuer",
     )
     print(f"wrote {out}/learned_evader.json, learning_curve.png, learned_trajectories.png")
 

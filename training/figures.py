@@ -9,8 +9,9 @@
 - `evader_learning_curve.png` and `evader_trajectories.png`: `python -m training.plots curve`
   and `trajectories` for a PPO evader against the open-loop analytic pursuer. Without
   `--evader-run` this trains one first with `python -m training.train_evader`, `--train-steps`
-  steps (about 5 minutes on 2 cores for the default), into `--runs-dir`. Models are not kept in
-  the repository: pass `--evader-run` to draw a run of your own (its `eval.csv` and `model.zip`).
+  steps (minutes on 2 cores for the default), into `--runs-dir`, evaluated every eighth of them
+  and at the end on FIGURE_EVAL_EPISODES starts (the curve's legend says how many of each). Pass
+  `--evader-run` to draw a run of your own instead (its `eval.csv` and `model.zip`).
 
 `--small` draws everything at a tiny size (coarse maps, a 512-step evader), to check that the
 command runs.
@@ -28,7 +29,10 @@ from pathlib import Path
 import numpy as np
 
 PAPER_EXAMPLE = {"pursuer": (1.66, -2.85), "evader": (-1.0, 1.732)}  # the README's plan_pursuit
-FIGURE_TRAIN_STEPS = 300_000  # the demo's evader: the curve has 8 evaluations
+FIGURE_TRAIN_STEPS = 300_000  # the demo's evader
+# Starts of each of the figure evader's evaluations: with 20 a point of the curve moved by chance
+# as much as training moved it over the last evaluations.
+FIGURE_EVAL_EPISODES = 50
 SMALL_TRAIN_STEPS = 512
 # With --small: PPO rollouts and updates as small as they go, so that the check takes seconds.
 SMALL_PPO = ["--n-envs", "2", "--n-steps", "128", "--batch-size", "64", "--n-epochs", "2"]
@@ -84,8 +88,9 @@ def partition(out: Path, small: bool) -> Path:
 
 
 def train_evader(steps: int, runs_dir: Path, small: bool) -> Path:
-    """`python -m training.train_evader` for `steps` steps, evaluated 8 times on 20 starts (twice
-    on 4, with SMALL_PPO, when `small`); returns the run folder."""
+    """`python -m training.train_evader` for `steps` steps, evaluated every eighth of them and at
+    the end on FIGURE_EVAL_EPISODES starts (every half on 4, with SMALL_PPO, when `small`);
+    returns the run folder."""
     from training import train_evader as command
 
     result = command.main(
@@ -99,7 +104,7 @@ def train_evader(steps: int, runs_dir: Path, small: bool) -> Path:
             "--eval-every",
             str(max(steps // (2 if small else 8), 1)),
             "--eval-episodes",
-            "4" if small else "20",
+            "4" if small else str(FIGURE_EVAL_EPISODES),
             *(SMALL_PPO + SMALL_GAME if small else []),
         ]
     )
@@ -187,6 +192,11 @@ def main(argv: Sequence[str] | None = None) -> list[Path]:
             if not (args.evader_run / name).is_file():
                 parser.error(f"--evader-run: no {name} in {str(args.evader_run)!r}")
     os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
+    import torch
+
+    # One torch thread: torch's own threads fight the env for two cores, many times slower
+    # (training sets it too; the trajectories of an --evader-run are played without training).
+    torch.set_num_threads(1)
     args.out.mkdir(parents=True, exist_ok=True)
     written = [
         environment_frame(args.out / "environment_frame.png"),

@@ -17,6 +17,7 @@ from __future__ import annotations
 import csv
 import math
 import sys
+import textwrap
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -39,6 +40,8 @@ MAP_SIZE = 120  # grid points per side of a trajectory panel's winner map
 SHOWN_FIRST_TF = 1.0  # seconds: starts with at least this t_f* come first in a trajectory figure
 CANDIDATES_PER_PANEL = 2  # episodes played per panel, to find starts with such a t_f*
 MAX_PANELS_PER_ROW = 5
+TITLE_SIZE = 14  # points, of a trajectory figure's title
+LEGEND_ENTRIES = 9  # of a trajectory figure: the paths' five, the background's four
 # Ratio ticks on a log axis, most wanted first; a tick is kept if it is far enough from the ones
 # kept before it, so that near 1 the axis reads 1.1 and 1.5, and further up 10 and 100.
 RATIO_TICKS = (1, 10, 100, 1000, 2, 5, 20, 50, 200, 500, 1.5, 3, 0.5, 0.2, 0.1, 1.2, 1.1, 1.05)
@@ -66,40 +69,91 @@ def read_curve(path: Path) -> dict[str, np.ndarray]:
     return {k: np.array([float(r[k]) if r[k] else math.nan for r in rows]) for k in rows[0]}
 
 
+def evaluations_note(curve: dict[str, np.ndarray]) -> str:
+    """How many evaluations a curve has and on how many rated starts each, for its legend: with
+    a few dozen starts a point moves by chance from one evaluation to the next."""
+    note = f"{len(curve['timesteps'])} evaluations"
+    rated = curve.get("rated")
+    if rated is None or not np.isfinite(rated).all():
+        return note
+    low, high = int(rated.min()), int(rated.max())
+    return f"{note} of {low if low == high else f'{low} to {high}'} rated starts each"
+
+
 def plot_curves(paths: Sequence[Path], out: Path, labels: Sequence[str] | None = None) -> Path:
-    """Learning curves of one or more runs' `eval.csv` as a PNG at `out`."""
+    """`curve_figure` as a PNG at `out`."""
+    fig = curve_figure(paths, labels)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=80)
+    _pyplot().close(fig)
+    return out
+
+
+def curve_figure(paths: Sequence[Path], labels: Sequence[str] | None = None) -> Figure:
+    """Learning curves of one or more runs' `eval.csv`: the ratio to t_f* (mean, median, min and
+    the band from min to max) and the escape rate against training steps."""
     plt = _pyplot()
-    fig, (ax_r, ax_e) = plt.subplots(1, 2, figsize=(11, 4.2), layout="constrained")
+    fig, (ax_r, ax_e) = plt.subplots(1, 2, figsize=(12, 4.8), layout="constrained")
+    from matplotlib.ticker import FuncFormatter
+
+    # The optimum thin and under everything: a good evader's min line runs along it.
+    ax_r.axhline(1.0, color="0.3", lw=0.8, zorder=0.5, label="optimum, 1")
+    lowest = 1.0
     for k, path in enumerate(paths):
         c = read_curve(path)
         label = labels[k] if labels else Path(path).parent.name
-        (line,) = ax_r.plot(c["timesteps"], c["mean_ratio"], label=f"{label}: mean")
-        ax_r.fill_between(
-            c["timesteps"], c["min_ratio"], c["max_ratio"], color=line.get_color(), alpha=0.15
+        (line,) = ax_r.plot(
+            c["timesteps"],
+            c["mean_ratio"],
+            "o-",
+            ms=4,
+            label=f"{label}: mean ({evaluations_note(c)})",
+            zorder=3,
         )
-        ax_r.plot(c["timesteps"], c["min_ratio"], "--", color=line.get_color(), lw=0.8)
+        colour = line.get_color()
+        lowest = min(lowest, float(np.nanmin(c["min_ratio"], initial=1.0)))
+        ax_r.fill_between(
+            c["timesteps"],
+            c["min_ratio"],
+            c["max_ratio"],
+            color=colour,
+            alpha=0.15,
+            label=f"{label}: min to max",
+        )
+        ax_r.plot(c["timesteps"], c["min_ratio"], "--", color=colour, lw=1.4, label=f"{label}: min")
         if "median_ratio" in c:
             ax_r.plot(
-                c["timesteps"], c["median_ratio"], ":", color=line.get_color(), label="median"
+                c["timesteps"],
+                c["median_ratio"],
+                ":",
+                color=colour,
+                lw=1.4,
+                label=f"{label}: median",
             )
-        ax_e.plot(c["timesteps"], c["escape_rate"], color=line.get_color(), label=label)
-    ax_r.axhline(1.0, color="k", lw=0.8)
+        ax_e.plot(
+            c["timesteps"],
+            c["escape_rate"],
+            "o-",
+            ms=4,
+            color=colour,
+            label=label,
+        )
     ax_r.set_yscale("log")
+    # Room below the lowest ratio, so that a min line at 1 does not run along the frame.
+    ax_r.set_ylim(bottom=lowest / 1.12)
     ratio_ticks(ax_r)
+    for ax in (ax_r, ax_e):
+        ax.xaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:,.0f}"))
     ax_r.set_xlabel("training steps")
     ax_r.set_ylabel("tracking time / t_f* (log scale)")
-    ax_r.set_title(
-        "Ratio to t_f*: mean, dotted median, dashed min,\nband min to max (1 = optimal evader)"
-    )
-    ax_r.legend(fontsize=7)
+    ax_r.set_title("Ratio to t_f* at each evaluation (1 = optimal evader)")
+    ax_r.legend(fontsize=9)
     ax_e.set_xlabel("training steps")
     ax_e.set_ylabel("escape rate")
     ax_e.set_ylim(-0.02, 1.02)
     ax_e.set_title("Share of episodes where sight broke")
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=80)
-    plt.close(fig)
-    return out
+    ax_e.legend(fontsize=9)
+    return fig
 
 
 def ratio_ticks(ax: Any) -> list[float]:
@@ -150,6 +204,7 @@ def trajectory_figure(
     panel and one t_f* colour bar for all of them."""
     from matplotlib.colors import Normalize
     from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
     from matplotlib.patheffects import withStroke
 
     plt = _pyplot()
@@ -173,10 +228,16 @@ def trajectory_figure(
         for p in parts
     )
     norm = Normalize(0.0, max(longest, 1e-9))
+    # The legend's columns: as many as the panels' width holds (it sits in the spare cell when
+    # there is one); its rows and the title's lines get their height on top of the panels'.
+    legend_columns = {1: 2, 2: 3}.get(cols, 5)
+    legend_rows = 0 if rows * cols > n else math.ceil(LEGEND_ENTRIES / legend_columns) + 1
+    width = 4.2 * cols + 1.4
+    title = textwrap.fill(title, int(width * 72 / (TITLE_SIZE * 0.6))) if title else ""
     fig, axes = plt.subplots(
         rows,
         cols,
-        figsize=(3.6 * cols + 1.2, 3.9 * rows + 0.6),
+        figsize=(width, 4.4 * rows + 0.3 * legend_rows + 0.3 * title.count("\n") + 0.9),
         squeeze=False,
         layout="constrained",
     )
@@ -201,11 +262,11 @@ def trajectory_figure(
             ending = f"escaped at {e.tracking_time:.2f} s"
         else:
             ending = f"no escape ({e.outcome}): T = {e.tracking_time:.2f} s"
-        ax.set_title(f"{k + 1}. {word_key(e)}, t_f* = {tf}\n{ending}{ratio}", fontsize=9)
+        ax.set_title(f"{k + 1}. {word_key(e)}, t_f* = {tf}\n{ending}{ratio}", fontsize=12)
         ax.set_aspect("equal")
-        ax.tick_params(labelsize=7)
-        ax.set_xlabel("x", fontsize=8)
-        ax.set_ylabel("y", fontsize=8)
+        ax.tick_params(labelsize=10)
+        ax.set_xlabel("x", fontsize=11)
+        ax.set_ylabel("y", fontsize=11)
     spare = axes.ravel()[n:]
     for ax in spare:
         ax.axis("off")
@@ -216,13 +277,28 @@ def trajectory_figure(
         Line2D([], [], ls="", marker="o", color="0.2", ms=6, label="end"),
         Line2D([], [], color="k", ls=":", lw=1.5, label="sight broke"),
     ]
+    # The background of a panel: who wins from each pursuer start, its evader start fixed.
+    handles += [
+        Patch(color=colours.unit_rgb(colours.PURSUER_WINS), label="pursuer wins from there"),
+        Patch(color=colours.unit_rgb(colours.EVADER), label="evader wins (t_f*: colour bar)"),
+        Patch(color=colours.unit_rgb(colours.STAR), label="star region S*"),
+        Patch(color=colours.unit_rgb(colours.OBSTACLE), label="obstacle"),
+    ]
+    legend = {
+        "handles": handles,
+        "title": "background: the winner if the pursuer started there",
+        "fontsize": 11,
+        "title_fontsize": 11,
+    }
     if spare.size:
-        spare[0].legend(handles=handles, loc="center", fontsize=9, frameon=False)
+        spare[0].legend(**legend, loc="center", frameon=False)
     else:
-        fig.legend(handles=handles, loc="outside lower center", ncol=len(handles), fontsize=9)
-    fig.colorbar(mesh, ax=axes.ravel().tolist(), label="t_f* (s) where the evader wins", shrink=0.8)
+        fig.legend(**legend, loc="outside lower center", ncol=legend_columns)
+    bar = fig.colorbar(mesh, ax=axes.ravel().tolist(), shrink=0.8)
+    bar.set_label("t_f* (s) where the evader wins", fontsize=11)
+    bar.ax.tick_params(labelsize=10)
     if title:
-        fig.suptitle(title, fontsize=11)
+        fig.suptitle(title, fontsize=TITLE_SIZE)
     return fig
 
 
@@ -294,6 +370,11 @@ class TrajectoryArgs:
 
 def trajectories(args: TrajectoryArgs) -> Path:
     """Play and draw the episodes `args` asks for."""
+    import torch
+
+    # One torch thread for a saved model's moves: torch's own threads fight the env for two
+    # cores, many times slower.
+    torch.set_num_threads(1)
     config = args.game.config()
     starts = draw_starts(
         config, CANDIDATES_PER_PANEL * args.episodes, args.seed, args.game.start_rule()
