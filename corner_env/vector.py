@@ -18,6 +18,10 @@ have just started and all games' observations, before its first action in them.
 `PerGamePlayers` turns any single-game player of the project (`DominantPursuer`, the scripted
 evaders, a callable) into one, a player per game; `policies.batched_players` has batched ones.
 
+`gymnasium.make_vec("corner_env/CornerTrackingEvader-v1", num_envs=64)` (or the pursuer's id)
+builds a `RoleVectorEnv` through `role_vector_env`, the ids' vector entry point, against the
+single-agent view's scripted opponent.
+
 The games start from the env's start distribution, or from a *start sampler* given as `starts`
 (`StartSampler`: `draw(games, seed)` gives the starts of the games that (re)start), as the
 training scripts' winnable starts (`training.starts.BatchedWinnableStarts`).

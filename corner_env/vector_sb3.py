@@ -1,8 +1,8 @@
 """`RoleVecEnv`: the batched engine as a stable-baselines3 `VecEnv`, for one role (the training
 scripts' wrappers of it are in `training.vec_envs`).
 
-A module of its own because it needs stable-baselines3 (the `train` extra);
-`corner_env.vector.RoleVecEnv` imports it on first use.
+A module of its own because it needs stable-baselines3 (the `train` extra), which
+`corner_env.vector` does without: this module builds on that one, never the reverse.
 """
 
 from __future__ import annotations
@@ -16,7 +16,8 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnvIndices, VecEnvS
 
 from corner_env.batched import BatchedGame
 from corner_env.config import GameConfig
-from corner_env.vector import BatchedPlayer, Role, RoleVectorEnv, StartSampler
+from corner_env.corner_tracking import Role
+from corner_env.vector import BatchedPlayer, RoleVectorEnv, StartSampler
 
 
 class RoleVecEnv(VecEnv):
