@@ -6,8 +6,8 @@ with Gymnasium's: ``corner_env/CornerTrackingPursuer-v1`` (the pursuer learns, a
 scripted `CornerRushEvader`) and ``corner_env/CornerTrackingEvader-v1`` (the evader learns,
 against the scripted `StarSeekingPursuer`). `gymnasium.make(id, starts="winnable")` starts every
 episode where the learner can win (see `SingleAgentEnv`); `gymnasium.make_vec(id, num_envs=64)`
-builds the batched engine's `RoleVectorEnv` against the same scripted opponent
-(`corner_env.vector.role_vector_env`).
+builds the batched engine's `RoleVectorEnv` against the same scripted opponent, with the same
+`starts` option (`corner_env.vector.role_vector_env`).
 
 The batched engine and its vector envs (`BatchedGame`, `RoleVectorEnv`, `TwoRoleVectorEnv`,
 `PerGamePlayers`) are exported too, loaded on first use.

@@ -64,8 +64,9 @@ class SingleAgentEnv(gymnasium.Env, EzPickle):
     "winnable": the same distribution kept to the starts the learning role wins with optimal
     play, by the game's value (`policies.planner.game_values`; the evader's win then rests on
     playing it well, the pursuer's too): `gymnasium.make("corner_env/CornerTrackingEvader-v1",
-    starts="winnable")`. Either way `reset(seed=s)` draws the same starts again, and starts given
-    in `reset`'s options are played as they are.
+    starts="winnable")`, and `gymnasium.make_vec(id, num_envs, starts="winnable")` for the batched
+    engine's games (`corner_env.vector.role_vector_env`). Either way `reset(seed=s)` draws the
+    same starts again, and starts given in `reset`'s options are played as they are.
 
     Spaces, observations, rewards and `reset(seed, options)` are the parallel env's for `role`.
     A line of sight that breaks or a pursuer entering S* is `terminated`; the horizon is

@@ -52,6 +52,7 @@ from corner_env.batched import OUTCOMES, BatchedGame
 from corner_env.config import GameConfig
 from corner_env.corner_tracking import EVADER, PURSUER, Role, check_role, other_role, raw_env
 from corner_env.scripted import CornerRushEvader, StarSeekingPursuer
+from corner_env.single_agent import STARTS, Starts, draw_winnable_start
 
 # Starts a game may have refused in a row before the start sampler is taken to be broken (a
 # refusal is a grazing sight line, rare: see `TwoRoleVectorEnv._restart`).
@@ -63,6 +64,7 @@ __all__ = [
     "RoleVectorEnv",
     "StartSampler",
     "TwoRoleVectorEnv",
+    "WinnableStartSampler",
     "role_vector_env",
 ]
 
@@ -85,6 +87,38 @@ class StartSampler(Protocol):
     (`training.starts.HardStarts` learns from it where the learner plays worst)."""
 
     def draw(self, games: np.ndarray, seed: int | None = None) -> tuple[ArrayLike, ArrayLike]: ...
+
+
+class WinnableStartSampler:
+    """Starts the learning `role` wins with optimal play, for the games of a vector env: the
+    single-agent view's `starts="winnable"` (`corner_env.single_agent.draw_winnable_start`).
+
+    Game g draws from a generator of its own, seeded seed + g (at construction, and again by
+    `draw(..., seed=s)` with s + g), so the same seed gives every game the same starts.
+    """
+
+    def __init__(
+        self, config: GameConfig, role: Role, n_games: int, *, seed: int | None = None
+    ) -> None:
+        self.config = config
+        self.role = check_role(role)
+        self.n_games = n_games
+        self._rngs = self._generators(seed)
+
+    def _generators(self, seed: int | None) -> list[np.random.Generator]:
+        return [
+            np.random.default_rng(None if seed is None else seed + g) for g in range(self.n_games)
+        ]
+
+    def draw(self, games: np.ndarray, seed: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """(pursuers, evaders), (k, 2) each, for the k games `games`; `seed` first reseeds every
+        game's generator."""
+        if seed is not None:
+            self._rngs = self._generators(seed)
+        pursuers, evaders = np.empty((len(games), 2)), np.empty((len(games), 2))
+        for k, game in enumerate(np.asarray(games, dtype=np.int64).tolist()):
+            pursuers[k], evaders[k] = draw_winnable_start(self._rngs[game], self.config, self.role)
+        return pursuers, evaders
 
 
 class PerGamePlayers:
@@ -376,7 +410,7 @@ def role_vector_env(
     opponent: BatchedPlayer | None = None,
     config: GameConfig | None = None,
     seed: int | None = None,
-    starts: StartSampler | None = None,
+    starts: StartSampler | Starts | None = None,
     **game_kwargs: Any,
 ) -> RoleVectorEnv:
     """The vector entry point of the Gymnasium ids: `num_envs` games of the batched engine seen
@@ -387,6 +421,8 @@ def role_vector_env(
     pursuer), one per game through `PerGamePlayers`, so that game g plays as
     `gymnasium.make(id)` would from the same start with the same actions. The game's parameters
     come as keyword arguments (those of `GameConfig`) or as `config`, not both, as for the view.
+    `starts` is a `StartSampler`, or "env" (the env's start distribution, as None) or "winnable"
+    (`WinnableStartSampler`), as the view's `starts`.
     """
     if config is not None and game_kwargs:
         raise ValueError(
@@ -395,8 +431,13 @@ def role_vector_env(
         )
     if config is None:
         config = GameConfig(**game_kwargs)
+    learner = check_role(role)
+    if isinstance(starts, str):
+        if starts not in STARTS:
+            raise ValueError(f"starts must be a StartSampler or one of {STARTS}, got {starts!r}")
+        winnable = starts == "winnable"
+        starts = WinnableStartSampler(config, learner, num_envs, seed=seed) if winnable else None
     if opponent is None:
-        learner = check_role(role)
         scripted = StarSeekingPursuer if other_role(learner) == PURSUER else CornerRushEvader
         opponent = PerGamePlayers(scripted, num_envs, config)
     return RoleVectorEnv(role, opponent, n_games=num_envs, config=config, seed=seed, starts=starts)

@@ -317,3 +317,26 @@ def test_make_vec_takes_an_opponent_and_a_config_not_both_ways() -> None:
     assert envs.opponent is opponent and envs.config == CONFIG
     with pytest.raises(ValueError, match="not both"):
         gymnasium.make_vec("corner_env/CornerTrackingPursuer-v1", config=CONFIG, max_cycles=9)
+
+
+@pytest.mark.parametrize("role", ["pursuer", "evader"])
+def test_make_vec_with_winnable_starts_starts_every_game_where_the_learner_wins(role: str) -> None:
+    from policies.planner import game_values
+
+    name = f"corner_env/CornerTracking{role.capitalize()}-v1"
+    envs = gymnasium.make_vec(name, num_envs=6, starts="winnable", max_cycles=30)
+    games = envs.game.games
+    envs.reset(seed=4)
+    drawn = [(games.pursuer_start.copy(), games.evader_start.copy())]
+    for _ in range(30):  # the horizon: every game ends and restarts at a new start
+        envs.step(np.zeros((6, 2), dtype=np.float32))
+    drawn.append((games.pursuer_start.copy(), games.evader_start.copy()))
+    pursuers, evaders = (np.concatenate(column) for column in zip(*drawn, strict=True))
+    value = game_values(pursuers, evaders)  # the default game's speeds and corner
+    won = value.pursuer_wins if role == "pursuer" else ~value.pursuer_wins
+    assert won.all() and not (value.terminal == "hidden").any()
+    assert not np.array_equal(drawn[0][0], drawn[1][0])
+    envs.reset(seed=4)
+    assert np.array_equal(games.pursuer_start, drawn[0][0])  # the same seed, the same starts
+    with pytest.raises(ValueError, match="starts must be a StartSampler or one of"):
+        gymnasium.make_vec(name, num_envs=2, starts="easy")
