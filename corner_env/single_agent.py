@@ -113,6 +113,7 @@ class SingleAgentEnv(gymnasium.Env, EzPickle):
         if opponent is None:
             scripted = StarSeekingPursuer if self.opponent_role == PURSUER else CornerRushEvader
             opponent = scripted(self.game.config)
+        self._opponent_act: Callable[[np.ndarray], ArrayLike]
         if isinstance(opponent, Actor):
             self._opponent_act = opponent.act
         elif callable(opponent):
@@ -171,7 +172,7 @@ class SingleAgentEnv(gymnasium.Env, EzPickle):
         """Play `action` for the learning role and the opponent's answer for the other."""
         if self._opponent_observation is None:
             raise ValueError("call reset() before step()")
-        actions = {
+        actions: dict[str, ArrayLike] = {
             self.role: action,
             self.opponent_role: self._opponent_act(self._opponent_observation),
         }
@@ -204,12 +205,15 @@ class SingleAgentEnv(gymnasium.Env, EzPickle):
 
     def __setstate__(self, state: dict[str, Any]) -> None:
         """Rebuild with the same arguments and opponent, then put the episode back."""
-        self.__init__(state["role"], cloudpickle.loads(state["opponent"]), **state["kwargs"])
+        SingleAgentEnv.__init__(
+            self, state["role"], cloudpickle.loads(state["opponent"]), **state["kwargs"]
+        )
         self.game = state["game"]
         self._opponent_observation = state["opponent_observation"]
         self._np_random, self._np_random_seed = state["np_random"]
 
-    def render(self) -> np.ndarray | None:
+    # Gymnasium types render() with a type variable no subclass can bind (RenderFrame).
+    def render(self) -> np.ndarray | None:  # type: ignore[override]
         """Render the game (see `raw_env.render`)."""
         return self.game.render()
 

@@ -277,7 +277,7 @@ class TwoRoleVectorEnv:
                 f"actions must be a dict with 'pursuer' and 'evader' arrays, got {actions!r}"
             )
         result = self.games.step(actions[PURSUER], actions[EVADER])
-        infos = _step_infos(self.games)
+        infos: dict[str, Any] = _step_infos(self.games)
         ended = result.terminated | result.truncated
         observations = result.observations
         if ended.any():
@@ -370,10 +370,10 @@ class RoleVectorEnv(gymnasium.vector.VectorEnv):
         if self._observations is None:
             raise ValueError("call reset() before step()")
         opponent_actions = self.opponent.act(self._observations)
-        observations, rewards, terminations, truncations, infos = self.game.step(
+        both, rewards, terminations, truncations, infos = self.game.step(
             {self.role: actions, self.opponent_role: opponent_actions}
         )
-        observations = observations[self.role]
+        observations = both[self.role]
         if "final_obs" in infos:
             ended = infos["_final_obs"]
             final = np.full(self.num_envs, None, dtype=object)

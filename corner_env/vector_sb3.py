@@ -79,6 +79,8 @@ class RoleVecEnv(VecEnv):
         self._actions = actions
 
     def step_wait(self) -> VecEnvStepReturn:
+        if self._actions is None:
+            raise ValueError("call step_async(actions) before step_wait()")
         observations, rewards, terminations, truncations, infos = self.vector.step(self._actions)
         self.step_rewards = rewards
         dones = terminations | truncations
