@@ -40,7 +40,9 @@ def stand_still(observation: np.ndarray) -> np.ndarray:
 
 
 @pytest.mark.parametrize("role", ["pursuer", "evader"])
-@pytest.mark.parametrize("kwargs", [{}, {"corner_angle": 2.6, "max_cycles": 60}])
+@pytest.mark.parametrize(
+    "kwargs", [{}, {"corner_angle": 2.6, "max_cycles": 60}, {"starts": "winnable"}]
+)
 def test_gymnasium_check_env(role, kwargs):
     check_env(SingleAgentEnv(role, **kwargs), skip_render_check=True)
 
