@@ -10,13 +10,17 @@ ended episode's last observation and info come in the infos):
 | `RoleVectorEnv`       | `gymnasium.vector.VectorEnv`, one role   | the learner's; an opponent |
 |                       | (metadata["autoreset_mode"] = SAME_STEP) | plays the other            |
 | `RoleVecEnv`          | `stable_baselines3` `VecEnv`, one role   | as RoleVectorEnv           |
-|                       | (`corner_env.vector_sb3`, needs SB3)     |                            |
+|                       | (in `corner_env.vector_sb3`: needs SB3)  |                            |
 
 An opponent is a *batched player*: `act(observations)` maps the (N, 10) observations to (N, 2)
 actions, and `reset(games, observations)` (optional) is called with the indices of the games that
 have just started and all games' observations, before its first action in them.
 `PerGamePlayers` turns any single-game player of the project (`DominantPursuer`, the scripted
 evaders, a callable) into one, a player per game; `policies.batched_players` has batched ones.
+
+`gymnasium.make_vec("corner_env/CornerTrackingEvader-v1", num_envs=64)` (or the pursuer's id)
+builds a `RoleVectorEnv` through `role_vector_env`, the ids' vector entry point, against the
+single-agent view's scripted opponent.
 
 The games start from the env's start distribution, or from a *start sampler* given as `starts`
 (`StartSampler`: `draw(games, seed)` gives the starts of the games that (re)start), as the
@@ -47,6 +51,8 @@ from numpy.typing import ArrayLike
 from corner_env.batched import OUTCOMES, BatchedGame
 from corner_env.config import GameConfig
 from corner_env.corner_tracking import EVADER, PURSUER, Role, check_role, other_role, raw_env
+from corner_env.scripted import CornerRushEvader, StarSeekingPursuer
+from corner_env.single_agent import STARTS, Starts, draw_winnable_start
 
 # Starts a game may have refused in a row before the start sampler is taken to be broken (a
 # refusal is a grazing sight line, rare: see `TwoRoleVectorEnv._restart`).
@@ -58,12 +64,15 @@ __all__ = [
     "RoleVectorEnv",
     "StartSampler",
     "TwoRoleVectorEnv",
+    "WinnableStartSampler",
+    "role_vector_env",
 ]
 
 
 @runtime_checkable
 class BatchedPlayer(Protocol):
-    """A player of N games at once: (N, 10) observations to (N, 2) actions."""
+    """A player of N games at once: (N, 10) observations to (N, 2) actions. A player built for
+    a number of games says so in `n_games`, which a vector env then checks against its own."""
 
     def act(self, observations: np.ndarray) -> ArrayLike: ...
 
@@ -78,6 +87,38 @@ class StartSampler(Protocol):
     (`training.starts.HardStarts` learns from it where the learner plays worst)."""
 
     def draw(self, games: np.ndarray, seed: int | None = None) -> tuple[ArrayLike, ArrayLike]: ...
+
+
+class WinnableStartSampler:
+    """Starts the learning `role` wins with optimal play, for the games of a vector env: the
+    single-agent view's `starts="winnable"` (`corner_env.single_agent.draw_winnable_start`).
+
+    Game g draws from a generator of its own, seeded seed + g (at construction, and again by
+    `draw(..., seed=s)` with s + g), so the same seed gives every game the same starts.
+    """
+
+    def __init__(
+        self, config: GameConfig, role: Role, n_games: int, *, seed: int | None = None
+    ) -> None:
+        self.config = config
+        self.role = check_role(role)
+        self.n_games = n_games
+        self._rngs = self._generators(seed)
+
+    def _generators(self, seed: int | None) -> list[np.random.Generator]:
+        return [
+            np.random.default_rng(None if seed is None else seed + g) for g in range(self.n_games)
+        ]
+
+    def draw(self, games: np.ndarray, seed: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """(pursuers, evaders), (k, 2) each, for the k games `games`; `seed` first reseeds every
+        game's generator."""
+        if seed is not None:
+            self._rngs = self._generators(seed)
+        pursuers, evaders = np.empty((len(games), 2)), np.empty((len(games), 2))
+        for k, game in enumerate(np.asarray(games, dtype=np.int64).tolist()):
+            pursuers[k], evaders[k] = draw_winnable_start(self._rngs[game], self.config, self.role)
+        return pursuers, evaders
 
 
 class PerGamePlayers:
@@ -100,6 +141,7 @@ class PerGamePlayers:
             make_player(config) if config is not None else make_player() for _ in range(n_games)
         ]
         self.players = players
+        self.n_games = n_games
         self._acts = [player.act if hasattr(player, "act") else player for player in players]
         if not all(callable(act) for act in self._acts):
             raise ValueError(
@@ -235,7 +277,7 @@ class TwoRoleVectorEnv:
                 f"actions must be a dict with 'pursuer' and 'evader' arrays, got {actions!r}"
             )
         result = self.games.step(actions[PURSUER], actions[EVADER])
-        infos = _step_infos(self.games)
+        infos: dict[str, Any] = _step_infos(self.games)
         ended = result.terminated | result.truncated
         observations = result.observations
         if ended.any():
@@ -291,6 +333,12 @@ class RoleVectorEnv(gymnasium.vector.VectorEnv):
         self.opponent_role: Role = other_role(role)
         if not callable(getattr(opponent, "act", None)):
             raise ValueError(f"opponent must have act(observations), got {opponent!r}")
+        played = getattr(opponent, "n_games", None)
+        if played is not None and played != n_games:
+            raise ValueError(
+                f"the opponent plays {played} games but n_games is {n_games}: build it for "
+                f"n_games games"
+            )
         self.opponent = opponent
         self.game = TwoRoleVectorEnv(n_games, config, seed=seed, starts=starts)
         self.num_envs = self.game.n_games
@@ -322,10 +370,10 @@ class RoleVectorEnv(gymnasium.vector.VectorEnv):
         if self._observations is None:
             raise ValueError("call reset() before step()")
         opponent_actions = self.opponent.act(self._observations)
-        observations, rewards, terminations, truncations, infos = self.game.step(
+        both, rewards, terminations, truncations, infos = self.game.step(
             {self.role: actions, self.opponent_role: opponent_actions}
         )
-        observations = observations[self.role]
+        observations = both[self.role]
         if "final_obs" in infos:
             ended = infos["_final_obs"]
             final = np.full(self.num_envs, None, dtype=object)
@@ -355,11 +403,41 @@ def _masked_infos(final: dict[str, Any], ended: np.ndarray) -> dict[str, Any]:
     return out
 
 
-def __getattr__(name: str) -> Any:
-    """`RoleVecEnv` on first use: it needs stable-baselines3 (the `train` extra), which this
-    module otherwise does without."""
-    if name == "RoleVecEnv":
-        from corner_env.vector_sb3 import RoleVecEnv
+def role_vector_env(
+    num_envs: int,
+    role: Role,
+    *,
+    opponent: BatchedPlayer | None = None,
+    config: GameConfig | None = None,
+    seed: int | None = None,
+    starts: StartSampler | Starts | None = None,
+    **game_kwargs: Any,
+) -> RoleVectorEnv:
+    """The vector entry point of the Gymnasium ids: `num_envs` games of the batched engine seen
+    by `role`, what `gymnasium.make_vec(id, num_envs)` builds.
 
-        return RoleVecEnv
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    Left as None, the opponent is the single-agent view's own scripted player
+    (`StarSeekingPursuer` against a learning evader, `CornerRushEvader` against a learning
+    pursuer), one per game through `PerGamePlayers`, so that game g plays as
+    `gymnasium.make(id)` would from the same start with the same actions. The game's parameters
+    come as keyword arguments (those of `GameConfig`) or as `config`, not both, as for the view.
+    `starts` is a `StartSampler`, or "env" (the env's start distribution, as None) or "winnable"
+    (`WinnableStartSampler`), as the view's `starts`.
+    """
+    if config is not None and game_kwargs:
+        raise ValueError(
+            f"give the game's parameters either as config or as keyword arguments, not both "
+            f"(got config and {sorted(game_kwargs)})"
+        )
+    if config is None:
+        config = GameConfig(**game_kwargs)
+    learner = check_role(role)
+    if isinstance(starts, str):
+        if starts not in STARTS:
+            raise ValueError(f"starts must be a StartSampler or one of {STARTS}, got {starts!r}")
+        winnable = starts == "winnable"
+        starts = WinnableStartSampler(config, learner, num_envs, seed=seed) if winnable else None
+    if opponent is None:
+        scripted = StarSeekingPursuer if other_role(learner) == PURSUER else CornerRushEvader
+        opponent = PerGamePlayers(scripted, num_envs, config)
+    return RoleVectorEnv(role, opponent, n_games=num_envs, config=config, seed=seed, starts=starts)
