@@ -62,7 +62,7 @@ class SingleAgentEnv(gymnasium.Env, EzPickle):
     `starts` says where episodes start. "env" (the default): the env's start distribution, from
     most of which the pursuer wins whatever the evader does (a learning evader mostly sees -20).
     "winnable": the same distribution kept to the starts the learning role wins with optimal
-    play, by the game's value (`policies.planner.game_values`; the evader's win then rests on
+    play, by the game's value (`policies.value.game_values`; the evader's win then rests on
     playing it well, the pursuer's too): `gymnasium.make("corner_env/CornerTrackingEvader-v1",
     starts="winnable")`, and `gymnasium.make_vec(id, num_envs, starts="winnable")` for the batched
     engine's games (`corner_env.vector.role_vector_env`). Either way `reset(seed=s)` draws the
@@ -234,7 +234,7 @@ def draw_winnable_start(
     """
     # Imported here, not at the top: policies imports corner_env (a top-level import would be a
     # cycle), and only the users of winnable starts pay for loading the planner.
-    from policies.planner import game_values
+    from policies.value import game_values
 
     alpha = config.corner_angle
     for _ in range(WINNABLE_BATCHES):

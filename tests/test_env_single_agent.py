@@ -224,7 +224,7 @@ def drawn_starts(role: str, starts: str, seed: int, n: int) -> np.ndarray:
 
 @pytest.mark.parametrize("role", ["pursuer", "evader"])
 def test_winnable_starts_are_won_by_the_learner_per_the_games_value(role):
-    from policies.planner import game_values
+    from policies.value import game_values
 
     config = GameConfig()
     values = {}

@@ -321,7 +321,7 @@ def test_make_vec_takes_an_opponent_and_a_config_not_both_ways() -> None:
 
 @pytest.mark.parametrize("role", ["pursuer", "evader"])
 def test_make_vec_with_winnable_starts_starts_every_game_where_the_learner_wins(role: str) -> None:
-    from policies.planner import game_values
+    from policies.value import game_values
 
     name = f"corner_env/CornerTracking{role.capitalize()}-v1"
     envs = gymnasium.make_vec(name, num_envs=6, starts="winnable", max_cycles=30)
