@@ -14,18 +14,8 @@ import pettingzoo
 __version__ = "0.1.0"
 
 from corner_env.config import CONTACT_GAP, GameConfig
-from corner_env.corner_tracking import (
-    LOS_TOLERANCE,
-    Observation,
-    Role,
-    check_role,
-    decode_observation,
-    draw_positions,
-    env,
-    other_role,
-    parallel_env,
-    raw_env,
-)
+from corner_env.corner_tracking import LOS_TOLERANCE, draw_positions, env, parallel_env, raw_env
+from corner_env.rules import Observation, Role, check_role, decode_observation, other_role
 from corner_env.scripted import CornerRushEvader, StarSeekingPursuer
 from corner_env.single_agent import SingleAgentEnv
 

@@ -61,14 +61,8 @@ from numpy.typing import ArrayLike
 from corner_env.config import CONTACT_GAP, GameConfig
 from corner_env.corner_tracking import (
     CAST_REACH,
-    EVADER,
     MAX_SLIDES,
     MAX_START_DRAWS,
-    OBSERVATION_SIZE,
-    OUTCOME_ESCAPED,
-    OUTCOME_PURSUER_IN_STAR,
-    OUTCOME_TIMEOUT,
-    PURSUER,
     PYMUNK_SCALE,
     WALL_THICKNESS,
     _build_space,
@@ -76,22 +70,26 @@ from corner_env.corner_tracking import (
     draw_positions,
     start_problem,
 )
+from corner_env.rules import (
+    EVADER,
+    OBSERVATION_SIZE,
+    OUTCOMES,
+    PURSUER,
+    RUNNING,
+    encode_observations,
+    in_star,
+    is_terminated,
+    is_truncated,
+    score_step,
+)
 
 try:
     import numba
 except ImportError:  # the kernel runs as plain Python: the same results, much slower
     numba = None
 
-__all__ = ["OUTCOMES", "PER_GAME", "BatchedGame", "BatchedStep", "numba_enabled"]
+__all__ = ["PER_GAME", "BatchedGame", "BatchedStep", "numba_enabled"]
 
-# Outcome codes of `BatchedGame.outcome`: the index into this tuple (0 while the game runs).
-OUTCOMES: tuple[str | None, ...] = (
-    None,
-    OUTCOME_ESCAPED,
-    OUTCOME_PURSUER_IN_STAR,
-    OUTCOME_TIMEOUT,
-)
-RUNNING, ESCAPED, PURSUER_IN_STAR, TIMEOUT = range(4)
 # The parameters in which a game's config may differ from the engine's (`reset(configs=...)`):
 # the suites' per-start ones (`training.benchmark.START_PARAMETERS`) and the drawn games'.
 PER_GAME = ("corner_angle", "pursuer_speed", "evader_speed")
@@ -592,6 +590,14 @@ def _move_all(
         )
 
 
+# The rules (`corner_env.rules`), compiled into the kernel: the env runs the same functions.
+_in_star = _kernel(in_star)
+_score_step = _kernel(score_step)
+_is_terminated = _kernel(is_terminated)
+_is_truncated = _kernel(is_truncated)
+_observe_all = _kernel(encode_observations)
+
+
 @_kernel
 def _score_all(
     positions: np.ndarray,
@@ -608,49 +614,20 @@ def _score_all(
     dt: float,
     max_cycles: int,
 ) -> None:
-    """The env's scoring of the step just made, every game, in place (see raw_env.step); game g's
-    S* is that of table row rows[g] (sin and cos of its corner angle)."""
+    """`rules.score_step` of the step just made, every game, in place (as raw_env.step); game
+    g's S* is that of table row rows[g] (sin and cos of its corner angle)."""
     for game in range(positions.shape[0]):
         steps[game] += 1
-        px, py = positions[game, 0, 0], positions[game, 0, 1]
         row = rows[game]
-        # geometry.in_star_region: above the x-axis, clockwise of the ray at corner_angle
-        in_star = py >= 0.0 and star_sin[row] * px - star_cos[row] * py >= 0.0
-        terminated[game] = truncated[game] = False
-        if not los[game]:
-            rewards[game] = 0.0
-            terminated[game] = True
-            outcome[game] = ESCAPED
-        elif terminate_in_star and in_star:
-            # This step's dt plus the rest of the horizon: from S* the evader is seen forever.
-            rewards[game] = (max_cycles - steps[game] + 1) * dt
-            terminated[game] = True
-            outcome[game] = PURSUER_IN_STAR
-        else:
-            rewards[game] = dt
-            if steps[game] >= max_cycles:
-                truncated[game] = True
-                outcome[game] = TIMEOUT
-
-
-@_kernel
-def _observe_all(
-    positions: np.ndarray,
-    starts: np.ndarray,
-    steps: np.ndarray,
-    los: np.ndarray,
-    scale: float,
-    max_cycles: int,
-    observations: np.ndarray,
-) -> None:
-    """Every game's observation into `observations` ((N, 10) float32), the env's layout."""
-    for game in range(positions.shape[0]):
-        for agent in range(2):
-            for axis in range(2):
-                observations[game, 2 * agent + axis] = positions[game, agent, axis] * scale
-                observations[game, 4 + 2 * agent + axis] = starts[game, agent, axis] * scale
-        observations[game, 8] = steps[game] / max_cycles
-        observations[game, 9] = 1.0 if los[game] else 0.0
+        pursuer_in_star = _in_star(
+            positions[game, 0, 0], positions[game, 0, 1], star_sin[row], star_cos[row]
+        )
+        rewards[game], code = _score_step(
+            los[game], pursuer_in_star, terminate_in_star, steps[game], max_cycles, dt
+        )
+        outcome[game] = code
+        terminated[game] = _is_terminated(code)
+        truncated[game] = _is_truncated(code)
 
 
 # --------------------------------------------------------------------------------------------

@@ -131,7 +131,7 @@ import math
 import numbers
 from collections.abc import Mapping
 from dataclasses import replace
-from typing import Any, Literal, NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 import pymunk
@@ -153,6 +153,22 @@ from corner_env.geometry import (
     polar_angle,
     reflect_across_bisector,
 )
+from corner_env.rules import (
+    EVADER,
+    OUTCOMES,
+    PURSUER,
+    Observation,
+    Role,
+    check_role,
+    decode_observation,
+    encode_observation,
+    in_star,
+    is_terminated,
+    is_truncated,
+    observation_bounds,
+    other_role,
+    score_step,
+)
 
 __all__ = [
     "CONTACT_GAP",
@@ -172,11 +188,6 @@ __all__ = [
     "start_problem",
     "zoom_view",
 ]
-
-PURSUER = "pursuer"
-EVADER = "evader"
-Role = Literal["pursuer", "evader"]
-OBSERVATION_SIZE = 10  # entries, laid out as in the module docstring's table
 
 LOS_TOLERANCE = 1e-6  # length units a sight line may cut into the obstacle and still count as clear
 # CONTACT_GAP (from corner_env.config, where the starts' rule needs it): length units an agent keeps
@@ -203,22 +214,6 @@ LEGEND_HEIGHT = 160  # pixels at the top of a zoomed render kept clear of the ag
 ZOOM_MARGIN = 0.75  # length units of free space around what a zoomed render frames
 ZOOM_MIN_WIDTH = 3.0  # length units: a zoomed render never frames less than this, side to side
 SCALE_BAR_PIXELS = 120  # the scale bar is the round length closest to this on screen
-
-OUTCOME_ESCAPED = "escaped"
-OUTCOME_PURSUER_IN_STAR = "pursuer_in_star"
-OUTCOME_TIMEOUT = "timeout"
-
-
-def check_role(role: str) -> Role:
-    """`role` itself, or ValueError unless it is 'pursuer' or 'evader'."""
-    if role not in (PURSUER, EVADER):
-        raise ValueError(f"role must be 'pursuer' or 'evader', got {role!r}")
-    return role  # type: ignore[return-value]
-
-
-def other_role(role: Role) -> Role:
-    """The opponent's role."""
-    return EVADER if role == PURSUER else PURSUER
 
 
 def env(**kwargs: Any) -> AECEnv:
@@ -295,8 +290,7 @@ class raw_env(ParallelEnv, EzPickle):
 
         self.possible_agents = [PURSUER, EVADER]
         self.agents: list[str] = []
-        bounds_low = np.array([-1.0] * 8 + [0.0, 0.0], dtype=np.float32)
-        bounds_high = np.ones(OBSERVATION_SIZE, dtype=np.float32)
+        bounds_low, bounds_high = observation_bounds()
         # One space object per agent, so that seeding one agent's space leaves the other's alone.
         self._observation_spaces = {
             agent: spaces.Box(bounds_low, bounds_high, dtype=np.float32)
@@ -307,6 +301,8 @@ class raw_env(ParallelEnv, EzPickle):
         }
         self.state_space = spaces.Box(bounds_low, bounds_high, dtype=np.float32)
         self._top_speed = {PURSUER: self._config.pursuer_speed, EVADER: self._config.evader_speed}
+        self._star_sin = math.sin(self._config.corner_angle)
+        self._star_cos = math.cos(self._config.corner_angle)
 
         self._sight_blocker = _sight_blocker(self._config)
 
@@ -362,14 +358,8 @@ class raw_env(ParallelEnv, EzPickle):
         self._outcome: str | None = None
         self._los = True
         self._pursuer = pursuer_start
+        self._pursuer_start = pursuer_start
         self._evader = self._evader_start = evader_start
-        scale = 1.0 / self._config.arena_half_width
-        self._start_entries = (
-            pursuer_start[0] * scale,
-            pursuer_start[1] * scale,
-            evader_start[0] * scale,
-            evader_start[1] * scale,
-        )
         self._trails: tuple[list[tuple[float, float]], list[tuple[float, float]]] = (
             [pursuer_start],
             [evader_start],
@@ -413,22 +403,17 @@ class raw_env(ParallelEnv, EzPickle):
         px, py = self._pursuer = ends[0]
         self._evader = ends[1]
 
-        self._los = los = self._sees(self._pursuer, self._evader)
-        terminated = truncated = False
-        if not los:
-            reward = 0.0
-            terminated = True
-            self._outcome = OUTCOME_ESCAPED
-        elif config.terminate_in_star and in_star_region(px, py, config.corner_angle):
-            # This step's dt plus the rest of the horizon: from S* the evader is seen forever.
-            reward = (config.max_cycles - self._steps + 1) * config.dt
-            terminated = True
-            self._outcome = OUTCOME_PURSUER_IN_STAR
-        else:
-            reward = config.dt
-            if self._steps >= config.max_cycles:
-                truncated = True
-                self._outcome = OUTCOME_TIMEOUT
+        self._los = self._sees(self._pursuer, self._evader)
+        reward, outcome = score_step(
+            self._los,
+            in_star(px, py, self._star_sin, self._star_cos),
+            config.terminate_in_star,
+            self._steps,
+            config.max_cycles,
+            config.dt,
+        )
+        self._outcome = OUTCOMES[outcome]
+        terminated, truncated = is_terminated(outcome), is_truncated(outcome)
         if terminated or truncated:
             self.agents = []
         if self.render_mode is not None:
@@ -515,18 +500,14 @@ class raw_env(ParallelEnv, EzPickle):
         )
 
     def _observation(self) -> np.ndarray:
-        scale = 1.0 / self._config.arena_half_width
-        return np.array(
-            (
-                self._pursuer[0] * scale,
-                self._pursuer[1] * scale,
-                self._evader[0] * scale,
-                self._evader[1] * scale,
-                *self._start_entries,
-                self._steps / self._config.max_cycles,
-                1.0 if self._los else 0.0,
-            ),
-            dtype=np.float32,
+        return encode_observation(
+            self._pursuer,
+            self._evader,
+            self._pursuer_start,
+            self._evader_start,
+            self._steps,
+            self._los,
+            self._config,
         )
 
     def _info(self) -> dict[str, Any]:
@@ -636,27 +617,10 @@ _EPISODE_FIELDS = (
     "_los",
     "_pursuer",
     "_evader",
+    "_pursuer_start",
     "_evader_start",
-    "_start_entries",
     "_trails",
 )
-
-
-class Observation(NamedTuple):
-    """An observation in world coordinates (see `decode_observation`)."""
-
-    pursuer: np.ndarray
-    """Pursuer position (x, y)."""
-    evader: np.ndarray
-    """Evader position (x, y)."""
-    pursuer_start: np.ndarray
-    """Pursuer position at the start of the episode."""
-    evader_start: np.ndarray
-    """Evader position at the start of the episode; centre of its reachable disc."""
-    time: float
-    """Seconds elapsed since the start of the episode."""
-    los: bool
-    """Whether the two agents saw each other after the last step."""
 
 
 def draw_positions(
@@ -690,28 +654,6 @@ def draw_positions(
     if outside_star:
         keep &= ~in_star_region(xy[:, 0], xy[:, 1], corner_angle)
     return xy[keep]
-
-
-def decode_observation(observation: ArrayLike, config: GameConfig) -> Observation:
-    """Undo the observation's normalisation, with the parameters the game was built with.
-
-    Positions come back as float64 arrays in world coordinates; the float32 observation carries
-    about seven significant digits.
-    """
-    entries = np.asarray(observation, dtype=np.float64)
-    if entries.shape != (OBSERVATION_SIZE,):
-        raise ValueError(
-            f"observation must have shape ({OBSERVATION_SIZE},), got shape {entries.shape}"
-        )
-    positions = entries[:8].reshape(4, 2) * config.arena_half_width
-    return Observation(
-        pursuer=positions[0],
-        evader=positions[1],
-        pursuer_start=positions[2],
-        evader_start=positions[3],
-        time=float(entries[8]) * config.horizon,
-        los=bool(entries[9] > 0.5),
-    )
 
 
 def scale_command(x: float, y: float) -> tuple[float, float]:

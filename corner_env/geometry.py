@@ -17,6 +17,8 @@ import math
 import numpy as np
 from numpy.typing import ArrayLike
 
+from corner_env.rules import in_star
+
 
 def wrap_angle(angle: ArrayLike, corner_angle: float) -> np.ndarray | np.floating:
     """Wrap `angle` (radians) into the turn (corner_angle - pi, corner_angle + pi].
@@ -47,8 +49,7 @@ def in_star_region(
     For corner_angle < pi the wedge is convex: the intersection of the half-plane above the
     x-axis and the half-plane clockwise of the ray at corner_angle (two cross products).
     """
-    # No np.asarray: the env calls this every step on plain floats, where it would cost most.
-    return (y >= 0.0) & (math.sin(corner_angle) * x - math.cos(corner_angle) * y >= 0.0)
+    return in_star(x, y, math.sin(corner_angle), math.cos(corner_angle))
 
 
 def in_obstacle(

@@ -12,8 +12,8 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from corner_env.config import GameConfig
-from corner_env.corner_tracking import decode_observation
 from corner_env.geometry import in_star_region, polar_angle
+from corner_env.rules import decode_observation
 
 STAR_MARGIN = 0.2  # length units the pursuer aims past the boundary of S*, so it does get in
 # Length units off the hidden edge's line that the corner-rushing evader runs along it. Not zero:

@@ -13,7 +13,8 @@ from gymnasium.utils import EzPickle
 from numpy.typing import ArrayLike
 
 from corner_env.config import GameConfig
-from corner_env.corner_tracking import PURSUER, Role, check_role, other_role, raw_env
+from corner_env.corner_tracking import raw_env
+from corner_env.rules import PURSUER, Role, check_role, other_role
 from corner_env.scripted import CornerRushEvader, StarSeekingPursuer
 
 

@@ -44,9 +44,10 @@ import numpy as np
 from gymnasium.vector import AutoresetMode
 from numpy.typing import ArrayLike
 
-from corner_env.batched import OUTCOMES, BatchedGame
+from corner_env.batched import BatchedGame
 from corner_env.config import GameConfig
-from corner_env.corner_tracking import EVADER, PURSUER, Role, check_role, other_role, raw_env
+from corner_env.corner_tracking import raw_env
+from corner_env.rules import EVADER, OUTCOMES, PURSUER, Role, check_role, other_role
 
 # Starts a game may have refused in a row before the start sampler is taken to be broken (a
 # refusal is a grazing sight line, rare: see `TwoRoleVectorEnv._restart`).

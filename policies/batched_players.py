@@ -1,6 +1,6 @@
 """Batched players: N games' actions from N games' observations, as their single-game twins act.
 
-Each has `act(observations)`, (N, 10) observations to (N, 2) float32 actions, and
+Each has `act(observations)`, (N, OBSERVATION_SIZE) observations to (N, 2) float32 actions, and
 `reset(games, observations)`, called with the games that have just started (the opponents of
 `corner_env.vector`'s vector envs). Each acts exactly as its single-game twin in `policies.players`
 and `corner_env.scripted` would in every game (tests/test_batched_players.py checks it action for
@@ -26,8 +26,14 @@ import math
 import numpy as np
 from numpy.typing import ArrayLike
 
-from corner_env import GameConfig, decode_observation
+from corner_env import GameConfig
 from corner_env.geometry import polar_angle
+from corner_env.rules import (
+    Observation,
+    decode_observation,
+    decode_observations,
+    observed_steps,
+)
 from corner_env.scripted import EDGE_OFFSET
 from policies.players import DominantPursuer, PlanAwareEvader
 
@@ -37,21 +43,6 @@ __all__ = [
     "BatchedPlanAwareEvader",
     "BatchedRandomEvader",
 ]
-
-
-class _Seen:
-    """`decode_observation` of every row: float64 world coordinates, (N, 2) each."""
-
-    def __init__(self, observations: ArrayLike, config: GameConfig) -> None:
-        entries = np.asarray(observations, dtype=np.float64)
-        if entries.ndim != 2 or entries.shape[1] != 10:
-            raise ValueError(f"observations must have shape (N, 10), got {entries.shape}")
-        positions = entries[:, :8].reshape(-1, 4, 2) * config.arena_half_width
-        self.pursuer, self.evader = positions[:, 0], positions[:, 1]
-        self.pursuer_start, self.evader_start = positions[:, 2], positions[:, 3]
-        self.time = entries[:, 8] * config.horizon
-        # The step count, recovered from the float32 time entry (exact below 2**24 steps).
-        self.step = np.rint(entries[:, 8] * config.max_cycles).astype(np.int64)
 
 
 def _velocity_toward(position: np.ndarray, target: np.ndarray, reach: float) -> np.ndarray:
@@ -136,11 +127,12 @@ class BatchedDominantPursuer(_Batched):
     def act(self, observations: ArrayLike) -> np.ndarray:
         self._check_started()
         c = self.config
-        seen = _Seen(observations, c)
+        seen = decode_observations(observations, c)
+        step = observed_steps(observations, c)
         games = np.arange(self.n_games)
-        in_table = seen.step < self._tabulated
+        in_table = step < self._tabulated
         targets = np.empty((self.n_games, 2))
-        targets[in_table] = self._targets[games[in_table], seen.step[in_table]]
+        targets[in_table] = self._targets[games[in_table], step[in_table]]
         later = ~in_table
         elapsed = (seen.time[later] + c.dt) - self._t0[later]
         targets[later] = self._origin[later] + self._velocity[later] * elapsed[:, None]
@@ -176,10 +168,9 @@ class BatchedCornerRushEvader(_Batched):
 
     def act(self, observations: ArrayLike) -> np.ndarray:
         c = self.config
-        seen = _Seen(observations, c)
-        return self._act(seen)
+        return self._act(decode_observations(observations, c))
 
-    def _act(self, seen: _Seen) -> np.ndarray:
+    def _act(self, seen: Observation) -> np.ndarray:
         alpha = self.config.corner_angle
         pursuer_angle = polar_angle(seen.pursuer[:, 0], seen.pursuer[:, 1], alpha)
         edge = np.where(pursuer_angle < alpha / 2.0, 0, 1)
@@ -223,8 +214,8 @@ class BatchedRandomEvader(_Batched):
 
     def act(self, observations: ArrayLike) -> np.ndarray:
         self._check_started()
-        seen = _Seen(observations, self.config)
-        return self._headings[np.arange(self.n_games), seen.step]
+        step = observed_steps(observations, self.config)
+        return self._headings[np.arange(self.n_games), step]
 
 
 class BatchedPlanAwareEvader(_Batched):
@@ -250,6 +241,6 @@ class BatchedPlanAwareEvader(_Batched):
         self._check_started()
         actions = self._direction.copy()
         if self._rushes.any():
-            rush = self._corner._act(_Seen(observations, self.config))
+            rush = self._corner._act(decode_observations(observations, self.config))
             actions[self._rushes] = rush[self._rushes]
         return actions

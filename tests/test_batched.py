@@ -22,9 +22,10 @@ import pytest
 from scipy import stats
 
 from corner_env import GameConfig, parallel_env
-from corner_env.batched import OUTCOMES, BatchedGame, _commands
+from corner_env.batched import BatchedGame, _commands
 from corner_env.config import CONTACT_GAP
 from corner_env.corner_tracking import scale_command
+from corner_env.rules import OUTCOMES
 
 # The bound. Positions agree bit for bit, casts straight into an arena corner included
 # (both engines stop on the wall pymunk's bounding-box tree visits first along the cast).

@@ -25,7 +25,7 @@ from pettingzoo.test import (
 )
 
 import corner_env
-from corner_env import GameConfig, decode_observation, env, parallel_env, raw_env
+from corner_env import GameConfig, decode_observation, env, parallel_env, raw_env, rules
 from corner_env import corner_tracking as module
 
 # Constructor arguments that change the game's geometry or its end, for the official checkers.
@@ -159,7 +159,7 @@ def test_observation_layout_and_decoding():
         observations, _, _, _, infos = game.step(step)
     obs = observations["pursuer"]
     assert obs.dtype == np.float32
-    assert obs.shape == (10,)
+    assert obs.shape == (rules.OBSERVATION_SIZE,)
     np.testing.assert_array_equal(obs, observations["evader"])
     assert obs is not observations["evader"]  # one agent's copy can be changed alone
     assert game.observation_space("pursuer").contains(obs)
@@ -183,6 +183,61 @@ def test_observation_layout_and_decoding():
 def test_decode_rejects_wrong_shape():
     with pytest.raises(ValueError, match=r"shape \(10,\)"):
         decode_observation(np.zeros(9), GameConfig())
+    with pytest.raises(ValueError, match=r"shape \(N, 10\)"):
+        rules.decode_observations(np.zeros(10), GameConfig())
+    with pytest.raises(ValueError, match=r"shape \(N, 10\)"):
+        rules.observed_steps(np.zeros((3, 9)), GameConfig())
+
+
+def test_codec_of_one_game_and_of_many_agree_with_the_env():
+    """The env's observations, stacked, decode row for row as one at a time, and encode back
+    (the N-game encoder from the decoded world positions) to the very same float32 rows."""
+    game = parallel_env(arena_half_width=8.0, max_cycles=40, dt=0.1, corner_angle=2.0)
+    config = game.config
+    rows, steps = [], []
+    observations, _ = game.reset(seed=3)
+    for k in range(6):
+        rows.append(observations["pursuer"])
+        steps.append(k)
+        observations, *_ = game.step({"pursuer": [0.3, -1.0], "evader": [-1.0, 0.2]})
+        if not game.agents:
+            break
+    stacked = np.stack(rows)
+    many = rules.decode_observations(stacked, config)
+    for k, row in enumerate(rows):
+        one = rules.decode_observation(row, config)
+        for field in ("pursuer", "evader", "pursuer_start", "evader_start"):
+            assert getattr(many, field)[k].tolist() == getattr(one, field).tolist()
+        assert many.time[k] == one.time and bool(many.los[k]) is one.los
+    assert rules.observed_steps(stacked, config).tolist() == steps
+    encoded = np.empty_like(stacked)
+    positions = np.stack([many.pursuer, many.evader], axis=1)
+    starts = np.stack([many.pursuer_start, many.evader_start], axis=1)
+    scale = 1.0 / config.arena_half_width
+    rules.encode_observations(
+        positions, starts, np.array(steps), many.los, scale, config.max_cycles, encoded
+    )
+    np.testing.assert_allclose(encoded, stacked, rtol=0, atol=1e-7)
+    assert encoded[:, rules.TIME].tolist() == stacked[:, rules.TIME].tolist()
+    assert encoded[:, rules.LOS].tolist() == stacked[:, rules.LOS].tolist()
+
+
+def test_scoring_rules():
+    """A broken sight line scores 0 and ends the game even in S*; S* pays the rest of the
+    horizon only where the game terminates there; the horizon's last step truncates."""
+    assert rules.score_step(False, True, True, 5, 10, 0.5) == (0.0, rules.ESCAPED)
+    assert rules.score_step(True, True, True, 4, 10, 0.5) == (3.5, rules.PURSUER_IN_STAR)
+    assert rules.score_step(True, True, False, 4, 10, 0.5) == (0.5, rules.RUNNING)
+    assert rules.score_step(True, False, True, 10, 10, 0.5) == (0.5, rules.TIMEOUT)
+    assert rules.score_step(True, True, True, 10, 10, 0.5) == (0.5, rules.PURSUER_IN_STAR)
+    assert [rules.is_terminated(code) for code in range(4)] == [False, True, True, False]
+    assert [rules.is_truncated(code) for code in range(4)] == [False, False, False, True]
+    assert rules.OUTCOMES[rules.ESCAPED] == "escaped"
+    # S*: the closed wedge [0, corner_angle]; both of its edges belong to it.
+    alpha = 2.0
+    sin, cos = math.sin(alpha), math.cos(alpha)
+    assert rules.in_star(1.0, 0.0, sin, cos) and rules.in_star(cos, sin, sin, cos)
+    assert not rules.in_star(1.0, -1e-9, sin, cos) and not rules.in_star(-1.0, 0.1, sin, cos)
 
 
 def test_long_commands_are_scaled_to_top_speed():
@@ -222,7 +277,7 @@ def test_escape_return_is_tracking_time():
     assert pursuer_return == pytest.approx((expected_steps - 1) * 0.05)
     assert evader_return == -pursuer_return
     assert game.agents == []
-    assert game.state()[9] == 0.0  # the observation's sight entry
+    assert game.state()[rules.LOS] == 0.0  # the observation's sight entry
     assert decode_observation(game.state(), game.config).los is False
 
 

@@ -18,6 +18,7 @@ import gymnasium
 import torch
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 
+from corner_env.rules import OBSERVATION_SIZE
 from training.game_draw import GAME_PARAMETERS
 
 POSITIONS = 4  # pursuer, evader, pursuer start, evader start: entries 0-7 of the observation
@@ -32,9 +33,13 @@ class CornerFeatures(BaseFeaturesExtractor):
     follow the game's 10 numbers and pass through as they are)."""
 
     def __init__(self, observation_space: gymnasium.spaces.Box) -> None:
-        if observation_space.shape not in ((10,), (10 + GAME_PARAMETERS,)):
+        if observation_space.shape not in (
+            (OBSERVATION_SIZE,),
+            (OBSERVATION_SIZE + GAME_PARAMETERS,),
+        ):
             raise ValueError(
-                f"CornerFeatures needs the game's (10,) observation, or (13,) with the game's "
+                f"CornerFeatures needs the game's ({OBSERVATION_SIZE},) observation, or "
+                f"({OBSERVATION_SIZE + GAME_PARAMETERS},) with the game's "
                 f"parameters, got {observation_space.shape}"
             )
         size = observation_space.shape[0]

@@ -32,6 +32,7 @@ from numpy.typing import ArrayLike
 
 from corner_env import CornerRushEvader, GameConfig, Role, StarSeekingPursuer
 from corner_env.geometry import reflect_across_bisector
+from corner_env.rules import OBSERVATION_SIZE
 from policies import DominantPursuer, PlanAwareEvader, RandomEvader, ShadowSeekingEvader
 from training.model_io import load_model, model_algorithm, model_metadata, read_model_data
 from training.wrappers import as_heading, to_canonical
@@ -114,8 +115,10 @@ class PolicyPlayer:
         squashed mean), not bit for bit.
         """
         observations = np.asarray(observations, np.float32)
-        if observations.ndim != 2 or observations.shape[1] != 10:
-            raise ValueError(f"observations must have shape (N, 10), got {observations.shape}")
+        if observations.ndim != 2 or observations.shape[1] != OBSERVATION_SIZE:
+            raise ValueError(
+                f"observations must have shape (N, {OBSERVATION_SIZE}), got {observations.shape}"
+            )
         mirrored = np.zeros(len(observations), dtype=bool)
         if self._canonical:
             observations, mirrored = to_canonical(observations, self._corner_angle)
@@ -334,9 +337,10 @@ class BatchedOpponentPool:
 
     def act(self, observations: ArrayLike) -> np.ndarray:
         observations = np.asarray(observations, np.float32)
-        if observations.shape != (self.n_games, 10):
+        if observations.shape != (self.n_games, OBSERVATION_SIZE):
             raise ValueError(
-                f"observations must have shape ({self.n_games}, 10), got {observations.shape}"
+                f"observations must have shape ({self.n_games}, {OBSERVATION_SIZE}), "
+                f"got {observations.shape}"
             )
         if (self.current < 0).any():
             game = int(np.flatnonzero(self.current < 0)[0])

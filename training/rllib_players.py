@@ -25,10 +25,11 @@ import numpy as np
 import torch
 from numpy.typing import ArrayLike
 
+from corner_env.rules import OBSERVATION_SIZE
 from training.players import RLLIB_SUFFIX, is_rllib_spec
 
 FORMAT = 1  # version of the exported layout, checked on load
-OBS_DIM = 10  # the game's observation (corner_env's table)
+OBS_DIM = OBSERVATION_SIZE  # the game's observation (corner_env.rules' table)
 ACTION_DIM = 2
 ACTIVATIONS = ("tanh", "relu", "linear")
 MODULE_PREFIX = "module/"  # the .pt's keys of the whole module's state, beside the layers'
