@@ -40,7 +40,7 @@ from corner_env.config import (
     MIN_CORNER_ANGLE,
     SPEED_RANGE,
 )
-from corner_env.corner_tracking import MAX_SLIDES
+from corner_env.world import MAX_SLIDES
 
 ROUNDING = 1e-12  # relative: float64 arithmetic on the arena's coordinates, with room to spare
 REPLAY_EVERY = 50  # episodes between bit-for-bit replays

@@ -14,10 +14,12 @@ import pettingzoo
 __version__ = "0.1.0"
 
 from corner_env.config import CONTACT_GAP, GameConfig
-from corner_env.corner_tracking import LOS_TOLERANCE, draw_positions, env, parallel_env, raw_env
+from corner_env.corner_tracking import env, parallel_env, raw_env
 from corner_env.rules import Observation, Role, check_role, decode_observation, other_role
 from corner_env.scripted import CornerRushEvader, StarSeekingPursuer
 from corner_env.single_agent import SingleAgentEnv
+from corner_env.starts import draw_positions
+from corner_env.world import LOS_TOLERANCE
 
 __all__ = [
     "CONTACT_GAP",

@@ -11,8 +11,8 @@ so a vector env can restart the games that ended while the others go on.
 The pymunk env is the reference: its segment casts, point queries and sight test are
 Chipmunk's (pymunk's Munk2D) polygon queries, and this module repeats them operation for
 operation in float64 (Munk2D src/cpPolyShape.c, cpShape.c, cpSpaceQuery.c), in pymunk's units
-(PYMUNK_SCALE times the world's), on the very polygons the env builds (`_build_space`,
-`_sight_blocker`), then the env's `slide` and `_settle` on top. So each game follows the env's
+(PYMUNK_SCALE times the world's), on the very polygons the env builds (`build_space`,
+`sight_blocker`), then the env's `slide` and `_settle` on top. So each game follows the env's
 trajectory bit for bit (tests/test_batched.py checks it step by step), Chipmunk's quirks
 included: a face that a cast crosses by less than 1e-5 pymunk units along its normal is skipped,
 a cast that starts on a surface has no normal, a point query's gradient within 1e-5 of a surface
@@ -59,17 +59,6 @@ import pymunk
 from numpy.typing import ArrayLike
 
 from corner_env.config import CONTACT_GAP, GameConfig
-from corner_env.corner_tracking import (
-    CAST_REACH,
-    MAX_SLIDES,
-    MAX_START_DRAWS,
-    PYMUNK_SCALE,
-    WALL_THICKNESS,
-    _build_space,
-    _sight_blocker,
-    draw_positions,
-    start_problem,
-)
 from corner_env.rules import (
     EVADER,
     OBSERVATION_SIZE,
@@ -81,6 +70,15 @@ from corner_env.rules import (
     is_terminated,
     is_truncated,
     score_step,
+)
+from corner_env.starts import MAX_START_DRAWS, draw_positions, start_problem
+from corner_env.world import (
+    CAST_REACH,
+    MAX_SLIDES,
+    PYMUNK_SCALE,
+    WALL_THICKNESS,
+    build_space,
+    sight_blocker,
 )
 
 try:
@@ -418,7 +416,7 @@ def _settle(
     x: float,
     y: float,
 ) -> tuple:
-    """corner_tracking._settle: (ok, x, y), the place an agent may stop at or near (x, y)."""
+    """world._settle: (ok, x, y), the place an agent may stop at or near (x, y)."""
     gap, margin = rules[RULE_CONTACT_GAP], rules[RULE_MARGIN]
     probe = 0.5 * gap * PYMUNK_SCALE
     found, distance, gx, gy = _point_query_nearest(
@@ -452,7 +450,7 @@ def _slide(
     dx: float,
     dy: float,
 ) -> tuple:
-    """corner_tracking.slide: where a point agent at (x, y) ends when it tries to move by
+    """world.slide: where a point agent at (x, y) ends when it tries to move by
     (dx, dy), sliding along what it runs into, each stop placed by `_settle` (see there)."""
     gap, reach, margin = rules[RULE_CONTACT_GAP], rules[RULE_REACH], rules[RULE_MARGIN]
     for _ in range(MAX_SLIDES):
@@ -750,7 +748,7 @@ class _Geometry(NamedTuple):
 def _geometry(config: GameConfig) -> _Geometry:
     """The obstacle, the walls and the sight blocker of the env with this config, as planes in
     pymunk's units (PYMUNK_SCALE times the world's), read from the very shapes the env builds."""
-    space = _build_space(config)
+    space = build_space(config)
     # The order pymunk's bounding-box tree visits its shapes in a point query (a box query over
     # everything walks the same tree the same way): where two shapes are equally near, the
     # first visited gives the nudge's direction, here as there.
@@ -764,7 +762,7 @@ def _geometry(config: GameConfig) -> _Geometry:
     counts = np.array([len(table) for table in tables], dtype=np.int64)
     boxes = np.array([(s.bb.left, s.bb.bottom, s.bb.right, s.bb.top) for s in shapes])
     splits = _splits(_box_tree(space), shapes)
-    blocker = _planes([(v.x, v.y) for v in _sight_blocker(config).get_vertices()])[None]
+    blocker = _planes([(v.x, v.y) for v in sight_blocker(config).get_vertices()])[None]
     reach = CAST_REACH * (config.arena_half_width + WALL_THICKNESS)
     rules = np.empty(4)
     rules[RULE_HALF_WIDTH] = config.arena_half_width

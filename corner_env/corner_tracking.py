@@ -18,8 +18,9 @@ the bar).
 
 The agents are points, as in the paper, so every place of free space, the corner and the edges
 included, is reachable and the game's value t_f* is what the best evader gets here (up to one step
-of `dt`). pymunk holds the obstacle and the walls (in its own units, PYMUNK_SCALE = 2**20 per
-length unit: its polygon queries ignore crossings shallower than 1e-5 of its units). Each step it
+of `dt`). pymunk holds the obstacle and the walls (`corner_env.world`; in its own units,
+PYMUNK_SCALE = 2**20 per length unit: its polygon queries ignore crossings shallower than 1e-5 of
+its units). Each step it
 casts every agent's move as a segment query against the obstacle and the walls: continuous collision
 detection, so nothing tunnels through the corner's tip, as a discrete contact solver lets thin or
 fast things do. An agent that runs into a surface stops `CONTACT_GAP` in front of it and slides
@@ -51,7 +52,8 @@ naming the agent, and leaves the game untouched.
 ## Observation Space
 
 Both agents get the same observation, a `Box` of shape (10,), float32 (the game is fully
-observed). `state()` returns it too. `decode_observation` turns it back into world coordinates.
+observed). `state()` returns it too. `corner_env.rules` names the entries (`OBSERVATION_SIZE`,
+`TIME`, `LOS`, ...), and its `decode_observation` turns one back into world coordinates.
 
 | Index | Observation                                   | Min  | Max |
 |-------|-----------------------------------------------|------|-----|
@@ -131,89 +133,34 @@ import math
 import numbers
 from collections.abc import Mapping
 from dataclasses import replace
-from typing import Any, NamedTuple
+from typing import Any
 
 import numpy as np
 import pymunk
 from gymnasium import logger, spaces
-from gymnasium.error import DependencyNotInstalled
 from gymnasium.utils import EzPickle, seeding
 from numpy.typing import ArrayLike
 from pettingzoo import AECEnv, ParallelEnv
 from pettingzoo.utils.conversions import parallel_to_aec_wrapper
 from pettingzoo.utils.wrappers import OrderEnforcingWrapper
 
-from corner_env import colours
-from corner_env.config import CONTACT_GAP, GameConfig
-from corner_env.geometry import (
-    bar_angle,
-    distance_to_obstacle,
-    in_obstacle,
-    in_star_region,
-    polar_angle,
-    reflect_across_bisector,
-)
+from corner_env.config import GameConfig
+from corner_env.render import Frame, Window, _arena_view, draw
 from corner_env.rules import (
     EVADER,
     OUTCOMES,
     PURSUER,
-    Observation,
-    Role,
-    check_role,
-    decode_observation,
     encode_observation,
     in_star,
     is_terminated,
     is_truncated,
     observation_bounds,
-    other_role,
     score_step,
 )
+from corner_env.starts import draw_start, start_problem
+from corner_env.world import build_space, sees, sight_blocker, slide
 
-__all__ = [
-    "CONTACT_GAP",
-    "LOS_TOLERANCE",
-    "MAX_SLIDES",
-    "Observation",
-    "Role",
-    "check_role",
-    "decode_observation",
-    "env",
-    "other_role",
-    "parallel_env",
-    "raw_env",
-    "render_frame",
-    "scale_command",
-    "slide",
-    "start_problem",
-    "zoom_view",
-]
-
-LOS_TOLERANCE = 1e-6  # length units a sight line may cut into the obstacle and still count as clear
-# CONTACT_GAP (from corner_env.config, where the starts' rule needs it): length units an agent keeps
-# from a surface it runs into.
-MAX_SLIDES = 3  # casts per move: into an edge, along it into a wall, along that into the next
-WALL_THICKNESS = 1.0  # length units of the walls outside the arena
-# A cast longer than the diagonal of the walls' outer square certainly hits a wall before its end,
-# so casts stop there: pymunk places a hit to about 1e-16 of the cast's length, and a cast of the
-# longest move GameConfig allows (1e9) would miss CONTACT_GAP by far.
-CAST_REACH = 3.0  # in units of (arena_half_width + WALL_THICKNESS); 2 sqrt 2 would do
-# pymunk lengths per arena length unit. pymunk 7's polygon segment query skips every face that the
-# segment crosses by less than 1e-5 of pymunk's units along the face's normal (Munk2D's
-# cpPolyShape.c: `if (an - bn < 10e-6 && an - bn > -10e-6) continue;`): unscaled, a sight line
-# cutting the obstacle 1e-5 deep, or a move 1e-5 into a wall, would pass unseen. Scaled by 2**20
-# (exact in floating point) that blind spot shrinks to below 1e-11 arena units, under
-# CONTACT_GAP and LOS_TOLERANCE.
-PYMUNK_SCALE = 2.0**20
-_ANY_SHAPE = pymunk.ShapeFilter()  # motion queries see every shape: the obstacle and the walls
-MAX_START_DRAWS = 10_000  # random start candidates tried before giving up
-
-WINDOW_SIZE = 640  # pixels, square render
-DRAWN_AGENT_RADIUS = 6  # pixels; the agents are points, drawn as dots this size
-LEGEND_HEIGHT = 160  # pixels at the top of a zoomed render kept clear of the agents for the legend
-ZOOM_MARGIN = 0.75  # length units of free space around what a zoomed render frames
-ZOOM_MIN_WIDTH = 3.0  # length units: a zoomed render never frames less than this, side to side
-SCALE_BAR_PIXELS = 120  # the scale bar is the round length closest to this on screen
+__all__ = ["env", "parallel_env", "raw_env", "scale_command"]
 
 
 def env(**kwargs: Any) -> AECEnv:
@@ -304,13 +251,11 @@ class raw_env(ParallelEnv, EzPickle):
         self._star_sin = math.sin(self._config.corner_angle)
         self._star_cos = math.cos(self._config.corner_angle)
 
-        self._sight_blocker = _sight_blocker(self._config)
+        self._sight_blocker = sight_blocker(self._config)
 
         self.np_random, _ = seeding.np_random()
         self._space: pymunk.Space | None = None
-        self._window: Any = None
-        self._clock: Any = None
-        self._font: Any = None
+        self._window: Window | None = None
 
     @property
     def config(self) -> GameConfig:
@@ -346,13 +291,15 @@ class raw_env(ParallelEnv, EzPickle):
         if seed is not None:
             self.np_random, _ = seeding.np_random(seed)
         try:
-            pursuer_start, evader_start = self._draw_starts(*given)
+            pursuer_start, evader_start = draw_start(
+                self.np_random, self._config, self._sees, *given
+            )
         except ValueError:  # no random start found: the env stays as it was, generator included
             self.np_random = generator
             generator.bit_generator.state = saved
             raise
 
-        self._space = _build_space(self._config)
+        self._space = build_space(self._config)
         self.agents = self.possible_agents[:]
         self._steps = 0
         self._outcome: str | None = None
@@ -434,22 +381,31 @@ class raw_env(ParallelEnv, EzPickle):
         if self.render_mode is None:
             logger.warn("render() was called without a render_mode; pass render_mode to the env")
             return None
-        if self._space is None:
+        frame = self.frame()
+        if frame is None:
             raise ValueError("call reset() before render()")
-        pygame = _pygame()
-        canvas = _canvas(pygame, self, _arena_view(self._config))
         if self.render_mode == "rgb_array":
-            return np.ascontiguousarray(np.transpose(pygame.surfarray.array3d(canvas), (1, 0, 2)))
+            return draw(frame, _arena_view(self._config))
         if self._window is None:
-            pygame.display.init()
-            pygame.display.set_caption("corner tracking")
-            self._window = pygame.display.set_mode((WINDOW_SIZE, WINDOW_SIZE))
-            self._clock = pygame.time.Clock()
-        self._window.blit(canvas, (0, 0))
-        pygame.event.pump()
-        pygame.display.flip()
-        self._clock.tick(self.metadata["render_fps"])
+            self._window = Window(self.metadata["render_fps"])
+        self._window.show(frame)
         return None
+
+    def frame(self) -> Frame | None:
+        """What a render shows now (`corner_env.render`); None before the first reset."""
+        if self._space is None:
+            return None
+        return Frame(
+            config=self._config,
+            pursuer=self._pursuer,
+            evader=self._evader,
+            pursuer_trail=self._trails[0],
+            evader_trail=self._trails[1],
+            evader_start=self._evader_start,
+            time=self._steps * self._config.dt,
+            los=self._los,
+            outcome=self._outcome,
+        )
 
     def __getstate__(self) -> dict[str, Any]:
         """What a pickle or a deep copy keeps: the arguments, the generator and the episode.
@@ -471,16 +427,13 @@ class raw_env(ParallelEnv, EzPickle):
         self.np_random = state["np_random"]
         if "episode" in state:
             self.__dict__.update(state["episode"])
-            self._space = _build_space(self._config)
+            self._space = build_space(self._config)
 
     def close(self) -> None:
         """Close the render window, if one is open."""
         if self._window is not None:
-            import pygame
-
-            pygame.display.quit()
+            self._window.close()
             self._window = None
-            self._clock = None
 
     def state(self) -> np.ndarray:
         """The global state; the game is fully observed, so it is the observation vector."""
@@ -556,57 +509,8 @@ class raw_env(ParallelEnv, EzPickle):
             raise ValueError(f"options[{agent!r}] = ({x}, {y}) {problem}")
         return (x, y)
 
-    def _draw_starts(
-        self, pursuer: tuple[float, float] | None, evader: tuple[float, float] | None
-    ) -> tuple[tuple[float, float], tuple[float, float]]:
-        if pursuer is not None and evader is not None:
-            return pursuer, evader
-        config = self._config
-        for _ in range(MAX_START_DRAWS):
-            candidate_pursuer = (
-                pursuer
-                if pursuer is not None
-                else self._draw_position(config.pursuer_distance, True)
-            )
-            candidate_evader = (
-                evader if evader is not None else self._draw_position(config.evader_distance, False)
-            )
-            if candidate_pursuer is None or candidate_evader is None:
-                continue
-            if self._sees(candidate_pursuer, candidate_evader):
-                return candidate_pursuer, candidate_evader
-        raise ValueError(
-            f"no random start found in {MAX_START_DRAWS} draws of pursuer_distance = "
-            f"{config.pursuer_distance} and evader_distance = {config.evader_distance}: no pair "
-            "saw each other; widen them or give starts in reset options"
-        )
-
-    def _draw_position(
-        self, distance: tuple[float, float], outside_star: bool
-    ) -> tuple[float, float] | None:
-        """One candidate start, or None where it broke the starts' rule or (pursuer) lay in S*."""
-        xy = draw_positions(self.np_random, self._config.corner_angle, distance, 1, outside_star)
-        if not len(xy):
-            return None
-        x, y = float(xy[0, 0]), float(xy[0, 1])
-        return (x, y) if start_problem(x, y, self._config) is None else None
-
     def _sees(self, pursuer: tuple[float, float], evader: tuple[float, float]) -> bool:
-        blocked = self._sight_blocker.segment_query(_to_pymunk(*pursuer), _to_pymunk(*evader))
-        return blocked is None
-
-    def _frame(self) -> _Frame:
-        return _Frame(
-            config=self._config,
-            pursuer=self._pursuer,
-            evader=self._evader,
-            pursuer_trail=self._trails[0],
-            evader_trail=self._trails[1],
-            evader_start=self._evader_start,
-            time=self._steps * self._config.dt,
-            los=self._los,
-            outcome=self._outcome,
-        )
+        return sees(self._sight_blocker, pursuer, evader)
 
 
 # What reset() sets and step() changes, the episode a pickle or a deep copy carries on.
@@ -621,39 +525,6 @@ _EPISODE_FIELDS = (
     "_evader_start",
     "_trails",
 )
-
-
-def draw_positions(
-    rng: np.random.Generator,
-    corner_angle: float,
-    distance: tuple[float, float],
-    n: int,
-    outside_star: bool,
-) -> np.ndarray:
-    """n candidate starts of the env's distribution (see Starting State), as an (m, 2) array.
-
-    Distance from the corner uniform in `distance`, polar angle uniform over free space (outside
-    S* when `outside_star`: the wedges (alpha - pi, 0) and (alpha, pi), both pi - alpha wide, laid
-    end to end). Candidates in the obstacle or within CONTACT_GAP of it (only its edges can be
-    drawn in it), or in S* when `outside_star`, are dropped, so m <= n. Batch samplers (training's
-    winnable starts) use it too. It does not know the arena: a candidate of a range that reaches
-    the arena's half-width can lie within CONTACT_GAP of a wall, which `reset` refuses
-    (`start_problem` says whether a start is allowed).
-    """
-    radius = rng.uniform(distance[0], distance[1], n)
-    if outside_star:
-        width = math.pi - corner_angle
-        offset = rng.uniform(0.0, 2.0 * width, n)
-        angle = np.where(
-            offset < width, corner_angle - math.pi + offset, corner_angle + (offset - width)
-        )
-    else:
-        angle = rng.uniform(corner_angle - math.pi, math.pi, n)
-    xy = np.stack([radius * np.cos(angle), radius * np.sin(angle)], axis=-1)
-    keep = distance_to_obstacle(xy[:, 0], xy[:, 1], corner_angle) >= CONTACT_GAP
-    if outside_star:
-        keep &= ~in_star_region(xy[:, 0], xy[:, 1], corner_angle)
-    return xy[keep]
 
 
 def scale_command(x: float, y: float) -> tuple[float, float]:
@@ -704,397 +575,3 @@ def _two_numbers(name: str, value: object) -> tuple[float, float]:
     if not (math.isfinite(x) and math.isfinite(y)):
         raise ValueError(f"{name} must be finite, got {value!r}")
     return x, y
-
-
-def start_problem(x: float, y: float, config: GameConfig) -> str | None:
-    """Why (x, y) cannot be a start (a phrase), or None if it can.
-
-    A start keeps CONTACT_GAP from the walls and from the obstacle, as the physics keeps every
-    agent: pymunk cannot tell which side of a surface a point closer than about 1e-15 lies on, and
-    an agent there could be stuck for good.
-    """
-    half = config.arena_half_width
-    if max(abs(x), abs(y)) > half - CONTACT_GAP:
-        return (
-            f"is on a wall or outside the arena: it needs |x| and |y| <= arena_half_width - "
-            f"CONTACT_GAP = {half} - {CONTACT_GAP}"
-        )
-    if in_obstacle(x, y, config.corner_angle):
-        return (
-            "is in the obstacle (polar angles [pi, pi + corner_angle], its edges and the corner "
-            "included)"
-        )
-    if distance_to_obstacle(x, y, config.corner_angle) < CONTACT_GAP:
-        return f"is within CONTACT_GAP = {CONTACT_GAP} of the obstacle's edges or corner"
-    return None
-
-
-def _wedge_vertices(
-    corner_angle: float, half_width: float, apex: tuple[float, float] = (0.0, 0.0)
-) -> list[tuple[float, float]]:
-    """The obstacle wedge with its apex at `apex`, clipped to a square of `half_width`."""
-
-    def ray_to_square(angle: float) -> tuple[float, float]:
-        c, s = math.cos(angle), math.sin(angle)
-        reach = half_width / max(abs(c), abs(s))
-        return (reach * c, reach * s)
-
-    start, end = math.pi, math.pi + corner_angle
-    corners = [
-        (-half_width, -half_width, 1.25 * math.pi),
-        (half_width, -half_width, 1.75 * math.pi),
-    ]
-    inner = [(x, y) for x, y, angle in corners if start < angle < end]
-    vertices = [(0.0, 0.0), ray_to_square(start), *inner, ray_to_square(end)]
-    return [(x + apex[0], y + apex[1]) for x, y in vertices]
-
-
-def _sight_blocker(config: GameConfig) -> pymunk.Poly:
-    """The obstacle, shrunk by LOS_TOLERANCE, as a shape to segment-query the sight line against.
-
-    Moving the apex inward along the obstacle's bisector by LOS_TOLERANCE / sin(corner_angle / 2)
-    moves both edges inward by LOS_TOLERANCE, so a sight line through the corner, or grazing an
-    edge, misses it. It lives outside the physics space: nothing collides with it, and querying
-    the shape itself needs no collision filter.
-    """
-    alpha = config.corner_angle
-    shift = LOS_TOLERANCE / math.sin(alpha / 2.0)
-    bisector = math.pi + alpha / 2.0
-    apex = (shift * math.cos(bisector), shift * math.sin(bisector))
-    reach = config.arena_half_width + WALL_THICKNESS
-    vertices = [_to_pymunk(x, y) for x, y in _wedge_vertices(alpha, reach, apex)]
-    shape = pymunk.Poly(pymunk.Body(body_type=pymunk.Body.STATIC), vertices)
-    shape.cache_bb()  # a shape outside a space must place its vertices itself
-    return shape
-
-
-def _to_pymunk(x: float, y: float) -> tuple[float, float]:
-    """World coordinates in pymunk's units (see PYMUNK_SCALE); exact, a power of two."""
-    return (x * PYMUNK_SCALE, y * PYMUNK_SCALE)
-
-
-def _build_space(config: GameConfig) -> pymunk.Space:
-    """The physics world, in pymunk's units: the obstacle and the walls, static shapes.
-
-    The agents have no bodies in it: `slide` decides where they go by casting against these
-    shapes, so pymunk's contact solver has nothing to do, and the agents pass through each other.
-    """
-    space = pymunk.Space()
-    half, thick = config.arena_half_width, WALL_THICKNESS
-    wedge = _wedge_vertices(config.corner_angle, half + thick)
-    shapes = [pymunk.Poly(space.static_body, [_to_pymunk(x, y) for x, y in wedge])]
-    for left, bottom, right, top in (
-        (-half - thick, -half - thick, -half, half + thick),
-        (half, -half - thick, half + thick, half + thick),
-        (-half - thick, -half - thick, half + thick, -half),
-        (-half - thick, half, half + thick, half + thick),
-    ):
-        wall = pymunk.BB(*_to_pymunk(left, bottom), *_to_pymunk(right, top))
-        shapes.append(pymunk.Poly.create_box_bb(space.static_body, wall))
-    space.add(*shapes)
-    return space
-
-
-def slide(
-    space: pymunk.Space, config: GameConfig, x: float, y: float, dx: float, dy: float
-) -> tuple[float, float]:
-    """Where a point agent at (x, y) ends when it tries to move by (dx, dy) in `space`.
-
-    The move is cast as a segment query against the obstacle and the walls (the only shapes in
-    the space), at most CAST_REACH * (arena_half_width + WALL_THICKNESS) long. At the first
-    surface hit the agent stops CONTACT_GAP in front of it (along the surface's normal), drops the
-    part of the rest of its move that points into the surface, and goes on along it: frictionless
-    sliding, one cast per surface met, at most MAX_SLIDES. Each stop, and the end of a cast that
-    hits nothing, goes through `_settle`; where that finds no clear place, the agent stays at the
-    last stop that had one (at worst the leg's start). That happens within a few CONTACT_GAP of
-    where an obstacle edge meets a wall at an acute angle, where the nudge off one surface lands
-    in the other. (x, y) must itself be clear, as every start and every earlier end is. The end
-    lies at most dx, dy's length plus 3 * MAX_SLIDES * CONTACT_GAP from (x, y).
-    """
-    reach = CAST_REACH * (config.arena_half_width + WALL_THICKNESS)
-    for _ in range(MAX_SLIDES):
-        length = math.hypot(dx, dy)
-        if length == 0.0:
-            break
-        shorten = min(1.0, reach / length)
-        hit = space.segment_query_first(
-            _to_pymunk(x, y), _to_pymunk(x + dx * shorten, y + dy * shorten), 0.0, _ANY_SHAPE
-        )
-        if hit is None:
-            end = _settle(space, config, x + dx, y + dy)
-            if end is not None:
-                x, y = end
-            break
-        (nx, ny), (hx, hy) = hit.normal, hit.point
-        hx, hy = hx / PYMUNK_SCALE, hy / PYMUNK_SCALE
-        stop = _settle(space, config, hx + CONTACT_GAP * nx, hy + CONTACT_GAP * ny)
-        if stop is None:  # also a NaN normal
-            break
-        rest_x, rest_y = x + dx - hx, y + dy - hy
-        into = min(0.0, rest_x * nx + rest_y * ny)
-        x, y = stop
-        dx, dy = rest_x - into * nx, rest_y - into * ny
-    return x, y
-
-
-def _settle(
-    space: pymunk.Space, config: GameConfig, x: float, y: float
-) -> tuple[float, float] | None:
-    """(x, y) if an agent may stop there, else a place at most 2 CONTACT_GAP away, else None.
-
-    An agent may stop inside the arena, at least half of CONTACT_GAP off every shape. A point
-    nearer than that to one surface, or less than CONTACT_GAP inside it (a cast that just
-    missed a crossing, a nudge off one surface towards another), is pushed along the nearest
-    surface's outward gradient to CONTACT_GAP off it, and taken if that place is clear. pymunk's
-    point query cannot tell a point beyond the walls' outer face from one in the arena, hence the
-    arena test; NaN coordinates fail it.
-    """
-    probe = 0.5 * CONTACT_GAP * PYMUNK_SCALE
-    half = config.arena_half_width
-    nearest = space.point_query_nearest(_to_pymunk(x, y), probe, _ANY_SHAPE)
-    if nearest is not None:
-        depth = -nearest.distance / PYMUNK_SCALE  # positive inside the shape
-        if depth > CONTACT_GAP:
-            return None
-        push = CONTACT_GAP + depth
-        x, y = x + push * nearest.gradient.x, y + push * nearest.gradient.y
-        if space.point_query_nearest(_to_pymunk(x, y), probe, _ANY_SHAPE) is not None:
-            return None
-    return (x, y) if max(abs(x), abs(y)) < half else None  # False for NaN too
-
-
-class _Frame(NamedTuple):
-    """What one rendered frame shows."""
-
-    config: GameConfig
-    pursuer: tuple[float, float]
-    evader: tuple[float, float]
-    pursuer_trail: list[tuple[float, float]]
-    evader_trail: list[tuple[float, float]]
-    evader_start: tuple[float, float]
-    time: float
-    los: bool
-    outcome: str | None
-
-
-class RenderView(NamedTuple):
-    """The part of the plane a render shows: its left and top edges (world units) and its scale."""
-
-    left: float
-    top: float
-    pixels_per_unit: float
-
-
-# The render's colours by what they show (`corner_env.colours` holds them for every picture).
-_COLOURS = {
-    "background": colours.BACKGROUND,
-    "star": colours.STAR,
-    "obstacle": colours.OBSTACLE,
-    "disc_fill": (*colours.DISC_EDGE, colours.DISC_FILL_ALPHA),
-    "disc_edge": colours.DISC_EDGE,
-    "bar": colours.BAR,
-    "sight": colours.SIGHT,
-    "blocked": colours.BLOCKED,
-    "pursuer": colours.PURSUER,
-    "evader": colours.EVADER,
-    "pursuer_trail": colours.PURSUER_TRAIL,
-    "evader_trail": colours.EVADER_TRAIL,
-    "text": colours.TEXT,
-}
-
-_LEGEND = (
-    ("pursuer", "pursuer (dot: now, ring: start)"),
-    ("evader", "evader (dot: now, ring: start)"),
-    ("star", "star region S*"),
-    ("disc_edge", "evader's reachable disc"),
-    ("bar", "bar: stay on S*'s side of it"),
-    ("sight", "line of sight (red: broken)"),
-)
-
-
-def render_frame(game: raw_env, view: RenderView | None = None) -> np.ndarray:
-    """The game drawn as `render()` draws it, an RGB array (H, W, 3) of uint8, in any render_mode.
-
-    `view` is the part of the plane shown: the whole arena by default, as `render()` shows it, or
-    `zoom_view(game)` for the place where the agents are. The env must have a render_mode: only
-    then does it keep the agents' trails.
-    """
-    if not isinstance(game, raw_env):
-        raise TypeError(f"game must be a corner_env raw_env (parallel_env()), got {type(game)}")
-    if view is not None and not isinstance(view, RenderView):
-        raise TypeError(f"view must be None or a RenderView (see zoom_view), got {type(view)}")
-    if game.render_mode is None:
-        raise ValueError('render_frame needs an env made with render_mode="rgb_array" or "human"')
-    if game._space is None:
-        raise ValueError("call reset() before render_frame()")
-    pygame = _pygame()
-    canvas = _canvas(pygame, game, view or _arena_view(game.config))
-    return np.ascontiguousarray(np.transpose(pygame.surfarray.array3d(canvas), (1, 0, 2)))
-
-
-def zoom_view(game: raw_env) -> RenderView:
-    """A view framing the corner, the evader's start and both agents' trails so far.
-
-    ZOOM_MARGIN of free space is kept around them, at least ZOOM_MIN_WIDTH is shown, and the top
-    LEGEND_HEIGHT pixels stay clear of them for the legend; where that would show the arena
-    smaller than `render()` does, the view is the whole arena. Taken at the end of an episode it
-    frames the whole episode (`corner_env.play` replays the episode in it). The env must have a
-    render_mode, as for `render_frame`: only then does it keep the trails.
-    """
-    if not isinstance(game, raw_env):
-        raise TypeError(f"game must be a corner_env raw_env (parallel_env()), got {type(game)}")
-    if game.render_mode is None:
-        raise ValueError('zoom_view needs an env made with render_mode="rgb_array" or "human"')
-    if game._space is None:
-        raise ValueError("call reset() before zoom_view()")
-    frame = game._frame()
-    points = np.array([(0.0, 0.0), frame.evader_start, *frame.pursuer_trail, *frame.evader_trail])
-    half = frame.config.arena_half_width
-    low = np.clip(points.min(axis=0) - ZOOM_MARGIN, -half, half)
-    high = np.clip(points.max(axis=0) + ZOOM_MARGIN, -half, half)
-    centre = 0.5 * (low + high)
-    size = np.maximum(high - low, ZOOM_MIN_WIDTH)
-    below_legend = WINDOW_SIZE - LEGEND_HEIGHT
-    scale = min(WINDOW_SIZE / size[0], below_legend / size[1])
-    arena = _arena_view(frame.config)
-    if scale <= arena.pixels_per_unit:  # the agents span the arena: zooming would shrink it
-        return arena
-    return RenderView(
-        left=float(centre[0] - 0.5 * WINDOW_SIZE / scale),
-        top=float(centre[1] + (LEGEND_HEIGHT + 0.5 * below_legend) / scale),
-        pixels_per_unit=float(scale),
-    )
-
-
-def _arena_view(config: GameConfig) -> RenderView:
-    half = config.arena_half_width
-    return RenderView(-half, half, WINDOW_SIZE / (2.0 * half))
-
-
-def _pygame() -> Any:
-    try:
-        import pygame
-    except ImportError as exc:
-        raise DependencyNotInstalled(
-            'pygame-ce is not installed; run `pip install "corner-tracking[render]"`'
-        ) from exc
-    return pygame
-
-
-def _canvas(pygame: Any, game: raw_env, view: RenderView) -> Any:
-    if game._font is None:
-        pygame.font.init()
-        game._font = pygame.font.Font(None, 22)
-    canvas = pygame.Surface((WINDOW_SIZE, WINDOW_SIZE))
-    _draw_game(pygame, canvas, game._font, game._frame(), view)
-    return canvas
-
-
-def _draw_game(pygame: Any, canvas: Any, font: Any, frame: _Frame, view: RenderView) -> None:
-    """Draw S*, the reachable disc, the bar, the obstacle, the sight line, trails and agents."""
-    config = frame.config
-    alpha, half = config.corner_angle, config.arena_half_width
-    scale = view.pixels_per_unit
-    far = 2.0 * half  # past the edge of any view: wedges and the bar drawn this long leave it
-
-    def to_screen(point: tuple[float, float]) -> tuple[float, float]:
-        return ((point[0] - view.left) * scale, (view.top - point[1]) * scale)
-
-    canvas.fill(_COLOURS["background"])
-    star = [(-x, -y) for x, y in _wedge_vertices(alpha, far)]  # S* is the obstacle turned
-    pygame.draw.polygon(canvas, _COLOURS["star"], [to_screen(v) for v in star])
-
-    reach = config.evader_speed * frame.time * scale
-    centre = to_screen(frame.evader_start)
-    if reach >= 1.0:
-        overlay = pygame.Surface((WINDOW_SIZE, WINDOW_SIZE), pygame.SRCALPHA)
-        pygame.draw.circle(overlay, _COLOURS["disc_fill"], centre, reach)
-        canvas.blit(overlay, (0, 0))
-        pygame.draw.circle(canvas, _COLOURS["disc_edge"], centre, reach, width=2)
-
-    direction = _bar_direction(frame)
-    if direction is not None:
-        ends = [
-            (far * direction[0], far * direction[1]),
-            (-far * direction[0], -far * direction[1]),
-        ]
-        pygame.draw.line(canvas, _COLOURS["bar"], to_screen(ends[0]), to_screen(ends[1]), width=3)
-
-    # The obstacle goes over the disc and the bar: both are only meaningful in free space.
-    pygame.draw.polygon(
-        canvas, _COLOURS["obstacle"], [to_screen(v) for v in _wedge_vertices(alpha, far)]
-    )
-
-    sight = _COLOURS["sight"] if frame.los else _COLOURS["blocked"]
-    pygame.draw.line(canvas, sight, to_screen(frame.pursuer), to_screen(frame.evader), width=2)
-    for trail, colour in (
-        (frame.pursuer_trail, _COLOURS["pursuer_trail"]),
-        (frame.evader_trail, _COLOURS["evader_trail"]),
-    ):
-        if len(trail) > 1:
-            pygame.draw.lines(canvas, colour, False, [to_screen(p) for p in trail], width=2)
-        pygame.draw.circle(canvas, colour, to_screen(trail[0]), DRAWN_AGENT_RADIUS, width=2)
-    pygame.draw.circle(canvas, _COLOURS["pursuer"], to_screen(frame.pursuer), DRAWN_AGENT_RADIUS)
-    pygame.draw.circle(canvas, _COLOURS["evader"], to_screen(frame.evader), DRAWN_AGENT_RADIUS)
-
-    # A zoomed view can reach past the arena: the walls there are as solid as the obstacle.
-    left, top = to_screen((-half, half))
-    right, bottom = to_screen((half, -half))
-    for x0, y0, x1, y1 in (
-        (0, 0, left, WINDOW_SIZE),
-        (right, 0, WINDOW_SIZE, WINDOW_SIZE),
-        (0, 0, WINDOW_SIZE, top),
-        (0, bottom, WINDOW_SIZE, WINDOW_SIZE),
-    ):
-        if x1 - x0 >= 1.0 and y1 - y0 >= 1.0:
-            pygame.draw.rect(canvas, _COLOURS["obstacle"], pygame.Rect(x0, y0, x1 - x0, y1 - y0))
-
-    status = "in sight" if frame.los else "out of sight"
-    text = f"t = {frame.time:5.2f} s / {config.horizon:.2f} s   {status}"
-    if frame.outcome is not None:
-        text += f"   outcome: {frame.outcome}"
-    canvas.blit(font.render(text, True, _COLOURS["text"]), (10, 10))
-    for row, (colour, label) in enumerate(_LEGEND):
-        y = 40 + 20 * row
-        pygame.draw.line(canvas, _COLOURS[colour], (12, y), (36, y), width=4)
-        canvas.blit(font.render(label, True, _COLOURS["text"]), (44, y - 7))
-    _draw_scale_bar(pygame, canvas, font, scale)
-
-
-def _draw_scale_bar(pygame: Any, canvas: Any, font: Any, scale: float) -> None:
-    """A round length (1, 2 or 5 times a power of ten) near SCALE_BAR_PIXELS long, bottom left,
-    on a patch of background so that it reads over the obstacle as well as over free space."""
-    target = SCALE_BAR_PIXELS / scale
-    power = 10.0 ** math.floor(math.log10(target))
-    length = min((m * power for m in (1.0, 2.0, 5.0, 10.0)), key=lambda v: abs(v - target))
-    pixels = length * scale
-    label = font.render(
-        f"{length:g} length unit{'' if length == 1 else 's'}", True, _COLOURS["text"]
-    )
-    width = max(pixels, label.get_width()) + 16
-    box = pygame.Rect(8, WINDOW_SIZE - 48, width, 40)
-    pygame.draw.rect(canvas, _COLOURS["background"], box)
-    y = WINDOW_SIZE - 16
-    x0, x1 = 16, 16 + pixels
-    pygame.draw.line(canvas, _COLOURS["text"], (x0, y), (x1, y), width=3)
-    for x in (x0, x1):
-        pygame.draw.line(canvas, _COLOURS["text"], (x, y - 6), (x, y + 6), width=2)
-    canvas.blit(label, (x0, WINDOW_SIZE - 42))
-
-
-def _bar_direction(frame: _Frame) -> tuple[float, float] | None:
-    """Unit vector along the bar the pursuer must stay ahead of; None once the pursuer is in S*,
-    or once the reachable disc covers the corner: then no place outside S* keeps it all in sight
-    and the bar no longer marks anything."""
-    alpha = frame.config.corner_angle
-    pursuer_angle = float(polar_angle(frame.pursuer[0], frame.pursuer[1], alpha))
-    if 0.0 <= pursuer_angle <= alpha:
-        return None
-    if frame.config.evader_speed * frame.time >= math.hypot(*frame.evader_start):
-        return None
-    if pursuer_angle < 0.0:  # lower component: the bar as the paper states it
-        angle = float(bar_angle(frame.evader_start, frame.time, frame.config.evader_speed, alpha))
-    else:  # upper component: solve in the mirror image, then mirror the bar back
-        mirrored = reflect_across_bisector(frame.evader_start, alpha)
-        angle = alpha - float(bar_angle(mirrored, frame.time, frame.config.evader_speed, alpha))
-    return (math.cos(angle), math.sin(angle))

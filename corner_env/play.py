@@ -17,7 +17,8 @@ from pathlib import Path
 
 from gymnasium.error import DependencyNotInstalled
 
-from corner_env.corner_tracking import raw_env, render_frame, zoom_view
+from corner_env.corner_tracking import raw_env
+from corner_env.render import render_frame, zoom_view
 from corner_env.scripted import CornerRushEvader, StarSeekingPursuer
 
 PAPER_START = {"pursuer": (4.0, -4.0), "evader": (-0.6, 1.0)}  # fourth and second quadrants

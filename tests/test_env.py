@@ -25,8 +25,17 @@ from pettingzoo.test import (
 )
 
 import corner_env
-from corner_env import GameConfig, decode_observation, env, parallel_env, raw_env, rules
-from corner_env import corner_tracking as module
+from corner_env import (
+    GameConfig,
+    corner_tracking,
+    decode_observation,
+    env,
+    parallel_env,
+    raw_env,
+    render,
+    rules,
+    world,
+)
 
 # Constructor arguments that change the game's geometry or its end, for the official checkers.
 SETTINGS = [
@@ -118,7 +127,7 @@ def test_max_cycles_attribute_rebuilds_config_and_pickle():
 
 
 def test_module_docstring_doctest():
-    failures, tried = doctest.testmod(module, verbose=False)
+    failures, tried = doctest.testmod(corner_tracking, verbose=False)
     assert tried > 0
     assert failures == 0
 
@@ -602,12 +611,12 @@ def _pixel(frame, point, half_width, spread=0):
 
 
 def test_rgb_frame_shows_obstacle_star_sight_line_and_bar():
-    colours = module._COLOURS
+    colours = render._COLOURS
     game = parallel_env(render_mode="rgb_array")
     game.reset(options={"pursuer": (4.0, -1.0), "evader": (-2.0, 1.0)})
     frame = game.render()
     assert frame.dtype == np.uint8
-    assert frame.shape == (module.WINDOW_SIZE, module.WINDOW_SIZE, 3)
+    assert frame.shape == (render.WINDOW_SIZE, render.WINDOW_SIZE, 3)
     assert _pixel(frame, (-5.0, -5.0), 10.0) == {colours["obstacle"]}
     assert _pixel(frame, (7.0, 8.0), 10.0) == {colours["star"]}
     assert colours["sight"] in _pixel(frame, (2.5, -0.5), 10.0, spread=1)  # on the sight line
@@ -636,7 +645,7 @@ def test_rgb_frame_shows_obstacle_star_sight_line_and_bar():
 def test_bar_for_a_pursuer_above_the_obstacle_is_the_mirror_image():
     # The lower-component game of the test above, reflected about S*'s bisector (for a right
     # angle: x and y swapped). Its bar must be the reflected bar.
-    colours = module._COLOURS
+    colours = render._COLOURS
     game = parallel_env(render_mode="rgb_array")
     game.reset(options={"pursuer": (-1.0, 4.0), "evader": (1.0, -2.0)})
     for _ in range(10):
@@ -772,8 +781,8 @@ def test_documented_constants_keep_their_documented_values():
     docstring state their values, and these pin them (issue 15)."""
     assert corner_env.LOS_TOLERANCE == 1e-6
     assert corner_env.CONTACT_GAP == 1e-9
-    assert module.MAX_SLIDES == 3
-    assert module.PYMUNK_SCALE == 2.0**20
+    assert world.MAX_SLIDES == 3
+    assert world.PYMUNK_SCALE == 2.0**20
     from corner_env import config
 
     assert config.MIN_CORNER_ANGLE == 1e-3
@@ -801,7 +810,7 @@ def test_a_reset_with_no_random_start_to_be_found_changes_nothing(seed):
 def test_rgb_frame_of_a_blunt_corner_fills_the_arena_corners_of_obstacle_and_star():
     # Past 3 pi / 4 the obstacle's wedge takes in the arena's lower right corner and S*, the
     # obstacle turned by pi, the upper left one: both drawn to the corner, as geometry says.
-    colours, alpha = module._COLOURS, 2.9
+    colours, alpha = render._COLOURS, 2.9
     game = parallel_env(corner_angle=alpha, render_mode="rgb_array")
     game.reset(options={"pursuer": (-2.97, 0.42), "evader": (3.0, -0.3)})
     frame = game.render()

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from corner_env import LOS_TOLERANCE, parallel_env
-from corner_env.corner_tracking import CONTACT_GAP
+from corner_env.config import CONTACT_GAP
 
 ANGLES = [0.3, math.pi / 2, 2.2, 3.0]
 

@@ -16,10 +16,10 @@ import matplotlib.pyplot as plt
 from matplotlib.quiver import Quiver
 
 from corner_env import GameConfig, colours, parallel_env
-from corner_env import corner_tracking as module
 from corner_env import play as play_command
-from corner_env.corner_tracking import render_frame, zoom_view
+from corner_env import render as module
 from corner_env.geometry import in_obstacle, in_star_region
+from corner_env.render import render_frame, zoom_view
 from policies.partition import compute_partition, draw_strategy_map, draw_winner_map
 from training import figures, plots
 from training.evaluate import EpisodeResult, draw_starts, evaluate

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from corner_env import colours, parallel_env
-from corner_env import corner_tracking as module
-from corner_env.corner_tracking import render_frame, zoom_view
+from corner_env import render as module
+from corner_env.render import render_frame, zoom_view
 
 # (pursuer start, evader start, pursuer command, evader command): episodes off to one side of the
 # corner, so that a view centred anywhere but on them would cut them off.

@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from corner_env import GameConfig, raw_env
-from corner_env.corner_tracking import render_frame, zoom_view
+from corner_env.render import render_frame, zoom_view
 from policies.partition import compute_partition, draw_partition
 from training.args import AlgoArgs, GameArgs, RunArgs
 from training.evaluate import draw_starts, evaluate, play_episode, print_report, to_json, write_json

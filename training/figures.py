@@ -58,7 +58,8 @@ def episode(out: Path) -> Path:
     start, its last frame zoomed to the episode."""
     import pygame
 
-    from corner_env.corner_tracking import raw_env, render_frame, zoom_view
+    from corner_env import raw_env
+    from corner_env.render import render_frame, zoom_view
     from policies import DominantPursuer, PlanAwareEvader
 
     game = raw_env(render_mode="rgb_array")
