@@ -29,14 +29,16 @@ extra brings it) and run as it is otherwise: the same code either way, numba onl
 
 ## Arguments
 
-`BatchedGame(n_games, config=None, *, seed=None)`: `config` is a `GameConfig` (default: the
-game's defaults); `seed` seeds the generator that draws the random starts (`reset(seed=...)` too).
+`BatchedGame(n_games, config=None, *, seed=None)`: `n_games` a whole number in
+[1, MAX_GAMES]; `config` is a `GameConfig` (default: the game's defaults); `seed` (None or a
+non-negative int) seeds the generator that draws the random starts (`reset(seed=...)` too).
 `reset(games, configs=[...])` gives each reset game a game of its own, which it keeps until
 another is given: a config that differs from `config` in the corner angle and the top speeds
-(`PER_GAME`; the steps, horizon, arena and start distances are every game's). Each such game is
-its config's pymunk env step for step (tests/test_batched.py plays them side by side with a new
-game drawn at every restart); games of `config` itself all read one geometry, as before, so
-they step as fast (measured: within 3 %), and games each with its own at about 0.9 of that.
+(`corner_env.config.PER_GAME_FIELDS`; the steps, horizon, arena and start distances are every
+game's). Each such game is its config's pymunk env step for step (tests/test_batched.py plays them
+side by side with a new game drawn at every restart); games of `config` itself all read one
+geometry, so they step as fast as an engine of one game; games each with a game of their own
+step a little slower.
 
 >>> import numpy as np
 >>> from corner_env.batched import BatchedGame
@@ -58,7 +60,7 @@ import numpy as np
 import pymunk
 from numpy.typing import ArrayLike
 
-from corner_env.config import CONTACT_GAP, GameConfig
+from corner_env.config import CONTACT_GAP, PER_GAME_FIELDS, GameConfig
 from corner_env.rules import (
     EVADER,
     OBSERVATION_SIZE,
@@ -86,11 +88,8 @@ try:
 except ImportError:  # the kernel runs as plain Python: the same results, much slower
     numba = None
 
-__all__ = ["PER_GAME", "BatchedGame", "BatchedStep", "numba_enabled"]
+__all__ = ["BatchedGame", "BatchedStep", "numba_enabled"]
 
-# The parameters in which a game's config may differ from the engine's (`reset(configs=...)`):
-# the suites' per-start ones (`training.benchmark.START_PARAMETERS`) and the drawn games'.
-PER_GAME = ("corner_angle", "pursuer_speed", "evader_speed")
 
 # Munk2D's cpPolyShapeSegmentQuery skips a face when the cast's length along its normal is
 # below this (its guard against dividing by almost zero).
@@ -951,7 +950,7 @@ class BatchedGame:
         the env's reset options do; without them (or for the one left out) the starts are drawn
         from the env's distribution with this engine's generator, reseeded by `seed`. `configs`
         (one `GameConfig` per reset game) gives each its game from this reset on, a pymunk env
-        built with it the game's twin; it may differ from the engine's `config` in PER_GAME
+        built with it the game's twin; it may differ from the engine's `config` in PER_GAME_FIELDS
         (corner angle, speeds) only. Without it a game keeps the game it had. Games of one
         config draw their starts together, in the order the configs first appear. A bad start
         or config raises ValueError naming the game, and nothing changes. Returns the
@@ -1150,7 +1149,7 @@ class BatchedGame:
         self, configs: Sequence[GameConfig] | None, index: np.ndarray
     ) -> list[GameConfig]:
         """The GameConfig of each reset game: its own, or the one `configs` gives it, checked
-        (a GameConfig, differing from the engine's only in PER_GAME) and made a plain one."""
+        (a GameConfig, differing from the engine's only in PER_GAME_FIELDS) and made a plain one."""
         if configs is None:
             return [self._configs[g] for g in index.tolist()]
         if isinstance(configs, GameConfig) or not isinstance(configs, Sequence):
@@ -1171,10 +1170,10 @@ class BatchedGame:
                 )
             values = {name: getattr(config, name) for name in shared}
             for name, value in values.items():
-                if name not in PER_GAME and value != shared[name]:
+                if name not in PER_GAME_FIELDS and value != shared[name]:
                     raise ValueError(
                         f"game {int(index[k])}: configs may differ from the engine's config only "
-                        f"in {', '.join(PER_GAME)}; its {name} is {value!r}, the engine's "
+                        f"in {', '.join(PER_GAME_FIELDS)}; its {name} is {value!r}, the engine's "
                         f"{shared[name]!r}"
                     )
             checked.append(GameConfig(**values))

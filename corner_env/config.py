@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import math
 import numbers
-from dataclasses import dataclass
+from collections.abc import Mapping
+from dataclasses import dataclass, fields
+from typing import Any
 
 # Length units an agent keeps from a surface it runs into, and the least distance a start may have
 # from the walls and the obstacle. pymunk's casts and point queries are unreliable on a surface
@@ -25,6 +27,10 @@ ARENA_HALF_WIDTH_RANGE = (1e-3, 1e4)  # length units
 SPEED_RANGE = (1e-6, 1e6)  # length units per second
 DT_RANGE = (1e-6, 1e3)  # seconds per step
 MAX_CYCLES_LIMIT = 10**9  # steps; the horizon max_cycles * dt stays below 1e12 s
+# The parameters in which the games of one batch may differ from each other: each game of the
+# batched engine (`BatchedGame.reset(configs=...)`), each start of a benchmark suite; the others
+# (steps, horizon, arena, start distances) are the batch's.
+PER_GAME_FIELDS = ("corner_angle", "pursuer_speed", "evader_speed")
 
 
 def _real(name: str, value: object) -> float:
@@ -133,6 +139,16 @@ class GameConfig:
         if not (0.0 < low <= high <= self.arena_half_width and high > CONTACT_GAP):
             raise ValueError(f"{name} must be {allowed}, got {value!r}")
         return (low, high)
+
+    @classmethod
+    def from_arguments(cls, arguments: Mapping[str, Any]) -> GameConfig:
+        """The config of these fields (the others at their defaults), as the env's keyword
+        arguments give them; a name that is no field raises TypeError naming the fields."""
+        names = [field.name for field in fields(cls)]
+        unknown = sorted(set(arguments) - set(names))
+        if unknown:
+            raise TypeError(f"unknown game parameters {unknown}; the parameters are {names}")
+        return cls(**arguments)
 
     @property
     def horizon(self) -> float:

@@ -200,32 +200,11 @@ class raw_env(ParallelEnv, EzPickle):
         "is_parallelizable": True,
     }
 
-    def __init__(
-        self,
-        corner_angle: float = math.pi / 2,
-        pursuer_speed: float = 1.0,
-        evader_speed: float = 0.6,
-        dt: float = 0.05,
-        max_cycles: int = 400,
-        arena_half_width: float = 10.0,
-        terminate_in_star: bool = True,
-        pursuer_distance: tuple[float, float] = (1.0, 6.0),
-        evader_distance: tuple[float, float] = (1.0, 6.0),
-        render_mode: str | None = None,
-    ) -> None:
-        game = {
-            "corner_angle": corner_angle,
-            "pursuer_speed": pursuer_speed,
-            "evader_speed": evader_speed,
-            "dt": dt,
-            "max_cycles": max_cycles,
-            "arena_half_width": arena_half_width,
-            "terminate_in_star": terminate_in_star,
-            "pursuer_distance": pursuer_distance,
-            "evader_distance": evader_distance,
-        }
+    def __init__(self, *, render_mode: str | None = None, **game: Any) -> None:
+        """`game`: `GameConfig`'s fields by name (the module docstring's Arguments), the others
+        at GameConfig's defaults."""
         EzPickle.__init__(self, **game, render_mode=render_mode)
-        self._config = GameConfig(**game)
+        self._config = GameConfig.from_arguments(game)
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(
                 f"render_mode must be None or one of {self.metadata['render_modes']}, "
@@ -233,7 +212,7 @@ class raw_env(ParallelEnv, EzPickle):
             )
         self.render_mode = render_mode
         # Real-time playback at this env's dt; a per-instance copy, the class dict stays as is.
-        self.metadata = {**self.metadata, "render_fps": max(1, round(1.0 / dt))}
+        self.metadata = {**self.metadata, "render_fps": max(1, round(1.0 / self._config.dt))}
 
         self.possible_agents = [PURSUER, EVADER]
         self.agents: list[str] = []

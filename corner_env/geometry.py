@@ -111,3 +111,28 @@ def bar_angle(
         ratio = np.where(radius > 0.0, reach / radius, 1.0)
     spread = np.arcsin(np.clip(ratio, 0.0, 1.0))
     return polar_angle(evader_start[..., 0], evader_start[..., 1], corner_angle) + spread
+
+
+def unit_vector(vector: ArrayLike) -> np.ndarray:
+    """The direction of each vector (shape (..., 2)) as float32; a zero vector stays zero.
+
+    The players' heading commands: one game's (2,) or N games' (N, 2), the same arithmetic.
+    """
+    vector = np.asarray(vector, dtype=float)
+    length = np.hypot(vector[..., 0], vector[..., 1])[..., None]
+    direction = np.zeros_like(vector)
+    np.divide(vector, length, out=direction, where=length > 0.0)
+    return direction.astype(np.float32)
+
+
+def velocity_toward(position: ArrayLike, target: ArrayLike, reach: float) -> np.ndarray:
+    """The action that moves an agent from `position` onto `target`, or towards it at full speed.
+
+    `reach` is how far the agent gets in one step (top speed * dt): a target within it gets the
+    shorter command that lands on it instead of overshooting. Points of shape (..., 2): one
+    game's or N games'; float32 commands of that shape.
+    """
+    step = (np.asarray(target, dtype=float) - np.asarray(position, dtype=float)) / reach
+    length = np.hypot(step[..., 0], step[..., 1])[..., None]
+    np.divide(step, length, out=step, where=length > 1.0)
+    return step.astype(np.float32)

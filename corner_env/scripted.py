@@ -12,7 +12,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from corner_env.config import GameConfig
-from corner_env.geometry import in_star_region, polar_angle
+from corner_env.geometry import in_star_region, polar_angle, unit_vector, velocity_toward
 from corner_env.rules import decode_observation
 
 STAR_MARGIN = 0.2  # length units the pursuer aims past the boundary of S*, so it does get in
@@ -21,24 +21,6 @@ STAR_MARGIN = 0.2  # length units the pursuer aims past the boundary of S*, so i
 # From a pursuer at polar angle -phi the evader is hidden once EDGE_OFFSET * cot(phi) past the
 # corner, a few hundredths of a step unless the pursuer is all but in S*.
 EDGE_OFFSET = 1e-4
-
-
-def _unit(x: float, y: float) -> np.ndarray:
-    length = math.hypot(x, y)
-    if length == 0.0:
-        return np.zeros(2, dtype=np.float32)
-    return np.array((x / length, y / length), dtype=np.float32)
-
-
-def velocity_toward(position: ArrayLike, target: ArrayLike, reach: float) -> np.ndarray:
-    """The action that moves an agent from `position` onto `target`, or towards it at full speed.
-
-    `reach` is how far the agent gets in one step (top speed * dt): a target within it gets the
-    shorter command that lands on it instead of overshooting.
-    """
-    step = (np.asarray(target, dtype=float) - np.asarray(position, dtype=float)) / reach
-    length = float(np.hypot(step[0], step[1]))
-    return (step / length if length > 1.0 else step).astype(np.float32)
 
 
 class StarSeekingPursuer:
@@ -69,7 +51,7 @@ class StarSeekingPursuer:
         _, tx, ty = best
         tx += STAR_MARGIN * math.cos(alpha / 2.0)
         ty += STAR_MARGIN * math.sin(alpha / 2.0)
-        return _unit(tx - px, ty - py)
+        return unit_vector((tx - px, ty - py))
 
 
 class CornerRushEvader:
@@ -103,6 +85,6 @@ class CornerRushEvader:
         along = ex * along_x + ey * along_y
         off = ex * off_x + ey * off_y
         if along > -EDGE_OFFSET and -EDGE_OFFSET < off < 2.0 * EDGE_OFFSET:
-            return _unit(along_x, along_y)
+            return unit_vector((along_x, along_y))
         target = (EDGE_OFFSET * off_x, EDGE_OFFSET * off_y)
         return velocity_toward(seen.evader, target, self.config.evader_speed * self.config.dt)

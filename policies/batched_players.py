@@ -27,7 +27,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from corner_env import GameConfig
-from corner_env.geometry import polar_angle
+from corner_env.geometry import polar_angle, unit_vector, velocity_toward
 from corner_env.rules import (
     Observation,
     decode_observation,
@@ -43,24 +43,6 @@ __all__ = [
     "BatchedPlanAwareEvader",
     "BatchedRandomEvader",
 ]
-
-
-def _velocity_toward(position: np.ndarray, target: np.ndarray, reach: float) -> np.ndarray:
-    """`corner_env.scripted.velocity_toward` of every row."""
-    step = (target - position) / reach
-    length = np.hypot(step[:, 0], step[:, 1])
-    long = length > 1.0
-    step[long] /= length[long, None]
-    return step.astype(np.float32)
-
-
-def _unit(vectors: np.ndarray) -> np.ndarray:
-    """`policies.players._unit` of every row: the direction, zero for a zero vector, float32."""
-    length = np.hypot(vectors[:, 0], vectors[:, 1])
-    out = np.zeros_like(vectors)
-    positive = length > 0
-    out[positive] = vectors[positive] / length[positive, None]
-    return out.astype(np.float32)
 
 
 class _Batched:
@@ -136,7 +118,7 @@ class BatchedDominantPursuer(_Batched):
         later = ~in_table
         elapsed = (seen.time[later] + c.dt) - self._t0[later]
         targets[later] = self._origin[later] + self._velocity[later] * elapsed[:, None]
-        return _velocity_toward(seen.pursuer, targets, c.pursuer_speed * c.dt)
+        return velocity_toward(seen.pursuer, targets, c.pursuer_speed * c.dt)
 
 
 class BatchedCornerRushEvader(_Batched):
@@ -181,8 +163,8 @@ class BatchedCornerRushEvader(_Batched):
         on_edge = (along > -EDGE_OFFSET) & (-EDGE_OFFSET < off) & (off < 2.0 * EDGE_OFFSET)
         targets = EDGE_OFFSET * off_dir
         reach = self.config.evader_speed * self.config.dt
-        actions = _velocity_toward(seen.evader, targets, reach)
-        actions[on_edge] = _unit(along_dir[on_edge])
+        actions = velocity_toward(seen.evader, targets, reach)
+        actions[on_edge] = unit_vector(along_dir[on_edge])
         return actions
 
 
@@ -234,7 +216,7 @@ class BatchedPlanAwareEvader(_Batched):
             seen = decode_observation(np.asarray(observations)[game], self.config)
             target = self._planner.attack_point(seen.pursuer_start, seen.evader_start)
             self._rushes[game] = not target.any()
-            self._direction[game] = _unit((target - seen.evader_start)[None])[0]
+            self._direction[game] = unit_vector((target - seen.evader_start)[None])[0]
             self._started[game] = True
 
     def act(self, observations: ArrayLike) -> np.ndarray:

@@ -12,8 +12,13 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from corner_env import CONTACT_GAP, CornerRushEvader, GameConfig, decode_observation
-from corner_env.geometry import in_obstacle, polar_angle, reflect_across_bisector
-from corner_env.scripted import velocity_toward
+from corner_env.geometry import (
+    in_obstacle,
+    polar_angle,
+    reflect_across_bisector,
+    unit_vector,
+    velocity_toward,
+)
 from policies.paths import PursuitPlan
 from policies.planner import plan_pursuit
 
@@ -44,12 +49,6 @@ def out_of_obstacle(point: ArrayLike, corner_angle: float) -> np.ndarray:
         if best is None or distance < best[0]:
             best = (distance, foot + CONTACT_GAP * np.array([math.cos(normal), math.sin(normal)]))
     return best[1]
-
-
-def _unit(v: ArrayLike) -> np.ndarray:
-    v = np.asarray(v, dtype=float)
-    n = float(np.hypot(v[0], v[1]))
-    return (v / n if n > 0 else np.zeros(2)).astype(np.float32)
 
 
 class _Player:
@@ -185,7 +184,7 @@ class ShadowSeekingEvader(_Player):
     def act(self, observation: ArrayLike) -> np.ndarray:
         seen = decode_observation(observation, self.config)
         target = _shadow_target(self.config.corner_angle, seen.pursuer, seen.evader)
-        return _unit(target - seen.evader)
+        return unit_vector(target - seen.evader)
 
 
 class PlanAwareEvader(_Player):
@@ -232,4 +231,4 @@ class PlanAwareEvader(_Player):
             self._key = key
         if not self._target.any():  # the corner: run in, then along the edge the pursuer cannot see
             return self._corner.act(observation)
-        return _unit(self._target - seen.evader_start)
+        return unit_vector(self._target - seen.evader_start)

@@ -818,3 +818,12 @@ def test_rgb_frame_of_a_blunt_corner_fills_the_arena_corners_of_obstacle_and_sta
     assert geometry.in_obstacle(9.0, -9.5, alpha) and geometry.in_star_region(-9.0, 9.5, alpha)
     assert _pixel(frame, (9.0, -9.5), 10.0) == {colours["obstacle"]}
     assert _pixel(frame, (-9.0, 9.5), 10.0) == {colours["star"]}
+
+
+def test_env_takes_its_parameters_from_game_config():
+    """The env's defaults are GameConfig's, a given field overrides only itself, and a name that
+    is no field is refused with the fields listed."""
+    assert parallel_env().config == GameConfig()
+    assert parallel_env(dt=0.1, corner_angle=2.0).config == GameConfig(dt=0.1, corner_angle=2.0)
+    with pytest.raises(TypeError, match=r"unknown game parameters \['speed'\].*'corner_angle'"):
+        parallel_env(speed=1.0)

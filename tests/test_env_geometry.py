@@ -14,6 +14,8 @@ from corner_env.geometry import (
     in_star_region,
     polar_angle,
     reflect_across_bisector,
+    unit_vector,
+    velocity_toward,
     wrap_angle,
 )
 
@@ -128,3 +130,25 @@ def test_bar_is_tangent_to_the_reachable_disc_and_monotone():
     # Distance from e0 to the line through the corner equals the disc's radius.
     gap = np.abs(direction[:, 0] * e0[1] - direction[:, 1] * e0[0])
     np.testing.assert_allclose(gap, 0.6 * times[before], atol=1e-12)
+
+
+def test_heading_helpers_act_the_same_on_one_game_and_on_many():
+    """velocity_toward and unit_vector of an (N, 2) stack are those of each row alone, bit for
+    bit: a target within reach is landed on, a farther one gets a unit command, zero stays zero."""
+    rng = np.random.default_rng(5)
+    position = rng.uniform(-3.0, 3.0, (64, 2))
+    target = rng.uniform(-3.0, 3.0, (64, 2))
+    target[:3] = position[:3]  # no move at all
+    many = velocity_toward(position, target, 0.5)
+    assert many.dtype == np.float32
+    for k in range(64):
+        assert many[k].tolist() == velocity_toward(position[k], target[k], 0.5).tolist()
+    lengths = np.hypot(*((target - position) / 0.5).T)
+    far = lengths > 1.0
+    np.testing.assert_allclose(np.hypot(*many[far].T), 1.0, rtol=1e-6)
+    np.testing.assert_allclose(many[~far], ((target - position) / 0.5)[~far], rtol=1e-6)
+    directions = unit_vector(target - position)
+    for k in range(64):
+        assert directions[k].tolist() == unit_vector(target[k] - position[k]).tolist()
+    assert directions[:3].tolist() == [[0.0, 0.0]] * 3
+    np.testing.assert_allclose(np.hypot(*directions[3:].T), 1.0, rtol=1e-6)

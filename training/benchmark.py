@@ -42,6 +42,7 @@ import numpy as np
 import tyro
 
 from corner_env import GameConfig, Role, raw_env
+from corner_env.config import PER_GAME_FIELDS
 from policies import plan_pursuit
 from training.cli import fail, parse
 from training.evaluate import (
@@ -65,7 +66,7 @@ SUITES_DIR = Path(__file__).resolve().parent / "suites"
 SUITE_VERSION = 1  # of the suites drawn by `write_suite` as it is now
 SUITE_STARTS = 300
 # The game's parameters a start of a suite may set; the others are the suite's "game".
-START_PARAMETERS = ("corner_angle", "pursuer_speed", "evader_speed")
+START_PARAMETERS = PER_GAME_FIELDS
 EVADER_OPPONENTS = ("analytic", "analytic_feedback")  # the pursuers an evader is scored against
 
 
