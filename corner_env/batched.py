@@ -12,12 +12,14 @@ The pymunk env is the reference: its segment casts, point queries and sight test
 Chipmunk's (pymunk's Munk2D) polygon queries, and this module repeats them operation for
 operation in float64 (Munk2D src/cpPolyShape.c, cpShape.c, cpSpaceQuery.c), in pymunk's units
 (PYMUNK_SCALE times the world's), on the very polygons the env builds (`build_space`,
-`sight_blocker`), then the env's `slide` and `_settle` on top. So each game follows the env's
-trajectory bit for bit (tests/test_batched.py checks it step by step), Chipmunk's quirks
-included: a face that a cast crosses by less than 1e-5 pymunk units along its normal is skipped,
-a cast that starts on a surface has no normal, a point query's gradient within 1e-5 of a surface
-is the nearest face's normal. Where a point is equally near two shapes, both take the first
-shape in the order pymunk's bounding-box tree visits them. A cast that hits two shapes at exactly
+`sight_blocker`), then the env's `slide` and `_settle` on top (`corner_env.world`). So each
+game follows the env's trajectory bit for bit, for every configuration GameConfig accepts and
+moves of every length it allows (tests/test_batched.py checks it step by step, moves of 1e9
+units in the largest arena included), Chipmunk's quirks included: a face that a cast crosses by
+less than 1e-5 pymunk units along its normal is skipped, a cast that starts on a surface has no
+normal, a point query's gradient within 1e-5 of a surface is the nearest face's normal. Where a
+point is equally near two shapes, both take the first shape in the order pymunk's bounding-box
+tree visits them. A cast that hits two shapes at exactly
 the same point (straight into an arena corner) stops, as in pymunk, on the shape whose box the
 tree meets first along that cast (the kernel rebuilds the tree as Chipmunk builds it, `_box_tree`,
 and consults it only at such a tie). That is more than the last bit: the stops off the two walls
@@ -26,6 +28,9 @@ passes the tip from one of them and slides off it from the other, 0.1 to 10 unit
 
 The kernel is plain Python over floats, compiled by numba when it is installed (the `train`
 extra brings it) and run as it is otherwise: the same code either way, numba only makes it fast.
+It uses only operations that IEEE 754 rounds exactly (no `math.hypot`: compiled, it is the C
+library's, which can differ from Python's in the last bit), and the game's rules are
+`corner_env.rules`' functions, compiled.
 
 ## Arguments
 
@@ -88,7 +93,7 @@ try:
 except ImportError:  # the kernel runs as plain Python: the same results, much slower
     numba = None
 
-__all__ = ["BatchedGame", "BatchedStep", "numba_enabled"]
+__all__ = ["MAX_GAMES", "BatchedGame", "BatchedStep", "numba_enabled"]
 
 
 # Munk2D's cpPolyShapeSegmentQuery skips a face when the cast's length along its normal is
@@ -99,6 +104,9 @@ DBL_MIN = 2.2250738585072014e-308  # Chipmunk's CPFLOAT_MIN, added to lengths be
 # face's normal rather than the direction from the nearest point.
 MAGIC_EPSILON = 1e-5
 PLANE_FIELDS = 4  # v0x, v0y, nx, ny per face, as Chipmunk's cpSplittingPlane
+# Games one engine steps at most: its arrays, the table of games that play a game of their own
+# included (about 3 KB a game), then stay within a few GB.
+MAX_GAMES = 10**6
 # Candidate start pairs drawn at once for each game still without one (MAX_START_DRAWS in all,
 # as the env tries before giving up).
 START_CANDIDATES = 16
@@ -453,7 +461,7 @@ def _slide(
     (dx, dy), sliding along what it runs into, each stop placed by `_settle` (see there)."""
     gap, reach, margin = rules[RULE_CONTACT_GAP], rules[RULE_REACH], rules[RULE_MARGIN]
     for _ in range(MAX_SLIDES):
-        length = math.hypot(dx, dy)
+        length = math.sqrt(dx * dx + dy * dy)  # as world.slide: not hypot, see there
         if length == 0.0:
             break
         shorten = min(1.0, reach / length)
@@ -860,8 +868,13 @@ class BatchedGame:
     def __init__(
         self, n_games: int, config: GameConfig | None = None, *, seed: int | None = None
     ) -> None:
-        if isinstance(n_games, bool) or not isinstance(n_games, (int, np.integer)) or n_games < 1:
-            raise ValueError(f"n_games must be a whole number >= 1, got {n_games!r}")
+        if (
+            isinstance(n_games, bool)
+            or not isinstance(n_games, (int, np.integer))
+            or not 1 <= n_games <= MAX_GAMES
+        ):
+            raise ValueError(f"n_games must be a whole number in [1, {MAX_GAMES}], got {n_games!r}")
+        _check_seed(seed)
         if config is not None and not isinstance(config, GameConfig):
             raise ValueError(f"config must be a GameConfig or None, got {config!r}")
         self._config = config if config is not None else GameConfig()
@@ -956,6 +969,7 @@ class BatchedGame:
         or config raises ValueError naming the game, and nothing changes. Returns the
         observations of all games, (N, 10).
         """
+        _check_seed(seed)
         index = self._game_index(games)
         new_configs = self._new_configs(configs, index)
         groups, geometries = self._group(index, new_configs)
@@ -1288,8 +1302,9 @@ def _commands(agent: str, actions: ArrayLike, n_games: int) -> np.ndarray:
     The actions must be a real (integer or float) array of shape (n_games, 2), finite; else
     ValueError naming the agent and the first bad game.
     """
-    command = np.asarray(actions)
-    if command.dtype.kind not in "iuf" or isinstance(command, np.ma.MaskedArray):
+    # A masked array is refused before np.asarray drops its mask, as the env refuses one.
+    command = None if isinstance(actions, np.ma.MaskedArray) else np.asarray(actions)
+    if command is None or command.dtype.kind not in "iuf":
         raise ValueError(
             f"{agent} actions must be a real array of shape ({n_games}, 2), got {actions!r}"
         )
@@ -1316,6 +1331,14 @@ def _commands(agent: str, actions: ArrayLike, n_games: int) -> np.ndarray:
         over = length > 1.0
         command[near[over]] /= length[over, None]
     return command
+
+
+def _check_seed(seed: object) -> None:
+    """ValueError unless `seed` is None or a non-negative whole number (numpy's seeds)."""
+    if seed is None:
+        return
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise ValueError(f"seed must be None or a non-negative int, got {seed!r}")
 
 
 def _read_only(array: np.ndarray) -> np.ndarray:

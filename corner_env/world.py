@@ -134,7 +134,10 @@ def slide(
     """
     reach = CAST_REACH * (config.arena_half_width + WALL_THICKNESS)
     for _ in range(MAX_SLIDES):
-        length = math.hypot(dx, dy)
+        # A square root, not math.hypot: the kernel's hypot (the C library's) and Python's can
+        # differ in the last bit, and a long move's shortened cast with them. Moves are at most
+        # GameConfig's top speed times dt (1e9), so the squares stay finite.
+        length = math.sqrt(dx * dx + dy * dy)
         if length == 0.0:
             break
         shorten = min(1.0, reach / length)

@@ -22,13 +22,15 @@ import pytest
 from scipy import stats
 
 from corner_env import GameConfig, parallel_env
-from corner_env.batched import BatchedGame, _commands
+from corner_env.batched import MAX_GAMES, BatchedGame, _commands
 from corner_env.config import CONTACT_GAP
 from corner_env.corner_tracking import scale_command
 from corner_env.rules import OUTCOMES
 
-# The issue's bound. Positions agree bit for bit, casts straight into an arena corner included
-# (both engines stop on the wall pymunk's bounding-box tree visits first along the cast).
+# Far beyond any rounding: a step that breaks the twins fails here with its place named, and one
+# that differs in the last bit fails the tests' count of exact steps. Positions agree bit for bit,
+# casts straight into an arena corner included (both engines stop on the wall pymunk's
+# bounding-box tree visits first along the cast).
 POSITION_TOLERANCE = 1e-9
 
 Policy = Callable[[BatchedGame, np.random.Generator], tuple[np.ndarray, np.ndarray]]
@@ -380,6 +382,73 @@ def test_bad_actions_name_the_game_and_agent_and_change_nothing() -> None:
         games.step(np.zeros((5, 2), dtype=bool), good)
     assert np.array_equal(games.observations(), before)
     assert np.array_equal(games.steps, np.zeros(5))
+
+
+def test_a_masked_array_of_actions_is_refused_as_the_env_refuses_it() -> None:
+    """np.asarray drops a mask: the masked entries would be played as their hidden data."""
+    games = BatchedGame(3, GameConfig(), seed=0)
+    games.reset()
+    before = games.observations()
+    masked = np.ma.masked_array(np.ones((3, 2)), mask=[[True, False]] * 3)
+    with pytest.raises(ValueError, match="pursuer actions must be a real array"):
+        games.step(masked, np.zeros((3, 2)))
+    with pytest.raises(ValueError, match="evader actions must be a real array"):
+        games.step(np.zeros((3, 2)), np.ma.masked_array(np.ones((3, 2))))  # even with no mask
+    assert np.array_equal(games.observations(), before)
+    env = parallel_env()
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="action for 'pursuer'"):
+        env.step({"pursuer": masked[0], "evader": np.zeros(2)})
+
+
+@pytest.mark.parametrize("seed", [1.5, -1, True, "1", np.float64(2.0)])
+def test_a_bad_seed_is_refused_by_name_and_changes_nothing(seed: object) -> None:
+    games = BatchedGame(4, GameConfig(), seed=0)
+    games.reset()
+    before = games.observations()
+    message = r"seed must be None or a non-negative int, got "
+    with pytest.raises(ValueError, match=message):
+        games.reset(seed=seed)
+    assert np.array_equal(games.observations(), before)
+    twin = BatchedGame(4, GameConfig(), seed=0)
+    twin.reset()
+    assert np.array_equal(games.reset(), twin.reset())  # the generator was left as it was
+    with pytest.raises(ValueError, match=message):
+        BatchedGame(4, GameConfig(), seed=seed)
+    assert (
+        BatchedGame(2, seed=np.int64(7)).reset().tolist() == BatchedGame(2, seed=7).reset().tolist()
+    )
+
+
+@pytest.mark.parametrize("n_games", [10**12, MAX_GAMES + 1, 0, -3, 2.0, True])
+def test_n_games_beyond_its_range_is_refused_before_anything_is_allocated(n_games: object) -> None:
+    with pytest.raises(ValueError, match=rf"n_games must be a whole number in \[1, {MAX_GAMES}\]"):
+        BatchedGame(n_games)  # a MemoryError (or minutes of allocating) if it got that far
+
+
+def long_moves(games: BatchedGame, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """Commands of every direction and length about 1: moves of up to 1e9 units a step."""
+    n = games.n_games
+    return rng.normal(size=(n, 2)), rng.normal(size=(n, 2))
+
+
+def test_moves_far_beyond_the_largest_arena_are_the_envs_bit_for_bit() -> None:
+    """Moves thousands of arenas long (each cast cut at CAST_REACH), in the largest arena
+    GameConfig allows: every position the env's, to the last bit."""
+    rng = np.random.default_rng(2)
+    for trial in range(4):
+        config = GameConfig(
+            arena_half_width=1e4,
+            pursuer_speed=float(10 ** rng.uniform(4, 6)),
+            evader_speed=float(10 ** rng.uniform(4, 6)),
+            dt=float(rng.uniform(100.0, 1000.0)),
+            corner_angle=float(rng.uniform(0.1, 3.0)),
+            pursuer_distance=(1.0, 1e4),
+            evader_distance=(1.0, 1e4),
+            max_cycles=4,
+        )
+        counts = play_side_by_side(config, long_moves, n_games=64, n_steps=4, seed=trial)
+        assert counts["exact"] == 64 * 4, config
 
 
 def test_bad_starts_name_the_game_and_change_nothing() -> None:
