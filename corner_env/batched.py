@@ -91,7 +91,7 @@ from corner_env.world import (
 try:
     import numba
 except ImportError:  # the kernel runs as plain Python: the same results, much slower
-    numba = None
+    numba = None  # type: ignore[assignment]
 
 __all__ = ["MAX_GAMES", "BatchedGame", "BatchedStep", "numba_enabled"]
 
@@ -659,7 +659,8 @@ class _Node:
     __slots__ = ("a", "b", "box", "parent", "shape")
 
     def __init__(self, box: tuple, shape: Any = None, a: Any = None, b: Any = None) -> None:
-        self.box, self.shape, self.a, self.b, self.parent = box, shape, a, b, None
+        self.box, self.shape, self.a, self.b = box, shape, a, b
+        self.parent: Any = None  # a _Node; None at the root
 
 
 def _box_tree(space: pymunk.Space) -> _Node:
@@ -1279,9 +1280,9 @@ class BatchedGame:
                 for x, y in candidates[candidate].tolist():
                     accepted[candidate] &= start_problem(x, y, config) is None
             # Each game takes the first of its candidates that passed.
-            accepted = accepted.reshape(len(missing), START_CANDIDATES)
-            found = accepted.any(axis=1)
-            first = np.argmax(accepted, axis=1)
+            per_game = accepted.reshape(len(missing), START_CANDIDATES)
+            found = per_game.any(axis=1)
+            first = np.argmax(per_game, axis=1)
             chosen = candidates.reshape(len(missing), START_CANDIDATES, 2, 2)[
                 np.flatnonzero(found), first[found]
             ]

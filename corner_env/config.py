@@ -6,7 +6,7 @@ import math
 import numbers
 from collections.abc import Mapping
 from dataclasses import dataclass, fields
-from typing import Any
+from typing import Any, cast
 
 # Length units an agent keeps from a surface it runs into, and the least distance a start may have
 # from the walls and the obstacle. pymunk's casts and point queries are unreliable on a surface
@@ -129,10 +129,10 @@ class GameConfig:
         if isinstance(value, str | bytes):  # two characters would unpack as a pair
             raise ValueError(f"{name} must be {allowed}, got {value!r}")
         try:
-            low, high = value  # type: ignore[misc]
+            first, second = cast("tuple[object, object]", value)  # unpacked: checked here
         except (TypeError, ValueError):
             raise ValueError(f"{name} must be {allowed}, got {value!r}") from None
-        low, high = _real(f"{name}[0]", low), _real(f"{name}[1]", high)
+        low, high = _real(f"{name}[0]", first), _real(f"{name}[1]", second)
         # Zero would allow a start at the corner, which is part of the obstacle; farther than the
         # arena's half-width would put some directions through a wall; every start keeps
         # CONTACT_GAP from the obstacle, so a range closer to the corner than that has none.

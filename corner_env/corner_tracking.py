@@ -193,7 +193,7 @@ def parallel_env(**kwargs: Any) -> raw_env:
 class raw_env(ParallelEnv, EzPickle):
     """The corner tracking game as a PettingZoo ParallelEnv; see the module docstring."""
 
-    metadata = {  # noqa: RUF012 (PettingZoo's convention: a plain class-level dict)
+    metadata: dict[str, Any] = {  # noqa: RUF012 (PettingZoo's convention: a plain class-level dict)
         "name": "corner_tracking_v1",
         "render_modes": ["human", "rgb_array"],
         "render_fps": 20,

@@ -14,6 +14,7 @@ import argparse
 import os
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 from gymnasium.error import DependencyNotInstalled
 
@@ -27,9 +28,7 @@ PAPER_START = {"pursuer": (4.0, -4.0), "evader": (-0.6, 1.0)}  # fourth and seco
 GIF_MAX_FRAMES = 200
 
 
-def play(
-    out: Path, seed: int, random_start: bool, gif: bool, zoom: bool = True
-) -> dict[str, object]:
+def play(out: Path, seed: int, random_start: bool, gif: bool, zoom: bool = True) -> dict[str, Any]:
     """Run the episode; write the last frame, a mid-episode frame and maybe a GIF into `out`.
 
     With `zoom` every frame shows the part of the arena the whole episode uses (the corner, the

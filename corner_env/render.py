@@ -273,9 +273,9 @@ def _draw_game(pygame: Any, canvas: Any, font: Any, frame: Frame, view: RenderVi
     if frame.outcome is not None:
         text += f"   outcome: {frame.outcome}"
     canvas.blit(font.render(text, True, _COLOURS["text"]), (10, 10))
-    for row, (colour, label) in enumerate(_LEGEND):
+    for row, (shown, label) in enumerate(_LEGEND):
         y = 40 + 20 * row
-        pygame.draw.line(canvas, _COLOURS[colour], (12, y), (36, y), width=4)
+        pygame.draw.line(canvas, _COLOURS[shown], (12, y), (36, y), width=4)
         canvas.blit(font.render(label, True, _COLOURS["text"]), (44, y - 7))
     _draw_scale_bar(pygame, canvas, font, scale)
 

@@ -21,7 +21,7 @@ float32 entries:
 
 from __future__ import annotations
 
-from typing import Literal, NamedTuple
+from typing import Final, Literal, NamedTuple, overload
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -40,6 +40,7 @@ __all__ = [
     "PURSUER_START",
     "TIME",
     "Observation",
+    "Observations",
     "Role",
     "check_role",
     "decode_observation",
@@ -55,8 +56,8 @@ __all__ = [
     "score_step",
 ]
 
-PURSUER = "pursuer"
-EVADER = "evader"
+PURSUER: Final = "pursuer"
+EVADER: Final = "evader"
 Role = Literal["pursuer", "evader"]
 
 # What ended a game, by name (the env's info "outcome") and by code (the batched engine's
@@ -90,7 +91,15 @@ def other_role(role: Role) -> Role:
     return EVADER if role == PURSUER else PURSUER
 
 
-def in_star(x: float, y: float, star_sin: float, star_cos: float) -> bool:
+@overload
+def in_star(x: float, y: float, star_sin: float, star_cos: float) -> bool: ...
+@overload
+def in_star(
+    x: np.ndarray | float, y: np.ndarray | float, star_sin: float, star_cos: float
+) -> np.ndarray | bool: ...
+def in_star(
+    x: np.ndarray | float, y: np.ndarray | float, star_sin: float, star_cos: float
+) -> np.ndarray | bool:
     """Whether (x, y) lies in the closed star region S*, the wedge of polar angles
     [0, corner_angle] (star_sin, star_cos: the sine and cosine of corner_angle).
 
@@ -194,8 +203,7 @@ def encode_observations(
 
 
 class Observation(NamedTuple):
-    """An observation in world coordinates (see `decode_observation`); for N games
-    (`decode_observations`) each field has a leading axis of N."""
+    """An observation in world coordinates (see `decode_observation`)."""
 
     pursuer: np.ndarray
     """Pursuer position (x, y)."""
@@ -209,6 +217,23 @@ class Observation(NamedTuple):
     """Seconds elapsed since the start of the episode."""
     los: bool
     """Whether the two agents saw each other after the last step."""
+
+
+class Observations(NamedTuple):
+    """N games' observations in world coordinates (see `decode_observations`), a row per game."""
+
+    pursuer: np.ndarray
+    """(N, 2) pursuer positions."""
+    evader: np.ndarray
+    """(N, 2) evader positions."""
+    pursuer_start: np.ndarray
+    """(N, 2) pursuer positions at the start of each episode."""
+    evader_start: np.ndarray
+    """(N, 2) evader positions at the start of each episode."""
+    time: np.ndarray
+    """(N,) seconds elapsed since the start of each episode."""
+    los: np.ndarray
+    """(N,) bool: whether the two agents saw each other after the last step."""
 
 
 def decode_observation(observation: ArrayLike, config: GameConfig) -> Observation:
@@ -233,18 +258,18 @@ def decode_observation(observation: ArrayLike, config: GameConfig) -> Observatio
     )
 
 
-def decode_observations(observations: ArrayLike, config: GameConfig) -> Observation:
+def decode_observations(observations: ArrayLike, config: GameConfig) -> Observations:
     """`decode_observation` of every row of an (N, OBSERVATION_SIZE) array, the same arithmetic:
     positions (N, 2) float64, `time` (N,) float64 seconds, `los` (N,) bool."""
     entries = _rows(observations)
     positions = entries[:, : 2 * POSITIONS].reshape(-1, POSITIONS, 2) * config.arena_half_width
-    return Observation(
+    return Observations(
         pursuer=positions[:, PURSUER_POSITION // 2],
         evader=positions[:, EVADER_POSITION // 2],
         pursuer_start=positions[:, PURSUER_START // 2],
         evader_start=positions[:, EVADER_START // 2],
-        time=entries[:, TIME] * config.horizon,  # type: ignore[arg-type]
-        los=entries[:, LOS] > 0.5,  # type: ignore[arg-type]
+        time=entries[:, TIME] * config.horizon,
+        los=entries[:, LOS] > 0.5,
     )
 
 

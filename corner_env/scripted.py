@@ -48,6 +48,7 @@ class StarSeekingPursuer:
             gap = math.hypot(px - along * ux, py - along * uy)
             if best is None or gap < best[0]:
                 best = (gap, along * ux, along * uy)
+        assert best is not None  # two rays were measured
         _, tx, ty = best
         tx += STAR_MARGIN * math.cos(alpha / 2.0)
         ty += STAR_MARGIN * math.sin(alpha / 2.0)

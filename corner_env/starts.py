@@ -51,7 +51,7 @@ def draw_positions(
     xy = np.stack([radius * np.cos(angle), radius * np.sin(angle)], axis=-1)
     keep = distance_to_obstacle(xy[:, 0], xy[:, 1], corner_angle) >= CONTACT_GAP
     if outside_star:
-        keep &= ~in_star_region(xy[:, 0], xy[:, 1], corner_angle)
+        keep &= np.logical_not(in_star_region(xy[:, 0], xy[:, 1], corner_angle))
     return xy[keep]
 
 

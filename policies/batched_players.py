@@ -29,7 +29,7 @@ from numpy.typing import ArrayLike
 from corner_env import GameConfig
 from corner_env.geometry import polar_angle, unit_vector, velocity_toward
 from corner_env.rules import (
-    Observation,
+    Observations,
     decode_observation,
     decode_observations,
     observed_steps,
@@ -152,7 +152,7 @@ class BatchedCornerRushEvader(_Batched):
         c = self.config
         return self._act(decode_observations(observations, c))
 
-    def _act(self, seen: Observation) -> np.ndarray:
+    def _act(self, seen: Observations) -> np.ndarray:
         alpha = self.config.corner_angle
         pursuer_angle = polar_angle(seen.pursuer[:, 0], seen.pursuer[:, 1], alpha)
         edge = np.where(pursuer_angle < alpha / 2.0, 0, 1)
