@@ -424,7 +424,7 @@ def test_different_seeds_differ():
         ({"evader_distance": (1.0, float("nan"))}, "evader_distance"),
         ({"render_mode": "ansi"}, "render_mode"),
         ({"render_mode": 1}, "render_mode"),
-        # Accepted once and broken later (issue 9, item 6): each now names its allowed range.
+        # Accepted once and broken later: each now names its allowed range.
         ({"dt": 5e-324}, r"dt must be a positive number in \[1e-06, 1000\] seconds"),
         ({"dt": 1e307}, r"dt must be a positive number in \[1e-06, 1000\] seconds"),
         (
@@ -489,7 +489,7 @@ def _snapshot(game):
         ({"evader": [0.0, 0.0]}, "'pursuer'"),
         ({"pursuer": [0.0, 0.0], "evader": [0.0, 0.0], "referee": [0.0, 0.0]}, "referee"),
         ([[0.0, 0.0], [0.0, 0.0]], "dict"),
-        # Taken before as numbers (issue 9, item 5): only real numbers are actions.
+        # Taken before as numbers: only real numbers are actions.
         ({"pursuer": ["1", "2"], "evader": [0.0, 0.0]}, "'pursuer'.*2 finite real numbers"),
         ({"pursuer": [True, False], "evader": [0.0, 0.0]}, "'pursuer'.*2 finite real numbers"),
         ({"pursuer": [0.5, True], "evader": [0.0, 0.0]}, "'pursuer'.*2 finite real numbers"),
@@ -714,7 +714,7 @@ def _in_closed_star(point, alpha):
     return point[1] >= 0 and math.sin(alpha) * point[0] - math.cos(alpha) * point[1] >= 0
 
 
-# --- issue 9: the AEC form's checks, copies mid-episode, the documented constants -----------
+# --- the AEC form's checks, copies mid-episode, the documented constants -------------------------
 
 
 @pytest.mark.parametrize("bad", [[float("nan"), 0.0], None, "up", [True, False]])
@@ -778,7 +778,7 @@ def test_an_aec_copy_made_between_two_agents_steps_goes_on_with_the_cycle():
 
 def test_documented_constants_keep_their_documented_values():
     """The tests read LOS_TOLERANCE and CONTACT_GAP from the code; the README and the module
-    docstring state their values, and these pin them (issue 15)."""
+    docstring state their values, and these pin them."""
     assert corner_env.LOS_TOLERANCE == 1e-6
     assert corner_env.CONTACT_GAP == 1e-9
     assert world.MAX_SLIDES == 3

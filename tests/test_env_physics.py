@@ -276,7 +276,7 @@ def test_agents_pass_through_each_other():
     np.testing.assert_allclose(infos["pursuer"]["evader_position"], (2.2, 1.0), atol=1e-9)
 
 
-# --- long moves, huge commands, starts by the walls (issue 9, items 1 to 3) -----------------------
+# --- long moves, huge commands, starts by the walls ----------------------------------------------
 
 
 def _pocket(alpha, half):
