@@ -73,10 +73,12 @@ from corner_env.rules import (
     PURSUER,
     RUNNING,
     encode_observations,
+    in_range,
     in_star,
     is_terminated,
     is_truncated,
     score_step,
+    unseen_because,
 )
 from corner_env.starts import MAX_START_DRAWS, draw_positions, start_problem
 from corner_env.world import (
@@ -132,6 +134,15 @@ def _kernel(function: Any) -> Any:
     return numba.njit(cache=True)(function)
 
 
+# The rules (`corner_env.rules`), compiled into the kernel: the env runs the same functions.
+_in_range = _kernel(in_range)
+_in_star = _kernel(in_star)
+_score_step = _kernel(score_step)
+_is_terminated = _kernel(is_terminated)
+_is_truncated = _kernel(is_truncated)
+_observe_all = _kernel(encode_observations)
+
+
 class BatchedStep(NamedTuple):
     """What `BatchedGame.step` returns, one entry per game."""
 
@@ -149,9 +160,10 @@ class BatchedStep(NamedTuple):
 # The kernel: Chipmunk's polygon queries (Munk2D src/cpPolyShape.c, cpShape.c, cpSpaceQuery.c),
 # repeated operation for operation; then the env's `slide` and `_settle` on top of them. Lengths
 # are in pymunk's units inside the queries, in the world's outside, as in the env. `rules` holds
-# the scalars of the game: RULE_HALF_WIDTH, RULE_REACH, RULE_CONTACT_GAP, RULE_MARGIN.
+# the scalars of the game: RULE_HALF_WIDTH, RULE_REACH, RULE_CONTACT_GAP, RULE_MARGIN,
+# RULE_SENSING_RANGE.
 
-RULE_HALF_WIDTH, RULE_REACH, RULE_CONTACT_GAP, RULE_MARGIN = range(4)
+RULE_HALF_WIDTH, RULE_REACH, RULE_CONTACT_GAP, RULE_MARGIN, RULE_SENSING_RANGE = range(5)
 
 
 @_kernel
@@ -508,8 +520,11 @@ def _sees(
     ex: float,
     ey: float,
 ) -> bool:
-    """The env's `_sees` in the game of table row `row`: the sight line misses the obstacle
-    shrunk by LOS_TOLERANCE (the query in pymunk's units, as the env's)."""
+    """The env's `_sees` in the game of table row `row`: the evader within the sensing range and
+    the sight line missing the obstacle shrunk by LOS_TOLERANCE (the query in pymunk's units, as
+    the env's)."""
+    if not _in_range(px, py, ex, ey, rules[RULE_SENSING_RANGE]):
+        return False
     scale = PYMUNK_SCALE
     hit = _segment_query(
         blockers,
@@ -593,14 +608,6 @@ def _move_all(
             positions[game, 1, 0],
             positions[game, 1, 1],
         )
-
-
-# The rules (`corner_env.rules`), compiled into the kernel: the env runs the same functions.
-_in_star = _kernel(in_star)
-_score_step = _kernel(score_step)
-_is_terminated = _kernel(is_terminated)
-_is_truncated = _kernel(is_truncated)
-_observe_all = _kernel(encode_observations)
 
 
 @_kernel
@@ -772,11 +779,12 @@ def _geometry(config: GameConfig) -> _Geometry:
     splits = _splits(_box_tree(space), shapes)
     blocker = _planes([(v.x, v.y) for v in sight_blocker(config).get_vertices()])[None]
     reach = CAST_REACH * (config.arena_half_width + WALL_THICKNESS)
-    rules = np.empty(4)
+    rules = np.empty(5)
     rules[RULE_HALF_WIDTH] = config.arena_half_width
     rules[RULE_REACH] = reach
     rules[RULE_CONTACT_GAP] = CONTACT_GAP
     rules[RULE_MARGIN] = MARGIN * reach * PYMUNK_SCALE
+    rules[RULE_SENSING_RANGE] = config.sensing_range
     return _Geometry(planes, counts, boxes, splits, blocker, rules)
 
 
@@ -982,10 +990,12 @@ class BatchedGame:
                 visible[ks] = self._sees(given_pursuer[ks], given_evader[ks], geometries[config])
             if not visible.all():
                 k = int(np.flatnonzero(~visible)[0])
+                pursuer_k = (float(given_pursuer[k, 0]), float(given_pursuer[k, 1]))
+                evader_k = (float(given_evader[k, 0]), float(given_evader[k, 1]))
                 raise ValueError(
                     f"game {int(index[k])}: pursuer {tuple(given_pursuer[k].tolist())} and "
-                    f"evader {tuple(given_evader[k].tolist())} do not see each other (the "
-                    "obstacle blocks the line between them)"
+                    f"evader {tuple(given_evader[k].tolist())} do not see each other ("
+                    f"{unseen_because(pursuer_k, evader_k, self._config.sensing_range)})"
                 )
         generator = self._rng
         saved = generator.bit_generator.state

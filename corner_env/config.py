@@ -54,6 +54,19 @@ def _within(name: str, value: object, low: float, high: float, unit: str) -> flo
     return value
 
 
+def _sensing_range(value: object) -> float:
+    allowed = "a positive number of length units, or math.inf for no limit"
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise ValueError(f"sensing_range must be {allowed}, got {value!r}")
+    try:
+        sensing_range = float(value)
+    except OverflowError:  # an int beyond float's range: farther than any arena
+        sensing_range = math.inf
+    if not sensing_range > 0.0:  # False for NaN too
+        raise ValueError(f"sensing_range must be {allowed}, got {value!r}")
+    return sensing_range
+
+
 @dataclass(frozen=True)
 class GameConfig:
     """Parameters of the corner tracking game (paper section III); lengths in arena units.
@@ -83,6 +96,10 @@ class GameConfig:
     low > 0, low <= high <= arena_half_width and high > CONTACT_GAP."""
     evader_distance: tuple[float, float] = (1.0, 6.0)
     """(low, high) distance from the corner of a random evader start, as `pursuer_distance`."""
+    sensing_range: float = math.inf
+    """How far the pursuer sees, length units, positive; infinite (the default, the paper's game)
+    or not: the pursuer sees the evader while the sight line misses the obstacle and the two are
+    at most this far apart."""
 
     def __post_init__(self) -> None:
         # Normalise while validating, so numpy scalars and lists compare and hash like the
@@ -120,6 +137,7 @@ class GameConfig:
             )
         for name in ("pursuer_distance", "evader_distance"):
             set_field(self, name, self._distance_range(name, getattr(self, name)))
+        set_field(self, "sensing_range", _sensing_range(self.sensing_range))
 
     def _distance_range(self, name: str, value: object) -> tuple[float, float]:
         allowed = (

@@ -34,10 +34,12 @@ check passed. So for every configuration `GameConfig` accepts, however long a st
 ends one farther than `top speed * dt` (plus at most `3 * MAX_SLIDES * CONTACT_GAP`) from where it
 began.
 The agents pass through each other. Line of sight is a pymunk segment query between the
-two agents against the obstacle alone. A sight line that only touches the corner, or passes into
-the obstacle by no more than `LOS_TOLERANCE`, counts as visible: the query runs against the
-obstacle shrunk by that much. An agent sliding along an edge (CONTACT_GAP from it) is therefore
-hidden from every point on the far side of the edge's line, and seen from everywhere else.
+two agents against the obstacle alone, and, where `sensing_range` is finite, their distance at
+most that (`corner_env.rules.in_range`; infinite by default, the paper's game). A sight line
+that only touches the corner, or passes into the obstacle by no more than `LOS_TOLERANCE`,
+counts as visible: the query runs against the obstacle shrunk by that much. An agent sliding
+along an edge (CONTACT_GAP from it) is therefore hidden from every point on the far side of the
+edge's line, and seen from everywhere else.
 
 ## Action Space
 
@@ -100,8 +102,10 @@ Both agents end together and `agents` becomes empty. `infos[agent]` holds `"los"
 
 `corner_angle` (radians, in (0, pi), default pi / 2), `pursuer_speed` (1.0), `evader_speed` (0.6),
 `dt` (seconds per step, 0.05), `max_cycles` (400 steps, i.e. 20 s), `arena_half_width` (10.0),
-`terminate_in_star` (True), `pursuer_distance` and `evader_distance` ((1.0, 6.0)), `render_mode`
-(None, "human" or "rgb_array"). They are validated by `GameConfig`, available as `env.config`.
+`terminate_in_star` (True), `pursuer_distance` and `evader_distance` ((1.0, 6.0)),
+`sensing_range` (math.inf), `render_mode` (None, "human" or "rgb_array"). The game's parameters
+are `GameConfig`'s fields, given by name (the others keep GameConfig's defaults), validated by it
+and available as `env.config`.
 
 >>> from corner_env import parallel_env
 >>> env = parallel_env(corner_angle=2.0, max_cycles=100)
@@ -123,7 +127,8 @@ Both agents end together and `agents` becomes empty. `infos[agent]` holds `"los"
   command too long to square, refuses starts within CONTACT_GAP of a wall (an agent started on an
   arena corner stayed there), scales pymunk's world so that its queries see crossings shallower
   than 1e-5, and validates every parameter's range; play away from walls and pockets is as
-  before, up to rounding.
+  before, up to rounding. `sensing_range` was added later: at its default (infinite) the game is
+  the same, bit for bit.
 - v0: initial release.
 """
 
@@ -151,11 +156,13 @@ from corner_env.rules import (
     OUTCOMES,
     PURSUER,
     encode_observation,
+    in_range,
     in_star,
     is_terminated,
     is_truncated,
     observation_bounds,
     score_step,
+    unseen_because,
 )
 from corner_env.starts import draw_start, start_problem
 from corner_env.world import build_space, sees, sight_blocker, slide
@@ -475,7 +482,7 @@ class raw_env(ParallelEnv, EzPickle):
         if pursuer is not None and evader is not None and not self._sees(pursuer, evader):
             raise ValueError(
                 f"options: pursuer {pursuer} and evader {evader} do not see each other "
-                "(the obstacle blocks the line between them)"
+                f"({unseen_because(pursuer, evader, self._config.sensing_range)})"
             )
         return pursuer, evader
 
@@ -489,7 +496,9 @@ class raw_env(ParallelEnv, EzPickle):
         return (x, y)
 
     def _sees(self, pursuer: tuple[float, float], evader: tuple[float, float]) -> bool:
-        return sees(self._sight_blocker, pursuer, evader)
+        return in_range(*pursuer, *evader, self._config.sensing_range) and sees(
+            self._sight_blocker, pursuer, evader
+        )
 
 
 # What reset() sets and step() changes, the episode a pickle or a deep copy carries on.

@@ -21,6 +21,7 @@ float32 entries:
 
 from __future__ import annotations
 
+import math
 from typing import Final, Literal, NamedTuple, overload
 
 import numpy as np
@@ -47,6 +48,7 @@ __all__ = [
     "decode_observations",
     "encode_observation",
     "encode_observations",
+    "in_range",
     "in_star",
     "is_terminated",
     "is_truncated",
@@ -54,6 +56,7 @@ __all__ = [
     "observed_steps",
     "other_role",
     "score_step",
+    "unseen_because",
 ]
 
 PURSUER: Final = "pursuer"
@@ -107,6 +110,23 @@ def in_star(
     clockwise of the ray at corner_angle (a cross product). Arrays broadcast as numpy's.
     """
     return (y >= 0.0) & (star_sin * x - star_cos * y >= 0.0)
+
+
+def in_range(px: float, py: float, ex: float, ey: float, sensing_range: float) -> bool:
+    """Whether the evader at (ex, ey) lies within the sensing range of the pursuer at (px, py);
+    always, for an infinite range. (A square root, which IEEE rounds exactly, so the compiled
+    kernel and the env agree to the last bit; math.hypot compiled is the C library's.)"""
+    dx, dy = ex - px, ey - py
+    return math.sqrt(dx * dx + dy * dy) <= sensing_range
+
+
+def unseen_because(
+    pursuer: tuple[float, float], evader: tuple[float, float], sensing_range: float
+) -> str:
+    """Why a pursuer does not see an evader, as a phrase for an error message."""
+    if not in_range(*pursuer, *evader, sensing_range):
+        return f"they are farther apart than sensing_range = {sensing_range}"
+    return "the obstacle blocks the line between them"
 
 
 def score_step(

@@ -21,11 +21,12 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from corner_env import GameConfig, parallel_env
+from corner_env import GameConfig, parallel_env, rules
 from corner_env.batched import MAX_GAMES, BatchedGame, _commands
 from corner_env.config import CONTACT_GAP
 from corner_env.corner_tracking import scale_command
 from corner_env.rules import OUTCOMES
+from corner_env.world import sees, sight_blocker
 
 # Far beyond any rounding: a step that breaks the twins fails here with its place named, and one
 # that differs in the last bit fails the tests' count of exact steps. Positions agree bit for bit,
@@ -150,6 +151,8 @@ CONFIGS = {
     "narrow": GameConfig(corner_angle=0.3, evader_speed=0.9, max_cycles=150),
     "wide": GameConfig(corner_angle=2.8, pursuer_speed=2.0, evader_speed=1.5, dt=0.2),
     "no_star_end": GameConfig(corner_angle=1.2, terminate_in_star=False, max_cycles=120),
+    # A sensing range of 3: games end by range as well as behind the corner.
+    "short_sight": GameConfig(corner_angle=1.2, sensing_range=3.0, max_cycles=150),
     # Moves of 7.5 and 6 units a step: casts that cross the arena and slide along three surfaces.
     "long_moves": GameConfig(
         corner_angle=2.0, pursuer_speed=15.0, evader_speed=12.0, dt=0.5, terminate_in_star=False
@@ -531,3 +534,26 @@ def test_a_reset_that_finds_no_start_changes_nothing() -> None:
             games.reset([1], seed=seed)
         assert np.array_equal(games.observations(), before)
         assert games._rng.bit_generator.state == state
+
+
+def test_the_short_sight_games_end_by_range() -> None:
+    """The "short_sight" games above, played by the engine alone: some end with the sight line
+    clear of the obstacle (pymunk's verdict) and the agents beyond the range; every escape is
+    that or a blocked sight line."""
+    config = CONFIGS["short_sight"]
+    blocker = sight_blocker(config)
+    games = BatchedGame(32, config, seed=5)
+    games.reset()
+    rng = np.random.default_rng(5)
+    by_range = 0
+    for _ in range(150):
+        games.reset(np.flatnonzero(~games.running))
+        games.step(*uniform_actions(games, rng))
+        for game in np.flatnonzero(games.outcome == rules.ESCAPED):
+            pursuer = tuple(games.pursuer[game].tolist())
+            evader = tuple(games.evader[game].tolist())
+            far = math.dist(pursuer, evader) > config.sensing_range
+            clear = sees(blocker, pursuer, evader)
+            assert far or not clear
+            by_range += far and clear
+    assert by_range > 0

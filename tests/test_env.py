@@ -827,3 +827,53 @@ def test_env_takes_its_parameters_from_game_config():
     assert parallel_env(dt=0.1, corner_angle=2.0).config == GameConfig(dt=0.1, corner_angle=2.0)
     with pytest.raises(TypeError, match=r"unknown game parameters \['speed'\].*'corner_angle'"):
         parallel_env(speed=1.0)
+
+
+# --- a limited sensing range ---------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("bad", [0, 0.0, -1.0, math.nan, "3", True, None])
+def test_sensing_range_must_be_positive(bad):
+    with pytest.raises(ValueError, match="sensing_range must be a positive number"):
+        GameConfig(sensing_range=bad)
+    assert GameConfig(sensing_range=math.inf) == GameConfig()
+    assert GameConfig(sensing_range=np.float32(2.5)).sensing_range == 2.5
+
+
+def test_a_finite_sensing_range_ends_the_game_once_the_evader_is_out_of_range():
+    """Both agents on the x-axis, far from the obstacle, the evader running away along it: the
+    sight line stays clear, and the game ends at the first step after which they are more than
+    sensing_range apart (a closed form: the gap grows by evader_speed * dt a step)."""
+    game = parallel_env(sensing_range=3.0, terminate_in_star=False)
+    game.reset(options={"pursuer": (2.0, 5.0), "evader": (4.0, 5.0)})  # 2 apart, in range
+    steps = 0
+    while game.agents:
+        _, rewards, terminations, _, infos = game.step({"pursuer": [0, 0], "evader": [1, 0]})
+        steps += 1
+    gap = 2.0
+    expected = 0
+    while gap <= 3.0:
+        gap += 0.6 * 0.05
+        expected += 1
+    assert steps == expected
+    assert infos["pursuer"]["outcome"] == "escaped" and rewards["pursuer"] == 0.0
+    assert terminations["pursuer"]
+    assert math.dist(infos["pursuer"]["pursuer_position"], infos["pursuer"]["evader_position"]) > 3
+    # The same starts with an infinite range play to the horizon.
+    unlimited = parallel_env(terminate_in_star=False, max_cycles=expected + 5)
+    unlimited.reset(options={"pursuer": (2.0, 5.0), "evader": (4.0, 5.0)})
+    for _ in range(expected + 5):
+        *_, infos = unlimited.step({"pursuer": [0, 0], "evader": [1, 0]})
+    assert infos["pursuer"]["outcome"] == "timeout"
+
+
+def test_starts_respect_the_sensing_range():
+    game = parallel_env(sensing_range=1.5)
+    with pytest.raises(ValueError, match=r"farther apart than sensing_range = 1.5"):
+        game.reset(options={"pursuer": (2.0, 5.0), "evader": (4.0, 5.0)})
+    with pytest.raises(ValueError, match="the obstacle blocks the line"):
+        game.reset(options={"pursuer": (0.3, -0.6), "evader": (-0.6, 0.3)})  # 1.27 apart
+    for seed in range(40):
+        _, infos = game.reset(seed=seed)
+        info = infos["pursuer"]
+        assert math.dist(info["pursuer_position"], info["evader_position"]) <= 1.5
