@@ -184,18 +184,23 @@ def encode_observation(
     """One game's observation, (OBSERVATION_SIZE,) float32, from world positions and the steps
     made; the arithmetic of `encode_observations`, on plain floats."""
     scale = 1.0 / config.arena_half_width
-    observation = np.empty(OBSERVATION_SIZE, dtype=np.float32)
-    for first, (x, y) in (
-        (PURSUER_POSITION, pursuer),
-        (EVADER_POSITION, evader),
-        (PURSUER_START, pursuer_start),
-        (EVADER_START, evader_start),
-    ):
-        observation[first] = x * scale
-        observation[first + 1] = y * scale
-    observation[TIME] = steps / config.max_cycles
-    observation[LOS] = 1.0 if los else 0.0
-    return observation
+    # One array from one tuple, in the layout's order (PURSUER_POSITION, EVADER_POSITION,
+    # PURSUER_START, EVADER_START, TIME, LOS): the env makes one every step.
+    return np.array(
+        (
+            pursuer[0] * scale,
+            pursuer[1] * scale,
+            evader[0] * scale,
+            evader[1] * scale,
+            pursuer_start[0] * scale,
+            pursuer_start[1] * scale,
+            evader_start[0] * scale,
+            evader_start[1] * scale,
+            steps / config.max_cycles,
+            1.0 if los else 0.0,
+        ),
+        dtype=np.float32,
+    )
 
 
 def encode_observations(
