@@ -74,6 +74,7 @@ _COLOURS = {
     "pursuer_trail": colours.PURSUER_TRAIL,
     "evader_trail": colours.EVADER_TRAIL,
     "text": colours.TEXT,
+    "sensing": colours.PURSUER_TRAIL,
 }
 
 _LEGEND = (
@@ -239,7 +240,19 @@ def _draw_game(pygame: Any, canvas: Any, font: Any, frame: Frame, view: RenderVi
         ]
         pygame.draw.line(canvas, _COLOURS["bar"], to_screen(ends[0]), to_screen(ends[1]), width=3)
 
-    # The obstacle goes over the disc and the bar: both are only meaningful in free space.
+    # A finite sensing range: the circle the pursuer sees within. Drawn only where part of the
+    # view lies outside it (its radius is then at most the view's diagonal).
+    pursuer_on_screen = to_screen(frame.pursuer)
+    sensing = config.sensing_range * scale
+    farthest = max(
+        math.hypot(pursuer_on_screen[0] - x, pursuer_on_screen[1] - y)
+        for x in (0, WINDOW_SIZE)
+        for y in (0, WINDOW_SIZE)
+    )
+    if sensing < farthest:
+        pygame.draw.circle(canvas, _COLOURS["sensing"], pursuer_on_screen, sensing, width=2)
+
+    # The obstacle goes over the disc, the bar and the range: they only matter in free space.
     pygame.draw.polygon(
         canvas, _COLOURS["obstacle"], [to_screen(v) for v in wedge_vertices(alpha, far)]
     )
@@ -273,7 +286,10 @@ def _draw_game(pygame: Any, canvas: Any, font: Any, frame: Frame, view: RenderVi
     if frame.outcome is not None:
         text += f"   outcome: {frame.outcome}"
     canvas.blit(font.render(text, True, _COLOURS["text"]), (10, 10))
-    for row, (shown, label) in enumerate(_LEGEND):
+    legend = _LEGEND
+    if math.isfinite(config.sensing_range):
+        legend += (("sensing", f"pursuer's sensing range ({config.sensing_range:g})"),)
+    for row, (shown, label) in enumerate(legend):
         y = 40 + 20 * row
         pygame.draw.line(canvas, _COLOURS[shown], (12, y), (36, y), width=4)
         canvas.blit(font.render(label, True, _COLOURS["text"]), (44, y - 7))

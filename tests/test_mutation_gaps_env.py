@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from corner_env import colours, parallel_env
+from corner_env import GameConfig, colours, parallel_env
 from corner_env import render as module
 from corner_env.render import render_frame, zoom_view
 
@@ -113,3 +113,29 @@ def test_the_render_fills_the_obstacle_and_s_star_to_the_arenas_corners(corner_a
         assert pick.sum() > 20
         drawn = np.all(frame[rows[pick], cols[pick]] == colour, axis=-1)
         assert drawn.mean() >= 0.98, (colour, drawn.mean())
+
+
+def test_a_finite_sensing_range_is_drawn_around_the_pursuer() -> None:
+    """A ring of the range's radius about the pursuer, and a legend row, only where the range is
+    finite: the default game's frame has neither."""
+    starts = {"pursuer": (2.0, -3.0), "evader": (3.0, -2.0)}
+    frames = {}
+    for sensing_range in (2.0, math.inf):
+        game = parallel_env(render_mode="rgb_array", sensing_range=sensing_range)
+        game.reset(options=starts)
+        frames[sensing_range] = render_frame(game)
+    view = module._arena_view(GameConfig())
+    ring = colours.PURSUER_TRAIL
+
+    def near(frame: np.ndarray, x: float, y: float) -> bool:
+        col = int((x - view.left) * view.pixels_per_unit)
+        row = int((view.top - y) * view.pixels_per_unit)
+        patch = frame[row - 2 : row + 3, col - 2 : col + 3].reshape(-1, 3)
+        return bool((patch == ring).all(axis=1).any())
+
+    for angle in (0.5, 2.0, 4.0):  # points on the ring, away from the evader and its start
+        x, y = 2.0 + 2.0 * math.cos(angle), -3.0 + 2.0 * math.sin(angle)
+        assert near(frames[2.0], x, y), angle
+        assert not near(frames[math.inf], x, y), angle
+    legend_rows = module.LEGEND_HEIGHT
+    assert (frames[2.0][:legend_rows] != frames[math.inf][:legend_rows]).any()
