@@ -18,6 +18,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv
 
 from corner_env import CornerRushEvader, GameConfig, SingleAgentEnv
 from corner_env.batched import BatchedGame
+from corner_env.rules import OBSERVATION_SIZE
 from corner_env.vector_sb3 import RoleVecEnv
 from policies import DominantPursuer, PlanAwareEvader, RandomEvader
 from policies.batched_players import (
@@ -128,7 +129,7 @@ def test_batched_pursuer_plays_the_single_pursuers_episodes_in_the_pymunk_env() 
 def test_players_refuse_unstarted_games_and_bad_observations() -> None:
     player = BatchedDominantPursuer(GameConfig(), 2)
     with pytest.raises(ValueError, match="game 0 has not started"):
-        player.act(np.zeros((2, 10), dtype=np.float32))
+        player.act(np.zeros((2, OBSERVATION_SIZE), dtype=np.float32))
     with pytest.raises(ValueError, match=r"shape \(N, 10\)"):
         BatchedCornerRushEvader(GameConfig(), 2).act(np.zeros((2, 9)))
     with pytest.raises(ValueError, match="one seed per game"):
