@@ -11,13 +11,15 @@ so a vector env can restart the games that ended while the others go on.
 The pymunk env is the reference: its segment casts, point queries and sight test are
 Chipmunk's (pymunk's Munk2D) polygon queries, and this module repeats them operation for
 operation in float64 (Munk2D src/cpPolyShape.c, cpShape.c, cpSpaceQuery.c), in pymunk's units
-(PYMUNK_SCALE times the world's), on the very polygons the env builds (`_build_space`,
-`_sight_blocker`), then the env's `slide` and `_settle` on top. So each game follows the env's
-trajectory bit for bit (tests/test_batched.py checks it step by step), Chipmunk's quirks
-included: a face that a cast crosses by less than 1e-5 pymunk units along its normal is skipped,
-a cast that starts on a surface has no normal, a point query's gradient within 1e-5 of a surface
-is the nearest face's normal. Where a point is equally near two shapes, both take the first
-shape in the order pymunk's bounding-box tree visits them. A cast that hits two shapes at exactly
+(PYMUNK_SCALE times the world's), on the very polygons the env builds (`build_space`,
+`sight_blocker`), then the env's `slide` and `_settle` on top (`corner_env.world`). So each
+game follows the env's trajectory bit for bit, for every configuration GameConfig accepts and
+moves of every length it allows (tests/test_batched.py checks it step by step, moves of 1e9
+units in the largest arena included), Chipmunk's quirks included: a face that a cast crosses by
+less than 1e-5 pymunk units along its normal is skipped, a cast that starts on a surface has no
+normal, a point query's gradient within 1e-5 of a surface is the nearest face's normal. Where a
+point is equally near two shapes, both take the first shape in the order pymunk's bounding-box
+tree visits them. A cast that hits two shapes at exactly
 the same point (straight into an arena corner) stops, as in pymunk, on the shape whose box the
 tree meets first along that cast (the kernel rebuilds the tree as Chipmunk builds it, `_box_tree`,
 and consults it only at such a tie). That is more than the last bit: the stops off the two walls
@@ -26,17 +28,22 @@ passes the tip from one of them and slides off it from the other, 0.1 to 10 unit
 
 The kernel is plain Python over floats, compiled by numba when it is installed (the `train`
 extra brings it) and run as it is otherwise: the same code either way, numba only makes it fast.
+It uses only operations that IEEE 754 rounds exactly (no `math.hypot`: compiled, it is the C
+library's, which can differ from Python's in the last bit), and the game's rules are
+`corner_env.rules`' functions, compiled.
 
 ## Arguments
 
-`BatchedGame(n_games, config=None, *, seed=None)`: `config` is a `GameConfig` (default: the
-game's defaults); `seed` seeds the generator that draws the random starts (`reset(seed=...)` too).
+`BatchedGame(n_games, config=None, *, seed=None)`: `n_games` a whole number in
+[1, MAX_GAMES]; `config` is a `GameConfig` (default: the game's defaults); `seed` (None or a
+non-negative int) seeds the generator that draws the random starts (`reset(seed=...)` too).
 `reset(games, configs=[...])` gives each reset game a game of its own, which it keeps until
 another is given: a config that differs from `config` in the corner angle and the top speeds
-(`PER_GAME`; the steps, horizon, arena and start distances are every game's). Each such game is
-its config's pymunk env step for step (tests/test_batched.py plays them side by side with a new
-game drawn at every restart); games of `config` itself all read one geometry, as before, so
-they step as fast (measured: within 3 %), and games each with its own at about 0.9 of that.
+(`corner_env.config.PER_GAME_FIELDS`; the steps, horizon, arena and start distances are every
+game's). Each such game is its config's pymunk env step for step (tests/test_batched.py plays them
+side by side with a new game drawn at every restart); games of `config` itself all read one
+geometry, so they step as fast as an engine of one game; games each with a game of their own
+step a little slower.
 
 >>> import numpy as np
 >>> from corner_env.batched import BatchedGame
@@ -58,43 +65,38 @@ import numpy as np
 import pymunk
 from numpy.typing import ArrayLike
 
-from corner_env.config import CONTACT_GAP, GameConfig
-from corner_env.corner_tracking import (
-    CAST_REACH,
+from corner_env.config import CONTACT_GAP, PER_GAME_FIELDS, GameConfig
+from corner_env.rules import (
     EVADER,
-    MAX_SLIDES,
-    MAX_START_DRAWS,
     OBSERVATION_SIZE,
-    OUTCOME_ESCAPED,
-    OUTCOME_PURSUER_IN_STAR,
-    OUTCOME_TIMEOUT,
+    OUTCOMES,
     PURSUER,
+    RUNNING,
+    encode_observations,
+    in_range,
+    in_star,
+    is_terminated,
+    is_truncated,
+    score_step,
+    unseen_because,
+)
+from corner_env.starts import MAX_START_DRAWS, draw_positions, start_problem
+from corner_env.world import (
+    CAST_REACH,
+    MAX_SLIDES,
     PYMUNK_SCALE,
     WALL_THICKNESS,
-    _build_space,
-    _sight_blocker,
-    draw_positions,
-    start_problem,
+    build_space,
+    sight_blocker,
 )
 
 try:
     import numba
 except ImportError:  # the kernel runs as plain Python: the same results, much slower
-    numba = None
+    numba = None  # type: ignore[assignment]
 
-__all__ = ["OUTCOMES", "PER_GAME", "BatchedGame", "BatchedStep", "numba_enabled"]
+__all__ = ["MAX_GAMES", "BatchedGame", "BatchedStep", "numba_enabled"]
 
-# Outcome codes of `BatchedGame.outcome`: the index into this tuple (0 while the game runs).
-OUTCOMES: tuple[str | None, ...] = (
-    None,
-    OUTCOME_ESCAPED,
-    OUTCOME_PURSUER_IN_STAR,
-    OUTCOME_TIMEOUT,
-)
-RUNNING, ESCAPED, PURSUER_IN_STAR, TIMEOUT = range(4)
-# The parameters in which a game's config may differ from the engine's (`reset(configs=...)`):
-# the suites' per-start ones (`training.benchmark.START_PARAMETERS`) and the drawn games'.
-PER_GAME = ("corner_angle", "pursuer_speed", "evader_speed")
 
 # Munk2D's cpPolyShapeSegmentQuery skips a face when the cast's length along its normal is
 # below this (its guard against dividing by almost zero).
@@ -104,6 +106,9 @@ DBL_MIN = 2.2250738585072014e-308  # Chipmunk's CPFLOAT_MIN, added to lengths be
 # face's normal rather than the direction from the nearest point.
 MAGIC_EPSILON = 1e-5
 PLANE_FIELDS = 4  # v0x, v0y, nx, ny per face, as Chipmunk's cpSplittingPlane
+# Games one engine steps at most: its arrays, the table of games that play a game of their own
+# included (about 3 KB a game), then stay within a few GB.
+MAX_GAMES = 10**6
 # Candidate start pairs drawn at once for each game still without one (MAX_START_DRAWS in all,
 # as the env tries before giving up).
 START_CANDIDATES = 16
@@ -129,6 +134,15 @@ def _kernel(function: Any) -> Any:
     return numba.njit(cache=True)(function)
 
 
+# The rules (`corner_env.rules`), compiled into the kernel: the env runs the same functions.
+_in_range = _kernel(in_range)
+_in_star = _kernel(in_star)
+_score_step = _kernel(score_step)
+_is_terminated = _kernel(is_terminated)
+_is_truncated = _kernel(is_truncated)
+_observe_all = _kernel(encode_observations)
+
+
 class BatchedStep(NamedTuple):
     """What `BatchedGame.step` returns, one entry per game."""
 
@@ -146,9 +160,10 @@ class BatchedStep(NamedTuple):
 # The kernel: Chipmunk's polygon queries (Munk2D src/cpPolyShape.c, cpShape.c, cpSpaceQuery.c),
 # repeated operation for operation; then the env's `slide` and `_settle` on top of them. Lengths
 # are in pymunk's units inside the queries, in the world's outside, as in the env. `rules` holds
-# the scalars of the game: RULE_HALF_WIDTH, RULE_REACH, RULE_CONTACT_GAP, RULE_MARGIN.
+# the scalars of the game: RULE_HALF_WIDTH, RULE_REACH, RULE_CONTACT_GAP, RULE_MARGIN,
+# RULE_SENSING_RANGE.
 
-RULE_HALF_WIDTH, RULE_REACH, RULE_CONTACT_GAP, RULE_MARGIN = range(4)
+RULE_HALF_WIDTH, RULE_REACH, RULE_CONTACT_GAP, RULE_MARGIN, RULE_SENSING_RANGE = range(5)
 
 
 @_kernel
@@ -420,7 +435,7 @@ def _settle(
     x: float,
     y: float,
 ) -> tuple:
-    """corner_tracking._settle: (ok, x, y), the place an agent may stop at or near (x, y)."""
+    """world._settle: (ok, x, y), the place an agent may stop at or near (x, y)."""
     gap, margin = rules[RULE_CONTACT_GAP], rules[RULE_MARGIN]
     probe = 0.5 * gap * PYMUNK_SCALE
     found, distance, gx, gy = _point_query_nearest(
@@ -454,11 +469,11 @@ def _slide(
     dx: float,
     dy: float,
 ) -> tuple:
-    """corner_tracking.slide: where a point agent at (x, y) ends when it tries to move by
+    """world.slide: where a point agent at (x, y) ends when it tries to move by
     (dx, dy), sliding along what it runs into, each stop placed by `_settle` (see there)."""
     gap, reach, margin = rules[RULE_CONTACT_GAP], rules[RULE_REACH], rules[RULE_MARGIN]
     for _ in range(MAX_SLIDES):
-        length = math.hypot(dx, dy)
+        length = math.sqrt(dx * dx + dy * dy)  # as world.slide: not hypot, see there
         if length == 0.0:
             break
         shorten = min(1.0, reach / length)
@@ -505,8 +520,11 @@ def _sees(
     ex: float,
     ey: float,
 ) -> bool:
-    """The env's `_sees` in the game of table row `row`: the sight line misses the obstacle
-    shrunk by LOS_TOLERANCE (the query in pymunk's units, as the env's)."""
+    """The env's `_sees` in the game of table row `row`: the evader within the sensing range and
+    the sight line missing the obstacle shrunk by LOS_TOLERANCE (the query in pymunk's units, as
+    the env's)."""
+    if not _in_range(px, py, ex, ey, rules[RULE_SENSING_RANGE]):
+        return False
     scale = PYMUNK_SCALE
     hit = _segment_query(
         blockers,
@@ -608,49 +626,20 @@ def _score_all(
     dt: float,
     max_cycles: int,
 ) -> None:
-    """The env's scoring of the step just made, every game, in place (see raw_env.step); game g's
-    S* is that of table row rows[g] (sin and cos of its corner angle)."""
+    """`rules.score_step` of the step just made, every game, in place (as raw_env.step); game
+    g's S* is that of table row rows[g] (sin and cos of its corner angle)."""
     for game in range(positions.shape[0]):
         steps[game] += 1
-        px, py = positions[game, 0, 0], positions[game, 0, 1]
         row = rows[game]
-        # geometry.in_star_region: above the x-axis, clockwise of the ray at corner_angle
-        in_star = py >= 0.0 and star_sin[row] * px - star_cos[row] * py >= 0.0
-        terminated[game] = truncated[game] = False
-        if not los[game]:
-            rewards[game] = 0.0
-            terminated[game] = True
-            outcome[game] = ESCAPED
-        elif terminate_in_star and in_star:
-            # This step's dt plus the rest of the horizon: from S* the evader is seen forever.
-            rewards[game] = (max_cycles - steps[game] + 1) * dt
-            terminated[game] = True
-            outcome[game] = PURSUER_IN_STAR
-        else:
-            rewards[game] = dt
-            if steps[game] >= max_cycles:
-                truncated[game] = True
-                outcome[game] = TIMEOUT
-
-
-@_kernel
-def _observe_all(
-    positions: np.ndarray,
-    starts: np.ndarray,
-    steps: np.ndarray,
-    los: np.ndarray,
-    scale: float,
-    max_cycles: int,
-    observations: np.ndarray,
-) -> None:
-    """Every game's observation into `observations` ((N, 10) float32), the env's layout."""
-    for game in range(positions.shape[0]):
-        for agent in range(2):
-            for axis in range(2):
-                observations[game, 2 * agent + axis] = positions[game, agent, axis] * scale
-                observations[game, 4 + 2 * agent + axis] = starts[game, agent, axis] * scale
-        observations[game, 8] = steps[game] / max_cycles
-        observations[game, 9] = 1.0 if los[game] else 0.0
+        pursuer_in_star = _in_star(
+            positions[game, 0, 0], positions[game, 0, 1], star_sin[row], star_cos[row]
+        )
+        rewards[game], code = _score_step(
+            los[game], pursuer_in_star, terminate_in_star, steps[game], max_cycles, dt
+        )
+        outcome[game] = code
+        terminated[game] = _is_terminated(code)
+        truncated[game] = _is_truncated(code)
 
 
 # --------------------------------------------------------------------------------------------
@@ -677,7 +666,8 @@ class _Node:
     __slots__ = ("a", "b", "box", "parent", "shape")
 
     def __init__(self, box: tuple, shape: Any = None, a: Any = None, b: Any = None) -> None:
-        self.box, self.shape, self.a, self.b, self.parent = box, shape, a, b, None
+        self.box, self.shape, self.a, self.b = box, shape, a, b
+        self.parent: Any = None  # a _Node; None at the root
 
 
 def _box_tree(space: pymunk.Space) -> _Node:
@@ -773,7 +763,7 @@ class _Geometry(NamedTuple):
 def _geometry(config: GameConfig) -> _Geometry:
     """The obstacle, the walls and the sight blocker of the env with this config, as planes in
     pymunk's units (PYMUNK_SCALE times the world's), read from the very shapes the env builds."""
-    space = _build_space(config)
+    space = build_space(config)
     # The order pymunk's bounding-box tree visits its shapes in a point query (a box query over
     # everything walks the same tree the same way): where two shapes are equally near, the
     # first visited gives the nudge's direction, here as there.
@@ -787,13 +777,14 @@ def _geometry(config: GameConfig) -> _Geometry:
     counts = np.array([len(table) for table in tables], dtype=np.int64)
     boxes = np.array([(s.bb.left, s.bb.bottom, s.bb.right, s.bb.top) for s in shapes])
     splits = _splits(_box_tree(space), shapes)
-    blocker = _planes([(v.x, v.y) for v in _sight_blocker(config).get_vertices()])[None]
+    blocker = _planes([(v.x, v.y) for v in sight_blocker(config).get_vertices()])[None]
     reach = CAST_REACH * (config.arena_half_width + WALL_THICKNESS)
-    rules = np.empty(4)
+    rules = np.empty(5)
     rules[RULE_HALF_WIDTH] = config.arena_half_width
     rules[RULE_REACH] = reach
     rules[RULE_CONTACT_GAP] = CONTACT_GAP
     rules[RULE_MARGIN] = MARGIN * reach * PYMUNK_SCALE
+    rules[RULE_SENSING_RANGE] = config.sensing_range
     return _Geometry(planes, counts, boxes, splits, blocker, rules)
 
 
@@ -886,8 +877,13 @@ class BatchedGame:
     def __init__(
         self, n_games: int, config: GameConfig | None = None, *, seed: int | None = None
     ) -> None:
-        if isinstance(n_games, bool) or not isinstance(n_games, (int, np.integer)) or n_games < 1:
-            raise ValueError(f"n_games must be a whole number >= 1, got {n_games!r}")
+        if (
+            isinstance(n_games, bool)
+            or not isinstance(n_games, (int, np.integer))
+            or not 1 <= n_games <= MAX_GAMES
+        ):
+            raise ValueError(f"n_games must be a whole number in [1, {MAX_GAMES}], got {n_games!r}")
+        _check_seed(seed)
         if config is not None and not isinstance(config, GameConfig):
             raise ValueError(f"config must be a GameConfig or None, got {config!r}")
         self._config = config if config is not None else GameConfig()
@@ -976,12 +972,13 @@ class BatchedGame:
         the env's reset options do; without them (or for the one left out) the starts are drawn
         from the env's distribution with this engine's generator, reseeded by `seed`. `configs`
         (one `GameConfig` per reset game) gives each its game from this reset on, a pymunk env
-        built with it the game's twin; it may differ from the engine's `config` in PER_GAME
+        built with it the game's twin; it may differ from the engine's `config` in PER_GAME_FIELDS
         (corner angle, speeds) only. Without it a game keeps the game it had. Games of one
         config draw their starts together, in the order the configs first appear. A bad start
         or config raises ValueError naming the game, and nothing changes. Returns the
         observations of all games, (N, 10).
         """
+        _check_seed(seed)
         index = self._game_index(games)
         new_configs = self._new_configs(configs, index)
         groups, geometries = self._group(index, new_configs)
@@ -993,10 +990,12 @@ class BatchedGame:
                 visible[ks] = self._sees(given_pursuer[ks], given_evader[ks], geometries[config])
             if not visible.all():
                 k = int(np.flatnonzero(~visible)[0])
+                pursuer_k = (float(given_pursuer[k, 0]), float(given_pursuer[k, 1]))
+                evader_k = (float(given_evader[k, 0]), float(given_evader[k, 1]))
                 raise ValueError(
                     f"game {int(index[k])}: pursuer {tuple(given_pursuer[k].tolist())} and "
-                    f"evader {tuple(given_evader[k].tolist())} do not see each other (the "
-                    "obstacle blocks the line between them)"
+                    f"evader {tuple(given_evader[k].tolist())} do not see each other ("
+                    f"{unseen_because(pursuer_k, evader_k, self._config.sensing_range)})"
                 )
         generator = self._rng
         saved = generator.bit_generator.state
@@ -1175,7 +1174,7 @@ class BatchedGame:
         self, configs: Sequence[GameConfig] | None, index: np.ndarray
     ) -> list[GameConfig]:
         """The GameConfig of each reset game: its own, or the one `configs` gives it, checked
-        (a GameConfig, differing from the engine's only in PER_GAME) and made a plain one."""
+        (a GameConfig, differing from the engine's only in PER_GAME_FIELDS) and made a plain one."""
         if configs is None:
             return [self._configs[g] for g in index.tolist()]
         if isinstance(configs, GameConfig) or not isinstance(configs, Sequence):
@@ -1196,10 +1195,10 @@ class BatchedGame:
                 )
             values = {name: getattr(config, name) for name in shared}
             for name, value in values.items():
-                if name not in PER_GAME and value != shared[name]:
+                if name not in PER_GAME_FIELDS and value != shared[name]:
                     raise ValueError(
                         f"game {int(index[k])}: configs may differ from the engine's config only "
-                        f"in {', '.join(PER_GAME)}; its {name} is {value!r}, the engine's "
+                        f"in {', '.join(PER_GAME_FIELDS)}; its {name} is {value!r}, the engine's "
                         f"{shared[name]!r}"
                     )
             checked.append(GameConfig(**values))
@@ -1291,9 +1290,9 @@ class BatchedGame:
                 for x, y in candidates[candidate].tolist():
                     accepted[candidate] &= start_problem(x, y, config) is None
             # Each game takes the first of its candidates that passed.
-            accepted = accepted.reshape(len(missing), START_CANDIDATES)
-            found = accepted.any(axis=1)
-            first = np.argmax(accepted, axis=1)
+            per_game = accepted.reshape(len(missing), START_CANDIDATES)
+            found = per_game.any(axis=1)
+            first = np.argmax(per_game, axis=1)
             chosen = candidates.reshape(len(missing), START_CANDIDATES, 2, 2)[
                 np.flatnonzero(found), first[found]
             ]
@@ -1314,8 +1313,9 @@ def _commands(agent: str, actions: ArrayLike, n_games: int) -> np.ndarray:
     The actions must be a real (integer or float) array of shape (n_games, 2), finite; else
     ValueError naming the agent and the first bad game.
     """
-    command = np.asarray(actions)
-    if command.dtype.kind not in "iuf" or isinstance(command, np.ma.MaskedArray):
+    # A masked array is refused before np.asarray drops its mask, as the env refuses one.
+    command = None if isinstance(actions, np.ma.MaskedArray) else np.asarray(actions)
+    if command is None or command.dtype.kind not in "iuf":
         raise ValueError(
             f"{agent} actions must be a real array of shape ({n_games}, 2), got {actions!r}"
         )
@@ -1342,6 +1342,14 @@ def _commands(agent: str, actions: ArrayLike, n_games: int) -> np.ndarray:
         over = length > 1.0
         command[near[over]] /= length[over, None]
     return command
+
+
+def _check_seed(seed: object) -> None:
+    """ValueError unless `seed` is None or a non-negative whole number (numpy's seeds)."""
+    if seed is None:
+        return
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise ValueError(f"seed must be None or a non-negative int, got {seed!r}")
 
 
 def _read_only(array: np.ndarray) -> np.ndarray:

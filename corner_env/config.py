@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import math
 import numbers
-from dataclasses import dataclass
+from collections.abc import Mapping
+from dataclasses import dataclass, fields
+from typing import Any, cast
 
 # Length units an agent keeps from a surface it runs into, and the least distance a start may have
 # from the walls and the obstacle. pymunk's casts and point queries are unreliable on a surface
@@ -25,6 +27,10 @@ ARENA_HALF_WIDTH_RANGE = (1e-3, 1e4)  # length units
 SPEED_RANGE = (1e-6, 1e6)  # length units per second
 DT_RANGE = (1e-6, 1e3)  # seconds per step
 MAX_CYCLES_LIMIT = 10**9  # steps; the horizon max_cycles * dt stays below 1e12 s
+# The parameters in which the games of one batch may differ from each other: each game of the
+# batched engine (`BatchedGame.reset(configs=...)`), each start of a benchmark suite; the others
+# (steps, horizon, arena, start distances) are the batch's.
+PER_GAME_FIELDS = ("corner_angle", "pursuer_speed", "evader_speed")
 
 
 def _real(name: str, value: object) -> float:
@@ -46,6 +52,19 @@ def _within(name: str, value: object, low: float, high: float, unit: str) -> flo
             f"{name} must be a positive number in [{low:g}, {high:g}] {unit}, got {value!r}"
         )
     return value
+
+
+def _sensing_range(value: object) -> float:
+    allowed = "a positive number of length units, or math.inf for no limit"
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise ValueError(f"sensing_range must be {allowed}, got {value!r}")
+    try:
+        sensing_range = float(value)
+    except OverflowError:  # an int beyond float's range: farther than any arena
+        sensing_range = math.inf
+    if not sensing_range > 0.0:  # False for NaN too
+        raise ValueError(f"sensing_range must be {allowed}, got {value!r}")
+    return sensing_range
 
 
 @dataclass(frozen=True)
@@ -77,6 +96,10 @@ class GameConfig:
     low > 0, low <= high <= arena_half_width and high > CONTACT_GAP."""
     evader_distance: tuple[float, float] = (1.0, 6.0)
     """(low, high) distance from the corner of a random evader start, as `pursuer_distance`."""
+    sensing_range: float = math.inf
+    """How far the pursuer sees, length units, positive; infinite (the default, the paper's game)
+    or not: the pursuer sees the evader while the sight line misses the obstacle and the two are
+    at most this far apart."""
 
     def __post_init__(self) -> None:
         # Normalise while validating, so numpy scalars and lists compare and hash like the
@@ -114,6 +137,7 @@ class GameConfig:
             )
         for name in ("pursuer_distance", "evader_distance"):
             set_field(self, name, self._distance_range(name, getattr(self, name)))
+        set_field(self, "sensing_range", _sensing_range(self.sensing_range))
 
     def _distance_range(self, name: str, value: object) -> tuple[float, float]:
         allowed = (
@@ -123,16 +147,26 @@ class GameConfig:
         if isinstance(value, str | bytes):  # two characters would unpack as a pair
             raise ValueError(f"{name} must be {allowed}, got {value!r}")
         try:
-            low, high = value  # type: ignore[misc]
+            first, second = cast("tuple[object, object]", value)  # unpacked: checked here
         except (TypeError, ValueError):
             raise ValueError(f"{name} must be {allowed}, got {value!r}") from None
-        low, high = _real(f"{name}[0]", low), _real(f"{name}[1]", high)
+        low, high = _real(f"{name}[0]", first), _real(f"{name}[1]", second)
         # Zero would allow a start at the corner, which is part of the obstacle; farther than the
         # arena's half-width would put some directions through a wall; every start keeps
         # CONTACT_GAP from the obstacle, so a range closer to the corner than that has none.
         if not (0.0 < low <= high <= self.arena_half_width and high > CONTACT_GAP):
             raise ValueError(f"{name} must be {allowed}, got {value!r}")
         return (low, high)
+
+    @classmethod
+    def from_arguments(cls, arguments: Mapping[str, Any]) -> GameConfig:
+        """The config of these fields (the others at their defaults), as the env's keyword
+        arguments give them; a name that is no field raises TypeError naming the fields."""
+        names = [field.name for field in fields(cls)]
+        unknown = sorted(set(arguments) - set(names))
+        if unknown:
+            raise TypeError(f"unknown game parameters {unknown}; the parameters are {names}")
+        return cls(**arguments)
 
     @property
     def horizon(self) -> float:

@@ -17,6 +17,8 @@ import math
 import numpy as np
 from numpy.typing import ArrayLike
 
+from corner_env.rules import in_star
+
 
 def wrap_angle(angle: ArrayLike, corner_angle: float) -> np.ndarray | np.floating:
     """Wrap `angle` (radians) into the turn (corner_angle - pi, corner_angle + pi].
@@ -47,8 +49,7 @@ def in_star_region(
     For corner_angle < pi the wedge is convex: the intersection of the half-plane above the
     x-axis and the half-plane clockwise of the ray at corner_angle (two cross products).
     """
-    # No np.asarray: the env calls this every step on plain floats, where it would cost most.
-    return (y >= 0.0) & (math.sin(corner_angle) * x - math.cos(corner_angle) * y >= 0.0)
+    return in_star(x, y, math.sin(corner_angle), math.cos(corner_angle))
 
 
 def in_obstacle(
@@ -110,3 +111,28 @@ def bar_angle(
         ratio = np.where(radius > 0.0, reach / radius, 1.0)
     spread = np.arcsin(np.clip(ratio, 0.0, 1.0))
     return polar_angle(evader_start[..., 0], evader_start[..., 1], corner_angle) + spread
+
+
+def unit_vector(vector: ArrayLike) -> np.ndarray:
+    """The direction of each vector (shape (..., 2)) as float32; a zero vector stays zero.
+
+    The players' heading commands: one game's (2,) or N games' (N, 2), the same arithmetic.
+    """
+    vector = np.asarray(vector, dtype=float)
+    length = np.hypot(vector[..., 0], vector[..., 1])[..., None]
+    direction = np.zeros_like(vector)
+    np.divide(vector, length, out=direction, where=length > 0.0)
+    return direction.astype(np.float32)
+
+
+def velocity_toward(position: ArrayLike, target: ArrayLike, reach: float) -> np.ndarray:
+    """The action that moves an agent from `position` onto `target`, or towards it at full speed.
+
+    `reach` is how far the agent gets in one step (top speed * dt): a target within it gets the
+    shorter command that lands on it instead of overshooting. Points of shape (..., 2): one
+    game's or N games'; float32 commands of that shape.
+    """
+    step = (np.asarray(target, dtype=float) - np.asarray(position, dtype=float)) / reach
+    length = np.hypot(step[..., 0], step[..., 1])[..., None]
+    np.divide(step, length, out=step, where=length > 1.0)
+    return step.astype(np.float32)

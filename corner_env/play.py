@@ -14,10 +14,12 @@ import argparse
 import os
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 from gymnasium.error import DependencyNotInstalled
 
-from corner_env.corner_tracking import raw_env, render_frame, zoom_view
+from corner_env.corner_tracking import raw_env
+from corner_env.render import render_frame, zoom_view
 from corner_env.scripted import CornerRushEvader, StarSeekingPursuer
 
 PAPER_START = {"pursuer": (4.0, -4.0), "evader": (-0.6, 1.0)}  # fourth and second quadrants
@@ -26,9 +28,7 @@ PAPER_START = {"pursuer": (4.0, -4.0), "evader": (-0.6, 1.0)}  # fourth and seco
 GIF_MAX_FRAMES = 200
 
 
-def play(
-    out: Path, seed: int, random_start: bool, gif: bool, zoom: bool = True
-) -> dict[str, object]:
+def play(out: Path, seed: int, random_start: bool, gif: bool, zoom: bool = True) -> dict[str, Any]:
     """Run the episode; write the last frame, a mid-episode frame and maybe a GIF into `out`.
 
     With `zoom` every frame shows the part of the arena the whole episode uses (the corner, the

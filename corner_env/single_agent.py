@@ -13,17 +13,10 @@ from gymnasium.utils import EzPickle
 from numpy.typing import ArrayLike
 
 from corner_env.config import GameConfig
-from corner_env.corner_tracking import (
-    EVADER,
-    PURSUER,
-    Role,
-    check_role,
-    draw_positions,
-    other_role,
-    raw_env,
-    start_problem,
-)
+from corner_env.corner_tracking import raw_env
+from corner_env.rules import EVADER, PURSUER, Role, check_role, other_role
 from corner_env.scripted import CornerRushEvader, StarSeekingPursuer
+from corner_env.starts import draw_positions, start_problem
 
 Starts = Literal["env", "winnable"]
 STARTS: tuple[Starts, ...] = ("env", "winnable")

@@ -48,9 +48,10 @@ import numpy as np
 from gymnasium.vector import AutoresetMode
 from numpy.typing import ArrayLike
 
-from corner_env.batched import OUTCOMES, BatchedGame
+from corner_env.batched import BatchedGame
 from corner_env.config import GameConfig
-from corner_env.corner_tracking import EVADER, PURSUER, Role, check_role, other_role, raw_env
+from corner_env.corner_tracking import raw_env
+from corner_env.rules import EVADER, OUTCOMES, PURSUER, Role, check_role, other_role
 from corner_env.scripted import CornerRushEvader, StarSeekingPursuer
 from corner_env.single_agent import STARTS, Starts, draw_winnable_start
 

@@ -16,7 +16,7 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnvIndices, VecEnvS
 
 from corner_env.batched import BatchedGame
 from corner_env.config import GameConfig
-from corner_env.corner_tracking import Role
+from corner_env.rules import Role
 from corner_env.vector import BatchedPlayer, RoleVectorEnv, StartSampler
 
 

@@ -1,6 +1,6 @@
 """Batched players: N games' actions from N games' observations, as their single-game twins act.
 
-Each has `act(observations)`, (N, 10) observations to (N, 2) float32 actions, and
+Each has `act(observations)`, (N, OBSERVATION_SIZE) observations to (N, 2) float32 actions, and
 `reset(games, observations)`, called with the games that have just started (the opponents of
 `corner_env.vector`'s vector envs). Each acts exactly as its single-game twin in `policies.players`
 and `corner_env.scripted` would in every game (tests/test_batched_players.py checks it action for
@@ -26,8 +26,14 @@ import math
 import numpy as np
 from numpy.typing import ArrayLike
 
-from corner_env import GameConfig, decode_observation
-from corner_env.geometry import polar_angle
+from corner_env import GameConfig
+from corner_env.geometry import polar_angle, unit_vector, velocity_toward
+from corner_env.rules import (
+    Observations,
+    decode_observation,
+    decode_observations,
+    observed_steps,
+)
 from corner_env.scripted import EDGE_OFFSET
 from policies.players import DominantPursuer, PlanAwareEvader
 
@@ -37,39 +43,6 @@ __all__ = [
     "BatchedPlanAwareEvader",
     "BatchedRandomEvader",
 ]
-
-
-class _Seen:
-    """`decode_observation` of every row: float64 world coordinates, (N, 2) each."""
-
-    def __init__(self, observations: ArrayLike, config: GameConfig) -> None:
-        entries = np.asarray(observations, dtype=np.float64)
-        if entries.ndim != 2 or entries.shape[1] != 10:
-            raise ValueError(f"observations must have shape (N, 10), got {entries.shape}")
-        positions = entries[:, :8].reshape(-1, 4, 2) * config.arena_half_width
-        self.pursuer, self.evader = positions[:, 0], positions[:, 1]
-        self.pursuer_start, self.evader_start = positions[:, 2], positions[:, 3]
-        self.time = entries[:, 8] * config.horizon
-        # The step count, recovered from the float32 time entry (exact below 2**24 steps).
-        self.step = np.rint(entries[:, 8] * config.max_cycles).astype(np.int64)
-
-
-def _velocity_toward(position: np.ndarray, target: np.ndarray, reach: float) -> np.ndarray:
-    """`corner_env.scripted.velocity_toward` of every row."""
-    step = (target - position) / reach
-    length = np.hypot(step[:, 0], step[:, 1])
-    long = length > 1.0
-    step[long] /= length[long, None]
-    return step.astype(np.float32)
-
-
-def _unit(vectors: np.ndarray) -> np.ndarray:
-    """`policies.players._unit` of every row: the direction, zero for a zero vector, float32."""
-    length = np.hypot(vectors[:, 0], vectors[:, 1])
-    out = np.zeros_like(vectors)
-    positive = length > 0
-    out[positive] = vectors[positive] / length[positive, None]
-    return out.astype(np.float32)
 
 
 class _Batched:
@@ -136,15 +109,16 @@ class BatchedDominantPursuer(_Batched):
     def act(self, observations: ArrayLike) -> np.ndarray:
         self._check_started()
         c = self.config
-        seen = _Seen(observations, c)
+        seen = decode_observations(observations, c)
+        step = observed_steps(observations, c)
         games = np.arange(self.n_games)
-        in_table = seen.step < self._tabulated
+        in_table = step < self._tabulated
         targets = np.empty((self.n_games, 2))
-        targets[in_table] = self._targets[games[in_table], seen.step[in_table]]
+        targets[in_table] = self._targets[games[in_table], step[in_table]]
         later = ~in_table
         elapsed = (seen.time[later] + c.dt) - self._t0[later]
         targets[later] = self._origin[later] + self._velocity[later] * elapsed[:, None]
-        return _velocity_toward(seen.pursuer, targets, c.pursuer_speed * c.dt)
+        return velocity_toward(seen.pursuer, targets, c.pursuer_speed * c.dt)
 
 
 class BatchedCornerRushEvader(_Batched):
@@ -176,10 +150,9 @@ class BatchedCornerRushEvader(_Batched):
 
     def act(self, observations: ArrayLike) -> np.ndarray:
         c = self.config
-        seen = _Seen(observations, c)
-        return self._act(seen)
+        return self._act(decode_observations(observations, c))
 
-    def _act(self, seen: _Seen) -> np.ndarray:
+    def _act(self, seen: Observations) -> np.ndarray:
         alpha = self.config.corner_angle
         pursuer_angle = polar_angle(seen.pursuer[:, 0], seen.pursuer[:, 1], alpha)
         edge = np.where(pursuer_angle < alpha / 2.0, 0, 1)
@@ -190,8 +163,8 @@ class BatchedCornerRushEvader(_Batched):
         on_edge = (along > -EDGE_OFFSET) & (-EDGE_OFFSET < off) & (off < 2.0 * EDGE_OFFSET)
         targets = EDGE_OFFSET * off_dir
         reach = self.config.evader_speed * self.config.dt
-        actions = _velocity_toward(seen.evader, targets, reach)
-        actions[on_edge] = _unit(along_dir[on_edge])
+        actions = velocity_toward(seen.evader, targets, reach)
+        actions[on_edge] = unit_vector(along_dir[on_edge])
         return actions
 
 
@@ -223,8 +196,8 @@ class BatchedRandomEvader(_Batched):
 
     def act(self, observations: ArrayLike) -> np.ndarray:
         self._check_started()
-        seen = _Seen(observations, self.config)
-        return self._headings[np.arange(self.n_games), seen.step]
+        step = observed_steps(observations, self.config)
+        return self._headings[np.arange(self.n_games), step]
 
 
 class BatchedPlanAwareEvader(_Batched):
@@ -243,13 +216,13 @@ class BatchedPlanAwareEvader(_Batched):
             seen = decode_observation(np.asarray(observations)[game], self.config)
             target = self._planner.attack_point(seen.pursuer_start, seen.evader_start)
             self._rushes[game] = not target.any()
-            self._direction[game] = _unit((target - seen.evader_start)[None])[0]
+            self._direction[game] = unit_vector((target - seen.evader_start)[None])[0]
             self._started[game] = True
 
     def act(self, observations: ArrayLike) -> np.ndarray:
         self._check_started()
         actions = self._direction.copy()
         if self._rushes.any():
-            rush = self._corner._act(_Seen(observations, self.config))
+            rush = self._corner._act(decode_observations(observations, self.config))
             actions[self._rushes] = rush[self._rushes]
         return actions

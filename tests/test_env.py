@@ -25,8 +25,17 @@ from pettingzoo.test import (
 )
 
 import corner_env
-from corner_env import GameConfig, decode_observation, env, parallel_env, raw_env
-from corner_env import corner_tracking as module
+from corner_env import (
+    GameConfig,
+    corner_tracking,
+    decode_observation,
+    env,
+    parallel_env,
+    raw_env,
+    render,
+    rules,
+    world,
+)
 
 # Constructor arguments that change the game's geometry or its end, for the official checkers.
 SETTINGS = [
@@ -118,7 +127,7 @@ def test_max_cycles_attribute_rebuilds_config_and_pickle():
 
 
 def test_module_docstring_doctest():
-    failures, tried = doctest.testmod(module, verbose=False)
+    failures, tried = doctest.testmod(corner_tracking, verbose=False)
     assert tried > 0
     assert failures == 0
 
@@ -159,7 +168,7 @@ def test_observation_layout_and_decoding():
         observations, _, _, _, infos = game.step(step)
     obs = observations["pursuer"]
     assert obs.dtype == np.float32
-    assert obs.shape == (10,)
+    assert obs.shape == (rules.OBSERVATION_SIZE,)
     np.testing.assert_array_equal(obs, observations["evader"])
     assert obs is not observations["evader"]  # one agent's copy can be changed alone
     assert game.observation_space("pursuer").contains(obs)
@@ -183,6 +192,61 @@ def test_observation_layout_and_decoding():
 def test_decode_rejects_wrong_shape():
     with pytest.raises(ValueError, match=r"shape \(10,\)"):
         decode_observation(np.zeros(9), GameConfig())
+    with pytest.raises(ValueError, match=r"shape \(N, 10\)"):
+        rules.decode_observations(np.zeros(10), GameConfig())
+    with pytest.raises(ValueError, match=r"shape \(N, 10\)"):
+        rules.observed_steps(np.zeros((3, 9)), GameConfig())
+
+
+def test_codec_of_one_game_and_of_many_agree_with_the_env():
+    """The env's observations, stacked, decode row for row as one at a time, and encode back
+    (the N-game encoder from the decoded world positions) to the very same float32 rows."""
+    game = parallel_env(arena_half_width=8.0, max_cycles=40, dt=0.1, corner_angle=2.0)
+    config = game.config
+    rows, steps = [], []
+    observations, _ = game.reset(seed=3)
+    for k in range(6):
+        rows.append(observations["pursuer"])
+        steps.append(k)
+        observations, *_ = game.step({"pursuer": [0.3, -1.0], "evader": [-1.0, 0.2]})
+        if not game.agents:
+            break
+    stacked = np.stack(rows)
+    many = rules.decode_observations(stacked, config)
+    for k, row in enumerate(rows):
+        one = rules.decode_observation(row, config)
+        for field in ("pursuer", "evader", "pursuer_start", "evader_start"):
+            assert getattr(many, field)[k].tolist() == getattr(one, field).tolist()
+        assert many.time[k] == one.time and bool(many.los[k]) is one.los
+    assert rules.observed_steps(stacked, config).tolist() == steps
+    encoded = np.empty_like(stacked)
+    positions = np.stack([many.pursuer, many.evader], axis=1)
+    starts = np.stack([many.pursuer_start, many.evader_start], axis=1)
+    scale = 1.0 / config.arena_half_width
+    rules.encode_observations(
+        positions, starts, np.array(steps), many.los, scale, config.max_cycles, encoded
+    )
+    np.testing.assert_allclose(encoded, stacked, rtol=0, atol=1e-7)
+    assert encoded[:, rules.TIME].tolist() == stacked[:, rules.TIME].tolist()
+    assert encoded[:, rules.LOS].tolist() == stacked[:, rules.LOS].tolist()
+
+
+def test_scoring_rules():
+    """A broken sight line scores 0 and ends the game even in S*; S* pays the rest of the
+    horizon only where the game terminates there; the horizon's last step truncates."""
+    assert rules.score_step(False, True, True, 5, 10, 0.5) == (0.0, rules.ESCAPED)
+    assert rules.score_step(True, True, True, 4, 10, 0.5) == (3.5, rules.PURSUER_IN_STAR)
+    assert rules.score_step(True, True, False, 4, 10, 0.5) == (0.5, rules.RUNNING)
+    assert rules.score_step(True, False, True, 10, 10, 0.5) == (0.5, rules.TIMEOUT)
+    assert rules.score_step(True, True, True, 10, 10, 0.5) == (0.5, rules.PURSUER_IN_STAR)
+    assert [rules.is_terminated(code) for code in range(4)] == [False, True, True, False]
+    assert [rules.is_truncated(code) for code in range(4)] == [False, False, False, True]
+    assert rules.OUTCOMES[rules.ESCAPED] == "escaped"
+    # S*: the closed wedge [0, corner_angle]; both of its edges belong to it.
+    alpha = 2.0
+    sin, cos = math.sin(alpha), math.cos(alpha)
+    assert rules.in_star(1.0, 0.0, sin, cos) and rules.in_star(cos, sin, sin, cos)
+    assert not rules.in_star(1.0, -1e-9, sin, cos) and not rules.in_star(-1.0, 0.1, sin, cos)
 
 
 def test_long_commands_are_scaled_to_top_speed():
@@ -222,7 +286,7 @@ def test_escape_return_is_tracking_time():
     assert pursuer_return == pytest.approx((expected_steps - 1) * 0.05)
     assert evader_return == -pursuer_return
     assert game.agents == []
-    assert game.state()[9] == 0.0  # the observation's sight entry
+    assert game.state()[rules.LOS] == 0.0  # the observation's sight entry
     assert decode_observation(game.state(), game.config).los is False
 
 
@@ -360,7 +424,7 @@ def test_different_seeds_differ():
         ({"evader_distance": (1.0, float("nan"))}, "evader_distance"),
         ({"render_mode": "ansi"}, "render_mode"),
         ({"render_mode": 1}, "render_mode"),
-        # Accepted once and broken later (issue 9, item 6): each now names its allowed range.
+        # Accepted once and broken later: each now names its allowed range.
         ({"dt": 5e-324}, r"dt must be a positive number in \[1e-06, 1000\] seconds"),
         ({"dt": 1e307}, r"dt must be a positive number in \[1e-06, 1000\] seconds"),
         (
@@ -425,7 +489,7 @@ def _snapshot(game):
         ({"evader": [0.0, 0.0]}, "'pursuer'"),
         ({"pursuer": [0.0, 0.0], "evader": [0.0, 0.0], "referee": [0.0, 0.0]}, "referee"),
         ([[0.0, 0.0], [0.0, 0.0]], "dict"),
-        # Taken before as numbers (issue 9, item 5): only real numbers are actions.
+        # Taken before as numbers: only real numbers are actions.
         ({"pursuer": ["1", "2"], "evader": [0.0, 0.0]}, "'pursuer'.*2 finite real numbers"),
         ({"pursuer": [True, False], "evader": [0.0, 0.0]}, "'pursuer'.*2 finite real numbers"),
         ({"pursuer": [0.5, True], "evader": [0.0, 0.0]}, "'pursuer'.*2 finite real numbers"),
@@ -547,12 +611,12 @@ def _pixel(frame, point, half_width, spread=0):
 
 
 def test_rgb_frame_shows_obstacle_star_sight_line_and_bar():
-    colours = module._COLOURS
+    colours = render._COLOURS
     game = parallel_env(render_mode="rgb_array")
     game.reset(options={"pursuer": (4.0, -1.0), "evader": (-2.0, 1.0)})
     frame = game.render()
     assert frame.dtype == np.uint8
-    assert frame.shape == (module.WINDOW_SIZE, module.WINDOW_SIZE, 3)
+    assert frame.shape == (render.WINDOW_SIZE, render.WINDOW_SIZE, 3)
     assert _pixel(frame, (-5.0, -5.0), 10.0) == {colours["obstacle"]}
     assert _pixel(frame, (7.0, 8.0), 10.0) == {colours["star"]}
     assert colours["sight"] in _pixel(frame, (2.5, -0.5), 10.0, spread=1)  # on the sight line
@@ -581,7 +645,7 @@ def test_rgb_frame_shows_obstacle_star_sight_line_and_bar():
 def test_bar_for_a_pursuer_above_the_obstacle_is_the_mirror_image():
     # The lower-component game of the test above, reflected about S*'s bisector (for a right
     # angle: x and y swapped). Its bar must be the reflected bar.
-    colours = module._COLOURS
+    colours = render._COLOURS
     game = parallel_env(render_mode="rgb_array")
     game.reset(options={"pursuer": (-1.0, 4.0), "evader": (1.0, -2.0)})
     for _ in range(10):
@@ -650,7 +714,7 @@ def _in_closed_star(point, alpha):
     return point[1] >= 0 and math.sin(alpha) * point[0] - math.cos(alpha) * point[1] >= 0
 
 
-# --- issue 9: the AEC form's checks, copies mid-episode, the documented constants -----------
+# --- the AEC form's checks, copies mid-episode, the documented constants -------------------------
 
 
 @pytest.mark.parametrize("bad", [[float("nan"), 0.0], None, "up", [True, False]])
@@ -714,11 +778,11 @@ def test_an_aec_copy_made_between_two_agents_steps_goes_on_with_the_cycle():
 
 def test_documented_constants_keep_their_documented_values():
     """The tests read LOS_TOLERANCE and CONTACT_GAP from the code; the README and the module
-    docstring state their values, and these pin them (issue 15)."""
+    docstring state their values, and these pin them."""
     assert corner_env.LOS_TOLERANCE == 1e-6
     assert corner_env.CONTACT_GAP == 1e-9
-    assert module.MAX_SLIDES == 3
-    assert module.PYMUNK_SCALE == 2.0**20
+    assert world.MAX_SLIDES == 3
+    assert world.PYMUNK_SCALE == 2.0**20
     from corner_env import config
 
     assert config.MIN_CORNER_ANGLE == 1e-3
@@ -746,7 +810,7 @@ def test_a_reset_with_no_random_start_to_be_found_changes_nothing(seed):
 def test_rgb_frame_of_a_blunt_corner_fills_the_arena_corners_of_obstacle_and_star():
     # Past 3 pi / 4 the obstacle's wedge takes in the arena's lower right corner and S*, the
     # obstacle turned by pi, the upper left one: both drawn to the corner, as geometry says.
-    colours, alpha = module._COLOURS, 2.9
+    colours, alpha = render._COLOURS, 2.9
     game = parallel_env(corner_angle=alpha, render_mode="rgb_array")
     game.reset(options={"pursuer": (-2.97, 0.42), "evader": (3.0, -0.3)})
     frame = game.render()
@@ -754,3 +818,62 @@ def test_rgb_frame_of_a_blunt_corner_fills_the_arena_corners_of_obstacle_and_sta
     assert geometry.in_obstacle(9.0, -9.5, alpha) and geometry.in_star_region(-9.0, 9.5, alpha)
     assert _pixel(frame, (9.0, -9.5), 10.0) == {colours["obstacle"]}
     assert _pixel(frame, (-9.0, 9.5), 10.0) == {colours["star"]}
+
+
+def test_env_takes_its_parameters_from_game_config():
+    """The env's defaults are GameConfig's, a given field overrides only itself, and a name that
+    is no field is refused with the fields listed."""
+    assert parallel_env().config == GameConfig()
+    assert parallel_env(dt=0.1, corner_angle=2.0).config == GameConfig(dt=0.1, corner_angle=2.0)
+    with pytest.raises(TypeError, match=r"unknown game parameters \['speed'\].*'corner_angle'"):
+        parallel_env(speed=1.0)
+
+
+# --- a limited sensing range ---------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("bad", [0, 0.0, -1.0, math.nan, "3", True, None])
+def test_sensing_range_must_be_positive(bad):
+    with pytest.raises(ValueError, match="sensing_range must be a positive number"):
+        GameConfig(sensing_range=bad)
+    assert GameConfig(sensing_range=math.inf) == GameConfig()
+    assert GameConfig(sensing_range=np.float32(2.5)).sensing_range == 2.5
+
+
+def test_a_finite_sensing_range_ends_the_game_once_the_evader_is_out_of_range():
+    """Both agents on the x-axis, far from the obstacle, the evader running away along it: the
+    sight line stays clear, and the game ends at the first step after which they are more than
+    sensing_range apart (a closed form: the gap grows by evader_speed * dt a step)."""
+    game = parallel_env(sensing_range=3.0, terminate_in_star=False)
+    game.reset(options={"pursuer": (2.0, 5.0), "evader": (4.0, 5.0)})  # 2 apart, in range
+    steps = 0
+    while game.agents:
+        _, rewards, terminations, _, infos = game.step({"pursuer": [0, 0], "evader": [1, 0]})
+        steps += 1
+    gap = 2.0
+    expected = 0
+    while gap <= 3.0:
+        gap += 0.6 * 0.05
+        expected += 1
+    assert steps == expected
+    assert infos["pursuer"]["outcome"] == "escaped" and rewards["pursuer"] == 0.0
+    assert terminations["pursuer"]
+    assert math.dist(infos["pursuer"]["pursuer_position"], infos["pursuer"]["evader_position"]) > 3
+    # The same starts with an infinite range play to the horizon.
+    unlimited = parallel_env(terminate_in_star=False, max_cycles=expected + 5)
+    unlimited.reset(options={"pursuer": (2.0, 5.0), "evader": (4.0, 5.0)})
+    for _ in range(expected + 5):
+        *_, infos = unlimited.step({"pursuer": [0, 0], "evader": [1, 0]})
+    assert infos["pursuer"]["outcome"] == "timeout"
+
+
+def test_starts_respect_the_sensing_range():
+    game = parallel_env(sensing_range=1.5)
+    with pytest.raises(ValueError, match=r"farther apart than sensing_range = 1.5"):
+        game.reset(options={"pursuer": (2.0, 5.0), "evader": (4.0, 5.0)})
+    with pytest.raises(ValueError, match="the obstacle blocks the line"):
+        game.reset(options={"pursuer": (0.3, -0.6), "evader": (-0.6, 0.3)})  # 1.27 apart
+    for seed in range(40):
+        _, infos = game.reset(seed=seed)
+        info = infos["pursuer"]
+        assert math.dist(info["pursuer_position"], info["evader_position"]) <= 1.5

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from corner_env import LOS_TOLERANCE, parallel_env
-from corner_env.corner_tracking import CONTACT_GAP
+from corner_env.config import CONTACT_GAP
 
 ANGLES = [0.3, math.pi / 2, 2.2, 3.0]
 
@@ -276,7 +276,7 @@ def test_agents_pass_through_each_other():
     np.testing.assert_allclose(infos["pursuer"]["evader_position"], (2.2, 1.0), atol=1e-9)
 
 
-# --- long moves, huge commands, starts by the walls (issue 9, items 1 to 3) -----------------------
+# --- long moves, huge commands, starts by the walls ----------------------------------------------
 
 
 def _pocket(alpha, half):
