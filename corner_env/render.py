@@ -286,7 +286,10 @@ def _draw_game(pygame: Any, canvas: Any, font: Any, frame: Frame, view: RenderVi
     if frame.outcome is not None:
         text += f"   outcome: {frame.outcome}"
     canvas.blit(font.render(text, True, _COLOURS["text"]), (10, 10))
-    legend = _LEGEND
+    # The legend lists only what this frame draws: no bar before the first move or from S*, no
+    # disc while it is under a pixel.
+    drawn = {"bar": direction is not None, "disc_edge": reach >= 1.0}
+    legend = tuple(row for row in _LEGEND if drawn.get(row[0], True))
     if math.isfinite(config.sensing_range):
         legend += (("sensing", f"pursuer's sensing range ({config.sensing_range:g})"),)
     for row, (shown, label) in enumerate(legend):

@@ -120,9 +120,16 @@ def test_bar_is_drawn_until_the_reachable_disc_covers_the_corner() -> None:
     for _ in range(steps):
         game.step(STILL)
     assert _bar_pixels(game.render()) > 100
+    assert _legend_pixels(game.render(), colours.BAR) > 0
     game.step(STILL)
     assert game.agents  # still in sight: only the bar's meaning ended
     assert _bar_pixels(game.render()) == 0
+    assert _legend_pixels(game.render(), colours.BAR) == 0  # the legend lists what is drawn
+
+
+def _legend_pixels(frame: np.ndarray, colour: colours.RGB) -> int:
+    """Pixels of `colour` in the legend's sample lines (top left)."""
+    return int(np.all(frame[: module.LEGEND_HEIGHT, :40] == colour, axis=-1).sum())
 
 
 def _scale_bar_pixels(frame: np.ndarray) -> int:
