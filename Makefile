@@ -38,3 +38,10 @@ figures: $(STAMP)
 # Slow (each mutant runs real tests), so not part of `make test`; see tools/mutation.py.
 mutation: $(STAMP)
 	$(BIN)/python tools/mutation.py --json reports/mutation.json
+
+# The documentation site (mkdocs.yml) into site/, strictly: a broken link or a page missing from
+# the navigation fails. Its tool is the docs extra, installed here, not by `make setup`.
+.PHONY: docs
+docs: $(STAMP)
+	$(BIN)/python -m pip install -q -e ".[docs]"
+	NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs build --strict

@@ -713,8 +713,8 @@ def test_an_aec_copy_made_between_two_agents_steps_goes_on_with_the_cycle():
 
 
 def test_documented_constants_keep_their_documented_values():
-    """The tests read LOS_TOLERANCE and CONTACT_GAP from the code; the README and the module
-    docstring state their values, and these pin them (issue 15)."""
+    """The tests read LOS_TOLERANCE and CONTACT_GAP from the code; docs/environment.md and the
+    module docstring state their values, and these pin them (issue 15)."""
     assert corner_env.LOS_TOLERANCE == 1e-6
     assert corner_env.CONTACT_GAP == 1e-9
     assert module.MAX_SLIDES == 3
@@ -726,8 +726,8 @@ def test_documented_constants_keep_their_documented_values():
     assert config.SPEED_RANGE == (1e-6, 1e6)
     assert config.DT_RANGE == (1e-6, 1e3)
     assert config.MAX_CYCLES_LIMIT == 10**9
-    readme = (Path(__file__).parent.parent / "README.md").read_text()
-    assert "`CONTACT_GAP = 1e-9`" in readme and "`LOS_TOLERANCE = 1e-6`" in readme
+    page = (Path(__file__).parent.parent / "docs" / "environment.md").read_text()
+    assert "`CONTACT_GAP = 1e-9`" in page and "`LOS_TOLERANCE = 1e-6`" in page
 
 
 @pytest.mark.parametrize("seed", [None, 3])

@@ -233,9 +233,9 @@ def test_trajectory_figure_panels_share_extent_and_colour_bar() -> None:
 # --- the command behind docs/ -------------------------------------------------------------------
 
 
-def test_readme_shows_exactly_the_figures_the_command_writes() -> None:
-    readme = (ROOT / "README.md").read_text()
-    assert set(re.findall(r"docs/([\w.-]+\.png)", readme)) == set(figures.FIGURES)
+def test_the_docs_show_exactly_the_figures_the_command_writes() -> None:
+    pages = "".join(p.read_text() for p in [ROOT / "README.md", *(ROOT / "docs").glob("*.md")])
+    assert set(re.findall(r"\]\((?:docs/)?([\w.-]+\.png)\)", pages)) == set(figures.FIGURES)
     assert {p.name for p in (ROOT / "docs").glob("*.png")} == set(figures.FIGURES)
     for name in figures.FIGURES:
         assert (ROOT / "docs" / name).stat().st_size < 200_000
