@@ -338,6 +338,7 @@ def test_the_tables_give_every_registered_form() -> None:
     assert sum(f.startswith("gymnasium") for f in MAKE_FORMS) == 2
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("command", sorted(set(INLINE_COMMANDS) - set(BLOCK_COMMANDS)))
 def test_command_in_the_prose_runs_at_small_size(command: str, tmp_path: Path) -> None:
     run_fresh(small(command), tmp_path)
