@@ -203,6 +203,7 @@ def test_train_pursuer_imitates_and_saves_the_imitated_policy(tmp_path: Path) ->
     assert error < 0.5 * fresh
 
 
+@pytest.mark.slow
 def test_reinforcement_learning_after_imitation_starts_with_the_noise_and_the_critic_warmup(
     tmp_path: Path,
 ) -> None:

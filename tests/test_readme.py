@@ -224,6 +224,7 @@ def test_the_table_gives_every_registered_form() -> None:
 INLINE_COMMANDS = re.findall(r"`(python [^`]*)`", README)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("command", INLINE_COMMANDS)
 def test_command_in_the_prose_runs_at_small_size(command: str, tmp_path: Path) -> None:
     argv = small(command)

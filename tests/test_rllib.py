@@ -248,6 +248,7 @@ TINY = [
 ]  # fmt: skip
 
 
+@pytest.mark.slow
 def test_smoke_train_export_evaluate_resume(
     local_ray: object, tmp_path: Path, capsys: pytest.CaptureFixture
 ) -> None:

@@ -303,6 +303,7 @@ def test_a_model_of_the_wrong_role_is_refused(evader_run, capsys) -> None:
     assert "trained as the evader, not as the pursuer" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_ctrl_c_saves_a_checkpoint(tmp_path: Path) -> None:
     command = [
         sys.executable, "-m", "training.train_evader", *TINY, "--total-timesteps", "10000000",
@@ -331,6 +332,7 @@ def test_ctrl_c_saves_a_checkpoint(tmp_path: Path) -> None:
     assert f"--resume {checkpoint}" in out
 
 
+@pytest.mark.slow
 def test_demo_trains_an_evader_and_writes_its_figures(tmp_path: Path) -> None:
     from training import demo
 
