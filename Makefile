@@ -1,6 +1,8 @@
 # The two commands a newcomer needs (see README):
 #   make demo   sets everything up and runs the main job
-#   make test   sets everything up, then runs the linter, the format check and the test suite
+#   make test   sets everything up, then runs the linter, the format check, the type check and
+#               the whole test suite
+# and while working: `make test-fast` (the suite less the tests marked slow) and `make format`.
 PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
@@ -8,7 +10,7 @@ STAMP := $(VENV)/.installed
 # Headless rendering: pygame draws into an off-screen surface.
 export SDL_VIDEODRIVER ?= dummy
 
-.PHONY: setup demo test lint mutation figures
+.PHONY: setup demo test test-fast lint format typecheck mutation figures
 
 setup: $(STAMP)
 
@@ -23,12 +25,26 @@ demo: $(STAMP)
 
 # The tools' versions are pinned in pyproject.toml's dev extra, so that a new release cannot
 # change what passes.
-test: lint
+test: lint typecheck
 	$(BIN)/python -m pytest -q -n 2
+
+# The suite less the tests marked slow (training, dense grids, CLI runs): a few minutes, for
+# the loop of work; `make test` is the check.
+test-fast: $(STAMP)
+	$(BIN)/python -m pytest -q -n 2 -m "not slow"
 
 lint: $(STAMP)
 	$(BIN)/ruff check .
 	$(BIN)/ruff format --check .
+
+# Rewrites the sources in place: the format, then the lint fixes ruff can make itself.
+format: $(STAMP)
+	$(BIN)/ruff format .
+	$(BIN)/ruff check --fix .
+
+# mypy on the packages a user imports; what it checks is set in pyproject.toml's [tool.mypy].
+typecheck: $(STAMP)
+	$(BIN)/mypy
 
 # Every figure in docs/, each by the command its README caption names; trains a 300k-step evader
 # for the last two (about 5 minutes), or draws EVADER_RUN=runs/<run> if given.
