@@ -155,7 +155,7 @@ def ppo_rate(case: str, steps: int, seed: int = 0) -> Rates:
 
     from corner_env.vector_sb3 import RoleVecEnv
     from training.args import PYMUNK_PPO, AlgoArgs, GameArgs
-    from training.vec_envs import make_vec_env
+    from training.layers.vec_envs import make_vec_env
 
     torch.set_num_threads(1)
     algo = AlgoArgs(**PYMUNK_PPO)

@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 
 from training.args import PYMUNK_PPO, AlgoArgs, GameArgs
-from training.vec_envs import make_vec_env
+from training.layers.vec_envs import make_vec_env
 
 BATCHED_PPO = {"n_steps": 32, "batch_size": 2048}  # PPO settings for many games per step
 

@@ -16,8 +16,8 @@ import argparse
 import time
 
 from training.args import PYMUNK_PPO, AlgoArgs, GameArgs
-from training.game_draw import GameDraw
-from training.vec_envs import make_vec_env
+from training.layers.game_randomisation import GameDraw
+from training.layers.vec_envs import make_vec_env
 
 DRAW = GameDraw(corner_angle=(0.5, 2.5), evader_speed=(0.3, 1.3))
 

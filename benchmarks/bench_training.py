@@ -17,7 +17,7 @@ import os
 import time
 
 from training.args import AlgoArgs, GameArgs
-from training.vec_envs import make_vec_env
+from training.layers.vec_envs import make_vec_env
 
 
 def measure(vec_env: str, n_envs: int, steps: int, shaping: bool, seed: int = 0) -> float:

@@ -26,7 +26,8 @@ from corner_env.batched import BatchedGame
 from corner_env.vector import PerGamePlayers
 from corner_env.vector_sb3 import RoleVecEnv
 from policies.batched_players import BatchedDominantPursuer
-from training.players import (
+from training.layers.wrappers import CanonicalFrame, HeadingActions, to_canonical
+from training.players.registry import (
     BatchedOpponentPool,
     BatchedPolicyPlayer,
     ModelPlayer,
@@ -35,8 +36,7 @@ from training.players import (
     batched_pool,
     make_player,
 )
-from training.rllib_players import RLlibPlayer, weights_path
-from training.wrappers import CanonicalFrame, HeadingActions, to_canonical
+from training.rllib.players import RLlibPlayer, weights_path
 
 # A corner whose bisector is no axis of the arena's box, so that the reflection is no swap of
 # coordinates; short episodes, so that games end and restart often.
@@ -81,7 +81,7 @@ def models(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
 
 
 def train(algorithm: str, role: str, canonical: bool, heading: bool) -> PPO | SAC:
-    """A model trained for a few hundred steps in these wrappers, as `training.loop` makes it
+    """A model trained for a few hundred steps in these wrappers, as `training.sb3.loop` makes it
     (its `corner_tracking` attribute included)."""
     opponent = make_player(OPPONENT[role], other_role(role), CONFIG)
     env: gymnasium.Env = SingleAgentEnv(role, opponent, config=CONFIG)
@@ -185,7 +185,7 @@ def test_a_saved_model_acts_in_every_game_as_its_model_player(models, name: str)
 
 
 def rllib_export(folder: Path, role: str, activations: list[str]) -> Path:
-    """An RLlib module's export (`training.rllib_players`' layout: its JSON and tensors) with
+    """An RLlib module's export (`training.rllib.players`' layout: its JSON and tensors) with
     seeded random layers 10 -> 16 -> 4, small enough that most actions stay inside [-1, 1]."""
     path = folder / f"{role}.rllib.json"
     path.write_text(json.dumps({"format": 1, "role": role, "activations": activations}))

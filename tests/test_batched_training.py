@@ -26,20 +26,20 @@ from corner_env.geometry import polar_angle, reflect_across_bisector
 from corner_env.vector import START_REDRAWS, RoleVectorEnv, TwoRoleVectorEnv
 from corner_env.vector_sb3 import RoleVecEnv
 from policies import plan_pursuit
-from training import starts as starts_module
 from training import train_evader, train_pursuer
 from training.args import GameArgs
-from training.model_io import load_model
-from training.players import OpponentPool, batched_player
-from training.starts import (
+from training.layers import starts as starts_module
+from training.layers.starts import (
     BatchedWinnableStarts,
     WinnableRule,
     WinnableStarts,
     draw_winnable_start,
     draw_winnable_starts,
 )
-from training.vec_envs import VecCanonicalFrame, VecValueShaping, make_vec_env
-from training.wrappers import ValueShaping, to_canonical
+from training.layers.vec_envs import VecCanonicalFrame, VecValueShaping, make_vec_env
+from training.layers.wrappers import ValueShaping, to_canonical
+from training.players.registry import OpponentPool, batched_player
+from training.sb3.model_files import load_model
 
 CONFIG = GameConfig(corner_angle=1.3, max_cycles=40)  # short games: ends and truncations
 RULES = [

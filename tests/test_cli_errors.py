@@ -19,9 +19,11 @@ import numpy as np
 import pytest
 import torch
 
-from training import evaluate, loop, self_play, train_evader, train_pursuer
+from training import self_play, train_evader, train_pursuer
 from training.args import GameArgs
-from training.vec_envs import make_vec_env
+from training.evaluation import evaluate
+from training.layers.vec_envs import make_vec_env
+from training.sb3 import loop
 
 REPO = Path(__file__).resolve().parents[1]
 TINY = [

@@ -70,10 +70,10 @@ MODULES = [
     "training.train_evader",
     "training.train_pursuer",
     "training.self_play",
-    "training.evaluate",
+    "training.evaluation.evaluate",
     "training.demo",
-    "training.plots",
-    "training.benchmark",
+    "training.evaluation.plots",
+    "training.evaluation.score_cards",
     "training.figures",
 ]
 

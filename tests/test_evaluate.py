@@ -12,17 +12,17 @@ import pytest
 
 from corner_env import GameConfig, raw_env
 from policies import plan_pursuit, tracking_time
-from training import evaluate
 from training.args import GameArgs
-from training.evaluate import (
+from training.evaluation import evaluate
+from training.evaluation.evaluate import (
     EpisodeResult,
     play_episode,
     player_labels,
     suite_results,
     summarize,
 )
-from training.players import EVADER_SUITE, make_player
-from training.starts import WinnableRule, draw_winnable_start, winnable
+from training.layers.starts import WinnableRule, draw_winnable_start, winnable
+from training.players.registry import EVADER_SUITE, make_player
 
 CONFIG = GameConfig()
 H = CONFIG.horizon

@@ -21,8 +21,9 @@ from corner_env import play as play_command
 from corner_env.corner_tracking import render_frame, zoom_view
 from corner_env.geometry import in_obstacle, in_star_region
 from policies.partition import compute_partition, draw_strategy_map, draw_winner_map
-from training import figures, plots
-from training.evaluate import EpisodeResult, draw_starts, evaluate
+from training import figures
+from training.evaluation import plots
+from training.evaluation.evaluate import EpisodeResult, draw_starts, evaluate
 
 ROOT = Path(__file__).resolve().parents[1]
 STILL = {"pursuer": [0.0, 0.0], "evader": [0.0, 0.0]}

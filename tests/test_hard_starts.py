@@ -1,6 +1,6 @@
-"""The curriculum of hard starts (`training.starts.HardStarts`): how episodes are rated, which
-starts the buffer keeps, how often each is replayed, and that the vector env reports every ended
-episode before its game restarts."""
+"""The curriculum of hard starts (`training.layers.starts.HardStarts`): how episodes are rated,
+which starts the buffer keeps, how often each is replayed, and that the vector env reports every
+ended episode before its game restarts."""
 
 from __future__ import annotations
 
@@ -12,13 +12,13 @@ from typing import Any
 import numpy as np
 import pytest
 
-import training.starts as starts_module
+import training.layers.starts as starts_module
 from corner_env import GameConfig
 from corner_env.vector import TwoRoleVectorEnv
 from policies import plan_pursuit
 from training.args import GameArgs
-from training.starts import BatchedWinnableStarts, HardStarts
-from training.vec_envs import make_vec_env
+from training.layers.starts import BatchedWinnableStarts, HardStarts
+from training.layers.vec_envs import make_vec_env
 
 REPO = Path(__file__).resolve().parents[1]
 CONFIG = GameConfig()

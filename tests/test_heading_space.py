@@ -1,7 +1,7 @@
-"""The heading learner's action space (`training.wrappers.heading_space`): SB3 clips a policy's
-action to it before the env sees it, so in the env's box a mean outside it loses its direction;
-`--heading-bound` widens it, the model records it, and every model loads and resumes in the
-space it was trained in."""
+"""The heading learner's action space (`training.layers.wrappers.heading_space`): SB3 clips a
+policy's action to it before the env sees it, so in the env's box a mean outside it loses its
+direction; `--heading-bound` widens it, the model records it, and every model loads and resumes in
+the space it was trained in."""
 
 from __future__ import annotations
 
@@ -17,10 +17,10 @@ import torch
 
 from training import train_pursuer
 from training.args import WIDE_HEADING_BOUND, AlgoArgs, GameArgs
-from training.model_io import load_model, saved_heading_bound
-from training.players import PolicyPlayer
-from training.vec_envs import make_vec_env
-from training.wrappers import as_heading
+from training.layers.vec_envs import make_vec_env
+from training.layers.wrappers import as_heading
+from training.players.registry import PolicyPlayer
+from training.sb3.model_files import load_model, saved_heading_bound
 
 REPO = Path(__file__).resolve().parents[1]
 # The mean of the shipped pursuer at its worst start, in the canonical frame: 55 degrees.

@@ -1,4 +1,4 @@
-"""Imitation of the analytic players (`training.imitation`): labels in the learner's frame, the
+"""Imitation of the analytic players (`training.sb3.imitation`): labels in the learner's frame, the
 fit, DAgger's rollouts by the learner, and the `--imitate` option of the training scripts."""
 
 from __future__ import annotations
@@ -15,8 +15,12 @@ import torch
 from corner_env import CornerRushEvader, GameConfig, SingleAgentEnv
 from policies import DominantPursuer, plan_pursuit
 from training.args import AlgoArgs, GameArgs
-from training.game_draw import GameDraw
-from training.imitation import (
+from training.layers.game_randomisation import GameDraw
+from training.layers.starts import WinnableStarts, winnable
+from training.layers.vec_envs import make_vec_env
+from training.layers.wrappers import CanonicalFrame, HeadingActions, as_heading
+from training.players.registry import PolicyPlayer, make_player
+from training.sb3.imitation import (
     IMITATION_SEED_OFFSET,
     CriticWarmup,
     _labels,
@@ -26,11 +30,7 @@ from training.imitation import (
     mean_parameters,
     policy_means,
 )
-from training.model_io import load_model
-from training.players import PolicyPlayer, make_player
-from training.starts import WinnableStarts, winnable
-from training.vec_envs import make_vec_env
-from training.wrappers import CanonicalFrame, HeadingActions, as_heading
+from training.sb3.model_files import load_model
 
 REPO = Path(__file__).resolve().parents[1]
 CONFIG = GameConfig()
@@ -289,7 +289,8 @@ DRAW = GameDraw(corner_angle=(0.5, 2.5), evader_speed=(0.3, 1.3))
 
 
 def _drawn_game(state: np.ndarray) -> GameConfig:
-    """The game whose parameters end `state` (`training.game_draw`'s table), read back."""
+    """The game whose parameters end `state` (`training.layers.game_randomisation`'s table), read
+    back."""
     cos, sin, ratio = (float(x) for x in state[-3:])
     return GameConfig(corner_angle=math.atan2(sin, cos), evader_speed=ratio * CONFIG.pursuer_speed)
 

@@ -20,8 +20,10 @@ import pytest
 import torch
 from stable_baselines3 import PPO, SAC
 
-from training import benchmark, evaluate, plots, self_play, train_evader, train_pursuer
-from training.model_io import load_model
+from training import self_play, train_evader, train_pursuer
+from training.evaluation import evaluate, plots
+from training.evaluation import score_cards as benchmark
+from training.sb3.model_files import load_model
 
 # 2 envs x 128 steps per PPO rollout: each model trains in a second or two.
 TINY = [

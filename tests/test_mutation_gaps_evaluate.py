@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 
 from corner_env import GameConfig, raw_env
-from training import evaluate
-from training.evaluate import (
+from training.evaluation import evaluate
+from training.evaluation.evaluate import (
     LONG_STARTS,
     EpisodeResult,
     EvaluateArgs,
@@ -24,7 +24,7 @@ from training.evaluate import (
     summarize,
     write_json,
 )
-from training.starts import WinnableRule, draw_winnable_start
+from training.layers.starts import WinnableRule, draw_winnable_start
 
 CONFIG = GameConfig()
 

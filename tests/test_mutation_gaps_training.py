@@ -12,9 +12,9 @@ from stable_baselines3 import PPO
 
 from corner_env import GameConfig, SingleAgentEnv
 from corner_env.geometry import reflect_across_bisector
-from training.players import OpponentPool, PolicyPlayer, make_player
-from training.starts import WinnableRule, WinnableStarts
-from training.wrappers import CanonicalFrame
+from training.layers.starts import WinnableRule, WinnableStarts
+from training.layers.wrappers import CanonicalFrame
+from training.players.registry import OpponentPool, PolicyPlayer, make_player
 
 ALPHA = 1.2  # a corner whose bisector is no axis of the arena's box
 CONFIG = GameConfig(corner_angle=ALPHA)

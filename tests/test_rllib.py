@@ -1,5 +1,5 @@
-"""Ray RLlib training (`training.rllib_self_play`) and its exported players
-(`training.rllib_players`).
+"""Ray RLlib training (`training.rllib.self_play`) and its exported players
+(`training.rllib.players`).
 
 The loader's refusals run everywhere; the rest needs the distributed extra and skips without it.
 The smoke test starts one local Ray (2 CPUs, no dashboard) and trains a few hundred steps.
@@ -18,9 +18,9 @@ import pytest
 import torch
 
 from corner_env import GameConfig, parallel_env
-from training.players import check_spec, make_player
-from training.rllib_players import RLlibPlayer, export_module, module_state, weights_path
-from training.starts import draw_winnable_start
+from training.layers.starts import draw_winnable_start
+from training.players.registry import check_spec, make_player
+from training.rllib.players import RLlibPlayer, export_module, module_state, weights_path
 
 RAY_MISSING = "Ray RLlib is not installed (the distributed extra: pip install -e '.[distributed]')"
 
@@ -137,7 +137,7 @@ def test_exported_player_acts_as_rllib_module(tmp_path: Path) -> None:
 
 def _env(**env_config: object) -> object:
     pytest.importorskip("ray.rllib", reason=RAY_MISSING)
-    from training.rllib_self_play import CornerTrackingMultiAgentEnv
+    from training.rllib.self_play import CornerTrackingMultiAgentEnv
 
     return CornerTrackingMultiAgentEnv(env_config)
 
@@ -212,7 +212,7 @@ def test_same_seed_same_episode_and_self_play_has_both_agents() -> None:
 
 def test_bad_arguments_exit_with_a_message(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
     pytest.importorskip("ray.rllib", reason=RAY_MISSING)
-    from training import rllib_self_play
+    from training.rllib import self_play as rllib_self_play
 
     runs = tmp_path / "runs"
     for argv, message in [
@@ -252,9 +252,10 @@ def test_smoke_train_export_evaluate_resume(
     local_ray: object, tmp_path: Path, capsys: pytest.CaptureFixture
 ) -> None:
     """Self-play and evader-vs-analytic for two tiny iterations each: the run folder, players
-    that training.evaluate scores, and a resume that goes on from the checkpoint's steps."""
-    from training.evaluate import draw_starts, evaluate
-    from training.rllib_self_play import RLlibArgs, build_config, main, restore_roles
+    that training.evaluation.evaluate scores, and a resume that goes on from the checkpoint's
+    steps."""
+    from training.evaluation.evaluate import draw_starts, evaluate
+    from training.rllib.self_play import RLlibArgs, build_config, main, restore_roles
 
     runs = tmp_path / "runs"
     vs_analytic = main(["--pursuer", "analytic", "--total-timesteps", "400", *TINY,

@@ -10,8 +10,8 @@ from pathlib import Path
 
 import pytest
 
-from training.benchmark import read_suite, score
-from training.model_io import model_metadata, read_model_data
+from training.evaluation.score_cards import read_suite, score
+from training.sb3.model_files import model_metadata, read_model_data
 
 MODELS_DIR = Path(__file__).resolve().parents[1] / "models"
 MODELS = sorted(MODELS_DIR.glob("*.zip"))

@@ -17,15 +17,16 @@ import torch
 
 from corner_env import GameConfig, SingleAgentEnv, raw_env
 from policies import DominantPursuer, plan_pursuit, tracking_time
-from training import evaluate, plots, self_play, train_evader, train_pursuer
+from training import self_play, train_evader, train_pursuer
 from training.args import WIDE_HEADING_BOUND
-from training.evaluate import play_episode
-from training.loop import checkpoint_step
-from training.model_io import load_model
-from training.players import ModelPlayer, make_player
+from training.evaluation import evaluate, plots
+from training.evaluation.evaluate import play_episode
+from training.layers.starts import WinnableRule, WinnableStarts, draw_winnable_start
+from training.layers.wrappers import ValueShaping
+from training.players.registry import ModelPlayer, make_player
 from training.runs import new_run_dir
-from training.starts import WinnableRule, WinnableStarts, draw_winnable_start
-from training.wrappers import ValueShaping
+from training.sb3.loop import checkpoint_step
+from training.sb3.model_files import load_model
 
 REPO = Path(__file__).resolve().parents[1]
 # A budget that runs in seconds: 2 envs x 128 steps per PPO rollout.
@@ -395,7 +396,7 @@ def test_canonical_frame_players_act_as_mirror_images(pursuer_run) -> None:
 
 def test_a_resumed_run_keeps_its_name_and_evaluation_unless_told_otherwise(tmp_path: Path) -> None:
     from training.args import RunArgs
-    from training.loop import inherit_run_settings, resumed_run_settings
+    from training.sb3.loop import inherit_run_settings, resumed_run_settings
 
     run = tmp_path / "evader_ppo__0__20260101T000000"
     (run / "checkpoints").mkdir(parents=True)

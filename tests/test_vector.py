@@ -204,8 +204,8 @@ def test_the_benchmark_prints_its_table(capsys: pytest.CaptureFixture[str]) -> N
 
 def test_training_factory_makes_the_batched_vec_env() -> None:
     from training.args import AlgoArgs, GameArgs
-    from training.vec_envs import make_vec_env
-    from training.wrappers import as_heading
+    from training.layers.vec_envs import make_vec_env
+    from training.layers.wrappers import as_heading
 
     game = GameArgs(winnable_starts=False, max_cycles=40)
 

@@ -11,8 +11,8 @@ import pytest
 from corner_env import GameConfig, SingleAgentEnv
 from corner_env.geometry import polar_angle, reflect_across_bisector
 from policies import plan_pursuit
-from training.players import make_player
-from training.wrappers import CanonicalFrame, HeadingActions, ValueShaping
+from training.layers.wrappers import CanonicalFrame, HeadingActions, ValueShaping
+from training.players.registry import make_player
 
 ALPHA = 1.2  # a corner whose bisector (0.6 rad) is no axis of the arena's box
 CONFIG = GameConfig(corner_angle=ALPHA)

@@ -97,25 +97,25 @@ MODULE_TESTS: dict[str, list[str]] = {
         "tests/test_players.py",
         "tests/test_wrappers.py",
     ],
-    "training/evaluate.py": [
+    "training/evaluation/evaluate.py": [
         "tests/test_evaluate.py",
-        "tests/test_benchmark.py",
+        "tests/test_score_cards.py",
         "tests/test_mutation_gaps_evaluate.py",
     ],
-    "training/starts.py": [*TRAINING_TESTS, "tests/test_batched_training.py"],
-    "training/wrappers.py": [
+    "training/layers/starts.py": [*TRAINING_TESTS, "tests/test_batched_training.py"],
+    "training/layers/wrappers.py": [
         *TRAINING_TESTS,
         "tests/test_batched_training.py",
         "tests/test_imitation.py",
     ],
-    "training/players.py": [*TRAINING_TESTS, "tests/test_batched_model_players.py"],
-    "training/game_draw.py": ["tests/test_game_draw.py"],
-    "training/imitation.py": ["tests/test_imitation.py"],
+    "training/players/registry.py": [*TRAINING_TESTS, "tests/test_batched_model_players.py"],
+    "training/layers/game_randomisation.py": ["tests/test_game_randomisation.py"],
+    "training/sb3/imitation.py": ["tests/test_imitation.py"],
 }
 # Where a module is mostly command-line plumbing, only these top-level functions and classes are
-# mutated: the ones the results rest on (training/players.py: how a model and a pool play).
+# mutated: the ones the results rest on (training/players/registry.py: how a model and a pool play).
 MODULE_SCOPES: dict[str, frozenset[str]] = {
-    "training/players.py": frozenset({"PolicyPlayer", "OpponentPool"}),
+    "training/players/registry.py": frozenset({"PolicyPlayer", "OpponentPool"}),
 }
 # Calls whose arguments are messages: a fault there changes what is said, not what is computed.
 _MESSAGE_CALLS = frozenset({"print", "warn", "error", "warning", "info", "debug", "exception"})

@@ -11,8 +11,11 @@ from typing import Annotated, Any, Literal
 import tyro
 
 from corner_env import GameConfig, Role
-from training.game_draw import GameDraw, sees_game
-from training.model_io import (
+from training.layers.game_randomisation import GameDraw, sees_game
+from training.layers.starts import MARGIN_STEPS, MIN_VALUE, Terminal, WinnableRule
+from training.players.registry import check_spec
+from training.runs import check_creatable_dir, check_experiment
+from training.sb3.model_files import (
     MAX_HEADING_BOUND,
     Algorithm,
     algorithm_class,
@@ -22,19 +25,17 @@ from training.model_io import (
     read_model_data,
     saved_heading_bound,
 )
-from training.players import check_spec
-from training.runs import check_creatable_dir, check_experiment
-from training.starts import MARGIN_STEPS, MIN_VALUE, Terminal, WinnableRule
 
 VecEnvKind = Literal["dummy", "subproc", "batched"]
 # PPO settings for the pymunk env's vec envs (--vec-env dummy or subproc, --n-envs 4): rollouts
 # of 2048 steps, the defaults before the batched engine.
 PYMUNK_PPO = {"n_steps": 512, "batch_size": 256}
-# The evader's heading bound (`training.wrappers.heading_space`): measured in the README, a PPO
-# evader trained in this box beats one trained in the env's (<= 1.05 on 83 % of the default
+# The evader's heading bound (`training.layers.wrappers.heading_space`): measured in the README, a
+# PPO evader trained in this box beats one trained in the env's (<= 1.05 on 83 % of the default
 # suite's starts, against 66 %); the pursuer's default stays the env's box, 1.
 WIDE_HEADING_BOUND = 1000.0
-# A range of one game parameter to draw from (`training.game_draw.GameDraw`), or None.
+# A range of one game parameter to draw from (`training.layers.game_randomisation.GameDraw`), or
+# None.
 ParameterRange = Annotated[tuple[float, float] | None, tyro.conf.arg(metavar="LOW HIGH")]
 
 
@@ -208,7 +209,8 @@ class RunArgs:
     """Actions are headings at top speed (`HeadingActions`); saved with the model."""
     heading_bound: float = 1.0
     """Half-width of the heading learner's action box, in [1, 1e6]; SB3 clips actions to it,
-    see `training.wrappers.heading_space`. Saved with the model; a resumed one keeps its own."""
+    see `training.layers.wrappers.heading_space`. Saved with the model; a resumed one keeps its
+    own."""
     canonical_frame: bool = False
     """The learner plays every game mirrored so that the pursuer is below the corner: the
     planner's reduction, done by `CanonicalFrame`; saved with the model."""
@@ -216,19 +218,20 @@ class RunArgs:
     """Add potential-based shaping with the game's value to the rewards (`ValueShaping`)."""
     corner_angle_range: ParameterRange = None
     """Draw each training episode's corner angle uniformly from [LOW, HIGH] radians (`angles`
-    suite: 0.5 2.5) and show the learner the game's parameters (`training.game_draw`; saved with
-    the model, fed by evaluation and the benchmark). Needs --vec-env dummy or subproc."""
+    suite: 0.5 2.5) and show the learner the game's parameters (saved with the model, fed by
+    evaluation and the score cards; `training.layers.game_randomisation`). Needs --vec-env dummy
+    or subproc."""
     evader_speed_range: ParameterRange = None
     """Draw every training episode's evader speed uniformly from [LOW, HIGH] (the `speeds`
     suite's: 0.3 1.3, with --pursuer-speed 1), as --corner-angle-range does the angle; with both,
     both are drawn."""
     hard_start_share: float = 0.0
     """Share of the episodes that replay a start where the learner did worst, a curriculum
-    that needs --vec-env batched and --winnable-starts (`training.starts.HardStarts`)."""
+    that needs --vec-env batched and --winnable-starts (`training.layers.starts.HardStarts`)."""
     imitate: str = ""
     """Before reinforcement learning, fit the policy to this teacher, a player of the learner's
     role (analytic_feedback for a pursuer): behaviour cloning, then --imitation-rounds rounds of
-    DAgger (`training.imitation`; PPO only). '' starts from a random policy."""
+    DAgger (`training.sb3.imitation`; PPO only). '' starts from a random policy."""
     imitation_rounds: int = 4
     """DAgger rounds after behaviour cloning: the learner plays, the teacher labels its states."""
     imitation_episodes: int = 100
@@ -237,10 +240,10 @@ class RunArgs:
     """Passes of the fit over all states gathered so far, after each round."""
     imitation_spiral_share: float = 0.0
     """Share of imitation episodes (drawn at random) that start where the optimal pursuit rides
-    a spiral, a curriculum for the rare words learners miss (`training.imitation`)."""
+    a spiral, a curriculum for the rare words learners miss (`training.sb3.imitation`)."""
     imitation_critic_steps: int = 0
     """With --imitate, the first this many steps of reinforcement learning train the value
-    network alone, the imitated actor frozen (`training.imitation.CriticWarmup`). Off: measured
+    network alone, the imitated actor frozen (`training.sb3.imitation.CriticWarmup`). Off: measured
     in the README, PPO kept the imitated evader better without it (on 3 of 3 pairs of runs)."""
     imitation_log_std: float | None = -1.0
     """With --imitate, the log standard deviation of the action noise that reinforcement learning
@@ -248,7 +251,8 @@ class RunArgs:
     imitated evader's gain in 1 M steps)."""
 
     def game_draw(self) -> GameDraw | None:
-        """The games training draws from (`training.game_draw.GameDraw`), or None for one game."""
+        """The games training draws from (`training.layers.game_randomisation.GameDraw`), or None
+        for one game."""
         if self.corner_angle_range is None and self.evader_speed_range is None:
             return None
         return GameDraw(self.corner_angle_range, self.evader_speed_range)
@@ -350,7 +354,7 @@ class RunArgs:
 
 def check_spiral_share(share: float, game_draw: GameDraw | None) -> None:
     """ValueError unless imitation's spiral starts (drawn in the base game) can be had: a share
-    of 0 where games are drawn (`training.imitation.collect` and --imitate both check it)."""
+    of 0 where games are drawn (`training.sb3.imitation.collect` and --imitate both check it)."""
     if game_draw is not None and share:
         raise ValueError(
             "imitation_spiral_share draws its starts in one game: give 0 where games are drawn"

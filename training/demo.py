@@ -31,8 +31,15 @@ from corner_env import GameConfig, raw_env
 from corner_env.corner_tracking import render_frame, zoom_view
 from policies.partition import compute_partition, draw_partition
 from training.args import AlgoArgs, GameArgs, RunArgs
-from training.evaluate import draw_starts, evaluate, play_episode, print_report, to_json, write_json
-from training.players import make_player
+from training.evaluation.evaluate import (
+    draw_starts,
+    evaluate,
+    play_episode,
+    print_report,
+    to_json,
+    write_json,
+)
+from training.players.registry import make_player
 
 # Steps of the demo's evader training: `make demo` from a fresh clone took 100 seconds on 2 cores,
 # install included, with training on the batched engine (5.8 to 6.6 minutes on the pymunk env's
@@ -108,8 +115,8 @@ def main(argv: list[str] | None = None) -> None:
 
 def learned_evader(out: Path, steps: int, seed: int, episodes: int) -> None:
     """Train a small evader against the open-loop pursuer, evaluate it, draw its figures."""
-    from training.loop import train
-    from training.plots import plot_curves, plot_trajectories, representative
+    from training.evaluation.plots import plot_curves, plot_trajectories, representative
+    from training.sb3.loop import train
 
     game = GameArgs(winnable_starts=True)
     run = RunArgs(

@@ -18,7 +18,7 @@ import gymnasium
 import torch
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 
-from training.game_draw import GAME_PARAMETERS
+from training.layers.game_randomisation import GAME_PARAMETERS
 
 POSITIONS = 4  # pursuer, evader, pursuer start, evader start: entries 0-7 of the observation
 # Distances (in observation units) below which a direction is taken as undefined (zero vector):
@@ -28,8 +28,9 @@ MIN_DISTANCE = 1e-6
 
 class CornerFeatures(BaseFeaturesExtractor):
     """The raw observation, then for each of its four positions (cos, sin, distance) about the
-    corner: 10 + 12 = 22 features (25 with the game's parameters of `training.game_draw`, which
-    follow the game's 10 numbers and pass through as they are)."""
+    corner: 10 + 12 = 22 features (25 with the game's parameters of
+    `training.layers.game_randomisation`, which follow the game's 10 numbers and pass through as
+    they are)."""
 
     def __init__(self, observation_space: gymnasium.spaces.Box) -> None:
         if observation_space.shape not in ((10,), (10 + GAME_PARAMETERS,)):

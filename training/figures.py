@@ -6,8 +6,8 @@
 - `episode.png`: the analytic pursuer from (1.66, -2.85) against the plan-aware evader from
   (-1, 1.732), the README's planner example, its last frame zoomed to the episode;
 - `partition.png`: `python -m policies.partition --evader -1 1.732`;
-- `evader_learning_curve.png` and `evader_trajectories.png`: `python -m training.plots curve`
-  and `trajectories` for a PPO evader against the open-loop analytic pursuer. Without
+- `evader_learning_curve.png` and `evader_trajectories.png`: `python -m training.evaluation.plots
+  curve` and `trajectories` for a PPO evader against the open-loop analytic pursuer. Without
   `--evader-run` this trains one first with `python -m training.train_evader`, `--train-steps`
   steps (about 5 minutes on 2 cores for the default), into `--runs-dir`. Models are not kept in
   the repository: pass `--evader-run` to draw a run of your own (its `eval.csv` and `model.zip`).
@@ -108,7 +108,7 @@ def train_evader(steps: int, runs_dir: Path, small: bool) -> Path:
 
 def learned_evader(run_dir: Path, out: Path, small: bool) -> list[Path]:
     """The learning curve and trajectories of the run's evader against the analytic pursuer."""
-    from training import plots
+    from training.evaluation import plots
 
     model = run_dir / "model.zip"
     steps = int(plots.read_curve(run_dir / "eval.csv")["timesteps"][-1])

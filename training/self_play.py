@@ -6,7 +6,7 @@ Round k trains the evader against a pool of the pursuer's latest `--snapshots` s
 the scripted `--scripted-pursuer`s), then the pursuer against the evader's latest snapshots,
 including the one just trained (and the `--scripted-evader`s). Each side continues from its own
 previous round. Round 0's evader meets only the scripted pursuers. Everything goes into one run
-folder: `round_<k>_<role>/` per training (the layout of `training.loop`) and `rounds.json`, the
+folder: `round_<k>_<role>/` per training (the layout of `training.sb3.loop`) and `rounds.json`, the
 ratios to t_f* of each round's models (evader against the open-loop analytic pursuer, pursuer's
 worst over the evader suite plus the latest learned evader).
 """
@@ -30,10 +30,10 @@ from training.args import (
     pursuer_run_args,
 )
 from training.cli import parse
-from training.evaluate import cell, draw_starts, evaluate, write_json
-from training.loop import EVAL_SEED_OFFSET, train
-from training.players import EVADER_SUITE, check_spec
+from training.evaluation.evaluate import cell, draw_starts, evaluate, write_json
+from training.players.registry import EVADER_SUITE, check_spec
 from training.runs import new_run_dir, save_config
+from training.sb3.loop import EVAL_SEED_OFFSET, train
 
 ROLES: tuple[Role, Role] = ("evader", "pursuer")  # the order of a round
 

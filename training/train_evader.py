@@ -6,8 +6,8 @@
 The evader's reward is minus the time it stays in sight, so the learner looks for the quickest way
 out of view. Against the open-loop analytic pursuer nothing beats t_f*: the run's `eval.csv` and
 TensorBoard's `eval/tracking_ratio_mean` say how close it gets (1.0 is the best possible; see
-`training.evaluate`). By default the evader picks only a heading and always runs at top speed,
-as its optimal play does, and its reward is shaped with the game's value (`ValueShaping`: the
+`training.evaluation.evaluate`). By default the evader picks only a heading and always runs at top
+speed, as its optimal play does, and its reward is shaped with the game's value (`ValueShaping`: the
 optimal policies stay the same, but the signal is dense).
 """
 
@@ -21,8 +21,8 @@ import tyro
 
 from training.args import WIDE_HEADING_BOUND, AlgoArgs, GameArgs, RunArgs
 from training.cli import parse
-from training.loop import TrainResult, train
-from training.players import check_spec
+from training.players.registry import check_spec
+from training.sb3.loop import TrainResult, train
 
 
 @dataclass

@@ -5,7 +5,7 @@
 The pursuer's reward is its tracking time (and the rest of the horizon on entering S*). Each
 episode draws one evader of the pool. The evaluation plays the learner against every evader of
 `--eval-evader` from fixed starts and logs the worst ratio to t_f* per start
-(`eval/tracking_ratio_min`): the analytic pursuer's is >= 1, see `training.evaluate`.
+(`eval/tracking_ratio_min`): the analytic pursuer's is >= 1, see `training.evaluation.evaluate`.
 
 By default the pursuer picks a heading at top speed, plays every game in the canonical frame (its
 mirror image when it starts above the corner, `CanonicalFrame`) and gets its reward shaped by the
@@ -23,8 +23,8 @@ import tyro
 
 from training.args import AlgoArgs, GameArgs, RunArgs, pursuer_run_args
 from training.cli import parse
-from training.loop import TrainResult, train
-from training.players import EVADER_SUITE, check_spec
+from training.players.registry import EVADER_SUITE, check_spec
+from training.sb3.loop import TrainResult, train
 
 
 @dataclass

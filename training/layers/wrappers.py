@@ -1,6 +1,6 @@
 """Wrappers of the single-agent env that the training scripts put around it: heading actions, the
 canonical frame and value shaping. Their twins for the batched engine's SB3 VecEnv are in
-`training.vec_envs` (`VecHeadingActions`, `VecCanonicalFrame`, `VecValueShaping`: they need
+`training.layers.vec_envs` (`VecHeadingActions`, `VecCanonicalFrame`, `VecValueShaping`: they need
 stable-baselines3 at import, which this module and the tools that import it do without); the
 arithmetic each pair shares is here (`as_heading`, `to_canonical`, `value_potentials`)."""
 

@@ -1,7 +1,7 @@
 """Play a pursuer against evaders and measure every episode against the game's value t_f*.
 
-    python -m training.evaluate --pursuer analytic --evader plan_aware runs/.../model.zip \\
-        --episodes 100 --json reports/eval.json
+    python -m training.evaluation.evaluate --pursuer analytic \\
+        --evader plan_aware runs/.../model.zip --episodes 100 --json reports/eval.json
 
 Each player is a spec (see `training.players`): `analytic`, `analytic_feedback`, `star_seeking` for
 the pursuer; `plan_aware`, `shadow_seeking`, `corner_rush`, `random` for an evader; or the path of
@@ -60,9 +60,9 @@ from corner_env import GameConfig, raw_env
 from policies import plan_pursuit
 from training.args import GameArgs
 from training.cli import fail, parse
-from training.game_draw import seeing_game
-from training.players import EVADER_SUITE, check_spec, is_model_spec, make_player
-from training.starts import MIN_VALUE, WinnableRule, draw_winnable_start
+from training.layers.game_randomisation import seeing_game
+from training.layers.starts import MIN_VALUE, WinnableRule, draw_winnable_start
+from training.players.registry import EVADER_SUITE, check_spec, is_model_spec, make_player
 
 Start = tuple[tuple[float, float], tuple[float, float]]
 # Where a ratio counts as a near-optimal attack (evader) and as near the guarantee (pursuer).

@@ -1,4 +1,4 @@
-"""The benchmark's shipped suites (pinned by checksum, winnable, reproducible) and its score cards,
+"""The score-card tool's shipped suites (pinned by checksum, winnable, reproducible) and its cards,
 checked against a second computation from the card's own episodes."""
 
 from __future__ import annotations
@@ -11,8 +11,9 @@ import numpy as np
 import pytest
 
 from policies import plan_pursuit
-from training import benchmark, train_evader
-from training.benchmark import (
+from training import train_evader
+from training.evaluation import score_cards
+from training.evaluation.score_cards import (
     RECIPES,
     Suite,
     draw_suite,
@@ -162,7 +163,7 @@ def _no_constants(name: str) -> None:
 
 def test_cli_writes_strict_json_and_the_printed_markdown(tmp_path: Path, capsys) -> None:
     out, md = tmp_path / "card.json", tmp_path / "card.md"
-    benchmark.main(
+    score_cards.main(
         ["--pursuer", "analytic", "--suite", "default", "speeds", "--first", "3",
          "--json", str(out), "--markdown", str(md)]
     )  # fmt: skip
@@ -199,6 +200,6 @@ def test_a_saved_evader_plays_every_game_of_a_suite(tmp_path: Path) -> None:
 )
 def test_cli_rejects_bad_arguments(argv, message, capsys) -> None:
     with pytest.raises(SystemExit) as err:
-        benchmark.main(argv)
+        score_cards.main(argv)
     assert err.value.code == 2
     assert message in capsys.readouterr().err

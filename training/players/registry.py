@@ -12,7 +12,7 @@ Players are named by a *spec*, one string:
 | `corner_rush`       | evader  | `corner_env.CornerRushEvader`                                 |
 | `random`            | evader  | `RandomEvader` (seeded)                                       |
 | a path to a `.zip`  | either  | a saved stable-baselines3 model, acting deterministically     |
-| a `.rllib.json`     | either  | an exported RLlib module (`training.rllib_players`), the same |
+| a `.rllib.json`     | either  | an exported RLlib module (`training.rllib.players`), the same |
 
 A learned model saved by these scripts carries a `corner_tracking` attribute (SB3 saves and restores
 a model's public attributes): its role, its algorithm and whether its actions are headings.
@@ -33,10 +33,10 @@ from numpy.typing import ArrayLike
 from corner_env import CornerRushEvader, GameConfig, Role, StarSeekingPursuer
 from corner_env.geometry import reflect_across_bisector
 from policies import DominantPursuer, PlanAwareEvader, RandomEvader, ShadowSeekingEvader
-from training.model_io import load_model, model_algorithm, model_metadata, read_model_data
-from training.wrappers import as_heading, to_canonical
+from training.layers.wrappers import as_heading, to_canonical
+from training.sb3.model_files import load_model, model_algorithm, model_metadata, read_model_data
 
-RLLIB_SUFFIX = ".rllib.json"  # an exported RLlib module's spec (`training.rllib_players`)
+RLLIB_SUFFIX = ".rllib.json"  # an exported RLlib module's spec (`training.rllib.players`)
 
 
 PURSUER_SPECS: dict[str, Callable[[GameConfig, int], Any]] = {
@@ -61,7 +61,7 @@ EVADER_SUITE: tuple[str, ...] = tuple(EVADER_SPECS)
 class PolicyPlayer:
     """A live SB3 model as a player: `act(observation)` is its deterministic action.
 
-    How the model acts is read from its `corner_tracking` attribute (set by `training.loop` and
+    How the model acts is read from its `corner_tracking` attribute (set by `training.sb3.loop` and
     saved with it): heading actions are scaled to top speed, and a model trained in the canonical
     frame (`CanonicalFrame`) gets the observation brought there and its action reflected back,
     which needs the game's `corner_angle`.
@@ -190,7 +190,7 @@ def check_spec(spec: str, role: Role) -> str:
         load_model(spec)
         return spec
     if is_rllib_spec(spec):
-        from training.rllib_players import RLlibPlayer  # torch is imported only where needed
+        from training.rllib.players import RLlibPlayer  # torch is imported only where needed
 
         RLlibPlayer(spec, role)  # reads and checks the whole export, weights-only
         return spec
@@ -206,7 +206,7 @@ def make_player(spec: str, role: Role, config: GameConfig, seed: int = 0) -> Any
     if is_model_spec(spec):
         return ModelPlayer(spec, role, config.corner_angle)
     if is_rllib_spec(spec):
-        from training.rllib_players import RLlibPlayer
+        from training.rllib.players import RLlibPlayer
 
         return RLlibPlayer(spec, role)
     names = PURSUER_SPECS if role == "pursuer" else EVADER_SPECS
@@ -236,7 +236,7 @@ class OpponentPool:
 
 
 class BatchedPolicyPlayer:
-    """A model's player (`PolicyPlayer`, `ModelPlayer`, `training.rllib_players.RLlibPlayer`)
+    """A model's player (`PolicyPlayer`, `ModelPlayer`, `training.rllib.players.RLlibPlayer`)
     in many games at once, a batched player of `corner_env.vector`: one pass of the network on
     all the games' observations per step (the player's `actions`: each game played as
     `player.act` plays it, to a few float32 steps).

@@ -1,7 +1,7 @@
-"""Games drawn per episode and the observation that names them (`training.game_draw`): the drawn
-games, their starts and opponents, seeding, the saved option, and a model trained on drawn games
-playing the `angles` suite through the benchmark, checked against a replay that builds the
-model's observation on its own."""
+"""Games drawn per episode and the observation that names them
+(`training.layers.game_randomisation`): the drawn games, their starts and opponents, seeding, the
+saved option, and a model trained on drawn games playing the `angles` suite through the score-card
+tool, checked against a replay that builds the model's observation on its own."""
 
 from __future__ import annotations
 
@@ -16,15 +16,16 @@ from scipy import stats
 
 from corner_env import GameConfig, raw_env
 from policies import DominantPursuer, plan_pursuit
-from training import benchmark, evaluate, train_evader
+from training import train_evader
 from training.args import GameArgs, RunArgs
-from training.benchmark import read_suite
-from training.evaluate import play_episode
-from training.game_draw import GameDraw, drawn_games_factory, seeing_game
-from training.model_io import load_model, model_metadata, read_model_data
-from training.players import make_player
-from training.starts import WinnableRule, winnable
-from training.vec_envs import make_vec_env
+from training.evaluation import evaluate, score_cards
+from training.evaluation.evaluate import play_episode
+from training.evaluation.score_cards import read_suite
+from training.layers.game_randomisation import GameDraw, drawn_games_factory, seeing_game
+from training.layers.starts import WinnableRule, winnable
+from training.layers.vec_envs import make_vec_env
+from training.players.registry import make_player
+from training.sb3.model_files import load_model, model_metadata, read_model_data
 
 ANGLES = (0.5, 2.5)  # the `angles` suite's range
 SPEEDS = (0.3, 1.3)  # the `speeds` suite's
@@ -197,7 +198,7 @@ class Recording:
         return self.player.act(observation)
 
 
-def test_the_benchmark_feeds_a_drawn_model_each_starts_game(
+def test_the_score_card_tool_feeds_a_drawn_model_each_starts_game(
     drawn_model, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     spec = str(drawn_model)
@@ -210,9 +211,9 @@ def test_the_benchmark_feeds_a_drawn_model_each_starts_game(
         made[config] = Recording(player)
         return made[config]
 
-    monkeypatch.setattr(benchmark, "make_player", recorded)
+    monkeypatch.setattr(score_cards, "make_player", recorded)
     out = tmp_path / "card.json"
-    benchmark.main(["--evader", spec, "--suite", "angles", "--first", "3", "--json", str(out)])
+    score_cards.main(["--evader", spec, "--suite", "angles", "--first", "3", "--json", str(out)])
     # What the model's player was handed, in each start's game: that game's parameters.
     suite = read_suite("angles", first=3)
     assert sorted(made, key=str) == sorted({s.config for s in suite.starts}, key=str)
@@ -227,7 +228,7 @@ def test_the_benchmark_feeds_a_drawn_model_each_starts_game(
     for k, start in enumerate(suite.starts):
         config = start.config
         game = raw_env(**asdict(config))
-        # The benchmark's player acts as the model on the observation built here, exactly.
+        # The score-card tool's player acts as the model on the observation built here, exactly.
         player = seeing_game(make_player(spec, "evader", config), spec, config)
         observations, _ = game.reset(options={"pursuer": start.pursuer, "evader": start.evader})
         ours = player.act(observations["evader"])

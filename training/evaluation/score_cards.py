@@ -1,8 +1,10 @@
 """Score a pursuer or an evader on named, versioned suites of starts shipped with the library.
 
-    python -m training.benchmark --evader runs/<run>/model.zip --suite default angles speeds
-    python -m training.benchmark --pursuer runs/<run>/model.zip --markdown reports/card.md
-    python -m training.benchmark --pursuer analytic --json reports/analytic.json
+    python -m training.evaluation.score_cards --evader runs/<run>/model.zip \\
+        --suite default angles speeds
+    python -m training.evaluation.score_cards --pursuer runs/<run>/model.zip \\
+        --markdown reports/card.md
+    python -m training.evaluation.score_cards --pursuer analytic --json reports/analytic.json
 
 The suites (`training/suites/<name>.json`, data only: reading one never runs code from it) were
 drawn once by `write_suite` and are fixed since; a test pins their checksums, so that scores on a
@@ -44,7 +46,7 @@ import tyro
 from corner_env import GameConfig, Role, raw_env
 from policies import plan_pursuit
 from training.cli import fail, parse
-from training.evaluate import (
+from training.evaluation.evaluate import (
     EVADER_NEAR,
     PURSUER_NEAR,
     EpisodeResult,
@@ -57,9 +59,9 @@ from training.evaluate import (
     summarize,
     write_json,
 )
-from training.game_draw import seeing_game
-from training.players import EVADER_SUITE, check_spec, is_model_spec, make_player
-from training.starts import WinnableRule, draw_winnable_start
+from training.layers.game_randomisation import seeing_game
+from training.layers.starts import WinnableRule, draw_winnable_start
+from training.players.registry import EVADER_SUITE, check_spec, is_model_spec, make_player
 
 SUITES_DIR = Path(__file__).resolve().parent / "suites"
 SUITE_VERSION = 1  # of the suites drawn by `write_suite` as it is now

@@ -26,19 +26,19 @@ from stable_baselines3.common.callbacks import BaseCallback, CallbackList, Check
 from corner_env import Role
 from training.args import AlgoArgs, GameArgs, RunArgs
 from training.cli import fail
-from training.evaluate import draw_starts, evaluate, suite_results, summarize
-from training.game_draw import SEES_GAME, GameSeeingPlayer, sees_game
-from training.imitation import CriticWarmup, imitate, set_action_noise
-from training.model_io import (
+from training.evaluation.evaluate import draw_starts, evaluate, suite_results, summarize
+from training.layers.game_randomisation import SEES_GAME, GameSeeingPlayer, sees_game
+from training.layers.vec_envs import make_vec_env
+from training.players.registry import PolicyPlayer
+from training.runs import check_experiment, new_run_dir, save_config, seed_everything
+from training.sb3.imitation import CriticWarmup, imitate, set_action_noise
+from training.sb3.model_files import (
     HEADING_BOUND_KEY,
     load_model,
     model_metadata,
     read_model_data,
     saved_heading_bound,
 )
-from training.players import PolicyPlayer
-from training.runs import check_experiment, new_run_dir, save_config, seed_everything
-from training.vec_envs import make_vec_env
 
 STARTUP_INTERRUPTED = "interrupted during start-up, before training began: nothing was written"
 # Run options a resumed run takes from the run it continues, where the command line leaves them
@@ -315,7 +315,7 @@ def train(
 
 
 def run_heading_bound(run: RunArgs) -> float:
-    """The half-width of the run's heading action space (`training.wrappers.heading_space`):
+    """The half-width of the run's heading action space (`training.layers.wrappers.heading_space`):
     --heading-bound for a new model, the one a resumed model was trained in (read from its
     metadata: 1, the env's box, for models from before the entry)."""
     if run.resume is None:
@@ -326,7 +326,7 @@ def run_heading_bound(run: RunArgs) -> float:
 def _imitate(
     model: Any, role: Role, opponents: Sequence[str], game: GameArgs, run: RunArgs, folder: Path
 ) -> None:
-    """The imitation warm start (`training.imitation`), saved as `<folder>/ppo_imitation.zip`:
+    """The imitation warm start (`training.sb3.imitation`), saved as `<folder>/ppo_imitation.zip`:
     the policy before any reinforcement learning, to measure what imitation alone achieves."""
     print(f"imitating {run.imitate} before reinforcement learning", flush=True)
     try:

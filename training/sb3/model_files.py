@@ -265,7 +265,7 @@ def _game_spaces(data: dict[str, Any]) -> tuple[gymnasium.spaces.Box, gymnasium.
     the single-agent env, in the canonical frame and followed by the game's parameters where
     its metadata says so (the spaces do not depend on the parameters' values), its heading
     actions in the box it records (`training.wrappers.heading_space`)."""
-    from training.game_draw import SEES_GAME
+    from training.layers.game_randomisation import SEES_GAME
 
     meta = model_metadata(data)
     role = meta.get("role") if meta.get("role") in ("pursuer", "evader") else "pursuer"
@@ -287,8 +287,11 @@ def _played_spaces(
     role: str, canonical: bool, sees_game: bool = False, heading_bound: float = 1.0
 ) -> tuple[gymnasium.spaces.Box, gymnasium.spaces.Box]:
     from corner_env import SingleAgentEnv
-    from training.game_draw import game_observation_space
-    from training.wrappers import CanonicalFrame, HeadingActions  # training.players imports this
+    from training.layers.game_randomisation import game_observation_space
+    from training.layers.wrappers import (  # training.players.registry imports this
+        CanonicalFrame,
+        HeadingActions,
+    )
 
     env: gymnasium.Env = SingleAgentEnv(role, lambda observation: np.zeros(2, np.float32))
     if canonical:

@@ -1,13 +1,13 @@
 """One policy for many games: games drawn per episode, and an observation that names the game.
 
-The `angles` and `speeds` suites of `training.benchmark` play corner angles from 0.5 to 2.5 rad
-and speed ratios v_e / v_p from 0.3 to 1.3, a game per start. The env's 10 numbers say nothing
-about which game is played, so a policy trained on one game plays every other one blind. With
-`--corner-angle-range LOW HIGH` and/or `--evader-speed-range LOW HIGH` (`RunArgs`), the training
-scripts draw each episode's game uniformly from those ranges (`GameDraw`), then its start by
-that game's own rule (winnable starts, if on), its opponents for that game, and the learner sees
+The `angles` and `speeds` suites of `training.evaluation.score_cards` play corner angles from 0.5 to
+2.5 rad and speed ratios v_e / v_p from 0.3 to 1.3, a game per start. The env's 10 numbers say
+nothing about which game is played, so a policy trained on one game plays every other one blind.
+With `--corner-angle-range LOW HIGH` and/or `--evader-speed-range LOW HIGH` (`RunArgs`), the
+training scripts draw each episode's game uniformly from those ranges (`GameDraw`), then its start
+by that game's own rule (winnable starts, if on), its opponents for that game, and the learner sees
 the env's observation followed by the game's parameters (`observe_game`). `--imitate` plays its
-episodes in games drawn the same way (`training.imitation.collect`):
+episodes in games drawn the same way (`training.sb3.imitation.collect`):
 
 | Index | Observation                                            | Min | Max |
 |-------|--------------------------------------------------------|-----|-----|
@@ -24,14 +24,14 @@ paper's solution only through a = v_e / v_p (its S* condition, bar and spirals a
 a and the angles; t_f* only scales with 1 / v_p), and the learners act by headings at top speed.
 
 A model trained with a draw records `"game_parameters": true` in its `corner_tracking` metadata
-(`training.loop`); `training.model_io` rebuilds its 13-entry observation space from that, and
-the training's evaluations, `training.evaluate` and `training.benchmark` feed it the observation
-of the very game each start is played in (`GameSeeingPlayer`, `seeing_game`). Models without the
-entry play the 10 numbers as before. Not yet: such a model as an opponent in a training pool
-or in self-play (`training.players.OpponentPool` feeds its players the 10 numbers: refused by
-name where games are drawn, by SB3's shape check elsewhere), and drawn games on
-`--vec-env batched` (the engine plays a game per game, `BatchedGame.reset(configs=...)`, but
-its vector envs and batched opponents play one).
+(`training.sb3.loop`); `training.sb3.model_files` rebuilds its 13-entry observation space from that,
+and the training's evaluations, `training.evaluation.evaluate` and `training.evaluation.score_cards`
+feed it the observation of the very game each start is played in (`GameSeeingPlayer`,
+`seeing_game`). Models without the entry play the 10 numbers as before. Not yet: such a model as an
+opponent in a training pool or in self-play (`training.players.registry.OpponentPool` feeds its
+players the 10 numbers: refused by name where games are drawn, by SB3's shape check elsewhere), and
+drawn games on `--vec-env batched` (the engine plays a game per game,
+`BatchedGame.reset(configs=...)`, but its vector envs and batched opponents play one).
 """
 
 from __future__ import annotations
@@ -93,8 +93,8 @@ def sees_game(metadata: dict[str, Any] | None) -> bool:
 def spec_sees_game(spec: str) -> bool:
     """Whether the player spec names a saved SB3 model trained on the game's parameters (the zip's
     JSON is read; nothing in it runs)."""
-    from training.model_io import model_metadata, read_model_data
-    from training.players import is_model_spec
+    from training.players.registry import is_model_spec
+    from training.sb3.model_files import model_metadata, read_model_data
 
     return is_model_spec(spec) and sees_game(model_metadata(read_model_data(spec)))
 
@@ -249,11 +249,14 @@ def drawn_games_factory(
     seed: int,
     **stack: Any,
 ) -> Callable[[], gymnasium.Env]:
-    """A picklable factory of `DrawnGames` around `training.vec_envs.make_env_factory`'s training
-    env (`stack`: its keyword arguments), with `game` (a GameArgs: the base game and start rule)
-    and `seed`, the rank's seed, as make_env_factory takes them. ValueError for an opponent that
-    is a model trained on the game's parameters: pools feed their models the env's 10 numbers."""
-    from training.vec_envs import make_env_factory  # training.vec_envs imports this module
+    """A picklable factory of `DrawnGames` around `training.layers.vec_envs.make_env_factory`'s
+    training env (`stack`: its keyword arguments), with `game` (a GameArgs: the base game and start
+    rule) and `seed`, the rank's seed, as make_env_factory takes them. ValueError for an opponent
+    that is a model trained on the game's parameters: pools feed their models the env's 10
+    numbers."""
+    from training.layers.vec_envs import (
+        make_env_factory,  # training.layers.vec_envs imports this module
+    )
 
     for spec in opponents:
         if spec_sees_game(spec):

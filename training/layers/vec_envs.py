@@ -1,5 +1,5 @@
 """Vectorised training envs: SB3's DummyVecEnv or SubprocVecEnv over the pymunk env, or the batched
-engine (`--vec-env`); and the VecEnv twins of `training.wrappers` for the batched engine.
+engine (`--vec-env`); and the VecEnv twins of `training.layers.wrappers` for the batched engine.
 
 `make_batched_vec_env` stacks, around `corner_env.vector_sb3.RoleVecEnv`, the same layers in the
 same order as `make_env_factory` around each single env (starts, frame, heading, monitor,
@@ -24,10 +24,9 @@ from corner_env import Role, SingleAgentEnv, check_role, other_role
 from corner_env.geometry import reflect_across_bisector
 from corner_env.vector_sb3 import RoleVecEnv
 from training.args import GameArgs, VecEnvKind
-from training.game_draw import GameDraw, drawn_games_factory
-from training.players import OpponentPool, batched_pool
-from training.starts import BatchedWinnableStarts, HardStarts, WinnableStarts
-from training.wrappers import (
+from training.layers.game_randomisation import GameDraw, drawn_games_factory
+from training.layers.starts import BatchedWinnableStarts, HardStarts, WinnableStarts
+from training.layers.wrappers import (
     CanonicalFrame,
     HeadingActions,
     ValueShaping,
@@ -36,6 +35,7 @@ from training.wrappers import (
     to_canonical,
     value_potentials,
 )
+from training.players.registry import OpponentPool, batched_pool
 
 
 def make_env_factory(
@@ -122,8 +122,9 @@ def make_vec_env(
     Each copy has its own opponent pool (seeded like the copy). `vec_env` is "dummy" (all in this
     process) or "subproc" (one process each); see benchmarks/bench_training.py for which is faster.
     "batched" plays the n_envs games in the batched engine instead (`make_batched_vec_env`).
-    With `game_draw`, each copy draws every episode's game (`training.game_draw.DrawnGames`).
-    A `hard_start_share` (the curriculum `training.starts.HardStarts`) needs "batched".
+    With `game_draw`, each copy draws every episode's game
+    (`training.layers.game_randomisation.DrawnGames`). A `hard_start_share` (the curriculum
+    `training.layers.starts.HardStarts`) needs "batched".
     """
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 

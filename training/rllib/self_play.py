@@ -1,23 +1,24 @@
 """Train the pursuer and the evader on Ray RLlib: self-play, or one side against a fixed player.
 
-    python -m training.rllib_self_play --total-timesteps 200000              # self-play
-    python -m training.rllib_self_play --pursuer analytic --total-timesteps 200000
-    python -m training.rllib_self_play --address auto --num-env-runners 16   # on a Ray cluster
+    python -m training.rllib.self_play --total-timesteps 200000              # self-play
+    python -m training.rllib.self_play --pursuer analytic --total-timesteps 200000
+    python -m training.rllib.self_play --address auto --num-env-runners 16   # on a Ray cluster
 
 Multi-agent PPO (RLlib's new API stack) on `CornerTrackingMultiAgentEnv`, the parallel game with
 one RLlib module per learning role (module id = agent id). `--pursuer learned --evader learned`
 (the default) trains both against each other; naming a player instead (`--pursuer analytic`,
-any spec of `training.evaluate`: a scripted name, an SB3 `.zip`, an exported `.rllib.json`)
-holds that side fixed: the env plays it from its own observation, as `SingleAgentEnv` does, and
-only the other side has a module. Needs the distributed extra (`pip install -e ".[distributed]"`).
+any spec of `training.evaluation.evaluate`: a scripted name, an SB3 `.zip`, an exported
+`.rllib.json`) holds that side fixed: the env plays it from its own observation, as `SingleAgentEnv`
+does, and only the other side has a module. Needs the distributed extra (`pip install -e
+".[distributed]"`).
 
 Everything goes into one run folder, as for the SB3 scripts: `config.json`, `tb/` (TensorBoard:
 each module's mean episode return, episode length, env steps per second, seconds sampling and
 learning per iteration), `checkpoints/ppo_<steps>_steps/` and, at the end, each learned role's
-`<role>.rllib.json` and `<role>.pt` (`training.rllib_players`: data only, no pickle; a player
-spec for `training.evaluate`). The modules see the raw observation and output raw velocity
-commands (no corner features, heading actions, canonical frame or value shaping, which the SB3
-scripts add).
+`<role>.rllib.json` and `<role>.pt` (`training.rllib.players`: data only, no pickle; a player
+spec for `training.evaluation.evaluate`). The modules see the raw observation and output raw
+velocity commands (no corner features, heading actions, canonical frame or value shaping, which the
+SB3 scripts add).
 `--resume` a checkpoint folder (or a finished run's folder) to go on from its weights and its
 step count; as a resumed SB3 SAC starts with an empty buffer, a resumed run starts with fresh
 optimizer statistics (RLlib keeps them in pickles, and the project loads no pickle from a file).
@@ -39,16 +40,16 @@ import tyro
 from corner_env import GameConfig, Role, parallel_env
 from training.args import GameArgs
 from training.cli import fail, parse
-from training.players import check_spec, make_player
-from training.rllib_players import RLLIB_SUFFIX, export_module, module_state
+from training.layers.starts import draw_winnable_start
+from training.players.registry import check_spec, make_player
+from training.rllib.players import RLLIB_SUFFIX, export_module, module_state
 from training.runs import check_creatable_dir, check_experiment, new_run_dir, save_config
-from training.starts import draw_winnable_start
 
 try:
     from ray.rllib.env.multi_agent_env import MultiAgentEnv
 except ImportError as err:  # a clear word instead of a traceback deep in an import
     raise ImportError(
-        'training.rllib_self_play needs Ray RLlib, from the distributed extra: pip install -e ".['
+        'training.rllib.self_play needs Ray RLlib, from the distributed extra: pip install -e ".['
         'distributed]"'
     ) from err
 
@@ -61,10 +62,10 @@ class CornerTrackingMultiAgentEnv(MultiAgentEnv):
     """The parallel game as an RLlib `MultiAgentEnv`, with the roles not learned played inside.
 
     `env_config`: "game", the fields of `GameArgs` (the game and its start rule), and "fixed",
-    {role: player spec} for each role held fixed (made by `training.players.make_player`, acting
-    from its own observation). The learning roles are the env's agents. Each `reset(seed=...)`
-    reseeds the start generator, so the same seed gives the same start and, with the same
-    actions, the same episode bit for bit.
+    {role: player spec} for each role held fixed (made by `training.players.registry.make_player`,
+    acting from its own observation). The learning roles are the env's agents. Each
+    `reset(seed=...)` reseeds the start generator, so the same seed gives the same start and, with
+    the same actions, the same episode bit for bit.
     """
 
     def __init__(self, env_config: dict[str, Any] | None = None) -> None:

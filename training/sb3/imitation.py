@@ -18,11 +18,11 @@ MLP can represent; the open-loop one's depends on a plan made from the starts):
 States and labels are in the frame the learner plays in: with the canonical frame the state is
 `to_canonical` of the observation and the teacher's action is reflected with it; with heading
 actions the label is the teacher's heading (`as_heading`). The learner acts through
-`training.players.PolicyPlayer`, the same code that plays it in evaluation. Only the actor's mean
-is fitted (PPO only: SAC's squashed actor is another fit). Where training draws its games
-(`--corner-angle-range`, `--evader-speed-range`), so does imitation: each episode a game drawn as
-`training.game_draw.DrawnGames` draws it, a teacher for that game, and states that end with its
-parameters, as the learner sees them.
+`training.players.registry.PolicyPlayer`, the same code that plays it in evaluation. Only the
+actor's mean is fitted (PPO only: SAC's squashed actor is another fit). Where training draws its
+games (`--corner-angle-range`, `--evader-speed-range`), so does imitation: each episode a game drawn
+as `training.layers.game_randomisation.DrawnGames` draws it, a teacher for that game, and states
+that end with its parameters, as the learner sees them.
 
 The reinforcement learning that follows starts with an untrained value network, and PPO's first
 advantages are then noise that moves the imitated mean away from the teacher's. `CriticWarmup`
@@ -46,7 +46,7 @@ from corner_env import GameConfig, Role, SingleAgentEnv, other_role
 from corner_env.geometry import reflect_across_bisector
 from policies import plan_pursuit
 from training.args import GameArgs, check_spiral_share
-from training.game_draw import (
+from training.layers.game_randomisation import (
     GAME_PARAMETERS,
     DrawnGames,
     GameDraw,
@@ -54,9 +54,9 @@ from training.game_draw import (
     game_parameters,
     observe_game,
 )
-from training.players import OpponentPool, PolicyPlayer, make_player
-from training.starts import WinnableRule, WinnableStarts, draw_winnable_start
-from training.wrappers import as_heading, to_canonical
+from training.layers.starts import WinnableRule, WinnableStarts, draw_winnable_start
+from training.layers.wrappers import as_heading, to_canonical
+from training.players.registry import OpponentPool, PolicyPlayer, make_player
 
 FIT_BATCH = 512  # states per gradient step of the fit
 FIT_LEARNING_RATE = 1e-3  # Adam's step size for the fit (larger than PPO's: a plain regression)

@@ -1,8 +1,8 @@
 """Figures of learned agents: learning curves of the ratios to t_f*, paths over the partition.
 
-    python -m training.plots curve runs/evader_*/eval.csv --out reports/curve.png
-    python -m training.plots trajectories --pursuer analytic --evader runs/.../model.zip \\
-        --episodes 4 --winnable-starts --out reports/trajectories.png
+    python -m training.evaluation.plots curve runs/evader_*/eval.csv --out reports/curve.png
+    python -m training.evaluation.plots trajectories --pursuer analytic \\
+        --evader runs/.../model.zip --episodes 4 --winnable-starts --out reports/trajectories.png
 
 `curve` draws the mean, min and max ratio (and the escape rate) that a training run's evaluations
 wrote to `eval.csv` against training steps, with the optimum, 1, marked. `trajectories` plays a few
@@ -29,8 +29,8 @@ from corner_env import GameConfig, colours
 from policies.partition import compute_partition, draw_winner_map, start_marker
 from training.args import GameArgs
 from training.cli import fail, parse
-from training.evaluate import EpisodeResult, draw_starts, evaluate, word_key
-from training.players import check_spec, is_model_spec
+from training.evaluation.evaluate import EpisodeResult, draw_starts, evaluate, word_key
+from training.players.registry import check_spec, is_model_spec
 
 if TYPE_CHECKING:  # matplotlib is the render extra's, imported only to draw
     from matplotlib.figure import Figure
@@ -318,7 +318,8 @@ def main(argv: Sequence[str] | None = None) -> Path:
     commands = {"curve": CurveArgs, "trajectories": TrajectoryArgs}
     if not argv or argv[0] not in commands:
         if argv and argv[0] in ("-h", "--help"):
-            print(f"usage: python -m training.plots {{{','.join(commands)}}} [OPTIONS]\n")
+            choices = ",".join(commands)
+            print(f"usage: python -m training.evaluation.plots {{{choices}}} [OPTIONS]\n")
             print(__doc__)
             raise SystemExit(0)
         fail(f"first argument must be one of {sorted(commands)}, got {argv[:1]}")

@@ -1,0 +1,1 @@
+"""Players by name, scripted and learned, for one game and for many (`registry`)."""

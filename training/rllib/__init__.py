@@ -1,0 +1,2 @@
+"""Ray RLlib: training in self-play (`self_play`) and its exported modules as players
+(`players`)."""
