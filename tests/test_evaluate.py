@@ -22,7 +22,7 @@ from training.evaluation.evaluate import (
     summarize,
 )
 from training.layers.starts import WinnableRule, draw_winnable_start, winnable
-from training.players.registry import EVADER_SUITE, make_player
+from training.players.registry import DEFAULT_EVADERS, make_player
 
 CONFIG = GameConfig()
 H = CONFIG.horizon
@@ -323,6 +323,6 @@ def test_random_evader_runs_at_top_speed_and_repeats_its_seed() -> None:
 
 def test_every_suite_evader_moves_at_top_speed_from_the_start() -> None:
     observations, _ = raw_env().reset(options={"pursuer": (2.0, -3.0), "evader": (1.0, 2.0)})
-    for name in EVADER_SUITE:
+    for name in DEFAULT_EVADERS:
         action = make_player(name, "evader", CONFIG).act(observations["evader"])
         assert float(np.hypot(*action)) == pytest.approx(1.0, abs=1e-6), name

@@ -21,9 +21,10 @@ from training.args import GameArgs, RunArgs
 from training.evaluation import evaluate, score_cards
 from training.evaluation.evaluate import play_episode
 from training.evaluation.score_cards import read_suite
-from training.layers.game_randomisation import GameDraw, drawn_games_factory, seeing_game
+from training.layers.game_randomisation import GameDraw
 from training.layers.starts import WinnableRule, winnable
-from training.layers.vec_envs import make_vec_env
+from training.layers.vec_envs import drawn_games_factory, make_vec_env
+from training.players.model_players import seeing_game
 from training.players.registry import make_player
 from training.sb3.model_files import load_model, model_metadata, read_model_data
 

@@ -19,7 +19,7 @@ from training import train_pursuer
 from training.args import WIDE_HEADING_BOUND, AlgoArgs, GameArgs
 from training.layers.vec_envs import make_vec_env
 from training.layers.wrappers import as_heading
-from training.players.registry import PolicyPlayer
+from training.players.model_players import PolicyPlayer
 from training.sb3.model_files import load_model, saved_heading_bound
 
 REPO = Path(__file__).resolve().parents[1]

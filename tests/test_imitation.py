@@ -19,7 +19,8 @@ from training.layers.game_randomisation import GameDraw
 from training.layers.starts import WinnableStarts, winnable
 from training.layers.vec_envs import make_vec_env
 from training.layers.wrappers import CanonicalFrame, HeadingActions, as_heading
-from training.players.registry import PolicyPlayer, make_player
+from training.players.model_players import PolicyPlayer
+from training.players.registry import make_player
 from training.sb3.imitation import (
     IMITATION_SEED_OFFSET,
     CriticWarmup,

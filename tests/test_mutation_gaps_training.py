@@ -14,7 +14,8 @@ from corner_env import GameConfig, SingleAgentEnv
 from corner_env.geometry import reflect_across_bisector
 from training.layers.starts import WinnableRule, WinnableStarts
 from training.layers.wrappers import CanonicalFrame
-from training.players.registry import OpponentPool, PolicyPlayer, make_player
+from training.players.model_players import PolicyPlayer
+from training.players.registry import OpponentPool, make_player
 
 ALPHA = 1.2  # a corner whose bisector is no axis of the arena's box
 CONFIG = GameConfig(corner_angle=ALPHA)

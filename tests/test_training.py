@@ -23,7 +23,8 @@ from training.evaluation import evaluate, plots
 from training.evaluation.evaluate import play_episode
 from training.layers.starts import WinnableRule, WinnableStarts, draw_winnable_start
 from training.layers.wrappers import ValueShaping
-from training.players.registry import ModelPlayer, make_player
+from training.players.model_players import ModelPlayer
+from training.players.registry import make_player
 from training.runs import new_run_dir
 from training.sb3.loop import checkpoint_step
 from training.sb3.model_files import load_model

@@ -109,13 +109,18 @@ MODULE_TESTS: dict[str, list[str]] = {
         "tests/test_imitation.py",
     ],
     "training/players/registry.py": [*TRAINING_TESTS, "tests/test_batched_model_players.py"],
+    "training/players/model_players.py": [
+        *TRAINING_TESTS,
+        "tests/test_batched_model_players.py",
+    ],
     "training/layers/game_randomisation.py": ["tests/test_game_randomisation.py"],
     "training/sb3/imitation.py": ["tests/test_imitation.py"],
 }
 # Where a module is mostly command-line plumbing, only these top-level functions and classes are
-# mutated: the ones the results rest on (training/players/registry.py: how a model and a pool play).
+# mutated: the ones the results rest on (how a model and a pool play).
 MODULE_SCOPES: dict[str, frozenset[str]] = {
-    "training/players/registry.py": frozenset({"PolicyPlayer", "OpponentPool"}),
+    "training/players/model_players.py": frozenset({"PolicyPlayer"}),
+    "training/players/registry.py": frozenset({"OpponentPool"}),
 }
 # Calls whose arguments are messages: a fault there changes what is said, not what is computed.
 _MESSAGE_CALLS = frozenset({"print", "warn", "error", "warning", "info", "debug", "exception"})

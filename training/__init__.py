@@ -2,17 +2,23 @@
 
 Needs the train extra: `pip install "corner-tracking[train]"`.
 
-The entry points are the modules at this level (`train_evader`, `train_pursuer`, `self_play`,
-`demo`, `figures`), with `args` (their arguments) and `cli` (their parsing); what they build on
-lies below, each folder importing only those above it in this list:
+The modules, each importing only those listed before it (`tests/test_layout.py` checks that no
+import cycle exists):
 
-- `layers`: the training env's layers (heading actions, canonical frame, value shaping, winnable
-  and hard starts, the games drawn per episode);
+- `cli` and `runs`: the scripts' parsing and clear errors, and their run folders;
+- `layers.wrappers`, `layers.starts`, `layers.game_randomisation`: the training env's layers
+  (heading actions, canonical frame, value shaping; winnable and hard starts; the games drawn
+  per episode, domain randomisation);
 - `features`: the corner-centred features of the networks (saved models name it at this path);
-- `sb3`: stable-baselines3 models read without unpickling, the training loop and imitation;
-- `players`: every player by name, scripted or learned, for one game and for many;
-- `rllib`: RLlib's exported modules as players and its self-play training;
-- `evaluation`: episodes measured against the game's value, the score cards, their figures.
+- `sb3.model_files`: saved stable-baselines3 models, read without unpickling;
+- `players`: every player by name, scripted (`registry`) or learned (`model_players`,
+  `rllib.players`), for one game and for many;
+- `args`: the scripts' arguments (the game and its starts, the learner, the run);
+- `layers.vec_envs`: the training envs, every layer stacked over the pymunk env or the engine;
+- `evaluation`: episodes measured against the game's value, the score cards, their figures;
+- `sb3.imitation` and `sb3.loop`: imitation of a teacher, and training;
+- `rllib.self_play`: training on RLlib;
+- the entry points: `train_evader`, `train_pursuer`, `self_play`, `demo`, `figures`.
 """
 
 from importlib.util import find_spec

@@ -132,7 +132,7 @@ class AlgoArgs:
         """The network's shape for SB3's `policy_kwargs`."""
         kwargs: dict[str, Any] = dict(net_arch=list(self.net_arch))
         if self.corner_features:
-            from training.features import CornerFeatures
+            from training.features import CornerFeatures  # lazily: torch, not for --help
 
             kwargs["features_extractor_class"] = CornerFeatures
         return kwargs

@@ -116,7 +116,7 @@ def main(argv: list[str] | None = None) -> None:
 def learned_evader(out: Path, steps: int, seed: int, episodes: int) -> None:
     """Train a small evader against the open-loop pursuer, evaluate it, draw its figures."""
     from training.evaluation.plots import plot_curves, plot_trajectories, representative
-    from training.sb3.loop import train
+    from training.sb3.loop import train  # lazily: SB3 and torch, for --train-steps > 0 only
 
     game = GameArgs(winnable_starts=True)
     run = RunArgs(

@@ -13,7 +13,7 @@ from typing import Any
 
 def seed_everything(seed: int) -> None:
     """Seed Python's `random`, numpy's global generator and torch, once, at a run's start."""
-    from stable_baselines3.common.utils import set_random_seed
+    from stable_baselines3.common.utils import set_random_seed  # lazily: it loads torch
 
     set_random_seed(seed)
 

@@ -31,7 +31,7 @@ from training.args import (
 )
 from training.cli import parse
 from training.evaluation.evaluate import cell, draw_starts, evaluate, write_json
-from training.players.registry import EVADER_SUITE, check_spec
+from training.players.registry import DEFAULT_EVADERS, check_spec
 from training.runs import new_run_dir, save_config
 from training.sb3.loop import EVAL_SEED_OFFSET, train
 
@@ -59,7 +59,7 @@ class SelfPlayArgs:
     """How many of the opponent's latest models make up its pool (the latest included)."""
     scripted_pursuer: tuple[str, ...] = ("analytic",)
     """Scripted pursuers always in the evader's pool (empty: none, from round 1 on)."""
-    scripted_evader: tuple[str, ...] = EVADER_SUITE
+    scripted_evader: tuple[str, ...] = DEFAULT_EVADERS
     """Scripted evaders always in the pursuer's pool (empty: none)."""
     final_episodes: int = 50
     """Starts of each round's closing evaluation (rounds.json)."""
@@ -103,7 +103,7 @@ def _round_eval(args: SelfPlayArgs, evader: Path, pursuer: Path, seed: int) -> d
     config = args.game.config()
     starts = draw_starts(config, args.final_episodes, seed, args.game.start_rule())
     vs_analytic = evaluate("analytic", [str(evader)], config, starts, seed=seed)
-    suite = [*EVADER_SUITE, str(evader)]
+    suite = [*DEFAULT_EVADERS, str(evader)]
     vs_suite = evaluate(str(pursuer), suite, config, starts, seed=seed)
     return {
         "evader_vs_analytic": vs_analytic["summary"][str(evader)],

@@ -23,7 +23,7 @@ import tyro
 
 from training.args import AlgoArgs, GameArgs, RunArgs, pursuer_run_args
 from training.cli import parse
-from training.players.registry import EVADER_SUITE, check_spec
+from training.players.registry import DEFAULT_EVADERS, check_spec
 from training.sb3.loop import TrainResult, train
 
 
@@ -31,10 +31,10 @@ from training.sb3.loop import TrainResult, train
 class TrainPursuerArgs:
     """Train a pursuer (PPO or SAC) against one evader or a pool of evaders."""
 
-    evader: tuple[str, ...] = EVADER_SUITE
+    evader: tuple[str, ...] = DEFAULT_EVADERS
     """Evaders, one drawn per episode: plan_aware, shadow_seeking, corner_rush, random, or saved
     evader models (.zip)."""
-    eval_evader: tuple[str, ...] = EVADER_SUITE
+    eval_evader: tuple[str, ...] = DEFAULT_EVADERS
     """Evaders the periodic evaluation plays; its ratios are the worst over them per start."""
     run: Annotated[RunArgs, tyro.conf.OmitArgPrefixes] = field(default_factory=pursuer_run_args)
     algo: Annotated[AlgoArgs, tyro.conf.OmitArgPrefixes] = field(default_factory=AlgoArgs)

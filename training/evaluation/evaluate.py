@@ -60,9 +60,10 @@ from corner_env import GameConfig, raw_env
 from policies import plan_pursuit
 from training.args import GameArgs
 from training.cli import fail, parse
-from training.layers.game_randomisation import seeing_game
 from training.layers.starts import MIN_VALUE, WinnableRule, draw_winnable_start
-from training.players.registry import EVADER_SUITE, check_spec, is_model_spec, make_player
+from training.players.model_players import seeing_game
+from training.players.registry import DEFAULT_EVADERS, check_spec, make_player
+from training.players.specs import is_model_spec
 
 Start = tuple[tuple[float, float], tuple[float, float]]
 # Where a ratio counts as a near-optimal attack (evader) and as near the guarantee (pursuer).
@@ -428,7 +429,7 @@ class EvaluateArgs:
 
     pursuer: str = "analytic"
     """The pursuer: analytic, analytic_feedback, star_seeking, or a saved model (.zip)."""
-    evader: tuple[str, ...] = EVADER_SUITE
+    evader: tuple[str, ...] = DEFAULT_EVADERS
     """One or more evaders: plan_aware, shadow_seeking, corner_rush, random, or saved models."""
     episodes: int = 50
     """Random starts to play (ignored with --starts)."""

@@ -30,7 +30,8 @@ from policies.partition import compute_partition, draw_winner_map, start_marker
 from training.args import GameArgs
 from training.cli import fail, parse
 from training.evaluation.evaluate import EpisodeResult, draw_starts, evaluate, word_key
-from training.players.registry import check_spec, is_model_spec
+from training.players.registry import check_spec
+from training.players.specs import is_model_spec
 
 if TYPE_CHECKING:  # matplotlib is the render extra's, imported only to draw
     from matplotlib.figure import Figure

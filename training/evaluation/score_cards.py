@@ -59,16 +59,21 @@ from training.evaluation.evaluate import (
     summarize,
     write_json,
 )
-from training.layers.game_randomisation import seeing_game
 from training.layers.starts import WinnableRule, draw_winnable_start
-from training.players.registry import EVADER_SUITE, check_spec, is_model_spec, make_player
+from training.players.model_players import seeing_game
+from training.players.registry import check_spec, make_player
+from training.players.specs import is_model_spec
 
 SUITES_DIR = Path(__file__).resolve().parent / "suites"
 SUITE_VERSION = 1  # of the suites drawn by `write_suite` as it is now
 SUITE_STARTS = 300
 # The game's parameters a start of a suite may set; the others are the suite's "game".
 START_PARAMETERS = ("corner_angle", "pursuer_speed", "evader_speed")
-EVADER_OPPONENTS = ("analytic", "analytic_feedback")  # the pursuers an evader is scored against
+# A suite's opponents, part of its definition (`SuiteRecipe`): the pursuers an evader is scored
+# against, and the scripted evaders a pursuer's worst ratio is taken over. Named here, so that a
+# new player of the registry changes no card.
+CARD_PURSUERS = ("analytic", "analytic_feedback")
+CARD_EVADERS = ("plan_aware", "shadow_seeking", "corner_rush", "random")
 
 
 def _default_game(rng: np.random.Generator) -> dict[str, float]:
@@ -85,11 +90,16 @@ def _speed_game(rng: np.random.Generator) -> dict[str, float]:
 
 @dataclass(frozen=True)
 class SuiteRecipe:
-    """How a suite was drawn: its description, seed, and the game of each start."""
+    """How a suite was drawn (its description, seed, and the game of each start) and who its
+    players meet."""
 
     description: str
     seed: int
     game: Callable[[np.random.Generator], dict[str, float]]
+    pursuers: tuple[str, ...] = CARD_PURSUERS
+    """The pursuers an evader plays every start against."""
+    evaders: tuple[str, ...] = CARD_EVADERS
+    """The scripted evaders a pursuer plays every start against (besides `--opponents`)."""
 
 
 RECIPES: dict[str, SuiteRecipe] = {
@@ -274,12 +284,13 @@ def score(
         "player": spec,
     }
     if role == "evader":
-        per_pursuer = {p: play_suite(suite, p, [spec], seed)[spec] for p in EVADER_OPPONENTS}
-        card["opponents"] = list(EVADER_OPPONENTS)
+        pursuers = RECIPES[suite.name].pursuers
+        per_pursuer = {p: play_suite(suite, p, [spec], seed)[spec] for p in pursuers}
+        card["opponents"] = list(pursuers)
         card["against"] = {p: summarize(rs, horizon) for p, rs in per_pursuer.items()}
         card["episodes"] = per_pursuer
     else:
-        evaders = [*EVADER_SUITE, *opponents]
+        evaders = [*RECIPES[suite.name].evaders, *opponents]
         per_evader = play_suite(suite, spec, evaders, seed)
         card["opponents"] = evaders
         card["worst"] = summarize(suite_results(per_evader), horizon)

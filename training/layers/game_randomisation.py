@@ -24,31 +24,29 @@ paper's solution only through a = v_e / v_p (its S* condition, bar and spirals a
 a and the angles; t_f* only scales with 1 / v_p), and the learners act by headings at top speed.
 
 A model trained with a draw records `"game_parameters": true` in its `corner_tracking` metadata
-(`training.sb3.loop`); `training.sb3.model_files` rebuilds its 13-entry observation space from that,
-and the training's evaluations, `training.evaluation.evaluate` and `training.evaluation.score_cards`
-feed it the observation of the very game each start is played in (`GameSeeingPlayer`,
-`seeing_game`). Models without the entry play the 10 numbers as before. Not yet: such a model as an
-opponent in a training pool or in self-play (`training.players.registry.OpponentPool` feeds its
-players the 10 numbers: refused by name where games are drawn, by SB3's shape check elsewhere), and
-drawn games on `--vec-env batched` (the engine plays a game per game,
-`BatchedGame.reset(configs=...)`, but its vector envs and batched opponents play one).
+(`training.sb3.loop`); `training.sb3.model_files` rebuilds its 13-entry observation space from
+that, and the training's evaluations, `training.evaluation.evaluate` and the score cards feed it
+the observation of the very game each start is played in (`GameSeeingPlayer` and `seeing_game`
+of `training.players.model_players`). Models without the entry play the 10 numbers as before.
+Not yet: such a model as an opponent in a training pool or in self-play
+(`training.players.registry.OpponentPool` feeds its players the 10 numbers: refused by name where
+games are drawn, by SB3's shape check elsewhere), and drawn games on `--vec-env batched` (the
+engine plays a game per game, `BatchedGame.reset(configs=...)`, but its vector envs and batched
+opponents play one).
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from dataclasses import dataclass, replace
-from typing import TYPE_CHECKING, Any, TypeVar
+from typing import Any, TypeVar
 
 import gymnasium
 import numpy as np
 from numpy.typing import ArrayLike
 
-from corner_env import GameConfig, Role
-
-if TYPE_CHECKING:  # training.args imports this module
-    from training.args import GameArgs
+from corner_env import GameConfig
 
 SEES_GAME = "game_parameters"  # the key of a model's `corner_tracking` metadata
 GAME_PARAMETERS = 3  # entries the observation gains: cos, sin of the corner angle, v_e / v_p
@@ -88,42 +86,6 @@ def game_observation_space(space: gymnasium.spaces.Box) -> gymnasium.spaces.Box:
 def sees_game(metadata: dict[str, Any] | None) -> bool:
     """Whether a model with this `corner_tracking` metadata was trained on the game's parameters."""
     return bool((metadata or {}).get(SEES_GAME, False))
-
-
-def spec_sees_game(spec: str) -> bool:
-    """Whether the player spec names a saved SB3 model trained on the game's parameters (the zip's
-    JSON is read; nothing in it runs)."""
-    from training.players.registry import is_model_spec
-    from training.sb3.model_files import model_metadata, read_model_data
-
-    return is_model_spec(spec) and sees_game(model_metadata(read_model_data(spec)))
-
-
-class GameSeeingPlayer:
-    """A player of a model trained on the game's parameters, in the game `config`: it hands the
-    model the observation followed by `game_parameters(config)`."""
-
-    def __init__(self, player: Any, config: GameConfig) -> None:
-        self.player = player
-        self.config = config
-        self._parameters = game_parameters(config)
-
-    def reset(self) -> None:
-        reset = getattr(self.player, "reset", None)
-        if callable(reset):
-            reset()
-
-    def act(self, observation: ArrayLike) -> np.ndarray:
-        return self.player.act(observe_game(observation, self._parameters))
-
-    def __call__(self, observation: ArrayLike) -> np.ndarray:
-        return self.act(observation)
-
-
-def seeing_game(player: Any, spec: str, config: GameConfig) -> Any:
-    """The player of `spec` as it must play `config`'s game: wrapped in `GameSeeingPlayer` where
-    `spec` is a model trained on the game's parameters, else `player` itself."""
-    return GameSeeingPlayer(player, config) if spec_sees_game(spec) else player
 
 
 def _range(name: str, value: object) -> tuple[float, float] | None:
@@ -239,36 +201,3 @@ class DrawnGames(gymnasium.Env):
 
     def close(self) -> None:
         self._env.close()
-
-
-def drawn_games_factory(
-    game_draw: GameDraw,
-    role: Role,
-    opponents: Sequence[str],
-    game: GameArgs,
-    seed: int,
-    **stack: Any,
-) -> Callable[[], gymnasium.Env]:
-    """A picklable factory of `DrawnGames` around `training.layers.vec_envs.make_env_factory`'s
-    training env (`stack`: its keyword arguments), with `game` (a GameArgs: the base game and start
-    rule) and `seed`, the rank's seed, as make_env_factory takes them. ValueError for an opponent
-    that is a model trained on the game's parameters: pools feed their models the env's 10
-    numbers."""
-    from training.layers.vec_envs import (
-        make_env_factory,  # training.layers.vec_envs imports this module
-    )
-
-    for spec in opponents:
-        if spec_sees_game(spec):
-            raise ValueError(
-                f"opponent {spec!r} was trained on the game's parameters, which training's "
-                f"opponent pools do not feed it yet: give opponents trained without them"
-            )
-
-    def build(drawn: GameArgs, opponent_seed: int) -> gymnasium.Env:
-        return make_env_factory(role, opponents, drawn, opponent_seed, **stack)()
-
-    def factory() -> gymnasium.Env:
-        return DrawnGames(build, game, game_draw)
-
-    return factory

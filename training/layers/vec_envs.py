@@ -12,19 +12,23 @@ import functools
 import math
 import os
 import signal
+import threading
 from collections.abc import Callable, Sequence
+from multiprocessing import forkserver
 from typing import Any
 
 import gymnasium
 import numpy as np
-from stable_baselines3.common.vec_env import VecEnvWrapper
+import torch
+from stable_baselines3.common.monitor import Monitor
+from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnvWrapper, VecMonitor
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvStepReturn
 
 from corner_env import Role, SingleAgentEnv, check_role, other_role
 from corner_env.geometry import reflect_across_bisector
 from corner_env.vector_sb3 import RoleVecEnv
 from training.args import GameArgs, VecEnvKind
-from training.layers.game_randomisation import GameDraw, drawn_games_factory
+from training.layers.game_randomisation import DrawnGames, GameDraw
 from training.layers.starts import BatchedWinnableStarts, HardStarts, WinnableStarts
 from training.layers.wrappers import (
     CanonicalFrame,
@@ -35,6 +39,7 @@ from training.layers.wrappers import (
     to_canonical,
     value_potentials,
 )
+from training.players.model_players import spec_sees_game
 from training.players.registry import OpponentPool, batched_pool
 
 
@@ -55,14 +60,10 @@ def make_env_factory(
     parent = os.getpid()
 
     def factory() -> gymnasium.Env:
-        from stable_baselines3.common.monitor import Monitor
-
         if os.getpid() != parent:
             # A SubprocVecEnv worker: Ctrl-C is for the trainer, which saves a checkpoint and
             # then closes the workers; and one torch thread each, the machine has few cores.
             signal.signal(signal.SIGINT, signal.SIG_IGN)
-            import torch
-
             torch.set_num_threads(1)
         config = game.config()
         pool = OpponentPool(opponents, other_role(role), config, seed)
@@ -90,9 +91,6 @@ def _start_forkserver_deaf_to_ctrl_c() -> None:
     fork and exec, and the forkserver hands its workers the handlers it started with. The cost:
     a Ctrl-C in the few milliseconds of the fork and exec is lost (blocking it instead would not
     do: numpy's BLAS thread would take it)."""
-    import threading
-    from multiprocessing import forkserver
-
     if threading.current_thread() is not threading.main_thread():
         return  # signal() works in the main thread only; the workers' own call stays
     previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
@@ -126,8 +124,6 @@ def make_vec_env(
     (`training.layers.game_randomisation.DrawnGames`). A `hard_start_share` (the curriculum
     `training.layers.starts.HardStarts`) needs "batched".
     """
-    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
-
     if n_envs < 1:
         raise ValueError(f"n_envs must be a whole number >= 1, got {n_envs}")
     if hard_start_share and vec_env != "batched":
@@ -202,8 +198,6 @@ def make_batched_vec_env(
     `hard_start_share` replays that share of the starts from the hardest ones (`HardStarts`,
     which needs winnable starts); the games are then no longer their DummyVecEnv twins.
     """
-    from stable_baselines3.common.vec_env import VecMonitor
-
     config = game.config()
     opponent = batched_pool(opponents, other_role(role), config, n_games, seed)
     rule = game.start_rule()
@@ -330,3 +324,32 @@ class VecValueShaping(VecEnvWrapper):
         self._potential = now
         shaped = (engine_rewards + self.shaping).astype(np.float32)
         return observations, shaped, dones, infos
+
+
+def drawn_games_factory(
+    game_draw: GameDraw,
+    role: Role,
+    opponents: Sequence[str],
+    game: GameArgs,
+    seed: int,
+    **stack: Any,
+) -> Callable[[], gymnasium.Env]:
+    """A picklable factory of `DrawnGames` around `training.layers.vec_envs.make_env_factory`'s
+    training env (`stack`: its keyword arguments), with `game` (a GameArgs: the base game and start
+    rule) and `seed`, the rank's seed, as make_env_factory takes them. ValueError for an opponent
+    that is a model trained on the game's parameters: pools feed their models the env's 10
+    numbers."""
+    for spec in opponents:
+        if spec_sees_game(spec):
+            raise ValueError(
+                f"opponent {spec!r} was trained on the game's parameters, which training's "
+                f"opponent pools do not feed it yet: give opponents trained without them"
+            )
+
+    def build(drawn: GameArgs, opponent_seed: int) -> gymnasium.Env:
+        return make_env_factory(role, opponents, drawn, opponent_seed, **stack)()
+
+    def factory() -> gymnasium.Env:
+        return DrawnGames(build, game, game_draw)
+
+    return factory

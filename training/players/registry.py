@@ -1,18 +1,12 @@
 """Players by name: scripted and learned pursuers and evaders, and pools of opponents.
 
-Players are named by a *spec*, one string:
-
-| spec                | role    | player                                                        |
-|---------------------|---------|---------------------------------------------------------------|
-| `analytic`          | pursuer | `DominantPursuer`, open loop (the paper's form)               |
-| `analytic_feedback` | pursuer | `DominantPursuer(feedback=True)`, re-plans every step         |
-| `star_seeking`      | pursuer | `corner_env.StarSeekingPursuer`                               |
-| `plan_aware`        | evader  | `PlanAwareEvader`, the worst case for the open-loop pursuer   |
-| `shadow_seeking`    | evader  | `ShadowSeekingEvader`                                         |
-| `corner_rush`       | evader  | `corner_env.CornerRushEvader`                                 |
-| `random`            | evader  | `RandomEvader` (seeded)                                       |
-| a path to a `.zip`  | either  | a saved stable-baselines3 model, acting deterministically     |
-| a `.rllib.json`     | either  | an exported RLlib module (`training.rllib.players`), the same |
+Players are named by a *spec*, one string: a name of `SCRIPTED_PLAYERS` (each with its role, what
+it is, and how to build it for one game and, where a batched twin exists in
+`policies.batched_players`, for many games at once), the path of a saved stable-baselines3 model
+(`.zip`, acting deterministically: `training.players.model_players`) or of an exported RLlib
+module (`.rllib.json`, `training.rllib.players`). A new scripted player is one entry of
+`SCRIPTED_PLAYERS`; it joins no opponent list by itself (the score cards' suites and the
+training scripts' defaults name theirs).
 
 A learned model saved by these scripts carries a `corner_tracking` attribute (SB3 saves and restores
 a model's public attributes): its role, its algorithm and whether its actions are headings.
@@ -24,164 +18,99 @@ them.
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from pathlib import Path
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
 
 from corner_env import CornerRushEvader, GameConfig, Role, StarSeekingPursuer
-from corner_env.geometry import reflect_across_bisector
+from corner_env.vector import PerGamePlayers
 from policies import DominantPursuer, PlanAwareEvader, RandomEvader, ShadowSeekingEvader
-from training.layers.wrappers import as_heading, to_canonical
-from training.sb3.model_files import load_model, model_algorithm, model_metadata, read_model_data
+from policies.batched_players import (
+    BatchedCornerRushEvader,
+    BatchedDominantPursuer,
+    BatchedPlanAwareEvader,
+    BatchedRandomEvader,
+)
+from training.players.model_players import BatchedPolicyPlayer, ModelPlayer
+from training.players.specs import RLLIB_SUFFIX, is_model_spec, is_rllib_spec
+from training.sb3.model_files import load_model
 
-RLLIB_SUFFIX = ".rllib.json"  # an exported RLlib module's spec (`training.rllib.players`)
+
+@dataclass(frozen=True)
+class ScriptedPlayer:
+    """A scripted player: its role, what it is, and how to build it."""
+
+    role: Role
+    summary: str
+    """What the player is, in a few words."""
+    build: Callable[[GameConfig, int], Any]
+    """The player in one game: `build(config, seed)`."""
+    build_batched: Callable[[GameConfig, int, int], Any] | None = None
+    """Its batched twin in many games at once, `build_batched(config, n_games, seed)` (game g's
+    seeded as `build(config, seed + g)`), or None: then `batched_player` plays one `build` per
+    game."""
 
 
-PURSUER_SPECS: dict[str, Callable[[GameConfig, int], Any]] = {
-    "analytic": lambda config, seed: DominantPursuer(config),
-    "analytic_feedback": lambda config, seed: DominantPursuer(config, feedback=True),
-    "star_seeking": lambda config, seed: StarSeekingPursuer(config),
+SCRIPTED_PLAYERS: dict[str, ScriptedPlayer] = {
+    "analytic": ScriptedPlayer(
+        "pursuer",
+        "`DominantPursuer`, open loop (the paper's form)",
+        lambda config, seed: DominantPursuer(config),
+        lambda config, n_games, seed: BatchedDominantPursuer(config, n_games),
+    ),
+    "analytic_feedback": ScriptedPlayer(
+        "pursuer",
+        "`DominantPursuer(feedback=True)`, re-plans every step",
+        lambda config, seed: DominantPursuer(config, feedback=True),
+    ),
+    "star_seeking": ScriptedPlayer(
+        "pursuer",
+        "`corner_env.StarSeekingPursuer`",
+        lambda config, seed: StarSeekingPursuer(config),
+    ),
+    "plan_aware": ScriptedPlayer(
+        "evader",
+        "`PlanAwareEvader`, the worst case for the open-loop pursuer",
+        lambda config, seed: PlanAwareEvader(config),
+        lambda config, n_games, seed: BatchedPlanAwareEvader(config, n_games),
+    ),
+    "shadow_seeking": ScriptedPlayer(
+        "evader",
+        "`ShadowSeekingEvader`",
+        lambda config, seed: ShadowSeekingEvader(config),
+    ),
+    "corner_rush": ScriptedPlayer(
+        "evader",
+        "`corner_env.CornerRushEvader`",
+        lambda config, seed: CornerRushEvader(config),
+        lambda config, n_games, seed: BatchedCornerRushEvader(config, n_games),
+    ),
+    "random": ScriptedPlayer(
+        "evader",
+        "`RandomEvader` (seeded)",
+        lambda config, seed: RandomEvader(config, seed=seed),
+        lambda config, n_games, seed: BatchedRandomEvader(
+            config, n_games, seeds=seed + np.arange(n_games)
+        ),
+    ),
 }
 
-
-EVADER_SPECS: dict[str, Callable[[GameConfig, int], Any]] = {
-    "plan_aware": lambda config, seed: PlanAwareEvader(config),
-    "shadow_seeking": lambda config, seed: ShadowSeekingEvader(config),
-    "corner_rush": lambda config, seed: CornerRushEvader(config),
-    "random": lambda config, seed: RandomEvader(config, seed=seed),
-}
+# The scripted evaders a pursuer trains against and is evaluated against by default (its worst
+# ratio is taken over these). Named here, not taken from SCRIPTED_PLAYERS, so that a new scripted
+# evader changes no default.
+DEFAULT_EVADERS: tuple[str, ...] = ("plan_aware", "shadow_seeking", "corner_rush", "random")
 
 
-# The scripted evaders a pursuer is judged against (its worst ratio is taken over these).
-EVADER_SUITE: tuple[str, ...] = tuple(EVADER_SPECS)
-
-
-class PolicyPlayer:
-    """A live SB3 model as a player: `act(observation)` is its deterministic action.
-
-    How the model acts is read from its `corner_tracking` attribute (set by `training.sb3.loop` and
-    saved with it): heading actions are scaled to top speed, and a model trained in the canonical
-    frame (`CanonicalFrame`) gets the observation brought there and its action reflected back,
-    which needs the game's `corner_angle`.
-    """
-
-    def __init__(self, model: Any, corner_angle: float | None = None) -> None:
-        self._corner_angle = corner_angle
-        self._model = None
-        self._heading = self._canonical = False
-        if model is not None:
-            self._adopt(model)
-
-    def _adopt(self, model: Any) -> None:
-        meta = getattr(model, "corner_tracking", None) or {}
-        canonical = bool(meta.get("canonical_frame", False))
-        if canonical and self._corner_angle is None:
-            raise ValueError(
-                f"{self._name()} plays in the canonical frame: give the game's corner_angle"
-            )
-        self._model = model
-        self._heading = bool(meta.get("heading_actions", False))
-        self._canonical = canonical
-
-    def _name(self) -> str:
-        return "the model"
-
-    def reset(self) -> None:
-        """Nothing to forget: the policy is a function of the observation."""
-
-    def act(self, observation: ArrayLike) -> np.ndarray:
-        observation = np.asarray(observation, np.float32)
-        mirrored = False
-        if self._canonical:
-            observation, mirrored = to_canonical(observation, self._corner_angle)
-        action, _ = self._model.predict(observation, deterministic=True)
-        action = as_heading(action) if self._heading else np.asarray(action, np.float32)
-        if mirrored:
-            action = reflect_across_bisector(action, self._corner_angle).astype(np.float32)
-        return action
-
-    def __call__(self, observation: ArrayLike) -> np.ndarray:
-        return self.act(observation)
-
-    def actions(self, observations: ArrayLike) -> np.ndarray:
-        """`act` of every row of `observations` ((N, 10)), with one `predict` for them all.
-
-        Each row gets `act`'s decisions (frame, reflection back, heading), but the network's
-        float32 arithmetic on N rows at once is not that on one row: the actions agree with
-        `act`'s to a few float32 steps (measured: 3e-9 for a PPO policy, 1.2e-7 for SAC's
-        squashed mean), not bit for bit.
-        """
-        observations = np.asarray(observations, np.float32)
-        if observations.ndim != 2 or observations.shape[1] != 10:
-            raise ValueError(f"observations must have shape (N, 10), got {observations.shape}")
-        mirrored = np.zeros(len(observations), dtype=bool)
-        if self._canonical:
-            observations, mirrored = to_canonical(observations, self._corner_angle)
-        actions, _ = self._model.predict(observations, deterministic=True)
-        actions = np.asarray(actions, np.float32)
-        if self._heading:
-            actions = as_heading(actions)
-        if mirrored.any():
-            actions[mirrored] = reflect_across_bisector(actions[mirrored], self._corner_angle)
-        return actions
-
-
-class ModelPlayer(PolicyPlayer):
-    """A saved SB3 model as a player: `act(observation)` is its deterministic action.
-
-    The model loads on first use, so that a player handed to a subprocess env is pickled as a path.
-    """
-
-    def __init__(
-        self, path: str | Path, role: Role | None = None, corner_angle: float | None = None
-    ) -> None:
-        self.path = Path(path)
-        # Fail now, not in a subprocess, when the file is no model or another role's.
-        model_algorithm(self.path)
-        saved_role = model_metadata(read_model_data(self.path)).get("role")
-        if role is not None and saved_role is not None and saved_role != role:
-            raise ValueError(
-                f"{str(self.path)!r} was trained as the {saved_role}, not as the {role}"
-            )
-        self.role = role
-        super().__init__(None, corner_angle)
-
-    def _load(self) -> None:
-        self._adopt(load_model(self.path))
-
-    def _name(self) -> str:
-        return repr(str(self.path))
-
-    def act(self, observation: ArrayLike) -> np.ndarray:
-        if self._model is None:
-            self._load()
-        return super().act(observation)
-
-    def actions(self, observations: ArrayLike) -> np.ndarray:
-        if self._model is None:
-            self._load()
-        return super().actions(observations)
-
-    def __getstate__(self) -> dict[str, Any]:
-        # Subprocess envs get the path only; each loads its own copy of the network.
-        return {**self.__dict__, "_model": None}
-
-
-def is_model_spec(spec: str) -> bool:
-    """Whether `spec` names a saved model (a path ending in .zip) rather than a scripted player."""
-    return spec.endswith(".zip")
-
-
-def is_rllib_spec(spec: str) -> bool:
-    """Whether `spec` names an exported RLlib module (a path ending in .rllib.json)."""
-    return spec.endswith(RLLIB_SUFFIX)
+def scripted_names(role: Role) -> list[str]:
+    """The names of the scripted players of `role`, sorted."""
+    return sorted(name for name, player in SCRIPTED_PLAYERS.items() if player.role == role)
 
 
 def check_spec(spec: str, role: Role) -> str:
     """`spec` itself, or ValueError saying which names a `role` player may have."""
-    names = PURSUER_SPECS if role == "pursuer" else EVADER_SPECS
+    names = scripted_names(role)
     if spec in names:
         return spec
     if is_model_spec(spec):
@@ -190,12 +119,13 @@ def check_spec(spec: str, role: Role) -> str:
         load_model(spec)
         return spec
     if is_rllib_spec(spec):
-        from training.rllib.players import RLlibPlayer  # torch is imported only where needed
+        # Lazily: it imports torch, which a command that plays scripted players never needs.
+        from training.rllib.players import RLlibPlayer
 
         RLlibPlayer(spec, role)  # reads and checks the whole export, weights-only
         return spec
     raise ValueError(
-        f"{role} must be one of {sorted(names)}, a path to a saved model (.zip) or an exported "
+        f"{role} must be one of {names}, a path to a saved model (.zip) or an exported "
         f"RLlib module ({RLLIB_SUFFIX}), got {spec!r}"
     )
 
@@ -206,11 +136,10 @@ def make_player(spec: str, role: Role, config: GameConfig, seed: int = 0) -> Any
     if is_model_spec(spec):
         return ModelPlayer(spec, role, config.corner_angle)
     if is_rllib_spec(spec):
-        from training.rllib.players import RLlibPlayer
+        from training.rllib.players import RLlibPlayer  # lazily, as in check_spec: torch
 
         return RLlibPlayer(spec, role)
-    names = PURSUER_SPECS if role == "pursuer" else EVADER_SPECS
-    return names[spec](config, seed)
+    return SCRIPTED_PLAYERS[spec].build(config, seed)
 
 
 class OpponentPool:
@@ -235,31 +164,6 @@ class OpponentPool:
         return np.asarray(self.players[self.current].act(observation), np.float32)
 
 
-class BatchedPolicyPlayer:
-    """A model's player (`PolicyPlayer`, `ModelPlayer`, `training.rllib.players.RLlibPlayer`)
-    in many games at once, a batched player of `corner_env.vector`: one pass of the network on
-    all the games' observations per step (the player's `actions`: each game played as
-    `player.act` plays it, to a few float32 steps).
-
-    The policy is a function of the observation, so it has nothing to reset and plays any rows
-    it is given: `act` takes the observations of all games or of some (an `OpponentPool`'s).
-    """
-
-    def __init__(self, player: Any) -> None:
-        if not callable(getattr(player, "actions", None)):
-            raise TypeError(
-                f"player must have actions(observations) (a PolicyPlayer, ModelPlayer or "
-                f"RLlibPlayer), got {player!r}"
-            )
-        self.player = player
-
-    def reset(self, games: np.ndarray, observations: np.ndarray) -> None:
-        """Nothing to forget."""
-
-    def act(self, observations: ArrayLike) -> np.ndarray:
-        return self.player.actions(observations)
-
-
 def _check_n_games(n_games: int) -> int:
     if isinstance(n_games, bool) or not isinstance(n_games, int) or n_games < 1:
         raise ValueError(f"n_games must be a whole number >= 1, got {n_games!r}")
@@ -272,20 +176,11 @@ def batched_player(spec: str, role: Role, config: GameConfig, n_games: int, seed
     export with one pass of its network per step for all games (`BatchedPolicyPlayer`), else one
     `make_player` per game.
     Game g's random evader is seeded seed + g, as env g's of `make_vec_env`."""
-    from corner_env.vector import PerGamePlayers
-    from policies import batched_players
-
     check_spec(spec, role)
     _check_n_games(n_games)
-    twins = {
-        "analytic": batched_players.BatchedDominantPursuer,
-        "plan_aware": batched_players.BatchedPlanAwareEvader,
-        "corner_rush": batched_players.BatchedCornerRushEvader,
-    }
-    if spec in twins:
-        return twins[spec](config, n_games)
-    if spec == "random":
-        return batched_players.BatchedRandomEvader(config, n_games, seeds=seed + np.arange(n_games))
+    scripted = SCRIPTED_PLAYERS.get(spec)
+    if scripted is not None and scripted.build_batched is not None:
+        return scripted.build_batched(config, n_games, seed)
     if is_model_spec(spec) or is_rllib_spec(spec):
         return BatchedPolicyPlayer(make_player(spec, role, config, seed))
     return PerGamePlayers(lambda: make_player(spec, role, config, seed), n_games)
@@ -352,8 +247,6 @@ class BatchedOpponentPool:
 def _member_actions(member: Any, games: np.ndarray, observations: np.ndarray) -> np.ndarray:
     """A pool member's actions in `games`, from all games' observations: a model on those rows,
     one player per game on those games only, any other batched player on all games."""
-    from corner_env.vector import PerGamePlayers
-
     if isinstance(member, BatchedPolicyPlayer):
         return member.act(observations[games])
     if isinstance(member, PerGamePlayers):

@@ -25,7 +25,7 @@ import numpy as np
 import torch
 from numpy.typing import ArrayLike
 
-from training.players.registry import RLLIB_SUFFIX, is_rllib_spec
+from training.players.specs import RLLIB_SUFFIX, is_rllib_spec
 
 FORMAT = 1  # version of the exported layout, checked on load
 OBS_DIM = 10  # the game's observation (corner_env's table)

@@ -18,7 +18,7 @@ MLP can represent; the open-loop one's depends on a plan made from the starts):
 States and labels are in the frame the learner plays in: with the canonical frame the state is
 `to_canonical` of the observation and the teacher's action is reflected with it; with heading
 actions the label is the teacher's heading (`as_heading`). The learner acts through
-`training.players.registry.PolicyPlayer`, the same code that plays it in evaluation. Only the
+`training.players.model_players.PolicyPlayer`, the same code that plays it in evaluation. Only the
 actor's mean is fitted (PPO only: SAC's squashed actor is another fit). Where training draws its
 games (`--corner-angle-range`, `--evader-speed-range`), so does imitation: each episode a game drawn
 as `training.layers.game_randomisation.DrawnGames` draws it, a teacher for that game, and states
@@ -40,6 +40,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+import torch
 from stable_baselines3.common.callbacks import BaseCallback
 
 from corner_env import GameConfig, Role, SingleAgentEnv, other_role
@@ -50,13 +51,13 @@ from training.layers.game_randomisation import (
     GAME_PARAMETERS,
     DrawnGames,
     GameDraw,
-    GameSeeingPlayer,
     game_parameters,
     observe_game,
 )
 from training.layers.starts import WinnableRule, WinnableStarts, draw_winnable_start
 from training.layers.wrappers import as_heading, to_canonical
-from training.players.registry import OpponentPool, PolicyPlayer, make_player
+from training.players.model_players import GameSeeingPlayer, PolicyPlayer
+from training.players.registry import OpponentPool, make_player
 
 FIT_BATCH = 512  # states per gradient step of the fit
 FIT_LEARNING_RATE = 1e-3  # Adam's step size for the fit (larger than PPO's: a plain regression)
@@ -194,8 +195,6 @@ def draw_spiral_start(
 
 def policy_means(model: Any, states: np.ndarray) -> np.ndarray:
     """The PPO policy's mean action (before clipping) in each state."""
-    import torch
-
     policy = model.policy
     with torch.no_grad():
         x = torch.as_tensor(states, dtype=torch.float32)
@@ -221,8 +220,6 @@ def mean_parameters(policy: Any) -> list[Any]:
 
 def fit(model: Any, states: np.ndarray, labels: np.ndarray, *, epochs: int, seed: int) -> float:
     """Fit the PPO policy's mean action to `labels` (least squares); the last epoch's mean loss."""
-    import torch
-
     policy = model.policy
     params = mean_parameters(policy)
     optimizer = torch.optim.Adam(params, lr=FIT_LEARNING_RATE)
@@ -337,7 +334,5 @@ class CriticWarmup(BaseCallback):
 
 def set_action_noise(model: Any, log_std: float) -> None:
     """Set the PPO policy's action noise: every entry of its log standard deviation."""
-    import torch
-
     with torch.no_grad():
         model.policy.log_std.fill_(log_std)

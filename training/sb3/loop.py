@@ -21,15 +21,16 @@ from dataclasses import dataclass, fields, replace
 from pathlib import Path
 from typing import Any
 
+import torch
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList, CheckpointCallback
 
 from corner_env import Role
 from training.args import AlgoArgs, GameArgs, RunArgs
 from training.cli import fail
 from training.evaluation.evaluate import draw_starts, evaluate, suite_results, summarize
-from training.layers.game_randomisation import SEES_GAME, GameSeeingPlayer, sees_game
+from training.layers.game_randomisation import SEES_GAME, sees_game
 from training.layers.vec_envs import make_vec_env
-from training.players.registry import PolicyPlayer
+from training.players.model_players import GameSeeingPlayer, PolicyPlayer
 from training.runs import check_experiment, new_run_dir, save_config, seed_everything
 from training.sb3.imitation import CriticWarmup, imitate, set_action_noise
 from training.sb3.model_files import (
@@ -192,8 +193,6 @@ def train(
     `args` (the script's dataclass) is saved as the run's config. Evaluations play against
     `eval_opponents` (default: `opponents`).
     """
-    import torch
-
     if run.imitate and algo.algorithm != "ppo":
         fail(f"imitate fits a PPO policy, not {algo.algorithm}: give --algorithm ppo")
     if run.resume is not None:

@@ -39,6 +39,10 @@ from typing import Any, Literal
 import gymnasium
 import numpy as np
 
+from corner_env import SingleAgentEnv
+from training.layers.game_randomisation import SEES_GAME, game_observation_space
+from training.layers.wrappers import CanonicalFrame, HeadingActions
+
 Algorithm = Literal["ppo", "sac"]
 SERIALIZED = ":serialized:"  # SB3's mark of a cloudpickled entry in a zip's data JSON
 CONSTANT_SCHEDULE = re.compile(r"ConstantSchedule\(val=([^()]+)\)")  # how SB3 prints one
@@ -112,7 +116,7 @@ def _algorithm(data: dict[str, Any], path: str | Path) -> Algorithm:
 
 def algorithm_class(name: Algorithm) -> type:
     """The stable-baselines3 class of `name` ('ppo' or 'sac')."""
-    from stable_baselines3 import PPO, SAC
+    from stable_baselines3 import PPO, SAC  # lazily, as every SB3 import here: it loads torch
 
     classes = {"ppo": PPO, "sac": SAC}
     if name not in classes:
@@ -206,7 +210,7 @@ def _policy_class(value: dict[str, Any], saved: Saved) -> type:
 def _policy_kwarg_classes() -> dict[str, type]:
     """The classes a saved `policy_kwargs` may name, by the `str(cls)` SB3 writes beside the
     pickle: the project's features extractor and torch's usual activations."""
-    from torch import nn
+    from torch import nn  # lazily: torch, only where a model loads
 
     from training.features import CornerFeatures
 
@@ -265,8 +269,6 @@ def _game_spaces(data: dict[str, Any]) -> tuple[gymnasium.spaces.Box, gymnasium.
     the single-agent env, in the canonical frame and followed by the game's parameters where
     its metadata says so (the spaces do not depend on the parameters' values), its heading
     actions in the box it records (`training.wrappers.heading_space`)."""
-    from training.layers.game_randomisation import SEES_GAME
-
     meta = model_metadata(data)
     role = meta.get("role") if meta.get("role") in ("pursuer", "evader") else "pursuer"
     observation, action = _played_spaces(
@@ -286,13 +288,6 @@ def _game_spaces(data: dict[str, Any]) -> tuple[gymnasium.spaces.Box, gymnasium.
 def _played_spaces(
     role: str, canonical: bool, sees_game: bool = False, heading_bound: float = 1.0
 ) -> tuple[gymnasium.spaces.Box, gymnasium.spaces.Box]:
-    from corner_env import SingleAgentEnv
-    from training.layers.game_randomisation import game_observation_space
-    from training.layers.wrappers import (  # training.players.registry imports this
-        CanonicalFrame,
-        HeadingActions,
-    )
-
     env: gymnasium.Env = SingleAgentEnv(role, lambda observation: np.zeros(2, np.float32))
     if canonical:
         env = CanonicalFrame(env)
@@ -347,7 +342,7 @@ def _constant(text: str) -> float | None:
 
 
 def _lr_schedule(value: dict[str, Any], saved: Saved) -> Any:
-    from stable_baselines3.common.utils import FloatSchedule
+    from stable_baselines3.common.utils import FloatSchedule  # lazily: torch
 
     # SB3's _setup_model rebuilds lr_schedule from learning_rate (rebuilt first if pickled).
     rate = saved.data.get("learning_rate")
@@ -372,7 +367,7 @@ def _buffer_class(attribute: str) -> Callable[[dict[str, Any], Saved], type]:
     """A rebuilder of a buffer class entry as SB3's own `buffers.<attribute>`."""
 
     def rebuild(value: dict[str, Any], saved: Saved) -> type:
-        from stable_baselines3.common import buffers
+        from stable_baselines3.common import buffers  # lazily: torch
 
         buffer = getattr(buffers, attribute)
         if value.get("__module__") != buffer.__module__:
@@ -386,7 +381,7 @@ def _buffer_class(attribute: str) -> Callable[[dict[str, Any], Saved], type]:
 
 
 def _train_freq(value: dict[str, Any], saved: Saved) -> Any:
-    from stable_baselines3.common.type_aliases import TrainFreq, TrainFrequencyUnit
+    from stable_baselines3.common.type_aliases import TrainFreq, TrainFrequencyUnit  # torch
 
     # The pickle alone holds the frequency. Every SAC model of this project trains every step
     # (SAC's default; AlgoArgs has no train_freq), so that is what a resumed one keeps doing.
