@@ -25,8 +25,8 @@ The last column is each row's rate over VMAS's at the same number of games, per 
 
 PPO training steps per second (`--ppo-steps` timed steps after a warm-up), the evader against the
 open-loop analytic pursuer, the network and PPO settings of `training.args.AlgoArgs`:
-- the pymunk env's DummyVecEnv x 4 (`make_vec_env`, `PYMUNK_PPO`) with winnable starts, heading
-  actions and value shaping (a plan per step), as `train_evader --vec-env dummy` runs;
+- the pymunk env's DummyVecEnv x 4 (`make_vec_env`, preset `pymunk_ppo`) with winnable starts,
+  heading actions and value shaping (a plan per step), as `train_evader --vec-env dummy` runs;
 - the same without shaping and winnable starts (the env's own start distribution);
 - the batched SB3 VecEnv (`RoleVecEnv`) with 4 games and the same PPO settings;
 - the batched SB3 VecEnv with 256 games, 32 steps per rollout and minibatches of 2048.
@@ -154,11 +154,11 @@ def ppo_rate(case: str, steps: int, seed: int = 0) -> Rates:
     from stable_baselines3.common.vec_env import VecMonitor
 
     from corner_env.vector_sb3 import RoleVecEnv
-    from training.args import PYMUNK_PPO, AlgoArgs, GameArgs
+    from training.args import AlgoArgs, GameArgs
     from training.layers.vec_envs import make_vec_env
 
     torch.set_num_threads(1)
-    algo = AlgoArgs(**PYMUNK_PPO)
+    algo = AlgoArgs(preset="pymunk_ppo")
     if case == "dummy_default":
         env = make_vec_env(
             "evader", ["analytic"], GameArgs(winnable_starts=True), n_envs=4, seed=seed,

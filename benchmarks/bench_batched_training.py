@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from training.args import PYMUNK_PPO, AlgoArgs, GameArgs
+from training.args import AlgoArgs, GameArgs
 from training.layers.vec_envs import make_vec_env
 
 BATCHED_PPO = {"n_steps": 32, "batch_size": 2048}  # PPO settings for many games per step
@@ -41,8 +41,8 @@ def default_vec_env(kind: str, n_envs: int, gamma: float) -> Any:
 
 def cases(sizes: list[int]) -> dict[str, tuple[str, int, AlgoArgs]]:
     table = {
-        "DummyVecEnv x 4, n_steps 512, batch 256": ("dummy", 4, AlgoArgs(**PYMUNK_PPO)),
-        "batched, 4 games, the same PPO settings": ("batched", 4, AlgoArgs(**PYMUNK_PPO)),
+        "DummyVecEnv x 4, n_steps 512, batch 256": ("dummy", 4, AlgoArgs(preset="pymunk_ppo")),
+        "batched, 4 games, the same PPO settings": ("batched", 4, AlgoArgs(preset="pymunk_ppo")),
     }
     for n in sizes:
         table[f"batched, {n} games, n_steps 32, batch 2048"] = (

@@ -15,7 +15,7 @@ from __future__ import annotations
 import argparse
 import time
 
-from training.args import PYMUNK_PPO, AlgoArgs, GameArgs
+from training.args import AlgoArgs, GameArgs
 from training.layers.game_randomisation import GameDraw
 from training.layers.vec_envs import make_vec_env
 
@@ -32,7 +32,7 @@ def measure(draw: GameDraw | None, steps: int, shaping: bool, seed: int = 0) -> 
         shaping_gamma=0.99 if shaping else None, game_draw=draw,
     )  # fmt: skip
     try:
-        model = AlgoArgs(**PYMUNK_PPO).build(env, seed, None)
+        model = AlgoArgs(preset="pymunk_ppo").build(env, seed, None)
         model.learn(2048)  # warm-up: the first rollout, torch's first update
         start = time.process_time()
         model.learn(steps, reset_num_timesteps=False)

@@ -225,7 +225,7 @@ def test_reinforcement_learning_after_imitation_starts_with_the_noise_and_the_cr
     ("extra", "message"),
     [
         (["--imitate", "plan_aware"], "imitate: pursuer must be one of"),
-        (["--imitate", "analytic_feedback", "--algorithm", "sac"], "imitate fits a PPO policy"),
+        (["--imitate", "analytic_feedback", "--algorithm", "sac"], "fits a policy of ppo, not sac"),
         (["--imitate", "analytic_feedback", "--imitation-epochs", "0"], "imitation_epochs must"),
         (["--imitation-critic-steps", "-1"], "imitation_critic_steps must be a whole number >= 0"),
         (["--imitation-log-std", "3"], "imitation_log_std must lie in [-10, 2]"),

@@ -15,10 +15,9 @@ from training.layers.game_randomisation import GameDraw, sees_game
 from training.layers.starts import MARGIN_STEPS, MIN_VALUE, Terminal, WinnableRule
 from training.players.registry import check_spec
 from training.runs import check_creatable_dir, check_experiment
+from training.sb3.algorithms import AlgorithmName, PresetName, algorithm_entry, preset
 from training.sb3.model_files import (
     MAX_HEADING_BOUND,
-    Algorithm,
-    algorithm_class,
     load_model,
     model_algorithm,
     model_metadata,
@@ -27,9 +26,6 @@ from training.sb3.model_files import (
 )
 
 VecEnvKind = Literal["dummy", "subproc", "batched"]
-# PPO settings for the pymunk env's vec envs (--vec-env dummy or subproc, --n-envs 4): rollouts
-# of 2048 steps, the defaults before the batched engine.
-PYMUNK_PPO = {"n_steps": 512, "batch_size": 256}
 # The evader's heading bound (`training.layers.wrappers.heading_space`): measured in the README, a
 # PPO evader trained in this box beats one trained in the env's (<= 1.05 on 83 % of the default
 # suite's starts, against 66 %); the pursuer's default stays the env's box, 1.
@@ -82,9 +78,16 @@ class GameArgs(GameConfig):
 class AlgoArgs:
     """Hyperparameters of the learner. PPO's are CleanRL's continuous-control defaults but for a
     short rollout per game and a large minibatch, for the batched engine's many games (fewer,
-    cheaper updates on a CPU); SAC's are SB3's. Not tuned per game."""
+    cheaper updates on a CPU); SAC's are SB3's. Not tuned per game.
 
-    algorithm: Algorithm = "ppo"
+    A preset (`training.sb3.algorithms.PRESETS`) gives every hyperparameter left at its default
+    here its own value; one given explicitly, if it differs from the default, is kept."""
+
+    preset: PresetName = "default"
+    """Named hyperparameters to start from (`training/sb3/hyperparameters.json`): default,
+    pymunk_ppo (for --vec-env dummy or subproc with --n-envs 4) or sac; the other options
+    override it."""
+    algorithm: AlgorithmName = "ppo"
     """Learning algorithm: ppo or sac."""
     learning_rate: float = 3e-4
     """Adam step size."""
@@ -111,9 +114,17 @@ class AlgoArgs:
     learning_starts: int = 1000
     """SAC: transitions collected before the first update."""
 
+    def __post_init__(self) -> None:
+        defaults = AlgoArgs.__dataclass_fields__
+        for name, value in preset(self.preset).items():
+            if name not in defaults or name == "preset":
+                raise ValueError(f"preset {self.preset!r} sets {name!r}, no hyperparameter")
+            if getattr(self, name) == defaults[name].default:
+                setattr(self, name, tuple(value) if isinstance(value, list) else value)
+
     def validate(self) -> None:
         """ValueError naming the first hyperparameter out of range."""
-        algorithm_class(self.algorithm)
+        algorithm_entry(self.algorithm)
         if not (self.learning_rate > 0 and math.isfinite(self.learning_rate)):
             raise ValueError(f"learning_rate must be positive, got {self.learning_rate}")
         if not 0.0 < self.gamma <= 1.0:
@@ -139,7 +150,7 @@ class AlgoArgs:
 
     def build(self, env: Any, seed: int, tensorboard_log: str | None) -> Any:
         """A new model of this algorithm on `env`, on the CPU."""
-        cls = algorithm_class(self.algorithm)
+        entry = algorithm_entry(self.algorithm)
         common = dict(
             learning_rate=self.learning_rate,
             gamma=self.gamma,
@@ -150,22 +161,8 @@ class AlgoArgs:
             tensorboard_log=tensorboard_log,
             verbose=0,
         )
-        if self.algorithm == "ppo":
-            return cls(
-                "MlpPolicy",
-                env,
-                n_steps=self.n_steps,
-                n_epochs=self.n_epochs,
-                ent_coef=self.ent_coef,
-                **common,
-            )
-        return cls(
-            "MlpPolicy",
-            env,
-            buffer_size=self.buffer_size,
-            learning_starts=self.learning_starts,
-            **common,
-        )
+        own = {name: getattr(self, name) for name in entry.arguments}
+        return entry.sb3_class()("MlpPolicy", env, **own, **common)
 
 
 @dataclass

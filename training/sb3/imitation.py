@@ -58,6 +58,7 @@ from training.layers.starts import WinnableRule, WinnableStarts, draw_winnable_s
 from training.layers.wrappers import as_heading, to_canonical
 from training.players.model_players import GameSeeingPlayer, PolicyPlayer
 from training.players.registry import OpponentPool, make_player
+from training.sb3.algorithms import algorithm_entry, algorithm_of
 
 FIT_BATCH = 512  # states per gradient step of the fit
 FIT_LEARNING_RATE = 1e-3  # Adam's step size for the fit (larger than PPO's: a plain regression)
@@ -260,8 +261,9 @@ def imitate(
     """Behaviour cloning then `rounds` DAgger rounds on `model` (a PPO model whose
     `corner_tracking` metadata says how it acts), on games drawn by `game_draw` if given;
     returns what each round did."""
-    if type(model).__name__ != "PPO":
-        raise ValueError(f"imitation fits a PPO policy's mean action, got {type(model).__name__}")
+    algorithm = algorithm_of(model)
+    if not algorithm_entry(algorithm).imitable:
+        raise ValueError(f"imitation fits a Gaussian policy's mean action (PPO's), got {algorithm}")
     meta = model.corner_tracking
     heading, canonical = bool(meta["heading_actions"]), bool(meta["canonical_frame"])
     base = seed + IMITATION_SEED_OFFSET

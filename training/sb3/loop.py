@@ -32,6 +32,7 @@ from training.layers.game_randomisation import SEES_GAME, sees_game
 from training.layers.vec_envs import make_vec_env
 from training.players.model_players import GameSeeingPlayer, PolicyPlayer
 from training.runs import check_experiment, new_run_dir, save_config, seed_everything
+from training.sb3.algorithms import ALGORITHMS, algorithm_entry, algorithm_of
 from training.sb3.imitation import CriticWarmup, imitate, set_action_noise
 from training.sb3.model_files import (
     HEADING_BOUND_KEY,
@@ -193,8 +194,12 @@ def train(
     `args` (the script's dataclass) is saved as the run's config. Evaluations play against
     `eval_opponents` (default: `opponents`).
     """
-    if run.imitate and algo.algorithm != "ppo":
-        fail(f"imitate fits a PPO policy, not {algo.algorithm}: give --algorithm ppo")
+    if run.imitate and not algorithm_entry(algo.algorithm).imitable:
+        imitable = [name for name, entry in ALGORITHMS.items() if entry.imitable]
+        fail(
+            f"imitate fits a policy of {', '.join(imitable)}, not {algo.algorithm}: "
+            f"give --algorithm {imitable[0]}"
+        )
     if run.resume is not None:
         run = inherit_run_settings(run, resumed_run_settings(run.resume))
     torch.set_num_threads(run.torch_threads)
@@ -247,7 +252,7 @@ def train(
         model.tensorboard_log = str(run_dir / "tb")
         model.corner_tracking = {
             "role": role,
-            "algorithm": "sac" if type(model).__name__ == "SAC" else "ppo",
+            "algorithm": algorithm_of(model),
             "heading_actions": run.heading_actions,
             HEADING_BOUND_KEY: heading_bound,
             "canonical_frame": run.canonical_frame,
@@ -257,10 +262,10 @@ def train(
         checkpoints = run_dir / "checkpoints"
         if run.imitate:
             _imitate(model, role, opponents, game, run, checkpoints)
-        # SB3 collects whole rollouts (n_steps per env for PPO, a step of every env for SAC),
-        # so a run ends on the first whole rollout at or past total_timesteps; asking for exactly
-        # that many keeps the progress bar's total true.
-        rollout = run.n_envs * (algo.n_steps if prefix == "ppo" else 1)
+        # SB3 collects whole rollouts (n_steps per env on policy, a step of every env off
+        # policy), so a run ends on the first whole rollout at or past total_timesteps; asking
+        # for exactly that many keeps the progress bar's total true.
+        rollout = run.n_envs * (1 if algorithm_entry(prefix).off_policy else algo.n_steps)
         # > 0 (RunArgs.validate), or 0 for imitation alone.
         remaining = run.total_timesteps - model.num_timesteps
         remaining = -(-remaining // rollout) * rollout
@@ -389,9 +394,11 @@ def _start_model(env: Any, algo: AlgoArgs, run: RunArgs) -> Any:
     if run.resume is None:
         return algo.build(env, run.seed, None)
     model = load_model(run.resume, env=env)
-    if type(model).__name__ == "SAC":
+    algorithm = algorithm_of(model)
+    if algorithm_entry(algorithm).off_policy:
         # SB3 keeps replay buffers as pickles, and unpickling a file can run code from it.
         print(
-            "resume: SAC starts with an empty replay buffer (saved buffers are pickles: not loaded)"
+            f"resume: {algorithm.upper()} starts with an empty replay buffer (saved buffers are "
+            f"pickles: not loaded)"
         )
     return model

@@ -34,7 +34,7 @@ from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any
 
 import gymnasium
 import numpy as np
@@ -42,8 +42,8 @@ import numpy as np
 from corner_env import SingleAgentEnv
 from training.layers.game_randomisation import SEES_GAME, game_observation_space
 from training.layers.wrappers import CanonicalFrame, HeadingActions
+from training.sb3.algorithms import ALGORITHMS, algorithm_entry, algorithm_of_policy
 
-Algorithm = Literal["ppo", "sac"]
 SERIALIZED = ":serialized:"  # SB3's mark of a cloudpickled entry in a zip's data JSON
 CONSTANT_SCHEDULE = re.compile(r"ConstantSchedule\(val=([^()]+)\)")  # how SB3 prints one
 
@@ -95,33 +95,22 @@ def saved_heading_bound(meta: dict[str, Any]) -> float:
     return float(bound)
 
 
-def model_algorithm(path: str | Path) -> Algorithm:
+def model_algorithm(path: str | Path) -> str:
     """Which algorithm saved the model at `path` (ValueError if it is not an SB3 PPO/SAC zip)."""
     return _algorithm(read_model_data(path), path)
 
 
-def _algorithm(data: dict[str, Any], path: str | Path) -> Algorithm:
+def _algorithm(data: dict[str, Any], path: str | Path) -> str:
     algorithm = model_metadata(data).get("algorithm")
-    if algorithm in ("ppo", "sac"):
-        return algorithm
-    # A model saved elsewhere: SAC policies live in stable_baselines3.sac, PPO's in common.
+    if algorithm in ALGORITHMS:
+        return str(algorithm)
+    # A model saved elsewhere: known by the module its policy class lives in.
     policy_class = data.get("policy_class")
     module = str(policy_class.get("__module__", "")) if isinstance(policy_class, dict) else ""
-    if ".sac." in module:
-        return "sac"
-    if module.startswith("stable_baselines3.common") or ".ppo." in module:
-        return "ppo"
+    found = algorithm_of_policy(module)
+    if found is not None:
+        return found
     raise ValueError(f"{str(path)!r} holds a {module or 'unknown'} policy, not PPO or SAC")
-
-
-def algorithm_class(name: Algorithm) -> type:
-    """The stable-baselines3 class of `name` ('ppo' or 'sac')."""
-    from stable_baselines3 import PPO, SAC  # lazily, as every SB3 import here: it loads torch
-
-    classes = {"ppo": PPO, "sac": SAC}
-    if name not in classes:
-        raise ValueError(f"algorithm must be one of {sorted(classes)}, got {name!r}")
-    return classes[name]
 
 
 def load_model(path: str | Path, env: Any = None, *, for_training: bool = False) -> Any:
@@ -136,7 +125,7 @@ def load_model(path: str | Path, env: Any = None, *, for_training: bool = False)
     """
     raw = _read_zip(path)  # read once: what is checked is what loads
     data = _data_json(raw, path)
-    cls = algorithm_class(_algorithm(data, path))
+    cls = algorithm_entry(_algorithm(data, path)).sb3_class()
     saved = Saved(data, cls, str(path), training=for_training or env is not None)
     objects = {key: _safe_entry(key, value, saved) for key, value in data.items()}
     with warnings.catch_warnings(record=True) as caught:
