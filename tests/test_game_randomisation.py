@@ -17,7 +17,7 @@ from scipy import stats
 from corner_env import GameConfig, raw_env
 from policies import DominantPursuer, plan_pursuit
 from training import train_evader
-from training.args import GameArgs, RunArgs
+from training.args import CurriculumArgs, GameArgs, RunArgs
 from training.evaluation import evaluate, score_cards
 from training.evaluation.evaluate import play_episode
 from training.evaluation.score_cards import read_suite
@@ -136,9 +136,9 @@ def test_bad_ranges_are_refused_by_name(kwargs: dict, message: str) -> None:
 
 def test_run_args_validate_the_ranges_and_the_batched_engine_refuses_a_draw() -> None:
     with pytest.raises(ValueError, match="corner_angle_range"):
-        RunArgs(corner_angle_range=(1.0, 4.0)).validate("evader")
-    assert RunArgs().game_draw() is None
-    assert RunArgs(evader_speed_range=SPEEDS).game_draw() == GameDraw(evader_speed=SPEEDS)
+        RunArgs(curriculum=CurriculumArgs(corner_angle_range=(1.0, 4.0))).validate("evader")
+    assert CurriculumArgs().game_draw() is None
+    assert CurriculumArgs(evader_speed_range=SPEEDS).game_draw() == GameDraw(evader_speed=SPEEDS)
     with pytest.raises(ValueError, match="vec_env 'batched' does not draw games"):
         make_vec_env(
             "evader", ["analytic"], GameArgs(winnable_starts=False), n_envs=2, seed=0,

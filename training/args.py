@@ -4,7 +4,7 @@ starts, the learner's hyperparameters, the run's bookkeeping."""
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
@@ -166,8 +166,130 @@ class AlgoArgs:
 
 
 @dataclass
+class LayerArgs:
+    """The layers between the learner and the game (`training.layers`): its actions, its frame,
+    its reward."""
+
+    heading_actions: bool = False
+    """Actions are headings at top speed (`HeadingActions`); saved with the model."""
+    heading_bound: float = 1.0
+    """Half-width of the heading learner's action box, in [1, 1e6]; SB3 clips actions to it,
+    see `training.layers.wrappers.heading_space`. Saved with the model; a resumed one keeps its
+    own."""
+    canonical_frame: bool = False
+    """The learner plays every game mirrored so that the pursuer is below the corner: the
+    planner's reduction, done by `CanonicalFrame`; saved with the model."""
+    value_shaping: bool = False
+    """Add potential-based shaping with the game's value to the rewards (`ValueShaping`)."""
+
+    def validate(self) -> None:
+        """ValueError naming the first option out of range."""
+        check_heading_bound(self.heading_bound, "heading_bound")
+
+
+@dataclass
+class CurriculumArgs:
+    """What the learner plays beyond the game's own starts: games drawn per episode and the
+    starts it played worst."""
+
+    corner_angle_range: ParameterRange = None
+    """Draw each training episode's corner angle uniformly from [LOW, HIGH] radians (`angles`
+    suite: 0.5 2.5) and show the learner the game's parameters (saved with the model, fed by
+    evaluation and the score cards; `training.layers.game_randomisation`). Needs --vec-env dummy
+    or subproc."""
+    evader_speed_range: ParameterRange = None
+    """Draw every training episode's evader speed uniformly from [LOW, HIGH] (the `speeds`
+    suite's: 0.3 1.3, with --pursuer-speed 1), as --corner-angle-range does the angle; with both,
+    both are drawn."""
+    hard_start_share: float = 0.0
+    """Share of the episodes that replay a start where the learner did worst, a curriculum
+    that needs --vec-env batched and --winnable-starts (`training.layers.starts.HardStarts`)."""
+
+    def game_draw(self) -> GameDraw | None:
+        """The games training draws from (`training.layers.game_randomisation.GameDraw`), or None
+        for one game."""
+        if self.corner_angle_range is None and self.evader_speed_range is None:
+            return None
+        return GameDraw(self.corner_angle_range, self.evader_speed_range)
+
+    def validate(self) -> None:
+        """ValueError naming the first option out of range."""
+        if not 0.0 <= self.hard_start_share <= 1.0:
+            raise ValueError(f"hard_start_share must lie in [0, 1], got {self.hard_start_share}")
+        self.game_draw()  # its ranges validated
+
+
+@dataclass
+class ImitationArgs:
+    """Imitation of a teacher before reinforcement learning (`training.sb3.imitation`)."""
+
+    imitate: str = ""
+    """Before reinforcement learning, fit the policy to this teacher, a player of the learner's
+    role (analytic_feedback for a pursuer): behaviour cloning, then --imitation-rounds rounds of
+    DAgger (`training.sb3.imitation`; PPO only). '' starts from a random policy."""
+    imitation_rounds: int = 4
+    """DAgger rounds after behaviour cloning: the learner plays, the teacher labels its states."""
+    imitation_episodes: int = 100
+    """Episodes per imitation round (against the training opponents, on the training starts)."""
+    imitation_epochs: int = 80
+    """Passes of the fit over all states gathered so far, after each round."""
+    imitation_spiral_share: float = 0.0
+    """Share of imitation episodes (drawn at random) that start where the optimal pursuit rides
+    a spiral, a curriculum for the rare words learners miss (`training.sb3.imitation`)."""
+    imitation_critic_steps: int = 0
+    """With --imitate, the first this many steps of reinforcement learning train the value
+    network alone, the imitated actor frozen (`training.sb3.imitation.CriticWarmup`). Off: measured
+    in the README, PPO kept the imitated evader better without it (on 3 of 3 pairs of runs)."""
+    imitation_log_std: float | None = -1.0
+    """With --imitate, the log standard deviation of the action noise that reinforcement learning
+    starts from (None: PPO's initial 0, a standard deviation of 1, which undid most of the
+    imitated evader's gain in 1 M steps)."""
+
+    def validate(self, role: Role | None, game_draw: GameDraw | None, resume: Path | None) -> None:
+        """ValueError naming the first option out of range, or one given without --imitate."""
+        for name in ("imitation_episodes", "imitation_epochs"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name} must be a whole number >= 1, got {getattr(self, name)}")
+        if self.imitation_rounds < 0:
+            raise ValueError(
+                f"imitation_rounds must be a whole number >= 0, got {self.imitation_rounds}"
+            )
+        if not 0.0 <= self.imitation_spiral_share <= 1.0:
+            raise ValueError(
+                f"imitation_spiral_share must lie in [0, 1], got {self.imitation_spiral_share}"
+            )
+        if self.imitation_critic_steps < 0:
+            raise ValueError(
+                f"imitation_critic_steps must be a whole number >= 0, "
+                f"got {self.imitation_critic_steps}"
+            )
+        log_std = self.imitation_log_std
+        if log_std is not None and not -10.0 <= log_std <= 2.0:
+            raise ValueError(f"imitation_log_std must lie in [-10, 2], got {log_std}")
+        if not self.imitate:
+            # Imitation's options mean nothing without a teacher: say so, not ignore them.
+            for option in fields(self):
+                if option.name.startswith("imitation_"):
+                    if getattr(self, option.name) != option.default:
+                        raise ValueError(
+                            f"{option.name} takes effect only with --imitate: give a teacher "
+                            f"with --imitate, or leave the option out"
+                        )
+            return
+        if role is not None:
+            try:
+                check_spec(self.imitate, role)
+            except ValueError as error:
+                raise ValueError(f"imitate: {error}") from None
+        check_spiral_share(self.imitation_spiral_share, game_draw)
+        if resume is not None:
+            raise ValueError("imitate starts a new policy: give no --resume with it")
+
+
+@dataclass
 class RunArgs:
-    """Bookkeeping shared by the training scripts."""
+    """The run's bookkeeping, and the training's options by concern: layers, curriculum,
+    imitation."""
 
     total_timesteps: int = 200_000
     """Environment steps to train for in all (a resumed run counts the steps it already has),
@@ -202,89 +324,13 @@ class RunArgs:
     """Show a progress bar (tqdm + rich)."""
     torch_threads: int = 1
     """Threads torch may use (small networks on 2 cores train fastest with one)."""
-    heading_actions: bool = False
-    """Actions are headings at top speed (`HeadingActions`); saved with the model."""
-    heading_bound: float = 1.0
-    """Half-width of the heading learner's action box, in [1, 1e6]; SB3 clips actions to it,
-    see `training.layers.wrappers.heading_space`. Saved with the model; a resumed one keeps its
-    own."""
-    canonical_frame: bool = False
-    """The learner plays every game mirrored so that the pursuer is below the corner: the
-    planner's reduction, done by `CanonicalFrame`; saved with the model."""
-    value_shaping: bool = False
-    """Add potential-based shaping with the game's value to the rewards (`ValueShaping`)."""
-    corner_angle_range: ParameterRange = None
-    """Draw each training episode's corner angle uniformly from [LOW, HIGH] radians (`angles`
-    suite: 0.5 2.5) and show the learner the game's parameters (saved with the model, fed by
-    evaluation and the score cards; `training.layers.game_randomisation`). Needs --vec-env dummy
-    or subproc."""
-    evader_speed_range: ParameterRange = None
-    """Draw every training episode's evader speed uniformly from [LOW, HIGH] (the `speeds`
-    suite's: 0.3 1.3, with --pursuer-speed 1), as --corner-angle-range does the angle; with both,
-    both are drawn."""
-    hard_start_share: float = 0.0
-    """Share of the episodes that replay a start where the learner did worst, a curriculum
-    that needs --vec-env batched and --winnable-starts (`training.layers.starts.HardStarts`)."""
-    imitate: str = ""
-    """Before reinforcement learning, fit the policy to this teacher, a player of the learner's
-    role (analytic_feedback for a pursuer): behaviour cloning, then --imitation-rounds rounds of
-    DAgger (`training.sb3.imitation`; PPO only). '' starts from a random policy."""
-    imitation_rounds: int = 4
-    """DAgger rounds after behaviour cloning: the learner plays, the teacher labels its states."""
-    imitation_episodes: int = 100
-    """Episodes per imitation round (against the training opponents, on the training starts)."""
-    imitation_epochs: int = 80
-    """Passes of the fit over all states gathered so far, after each round."""
-    imitation_spiral_share: float = 0.0
-    """Share of imitation episodes (drawn at random) that start where the optimal pursuit rides
-    a spiral, a curriculum for the rare words learners miss (`training.sb3.imitation`)."""
-    imitation_critic_steps: int = 0
-    """With --imitate, the first this many steps of reinforcement learning train the value
-    network alone, the imitated actor frozen (`training.sb3.imitation.CriticWarmup`). Off: measured
-    in the README, PPO kept the imitated evader better without it (on 3 of 3 pairs of runs)."""
-    imitation_log_std: float | None = -1.0
-    """With --imitate, the log standard deviation of the action noise that reinforcement learning
-    starts from (None: PPO's initial 0, a standard deviation of 1, which undid most of the
-    imitated evader's gain in 1 M steps)."""
-
-    def game_draw(self) -> GameDraw | None:
-        """The games training draws from (`training.layers.game_randomisation.GameDraw`), or None
-        for one game."""
-        if self.corner_angle_range is None and self.evader_speed_range is None:
-            return None
-        return GameDraw(self.corner_angle_range, self.evader_speed_range)
-
-    def _validate_imitation(self, role: Role | None, game_draw: GameDraw | None) -> None:
-        if not 0.0 <= self.imitation_spiral_share <= 1.0:
-            raise ValueError(
-                f"imitation_spiral_share must lie in [0, 1], got {self.imitation_spiral_share}"
-            )
-        if self.imitation_critic_steps < 0:
-            raise ValueError(
-                f"imitation_critic_steps must be a whole number >= 0, "
-                f"got {self.imitation_critic_steps}"
-            )
-        log_std = self.imitation_log_std
-        if log_std is not None and not -10.0 <= log_std <= 2.0:
-            raise ValueError(f"imitation_log_std must lie in [-10, 2], got {log_std}")
-        if not self.imitate:
-            # Imitation's options mean nothing without a teacher: say so, not ignore them.
-            for option in fields(self):
-                if option.name.startswith("imitation_"):
-                    if getattr(self, option.name) != option.default:
-                        raise ValueError(
-                            f"{option.name} takes effect only with --imitate: give a teacher "
-                            f"with --imitate, or leave the option out"
-                        )
-            return
-        if role is not None:
-            try:
-                check_spec(self.imitate, role)
-            except ValueError as error:
-                raise ValueError(f"imitate: {error}") from None
-        check_spiral_share(self.imitation_spiral_share, game_draw)
-        if self.resume is not None:
-            raise ValueError("imitate starts a new policy: give no --resume with it")
+    layers: Annotated[LayerArgs, tyro.conf.OmitArgPrefixes] = field(default_factory=LayerArgs)
+    curriculum: Annotated[CurriculumArgs, tyro.conf.OmitArgPrefixes] = field(
+        default_factory=CurriculumArgs
+    )
+    imitation: Annotated[ImitationArgs, tyro.conf.OmitArgPrefixes] = field(
+        default_factory=ImitationArgs
+    )
 
     def _validate_resume(self, resume: Path, role: Role | None, draws_games: bool) -> None:
         """ValueError unless `resume` is a model this run can go on training."""
@@ -298,7 +344,7 @@ class RunArgs:
                 f"when it was"
             )
         saved_bound = saved_heading_bound(model_metadata(data))
-        if self.heading_bound not in (1.0, saved_bound):
+        if self.layers.heading_bound not in (1.0, saved_bound):
             raise ValueError(
                 f"heading_bound: {str(resume)!r} was trained with heading bound "
                 f"{saved_bound:g}, and a resumed run keeps it: give no --heading-bound"
@@ -319,16 +365,16 @@ class RunArgs:
 
     def validate(self, role: Role | None = None) -> None:
         """ValueError naming the first argument out of range (or a --resume of another role)."""
-        at_least_one = ("n_envs", "checkpoint_every", "torch_threads")
-        if self.total_timesteps < (0 if self.imitate else 1):
+        imitate = self.imitation.imitate
+        if self.total_timesteps < (0 if imitate else 1):
             raise ValueError(
                 f"total_timesteps must be a whole number >= 1 (>= 0 with --imitate), "
                 f"got {self.total_timesteps}"
             )
-        for name in (*at_least_one, "imitation_episodes", "imitation_epochs"):
+        for name in ("n_envs", "checkpoint_every", "torch_threads"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be a whole number >= 1, got {getattr(self, name)}")
-        for name in ("eval_every", "eval_episodes", "imitation_rounds"):
+        for name in ("eval_every", "eval_episodes"):
             if getattr(self, name) < 0:
                 raise ValueError(f"{name} must be a whole number >= 0, got {getattr(self, name)}")
         if self.eval_every and not self.eval_episodes:
@@ -337,11 +383,10 @@ class RunArgs:
             raise ValueError(
                 f"vec_env must be 'dummy', 'subproc' or 'batched', got {self.vec_env!r}"
             )
-        check_heading_bound(self.heading_bound, "heading_bound")
-        if not 0.0 <= self.hard_start_share <= 1.0:
-            raise ValueError(f"hard_start_share must lie in [0, 1], got {self.hard_start_share}")
-        game_draw = self.game_draw()  # its ranges validated
-        self._validate_imitation(role, game_draw)
+        self.layers.validate()
+        self.curriculum.validate()
+        game_draw = self.curriculum.game_draw()
+        self.imitation.validate(role, game_draw, self.resume)
         if self.resume is not None:
             self._validate_resume(self.resume, role, game_draw is not None)
         if self.experiment:
@@ -367,4 +412,4 @@ def check_heading_bound(bound: float, name: str) -> None:
 def pursuer_run_args() -> RunArgs:
     """A pursuer's default run options (`train_pursuer`, `self_play`): heading actions, the
     canonical frame and value shaping, the setup of the README's measured pursuer."""
-    return RunArgs(heading_actions=True, value_shaping=True, canonical_frame=True)
+    return RunArgs(layers=LayerArgs(heading_actions=True, value_shaping=True, canonical_frame=True))

@@ -30,7 +30,7 @@ import numpy as np
 from corner_env import GameConfig, raw_env
 from corner_env.corner_tracking import render_frame, zoom_view
 from policies.partition import compute_partition, draw_partition
-from training.args import AlgoArgs, GameArgs, RunArgs
+from training.args import AlgoArgs, GameArgs, LayerArgs, RunArgs
 from training.evaluation.evaluate import (
     draw_starts,
     evaluate,
@@ -127,8 +127,7 @@ def learned_evader(out: Path, steps: int, seed: int, episodes: int) -> None:
         checkpoint_every=steps,
         eval_every=max(steps // 8, 1),
         eval_episodes=20,
-        heading_actions=True,
-        value_shaping=True,
+        layers=LayerArgs(heading_actions=True, value_shaping=True),
     )
     print(f"\ntraining a PPO evader for {steps} steps against the open-loop analytic pursuer")
     result = train(

@@ -14,7 +14,7 @@ worst over the evader suite plus the latest learned evader).
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -64,7 +64,7 @@ class SelfPlayArgs:
     final_episodes: int = 50
     """Starts of each round's closing evaluation (rounds.json)."""
     run: Annotated[SelfPlayRunArgs, tyro.conf.OmitArgPrefixes] = field(
-        default_factory=lambda: SelfPlayRunArgs(**asdict(pursuer_run_args()))
+        default_factory=lambda: SelfPlayRunArgs(layers=pursuer_run_args().layers)
     )
     """The pursuer's run options (`train_pursuer`'s defaults); the evader's rounds take them too,
     but for the evader's own heading and value shaping options below."""
@@ -130,10 +130,14 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
                 seed=args.run.seed + k,
                 resume=previous,
                 total_timesteps=(k + 1) * args.steps_per_round,
-                heading_actions=args.evader_heading_actions if evader else args.run.heading_actions,
-                heading_bound=args.evader_heading_bound if evader else args.run.heading_bound,
-                value_shaping=args.evader_value_shaping if evader else args.run.value_shaping,
             )
+            if evader:
+                run.layers = replace(
+                    run.layers,
+                    heading_actions=args.evader_heading_actions,
+                    heading_bound=args.evader_heading_bound,
+                    value_shaping=args.evader_value_shaping,
+                )
             run_dir = root / f"round_{k}_{role}"
             run_dir.mkdir()
             result = train(

@@ -19,7 +19,7 @@ from typing import Annotated
 
 import tyro
 
-from training.args import WIDE_HEADING_BOUND, AlgoArgs, GameArgs, RunArgs
+from training.args import WIDE_HEADING_BOUND, AlgoArgs, GameArgs, LayerArgs, RunArgs
 from training.cli import parse
 from training.players.registry import check_spec
 from training.sb3.loop import TrainResult, train
@@ -34,7 +34,9 @@ class TrainEvaderArgs:
     saved pursuer models (.zip)."""
     run: Annotated[RunArgs, tyro.conf.OmitArgPrefixes] = field(
         default_factory=lambda: RunArgs(
-            heading_actions=True, value_shaping=True, heading_bound=WIDE_HEADING_BOUND
+            layers=LayerArgs(
+                heading_actions=True, value_shaping=True, heading_bound=WIDE_HEADING_BOUND
+            )
         )
     )
     algo: Annotated[AlgoArgs, tyro.conf.OmitArgPrefixes] = field(default_factory=AlgoArgs)

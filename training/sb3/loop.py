@@ -194,7 +194,7 @@ def train(
     `args` (the script's dataclass) is saved as the run's config. Evaluations play against
     `eval_opponents` (default: `opponents`).
     """
-    if run.imitate and not algorithm_entry(algo.algorithm).imitable:
+    if run.imitation.imitate and not algorithm_entry(algo.algorithm).imitable:
         imitable = [name for name, entry in ALGORITHMS.items() if entry.imitable]
         fail(
             f"imitate fits a policy of {', '.join(imitable)}, not {algo.algorithm}: "
@@ -215,11 +215,11 @@ def train(
             n_envs=run.n_envs,
             seed=run.seed,
             vec_env=run.vec_env,
-            heading_actions=run.heading_actions,
-            canonical_frame=run.canonical_frame,
-            shaping_gamma=algo.gamma if run.value_shaping else None,
-            game_draw=run.game_draw(),
-            hard_start_share=run.hard_start_share,
+            heading_actions=run.layers.heading_actions,
+            canonical_frame=run.layers.canonical_frame,
+            shaping_gamma=algo.gamma if run.layers.value_shaping else None,
+            game_draw=run.curriculum.game_draw(),
+            hard_start_share=run.curriculum.hard_start_share,
             heading_bound=heading_bound,
         )
     except KeyboardInterrupt:
@@ -253,14 +253,14 @@ def train(
         model.corner_tracking = {
             "role": role,
             "algorithm": algorithm_of(model),
-            "heading_actions": run.heading_actions,
+            "heading_actions": run.layers.heading_actions,
             HEADING_BOUND_KEY: heading_bound,
-            "canonical_frame": run.canonical_frame,
-            SEES_GAME: run.game_draw() is not None,
+            "canonical_frame": run.layers.canonical_frame,
+            SEES_GAME: run.curriculum.game_draw() is not None,
         }
         prefix = model.corner_tracking["algorithm"]
         checkpoints = run_dir / "checkpoints"
-        if run.imitate:
+        if run.imitation.imitate:
             _imitate(model, role, opponents, game, run, checkpoints)
         # SB3 collects whole rollouts (n_steps per env on policy, a step of every env off
         # policy), so a run ends on the first whole rollout at or past total_timesteps; asking
@@ -270,8 +270,10 @@ def train(
         remaining = run.total_timesteps - model.num_timesteps
         remaining = -(-remaining // rollout) * rollout
         if remaining > 0:
-            if run.imitate and run.imitation_log_std is not None:
-                set_action_noise(model, run.imitation_log_std)  # the noise RL explores with
+            if run.imitation.imitate and run.imitation.imitation_log_std is not None:
+                set_action_noise(
+                    model, run.imitation.imitation_log_std
+                )  # the noise RL explores with
             print(
                 f"training the {role} against {', '.join(opponents)} for {remaining} steps "
                 f"({model.num_timesteps + remaining} in all) in {run_dir}",
@@ -284,8 +286,8 @@ def train(
                     name_prefix=prefix,
                 )
             ]
-            if run.imitate and run.imitation_critic_steps:
-                callbacks.append(CriticWarmup(run.imitation_critic_steps))
+            if run.imitation.imitate and run.imitation.imitation_critic_steps:
+                callbacks.append(CriticWarmup(run.imitation.imitation_critic_steps))
             if evaluator is not None:
                 evaluator.csv_path = run_dir / "eval.csv"
                 callbacks.append(evaluator)
@@ -323,7 +325,7 @@ def run_heading_bound(run: RunArgs) -> float:
     --heading-bound for a new model, the one a resumed model was trained in (read from its
     metadata: 1, the env's box, for models from before the entry)."""
     if run.resume is None:
-        return run.heading_bound
+        return run.layers.heading_bound
     return saved_heading_bound(model_metadata(read_model_data(run.resume)))
 
 
@@ -332,20 +334,20 @@ def _imitate(
 ) -> None:
     """The imitation warm start (`training.sb3.imitation`), saved as `<folder>/ppo_imitation.zip`:
     the policy before any reinforcement learning, to measure what imitation alone achieves."""
-    print(f"imitating {run.imitate} before reinforcement learning", flush=True)
+    print(f"imitating {run.imitation.imitate} before reinforcement learning", flush=True)
     try:
         imitate(
             model,
             role,
-            run.imitate,
+            run.imitation.imitate,
             opponents,
             game,
-            rounds=run.imitation_rounds,
-            episodes=run.imitation_episodes,
-            epochs=run.imitation_epochs,
+            rounds=run.imitation.imitation_rounds,
+            episodes=run.imitation.imitation_episodes,
+            epochs=run.imitation.imitation_epochs,
             seed=run.seed,
-            spiral_share=run.imitation_spiral_share,
-            game_draw=run.game_draw(),
+            spiral_share=run.imitation.imitation_spiral_share,
+            game_draw=run.curriculum.game_draw(),
         )
     except KeyboardInterrupt:
         print("\ninterrupted during imitation: no model saved")
