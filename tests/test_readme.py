@@ -67,7 +67,7 @@ SMALL_EXTRAS = {
     "training.train_evader": TRAINING,
     "training.train_pursuer": TRAINING,
     "training.self_play": {"--final-episodes": SMALL_EPISODES, "--eval-episodes": SMALL_EPISODES},
-    "training.benchmark": {"--first": SMALL_EPISODES},
+    "training.evaluation.score_cards": {"--first": SMALL_EPISODES},
     "benchmarks/bench_env.py": {"--seconds": "0.01"},
     "benchmarks/bench_planner.py": {"--starts": "5"},
     "benchmarks/fuzz_env.py": {"--seconds": "0.01"},
