@@ -108,7 +108,11 @@ MODULE_TESTS: dict[str, list[str]] = {
         "tests/test_batched_training.py",
         "tests/test_imitation.py",
     ],
-    "training/players/registry.py": [*TRAINING_TESTS, "tests/test_batched_model_players.py"],
+    "training/players/registry.py": [
+        *TRAINING_TESTS,
+        "tests/test_batched_model_players.py",
+        "tests/test_registries.py",
+    ],
     "training/players/model_players.py": [
         *TRAINING_TESTS,
         "tests/test_batched_model_players.py",

@@ -95,7 +95,7 @@ class AlgoArgs:
     """Discount factor, in (0, 1]."""
     n_steps: int = 32
     """PPO: steps per environment per rollout (x n_envs = 8192 by default: 256 games of the
-    batched engine; with the pymunk env's vec envs, --n-envs 4 --n-steps 512 --batch-size 256)."""
+    batched engine; with the pymunk env's vec envs, --n-envs 4 and --preset pymunk_ppo)."""
     batch_size: int = 2048
     """Minibatch size (PPO and SAC): large, since SB3's update costs about the same per
     minibatch whatever its size (benchmarks/bench_batched_training.py)."""
@@ -304,7 +304,7 @@ class RunArgs:
     """batched: n_envs games in the batched engine, each playing what its DummyVecEnv twin
     would, every option included (15x DummyVecEnv x 4 in PPO steps per CPU second at 256
     games, benchmarks/bench_batched_training.py); dummy (one process) or subproc (a process per
-    env) run the pymunk env, with --n-envs 4 --n-steps 512 --batch-size 256."""
+    env) run the pymunk env, with --n-envs 4 --preset pymunk_ppo."""
     runs_dir: Path = Path("runs")
     """Folder under which each run gets its own folder."""
     experiment: str = ""

@@ -135,7 +135,7 @@ def make_vec_env(
         if game_draw is not None:
             raise ValueError(
                 "vec_env 'batched' does not draw games yet: pass --vec-env dummy (with the pymunk "
-                "env's PPO settings: --n-envs 4 --n-steps 512 --batch-size 256)"
+                "env's PPO settings: --n-envs 4 --preset pymunk_ppo)"
             )
         return make_batched_vec_env(
             role,

@@ -163,7 +163,7 @@ class RLlibArgs:
     """Hidden layer widths (tanh) of each module's encoder, shared by its policy and value."""
     sample_timeout_s: float = 600.0
     """Seconds an iteration waits for its samples; RLlib's 60 s came back empty on two loaded
-    cores (issue 12), so the default is generous."""
+    cores, so the default is generous."""
     address: Annotated[str | None, tyro.conf.arg(metavar="ADDRESS")] = None
     """Ray cluster to join (host:port, or auto); none: the RAY_ADDRESS variable if set, else a
     local Ray started with --num-cpus."""
