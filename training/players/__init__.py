@@ -1,1 +1,3 @@
-"""Players by name, scripted and learned, for one game and for many (`registry`)."""
+"""Players by name, for one game and for many: the registry of scripted players and the specs it
+takes (`registry`), what a spec names (`specs`), and learned SB3 models as players
+(`model_players`)."""
