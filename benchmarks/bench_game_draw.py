@@ -3,21 +3,20 @@
     python -m benchmarks.bench_game_draw [--steps 20000] [--rounds 3] [--shaping off on]
 
 With a game draw (`--corner-angle-range 0.5 2.5 --evader-speed-range 0.3 1.3`, the `angles` and
-`speeds` suites' ranges) `training.game_draw.DrawnGames` builds a new env per episode (the game,
-its analytic pursuer, its winnable start) and appends the game's parameters to every
-observation. This times train_evader's workload (PPO, DummyVecEnv x 4, heading actions, winnable
-starts, the open-loop analytic pursuer, evaluation off) both ways, alternating in one run so
-that the machine's load falls on both alike, and prints steps per CPU second and the ratio.
-"""
+`speeds` suites' ranges) `training.layers.game_randomisation.DrawnGames` builds a new env per
+episode (the game, its analytic pursuer, its winnable start) and appends the game's parameters to
+every observation. This times train_evader's workload (PPO, DummyVecEnv x 4, heading actions,
+winnable starts, the open-loop analytic pursuer, evaluation off) both ways, alternating in one run
+so that the machine's load falls on both alike, and prints steps per CPU second and the ratio."""
 
 from __future__ import annotations
 
 import argparse
 import time
 
-from training.args import PYMUNK_PPO, AlgoArgs, GameArgs
-from training.game_draw import GameDraw
-from training.vec_envs import make_vec_env
+from training.args import AlgoArgs, GameArgs
+from training.layers.game_randomisation import GameDraw
+from training.layers.vec_envs import make_vec_env
 
 DRAW = GameDraw(corner_angle=(0.5, 2.5), evader_speed=(0.3, 1.3))
 
@@ -32,7 +31,7 @@ def measure(draw: GameDraw | None, steps: int, shaping: bool, seed: int = 0) -> 
         shaping_gamma=0.99 if shaping else None, game_draw=draw,
     )  # fmt: skip
     try:
-        model = AlgoArgs(**PYMUNK_PPO).build(env, seed, None)
+        model = AlgoArgs(preset="pymunk_ppo").build(env, seed, None)
         model.learn(2048)  # warm-up: the first rollout, torch's first update
         start, before = time.process_time(), model.num_timesteps
         model.learn(steps, reset_num_timesteps=False)

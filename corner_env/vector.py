@@ -24,7 +24,7 @@ single-agent view's scripted opponent.
 
 The games start from the env's start distribution, or from a *start sampler* given as `starts`
 (`StartSampler`: `draw(games, seed)` gives the starts of the games that (re)start), as the
-training scripts' winnable starts (`training.starts.BatchedWinnableStarts`).
+training scripts' winnable starts (`training.layers.starts.BatchedWinnableStarts`).
 
 >>> import numpy as np
 >>> from corner_env import CornerRushEvader, GameConfig
@@ -85,7 +85,7 @@ class StartSampler(Protocol):
     reseeds the sampler first, also when `games` is empty (the reset's options gave the starts).
     A sampler may also have `record(games, final_info)`, which the vector envs call with the
     games that just ended and their last infos ("time", "outcome", ...) before restarting them
-    (`training.starts.HardStarts` learns from it where the learner plays worst)."""
+    (`training.layers.starts.HardStarts` learns from it where the learner plays worst)."""
 
     def draw(self, games: np.ndarray, seed: int | None = None) -> tuple[ArrayLike, ArrayLike]: ...
 
@@ -242,9 +242,9 @@ class TwoRoleVectorEnv:
             return self.games.reset(index, seed=seed, pursuer=pursuers, evader=evaders)
         except ValueError:
             pass
-        # The engine refused a start (nothing changed): its sight test, pymunk's with a
-        # tolerance, can disagree with a sampler's (the planner's) on a grazing sight line. The
-        # refused games draw again until one passes, as `training.starts.WinnableStarts` does.
+        # The engine refused a start (nothing changed): its sight test, pymunk's with a tolerance,
+        # can disagree with a sampler's (the planner's) on a grazing sight line. The refused games
+        # draw again until one passes, as `training.layers.starts.WinnableStarts` does.
         pursuers, evaders = np.array(pursuers, dtype=np.float64), np.array(evaders, np.float64)
         for k, game in enumerate(index.tolist()):
             for _ in range(START_REDRAWS):

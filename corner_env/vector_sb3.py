@@ -1,5 +1,5 @@
 """`RoleVecEnv`: the batched engine as a stable-baselines3 `VecEnv`, for one role (the training
-scripts' wrappers of it are in `training.vec_envs`).
+scripts' wrappers of it are in `training.layers.vec_envs`).
 
 A module of its own because it needs stable-baselines3 (the `train` extra), which
 `corner_env.vector` does without: this module builds on that one, never the reverse.
@@ -33,7 +33,7 @@ class RoleVecEnv(VecEnv):
 
     After each step `games` is the engine (the games' state, ended ones already restarted) and
     `step_rewards` the step's rewards in float64, before SB3's float32: a wrapper that adds to
-    them (`training.vec_envs.VecValueShaping`) rounds the sum once, as a DummyVecEnv rounds
+    them (`training.layers.vec_envs.VecValueShaping`) rounds the sum once, as a DummyVecEnv rounds
     a single env's shaped reward.
     """
 

@@ -1,7 +1,7 @@
 """The models shipped in `models/`: each loads through the safe loader, its score card is what
-`training.benchmark` computes from the card's own episodes on its suite's starts, and the model
-plays the first starts of the card as the card says, on any CPU, so that the README's rows,
-printed from those cards, are what the files do.
+`training.evaluation.score_cards` computes from the card's own episodes on its suite's starts, and
+the model plays the first starts of the card as the card says, on any CPU, so that the README's
+rows, printed from those cards, are what the files do.
 
 What a card promises across CPUs. The network acts in float32, and another CPU's float32
 arithmetic may differ in the last bits (another order of a sum, fused multiply-adds); an episode
@@ -25,13 +25,13 @@ from typing import Any
 
 import pytest
 
-from training.benchmark import read_suite, score
-from training.evaluate import EpisodeResult, suite_results, summarize
-from training.model_io import model_metadata, read_model_data
+from training.evaluation.evaluate import EpisodeResult, suite_results, summarize
+from training.evaluation.score_cards import read_suite, score
+from training.sb3.model_files import model_metadata, read_model_data
 
 MODELS_DIR = Path(__file__).resolve().parents[1] / "models"
 MODELS = sorted(MODELS_DIR.glob("*.zip"))
-FIRST = 10  # starts of each card replayed here (the whole card is `training.benchmark`'s output)
+FIRST = 10  # starts of each card replayed here (the whole card is the score-card tool's output)
 MAX_BYTES = 1_000_000  # a shipped model stays small
 # At most one replayed episode in this many may end otherwise than its card says (another CPU's
 # last bits of float32 tipping an episode at a decision boundary); any more is a wrong model or
@@ -43,7 +43,7 @@ REL_TOL = 1e-12
 
 
 def _cards(model: Path) -> list[dict[str, Any]]:
-    """The model's score cards, one per suite (`training.benchmark --json`)."""
+    """The model's score cards, one per suite (`training.evaluation.score_cards --json`)."""
     return json.loads(model.with_suffix(".card.json").read_text())
 
 

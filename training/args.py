@@ -4,37 +4,34 @@ starts, the learner's hyperparameters, the run's bookkeeping."""
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
 import tyro
 
 from corner_env import GameConfig, Role
-from training.game_draw import GameDraw, sees_game
-from training.model_io import (
+from training.layers.game_randomisation import GameDraw, sees_game
+from training.layers.starts import MARGIN_STEPS, MIN_VALUE, Terminal, WinnableRule
+from training.players.registry import check_spec
+from training.runs import check_creatable_dir, check_experiment
+from training.sb3.algorithms import AlgorithmName, PresetName, algorithm_entry, preset
+from training.sb3.model_files import (
     MAX_HEADING_BOUND,
-    Algorithm,
-    algorithm_class,
     load_model,
     model_algorithm,
     model_metadata,
     read_model_data,
     saved_heading_bound,
 )
-from training.players import check_spec
-from training.runs import check_creatable_dir, check_experiment
-from training.starts import MARGIN_STEPS, MIN_VALUE, Terminal, WinnableRule
 
 VecEnvKind = Literal["dummy", "subproc", "batched"]
-# PPO settings for the pymunk env's vec envs (--vec-env dummy or subproc, --n-envs 4): rollouts
-# of 2048 steps, the defaults before the batched engine.
-PYMUNK_PPO = {"n_steps": 512, "batch_size": 256}
-# The evader's heading bound (`training.wrappers.heading_space`): measured in the README, a PPO
-# evader trained in this box beats one trained in the env's (<= 1.05 on 83 % of the default
+# The evader's heading bound (`training.layers.wrappers.heading_space`): measured in the README, a
+# PPO evader trained in this box beats one trained in the env's (<= 1.05 on 83 % of the default
 # suite's starts, against 66 %); the pursuer's default stays the env's box, 1.
 WIDE_HEADING_BOUND = 1000.0
-# A range of one game parameter to draw from (`training.game_draw.GameDraw`), or None.
+# A range of one game parameter to draw from (`training.layers.game_randomisation.GameDraw`), or
+# None.
 ParameterRange = Annotated[tuple[float, float] | None, tyro.conf.arg(metavar="LOW HIGH")]
 
 
@@ -81,9 +78,16 @@ class GameArgs(GameConfig):
 class AlgoArgs:
     """Hyperparameters of the learner. PPO's are CleanRL's continuous-control defaults but for a
     short rollout per game and a large minibatch, for the batched engine's many games (fewer,
-    cheaper updates on a CPU); SAC's are SB3's. Not tuned per game."""
+    cheaper updates on a CPU); SAC's are SB3's. Not tuned per game.
 
-    algorithm: Algorithm = "ppo"
+    A preset (`training.sb3.algorithms.PRESETS`) gives every hyperparameter left at its default
+    here its own value; one given explicitly, if it differs from the default, is kept."""
+
+    preset: PresetName = "default"
+    """Named hyperparameters to start from (`training/sb3/hyperparameters.json`): default,
+    pymunk_ppo (for --vec-env dummy or subproc with --n-envs 4) or sac; the other options
+    override it."""
+    algorithm: AlgorithmName = "ppo"
     """Learning algorithm: ppo or sac."""
     learning_rate: float = 3e-4
     """Adam step size."""
@@ -91,7 +95,7 @@ class AlgoArgs:
     """Discount factor, in (0, 1]."""
     n_steps: int = 32
     """PPO: steps per environment per rollout (x n_envs = 8192 by default: 256 games of the
-    batched engine; with the pymunk env's vec envs, --n-envs 4 --n-steps 512 --batch-size 256)."""
+    batched engine; with the pymunk env's vec envs, --n-envs 4 and --preset pymunk_ppo)."""
     batch_size: int = 2048
     """Minibatch size (PPO and SAC): large, since SB3's update costs about the same per
     minibatch whatever its size (benchmarks/bench_batched_training.py)."""
@@ -110,9 +114,17 @@ class AlgoArgs:
     learning_starts: int = 1000
     """SAC: transitions collected before the first update."""
 
+    def __post_init__(self) -> None:
+        defaults = AlgoArgs.__dataclass_fields__
+        for name, value in preset(self.preset).items():
+            if name not in defaults or name == "preset":
+                raise ValueError(f"preset {self.preset!r} sets {name!r}, no hyperparameter")
+            if getattr(self, name) == defaults[name].default:
+                setattr(self, name, tuple(value) if isinstance(value, list) else value)
+
     def validate(self) -> None:
         """ValueError naming the first hyperparameter out of range."""
-        algorithm_class(self.algorithm)
+        algorithm_entry(self.algorithm)
         if not (self.learning_rate > 0 and math.isfinite(self.learning_rate)):
             raise ValueError(f"learning_rate must be positive, got {self.learning_rate}")
         if not 0.0 < self.gamma <= 1.0:
@@ -131,14 +143,14 @@ class AlgoArgs:
         """The network's shape for SB3's `policy_kwargs`."""
         kwargs: dict[str, Any] = dict(net_arch=list(self.net_arch))
         if self.corner_features:
-            from training.features import CornerFeatures
+            from training.features import CornerFeatures  # lazily: torch, not for --help
 
             kwargs["features_extractor_class"] = CornerFeatures
         return kwargs
 
     def build(self, env: Any, seed: int, tensorboard_log: str | None) -> Any:
         """A new model of this algorithm on `env`, on the CPU."""
-        cls = algorithm_class(self.algorithm)
+        entry = algorithm_entry(self.algorithm)
         common = dict(
             learning_rate=self.learning_rate,
             gamma=self.gamma,
@@ -149,86 +161,72 @@ class AlgoArgs:
             tensorboard_log=tensorboard_log,
             verbose=0,
         )
-        if self.algorithm == "ppo":
-            return cls(
-                "MlpPolicy",
-                env,
-                n_steps=self.n_steps,
-                n_epochs=self.n_epochs,
-                ent_coef=self.ent_coef,
-                **common,
-            )
-        return cls(
-            "MlpPolicy",
-            env,
-            buffer_size=self.buffer_size,
-            learning_starts=self.learning_starts,
-            **common,
-        )
+        own = {name: getattr(self, name) for name in entry.arguments}
+        return entry.sb3_class()("MlpPolicy", env, **own, **common)
 
 
 @dataclass
-class RunArgs:
-    """Bookkeeping shared by the training scripts."""
+class LayerArgs:
+    """The layers between the learner and the game (`training.layers`): its actions, its frame,
+    its reward."""
 
-    total_timesteps: int = 200_000
-    """Environment steps to train for in all (a resumed run counts the steps it already has),
-    rounded up to whole rollouts (n_steps * n_envs for PPO, n_envs for SAC); 0 with --imitate
-    saves the imitated policy alone."""
-    seed: int = 0
-    """Seed of everything: networks, envs' starts, opponent pools."""
-    n_envs: int = 256
-    """Games played at once: 256 in the batched engine (with --vec-env dummy or subproc, 4:
-    the network acts on all copies in one batch; benchmarks/bench_training.py)."""
-    vec_env: VecEnvKind = "batched"
-    """batched: n_envs games in the batched engine, each playing what its DummyVecEnv twin
-    would, every option included (15x DummyVecEnv x 4 in PPO steps per CPU second at 256
-    games, benchmarks/bench_batched_training.py); dummy (one process) or subproc (a process per
-    env) run the pymunk env, with --n-envs 4 --n-steps 512 --batch-size 256."""
-    runs_dir: Path = Path("runs")
-    """Folder under which each run gets its own folder."""
-    experiment: str = ""
-    """Name of the run folder's first part; '' names it after the script (evader, pursuer,
-    selfplay)."""
-    checkpoint_every: int = 50_000
-    """Save a checkpoint every this many environment steps."""
-    eval_every: int = 20_000
-    """Evaluate the ratios to t_f* every this many environment steps (0: never)."""
-    eval_episodes: int = 30
-    """Episodes per evaluation (fixed seeded starts)."""
-    resume: Annotated[Path | None, tyro.conf.arg(metavar="PATH")] = None
-    """Checkpoint (.zip) to continue from, with its hyperparameters and step count; the run's
-    experiment name and evaluation settings carry over where this command leaves them at their
-    defaults."""
-    progress_bar: bool = True
-    """Show a progress bar (tqdm + rich)."""
-    torch_threads: int = 1
-    """Threads torch may use (small networks on 2 cores train fastest with one)."""
     heading_actions: bool = False
     """Actions are headings at top speed (`HeadingActions`); saved with the model."""
     heading_bound: float = 1.0
     """Half-width of the heading learner's action box, in [1, 1e6]; SB3 clips actions to it,
-    see `training.wrappers.heading_space`. Saved with the model; a resumed one keeps its own."""
+    see `training.layers.wrappers.heading_space`. Saved with the model; a resumed one keeps its
+    own."""
     canonical_frame: bool = False
     """The learner plays every game mirrored so that the pursuer is below the corner: the
     planner's reduction, done by `CanonicalFrame`; saved with the model."""
     value_shaping: bool = False
     """Add potential-based shaping with the game's value to the rewards (`ValueShaping`)."""
+
+    def validate(self) -> None:
+        """ValueError naming the first option out of range."""
+        check_heading_bound(self.heading_bound, "heading_bound")
+
+
+@dataclass
+class CurriculumArgs:
+    """What the learner plays beyond the game's own starts: games drawn per episode and the
+    starts it played worst."""
+
     corner_angle_range: ParameterRange = None
     """Draw each training episode's corner angle uniformly from [LOW, HIGH] radians (`angles`
-    suite: 0.5 2.5) and show the learner the game's parameters (`training.game_draw`; saved with
-    the model, fed by evaluation and the benchmark). Needs --vec-env dummy or subproc."""
+    suite: 0.5 2.5) and show the learner the game's parameters (saved with the model, fed by
+    evaluation and the score cards; `training.layers.game_randomisation`). Needs --vec-env dummy
+    or subproc."""
     evader_speed_range: ParameterRange = None
     """Draw every training episode's evader speed uniformly from [LOW, HIGH] (the `speeds`
     suite's: 0.3 1.3, with --pursuer-speed 1), as --corner-angle-range does the angle; with both,
     both are drawn."""
     hard_start_share: float = 0.0
     """Share of the episodes that replay a start where the learner did worst, a curriculum
-    that needs --vec-env batched and --winnable-starts (`training.starts.HardStarts`)."""
+    that needs --vec-env batched and --winnable-starts (`training.layers.starts.HardStarts`)."""
+
+    def game_draw(self) -> GameDraw | None:
+        """The games training draws from (`training.layers.game_randomisation.GameDraw`), or None
+        for one game."""
+        if self.corner_angle_range is None and self.evader_speed_range is None:
+            return None
+        return GameDraw(self.corner_angle_range, self.evader_speed_range)
+
+    def validate(self) -> None:
+        """ValueError naming the first option out of range."""
+        if not 0.0 <= self.hard_start_share <= 1.0:
+            raise ValueError(f"hard_start_share must lie in [0, 1], got {self.hard_start_share}")
+        self.game_draw()  # its ranges validated
+
+
+@dataclass
+class ImitationArgs:
+    """Imitation of a teacher before reinforcement learning (`training.sb3.imitation`)."""
+
     imitate: str = ""
     """Before reinforcement learning, fit the policy to this teacher, a player of the learner's
     role (analytic_feedback for a pursuer): behaviour cloning, then --imitation-rounds rounds of
-    DAgger (`training.imitation`; PPO only). '' starts from a random policy."""
+    DAgger (`training.sb3.imitation`; PPO only). '' starts from a random policy."""
     imitation_rounds: int = 4
     """DAgger rounds after behaviour cloning: the learner plays, the teacher labels its states."""
     imitation_episodes: int = 100
@@ -237,23 +235,25 @@ class RunArgs:
     """Passes of the fit over all states gathered so far, after each round."""
     imitation_spiral_share: float = 0.0
     """Share of imitation episodes (drawn at random) that start where the optimal pursuit rides
-    a spiral, a curriculum for the rare words learners miss (`training.imitation`)."""
+    a spiral, a curriculum for the rare words learners miss (`training.sb3.imitation`)."""
     imitation_critic_steps: int = 0
     """With --imitate, the first this many steps of reinforcement learning train the value
-    network alone, the imitated actor frozen (`training.imitation.CriticWarmup`). Off: measured
+    network alone, the imitated actor frozen (`training.sb3.imitation.CriticWarmup`). Off: measured
     in the README, PPO kept the imitated evader better without it (on 3 of 3 pairs of runs)."""
     imitation_log_std: float | None = -1.0
     """With --imitate, the log standard deviation of the action noise that reinforcement learning
     starts from (None: PPO's initial 0, a standard deviation of 1, which undid most of the
     imitated evader's gain in 1 M steps)."""
 
-    def game_draw(self) -> GameDraw | None:
-        """The games training draws from (`training.game_draw.GameDraw`), or None for one game."""
-        if self.corner_angle_range is None and self.evader_speed_range is None:
-            return None
-        return GameDraw(self.corner_angle_range, self.evader_speed_range)
-
-    def _validate_imitation(self, role: Role | None, game_draw: GameDraw | None) -> None:
+    def validate(self, role: Role | None, game_draw: GameDraw | None, resume: Path | None) -> None:
+        """ValueError naming the first option out of range, or one given without --imitate."""
+        for name in ("imitation_episodes", "imitation_epochs"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name} must be a whole number >= 1, got {getattr(self, name)}")
+        if self.imitation_rounds < 0:
+            raise ValueError(
+                f"imitation_rounds must be a whole number >= 0, got {self.imitation_rounds}"
+            )
         if not 0.0 <= self.imitation_spiral_share <= 1.0:
             raise ValueError(
                 f"imitation_spiral_share must lie in [0, 1], got {self.imitation_spiral_share}"
@@ -282,8 +282,55 @@ class RunArgs:
             except ValueError as error:
                 raise ValueError(f"imitate: {error}") from None
         check_spiral_share(self.imitation_spiral_share, game_draw)
-        if self.resume is not None:
+        if resume is not None:
             raise ValueError("imitate starts a new policy: give no --resume with it")
+
+
+@dataclass
+class RunArgs:
+    """The run's bookkeeping, and the training's options by concern: layers, curriculum,
+    imitation."""
+
+    total_timesteps: int = 200_000
+    """Environment steps to train for in all (a resumed run counts the steps it already has),
+    rounded up to whole rollouts (n_steps * n_envs for PPO, n_envs for SAC); 0 with --imitate
+    saves the imitated policy alone."""
+    seed: int = 0
+    """Seed of everything: networks, envs' starts, opponent pools."""
+    n_envs: int = 256
+    """Games played at once: 256 in the batched engine (with --vec-env dummy or subproc, 4:
+    the network acts on all copies in one batch; benchmarks/bench_training.py)."""
+    vec_env: VecEnvKind = "batched"
+    """batched: n_envs games in the batched engine, each playing what its DummyVecEnv twin
+    would, every option included (15x DummyVecEnv x 4 in PPO steps per CPU second at 256
+    games, benchmarks/bench_batched_training.py); dummy (one process) or subproc (a process per
+    env) run the pymunk env, with --n-envs 4 --preset pymunk_ppo."""
+    runs_dir: Path = Path("runs")
+    """Folder under which each run gets its own folder."""
+    experiment: str = ""
+    """Name of the run folder's first part; '' names it after the script (evader, pursuer,
+    selfplay)."""
+    checkpoint_every: int = 50_000
+    """Save a checkpoint every this many environment steps."""
+    eval_every: int = 20_000
+    """Evaluate the ratios to t_f* every this many environment steps (0: never)."""
+    eval_episodes: int = 30
+    """Episodes per evaluation (fixed seeded starts)."""
+    resume: Annotated[Path | None, tyro.conf.arg(metavar="PATH")] = None
+    """Checkpoint (.zip) to continue from, with its hyperparameters and step count; the run's
+    experiment name and evaluation settings carry over where this command leaves them at their
+    defaults."""
+    progress_bar: bool = True
+    """Show a progress bar (tqdm + rich)."""
+    torch_threads: int = 1
+    """Threads torch may use (small networks on 2 cores train fastest with one)."""
+    layers: Annotated[LayerArgs, tyro.conf.OmitArgPrefixes] = field(default_factory=LayerArgs)
+    curriculum: Annotated[CurriculumArgs, tyro.conf.OmitArgPrefixes] = field(
+        default_factory=CurriculumArgs
+    )
+    imitation: Annotated[ImitationArgs, tyro.conf.OmitArgPrefixes] = field(
+        default_factory=ImitationArgs
+    )
 
     def _validate_resume(self, resume: Path, role: Role | None, draws_games: bool) -> None:
         """ValueError unless `resume` is a model this run can go on training."""
@@ -297,7 +344,7 @@ class RunArgs:
                 f"when it was"
             )
         saved_bound = saved_heading_bound(model_metadata(data))
-        if self.heading_bound not in (1.0, saved_bound):
+        if self.layers.heading_bound not in (1.0, saved_bound):
             raise ValueError(
                 f"heading_bound: {str(resume)!r} was trained with heading bound "
                 f"{saved_bound:g}, and a resumed run keeps it: give no --heading-bound"
@@ -318,16 +365,16 @@ class RunArgs:
 
     def validate(self, role: Role | None = None) -> None:
         """ValueError naming the first argument out of range (or a --resume of another role)."""
-        at_least_one = ("n_envs", "checkpoint_every", "torch_threads")
-        if self.total_timesteps < (0 if self.imitate else 1):
+        imitate = self.imitation.imitate
+        if self.total_timesteps < (0 if imitate else 1):
             raise ValueError(
                 f"total_timesteps must be a whole number >= 1 (>= 0 with --imitate), "
                 f"got {self.total_timesteps}"
             )
-        for name in (*at_least_one, "imitation_episodes", "imitation_epochs"):
+        for name in ("n_envs", "checkpoint_every", "torch_threads"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be a whole number >= 1, got {getattr(self, name)}")
-        for name in ("eval_every", "eval_episodes", "imitation_rounds"):
+        for name in ("eval_every", "eval_episodes"):
             if getattr(self, name) < 0:
                 raise ValueError(f"{name} must be a whole number >= 0, got {getattr(self, name)}")
         if self.eval_every and not self.eval_episodes:
@@ -336,11 +383,10 @@ class RunArgs:
             raise ValueError(
                 f"vec_env must be 'dummy', 'subproc' or 'batched', got {self.vec_env!r}"
             )
-        check_heading_bound(self.heading_bound, "heading_bound")
-        if not 0.0 <= self.hard_start_share <= 1.0:
-            raise ValueError(f"hard_start_share must lie in [0, 1], got {self.hard_start_share}")
-        game_draw = self.game_draw()  # its ranges validated
-        self._validate_imitation(role, game_draw)
+        self.layers.validate()
+        self.curriculum.validate()
+        game_draw = self.curriculum.game_draw()
+        self.imitation.validate(role, game_draw, self.resume)
         if self.resume is not None:
             self._validate_resume(self.resume, role, game_draw is not None)
         if self.experiment:
@@ -350,7 +396,7 @@ class RunArgs:
 
 def check_spiral_share(share: float, game_draw: GameDraw | None) -> None:
     """ValueError unless imitation's spiral starts (drawn in the base game) can be had: a share
-    of 0 where games are drawn (`training.imitation.collect` and --imitate both check it)."""
+    of 0 where games are drawn (`training.sb3.imitation.collect` and --imitate both check it)."""
     if game_draw is not None and share:
         raise ValueError(
             "imitation_spiral_share draws its starts in one game: give 0 where games are drawn"
@@ -366,4 +412,4 @@ def check_heading_bound(bound: float, name: str) -> None:
 def pursuer_run_args() -> RunArgs:
     """A pursuer's default run options (`train_pursuer`, `self_play`): heading actions, the
     canonical frame and value shaping, the setup of the README's measured pursuer."""
-    return RunArgs(heading_actions=True, value_shaping=True, canonical_frame=True)
+    return RunArgs(layers=LayerArgs(heading_actions=True, value_shaping=True, canonical_frame=True))

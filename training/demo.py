@@ -2,18 +2,18 @@
 
     python -m training.demo [--episodes 40] [--seed 0] [--out reports/demo] [--train-steps 300000]
 
-Plays seeded random starts of the default game (the env's own, `reset(seed=seed + k)`), each
-against the plan-aware, shadow-seeking and random evaders, and writes `summary.json` (the JSON of
-`training.evaluate`: per episode start, evader, outcome, tracking time, the planner's t_f*, word
-and ratio; in aggregate each role's measures), `partition.png` (the paper's Fig. 11 for one evader
-start) and `episode.png` (a rendered episode against the plan-aware evader).
-Against the open-loop dominant pursuer no evader can break sight before t_f*, so every ratio is at
-least 1 up to a step of discretisation, and the plan-aware evader's ratio shows how tight t_f* is.
+Plays seeded random starts of the default game (the env's own, `reset(seed=seed + k)`), each against
+the plan-aware, shadow-seeking and random evaders, and writes `summary.json` (the JSON of
+`training.evaluation.evaluate`: per episode start, evader, outcome, tracking time, the planner's
+t_f*, word and ratio; in aggregate each role's measures), `partition.png` (the paper's Fig. 11 for
+one evader start) and `episode.png` (a rendered episode against the plan-aware evader). Against the
+open-loop dominant pursuer no evader can break sight before t_f*, so every ratio is at least 1 up to
+a step of discretisation, and the plan-aware evader's ratio shows how tight t_f* is.
 
 Then it trains a small PPO evader against the open-loop pursuer (`--train-steps`, 0 to skip) on
 starts the evader can win (`--winnable-starts` of the training scripts), evaluates it against the
 plan-aware evader on fresh starts of that kind, and adds `learned_evader.json` (the evaluation of
-`training.evaluate`), `learning_curve.png` (its ratio to t_f* over training) and
+`training.evaluation.evaluate`), `learning_curve.png` (its ratio to t_f* over training) and
 `learned_trajectories.png` (its episodes over the partition map); its training run's folder is
 `runs/` inside the output folder (`reports/demo/runs/demo_evader__<seed>__<UTC time>/`).
 """
@@ -31,9 +31,16 @@ import torch
 from corner_env import GameConfig, raw_env
 from corner_env.render import render_frame, zoom_view
 from policies.partition import compute_partition, draw_partition
-from training.args import AlgoArgs, GameArgs, RunArgs
-from training.evaluate import draw_starts, evaluate, play_episode, print_report, to_json, write_json
-from training.players import make_player
+from training.args import AlgoArgs, GameArgs, LayerArgs, RunArgs
+from training.evaluation.evaluate import (
+    draw_starts,
+    evaluate,
+    play_episode,
+    print_report,
+    to_json,
+    write_json,
+)
+from training.players.registry import make_player
 
 # Steps of the demo's evader training: `make demo` from a fresh clone took 100 seconds on 2 cores,
 # install included, with training on the batched engine (5.8 to 6.6 minutes on the pymunk env's
@@ -111,8 +118,8 @@ def main(argv: list[str] | None = None) -> None:
 
 def learned_evader(out: Path, steps: int, seed: int, episodes: int) -> None:
     """Train a small evader against the open-loop pursuer, evaluate it, draw its figures."""
-    from training.loop import train
-    from training.plots import plot_curves, plot_trajectories, representative
+    from training.evaluation.plots import plot_curves, plot_trajectories, representative
+    from training.sb3.loop import train  # lazily: SB3 and torch, for --train-steps > 0 only
 
     game = GameArgs(winnable_starts=True)
     run = RunArgs(
@@ -123,8 +130,7 @@ def learned_evader(out: Path, steps: int, seed: int, episodes: int) -> None:
         checkpoint_every=steps,
         eval_every=max(steps // 8, 1),
         eval_episodes=20,
-        heading_actions=True,
-        value_shaping=True,
+        layers=LayerArgs(heading_actions=True, value_shaping=True),
     )
     print(f"\ntraining a PPO evader for {steps} steps against the open-loop analytic pursuer")
     result = train(

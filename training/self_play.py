@@ -6,7 +6,7 @@ Round k trains the evader against a pool of the pursuer's latest `--snapshots` s
 the scripted `--scripted-pursuer`s), then the pursuer against the evader's latest snapshots,
 including the one just trained (and the `--scripted-evader`s). Each side continues from its own
 previous round. Round 0's evader meets only the scripted pursuers. Everything goes into one run
-folder: `round_<k>_<role>/` per training (the layout of `training.loop`) and `rounds.json`, the
+folder: `round_<k>_<role>/` per training (the layout of `training.sb3.loop`) and `rounds.json`, the
 ratios to t_f* of each round's models (evader against the open-loop analytic pursuer, pursuer's
 worst over the evader suite plus the latest learned evader).
 """
@@ -14,7 +14,7 @@ worst over the evader suite plus the latest learned evader).
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -30,10 +30,10 @@ from training.args import (
     pursuer_run_args,
 )
 from training.cli import parse
-from training.evaluate import cell, draw_starts, evaluate, write_json
-from training.loop import EVAL_SEED_OFFSET, train
-from training.players import EVADER_SUITE, check_spec
+from training.evaluation.evaluate import cell, draw_starts, evaluate, write_json
+from training.players.registry import DEFAULT_EVADERS, check_spec
 from training.runs import new_run_dir, save_config
+from training.sb3.loop import EVAL_SEED_OFFSET, train
 
 ROLES: tuple[Role, Role] = ("evader", "pursuer")  # the order of a round
 
@@ -59,12 +59,12 @@ class SelfPlayArgs:
     """How many of the opponent's latest models make up its pool (the latest included)."""
     scripted_pursuer: tuple[str, ...] = ("analytic",)
     """Scripted pursuers always in the evader's pool (empty: none, from round 1 on)."""
-    scripted_evader: tuple[str, ...] = EVADER_SUITE
+    scripted_evader: tuple[str, ...] = DEFAULT_EVADERS
     """Scripted evaders always in the pursuer's pool (empty: none)."""
     final_episodes: int = 50
     """Starts of each round's closing evaluation (rounds.json)."""
     run: Annotated[SelfPlayRunArgs, tyro.conf.OmitArgPrefixes] = field(
-        default_factory=lambda: SelfPlayRunArgs(**asdict(pursuer_run_args()))
+        default_factory=lambda: SelfPlayRunArgs(layers=pursuer_run_args().layers)
     )
     """The pursuer's run options (`train_pursuer`'s defaults); the evader's rounds take them too,
     but for the evader's own heading and value shaping options below."""
@@ -103,7 +103,7 @@ def _round_eval(args: SelfPlayArgs, evader: Path, pursuer: Path, seed: int) -> d
     config = args.game.config()
     starts = draw_starts(config, args.final_episodes, seed, args.game.start_rule())
     vs_analytic = evaluate("analytic", [str(evader)], config, starts, seed=seed)
-    suite = [*EVADER_SUITE, str(evader)]
+    suite = [*DEFAULT_EVADERS, str(evader)]
     vs_suite = evaluate(str(pursuer), suite, config, starts, seed=seed)
     return {
         "evader_vs_analytic": vs_analytic["summary"][str(evader)],
@@ -130,10 +130,14 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
                 seed=args.run.seed + k,
                 resume=previous,
                 total_timesteps=(k + 1) * args.steps_per_round,
-                heading_actions=args.evader_heading_actions if evader else args.run.heading_actions,
-                heading_bound=args.evader_heading_bound if evader else args.run.heading_bound,
-                value_shaping=args.evader_value_shaping if evader else args.run.value_shaping,
             )
+            if evader:
+                run.layers = replace(
+                    run.layers,
+                    heading_actions=args.evader_heading_actions,
+                    heading_bound=args.evader_heading_bound,
+                    value_shaping=args.evader_value_shaping,
+                )
             run_dir = root / f"round_{k}_{role}"
             run_dir.mkdir()
             result = train(

@@ -21,24 +21,26 @@ from dataclasses import dataclass, fields, replace
 from pathlib import Path
 from typing import Any
 
+import torch
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList, CheckpointCallback
 
 from corner_env import Role
 from training.args import AlgoArgs, GameArgs, RunArgs
 from training.cli import fail
-from training.evaluate import draw_starts, evaluate, suite_results, summarize
-from training.game_draw import SEES_GAME, GameSeeingPlayer, sees_game
-from training.imitation import CriticWarmup, imitate, set_action_noise
-from training.model_io import (
+from training.evaluation.evaluate import draw_starts, evaluate, suite_results, summarize
+from training.layers.game_randomisation import SEES_GAME, sees_game
+from training.layers.vec_envs import make_vec_env
+from training.players.model_players import GameSeeingPlayer, PolicyPlayer
+from training.runs import check_experiment, new_run_dir, save_config, seed_everything
+from training.sb3.algorithms import ALGORITHMS, algorithm_entry, algorithm_of
+from training.sb3.imitation import CriticWarmup, imitate, set_action_noise
+from training.sb3.model_files import (
     HEADING_BOUND_KEY,
     load_model,
     model_metadata,
     read_model_data,
     saved_heading_bound,
 )
-from training.players import PolicyPlayer
-from training.runs import check_experiment, new_run_dir, save_config, seed_everything
-from training.vec_envs import make_vec_env
 
 STARTUP_INTERRUPTED = "interrupted during start-up, before training began: nothing was written"
 # Run options a resumed run takes from the run it continues, where the command line leaves them
@@ -192,10 +194,12 @@ def train(
     `args` (the script's dataclass) is saved as the run's config. Evaluations play against
     `eval_opponents` (default: `opponents`).
     """
-    import torch
-
-    if run.imitate and algo.algorithm != "ppo":
-        fail(f"imitate fits a PPO policy, not {algo.algorithm}: give --algorithm ppo")
+    if run.imitation.imitate and not algorithm_entry(algo.algorithm).imitable:
+        imitable = [name for name, entry in ALGORITHMS.items() if entry.imitable]
+        fail(
+            f"imitate fits a policy of {', '.join(imitable)}, not {algo.algorithm}: "
+            f"give --algorithm {imitable[0]}"
+        )
     if run.resume is not None:
         run = inherit_run_settings(run, resumed_run_settings(run.resume))
     torch.set_num_threads(run.torch_threads)
@@ -211,11 +215,11 @@ def train(
             n_envs=run.n_envs,
             seed=run.seed,
             vec_env=run.vec_env,
-            heading_actions=run.heading_actions,
-            canonical_frame=run.canonical_frame,
-            shaping_gamma=algo.gamma if run.value_shaping else None,
-            game_draw=run.game_draw(),
-            hard_start_share=run.hard_start_share,
+            heading_actions=run.layers.heading_actions,
+            canonical_frame=run.layers.canonical_frame,
+            shaping_gamma=algo.gamma if run.layers.value_shaping else None,
+            game_draw=run.curriculum.game_draw(),
+            hard_start_share=run.curriculum.hard_start_share,
             heading_bound=heading_bound,
         )
     except KeyboardInterrupt:
@@ -248,26 +252,28 @@ def train(
         model.tensorboard_log = str(run_dir / "tb")
         model.corner_tracking = {
             "role": role,
-            "algorithm": "sac" if type(model).__name__ == "SAC" else "ppo",
-            "heading_actions": run.heading_actions,
+            "algorithm": algorithm_of(model),
+            "heading_actions": run.layers.heading_actions,
             HEADING_BOUND_KEY: heading_bound,
-            "canonical_frame": run.canonical_frame,
-            SEES_GAME: run.game_draw() is not None,
+            "canonical_frame": run.layers.canonical_frame,
+            SEES_GAME: run.curriculum.game_draw() is not None,
         }
         prefix = model.corner_tracking["algorithm"]
         checkpoints = run_dir / "checkpoints"
-        if run.imitate:
+        if run.imitation.imitate:
             _imitate(model, role, opponents, game, run, checkpoints)
-        # SB3 collects whole rollouts (n_steps per env for PPO, a step of every env for SAC),
-        # so a run ends on the first whole rollout at or past total_timesteps; asking for exactly
-        # that many keeps the progress bar's total true.
-        rollout = run.n_envs * (algo.n_steps if prefix == "ppo" else 1)
+        # SB3 collects whole rollouts (n_steps per env on policy, a step of every env off
+        # policy), so a run ends on the first whole rollout at or past total_timesteps; asking
+        # for exactly that many keeps the progress bar's total true.
+        rollout = run.n_envs * (1 if algorithm_entry(prefix).off_policy else algo.n_steps)
         # > 0 (RunArgs.validate), or 0 for imitation alone.
         remaining = run.total_timesteps - model.num_timesteps
         remaining = -(-remaining // rollout) * rollout
         if remaining > 0:
-            if run.imitate and run.imitation_log_std is not None:
-                set_action_noise(model, run.imitation_log_std)  # the noise RL explores with
+            if run.imitation.imitate and run.imitation.imitation_log_std is not None:
+                set_action_noise(
+                    model, run.imitation.imitation_log_std
+                )  # the noise RL explores with
             print(
                 f"training the {role} against {', '.join(opponents)} for {remaining} steps "
                 f"({model.num_timesteps + remaining} in all) in {run_dir}",
@@ -280,8 +286,8 @@ def train(
                     name_prefix=prefix,
                 )
             ]
-            if run.imitate and run.imitation_critic_steps:
-                callbacks.append(CriticWarmup(run.imitation_critic_steps))
+            if run.imitation.imitate and run.imitation.imitation_critic_steps:
+                callbacks.append(CriticWarmup(run.imitation.imitation_critic_steps))
             if evaluator is not None:
                 evaluator.csv_path = run_dir / "eval.csv"
                 callbacks.append(evaluator)
@@ -315,33 +321,33 @@ def train(
 
 
 def run_heading_bound(run: RunArgs) -> float:
-    """The half-width of the run's heading action space (`training.wrappers.heading_space`):
+    """The half-width of the run's heading action space (`training.layers.wrappers.heading_space`):
     --heading-bound for a new model, the one a resumed model was trained in (read from its
     metadata: 1, the env's box, for models from before the entry)."""
     if run.resume is None:
-        return run.heading_bound
+        return run.layers.heading_bound
     return saved_heading_bound(model_metadata(read_model_data(run.resume)))
 
 
 def _imitate(
     model: Any, role: Role, opponents: Sequence[str], game: GameArgs, run: RunArgs, folder: Path
 ) -> None:
-    """The imitation warm start (`training.imitation`), saved as `<folder>/ppo_imitation.zip`:
+    """The imitation warm start (`training.sb3.imitation`), saved as `<folder>/ppo_imitation.zip`:
     the policy before any reinforcement learning, to measure what imitation alone achieves."""
-    print(f"imitating {run.imitate} before reinforcement learning", flush=True)
+    print(f"imitating {run.imitation.imitate} before reinforcement learning", flush=True)
     try:
         imitate(
             model,
             role,
-            run.imitate,
+            run.imitation.imitate,
             opponents,
             game,
-            rounds=run.imitation_rounds,
-            episodes=run.imitation_episodes,
-            epochs=run.imitation_epochs,
+            rounds=run.imitation.imitation_rounds,
+            episodes=run.imitation.imitation_episodes,
+            epochs=run.imitation.imitation_epochs,
             seed=run.seed,
-            spiral_share=run.imitation_spiral_share,
-            game_draw=run.game_draw(),
+            spiral_share=run.imitation.imitation_spiral_share,
+            game_draw=run.curriculum.game_draw(),
         )
     except KeyboardInterrupt:
         print("\ninterrupted during imitation: no model saved")
@@ -390,9 +396,11 @@ def _start_model(env: Any, algo: AlgoArgs, run: RunArgs) -> Any:
     if run.resume is None:
         return algo.build(env, run.seed, None)
     model = load_model(run.resume, env=env)
-    if type(model).__name__ == "SAC":
+    algorithm = algorithm_of(model)
+    if algorithm_entry(algorithm).off_policy:
         # SB3 keeps replay buffers as pickles, and unpickling a file can run code from it.
         print(
-            "resume: SAC starts with an empty replay buffer (saved buffers are pickles: not loaded)"
+            f"resume: {algorithm.upper()} starts with an empty replay buffer (saved buffers are "
+            f"pickles: not loaded)"
         )
     return model

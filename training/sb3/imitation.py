@@ -18,11 +18,11 @@ MLP can represent; the open-loop one's depends on a plan made from the starts):
 States and labels are in the frame the learner plays in: with the canonical frame the state is
 `to_canonical` of the observation and the teacher's action is reflected with it; with heading
 actions the label is the teacher's heading (`as_heading`). The learner acts through
-`training.players.PolicyPlayer`, the same code that plays it in evaluation. Only the actor's mean
-is fitted (PPO only: SAC's squashed actor is another fit). Where training draws its games
-(`--corner-angle-range`, `--evader-speed-range`), so does imitation: each episode a game drawn as
-`training.game_draw.DrawnGames` draws it, a teacher for that game, and states that end with its
-parameters, as the learner sees them.
+`training.players.model_players.PolicyPlayer`, the same code that plays it in evaluation. Only the
+actor's mean is fitted (PPO only: SAC's squashed actor is another fit). Where training draws its
+games (`--corner-angle-range`, `--evader-speed-range`), so does imitation: each episode a game drawn
+as `training.layers.game_randomisation.DrawnGames` draws it, a teacher for that game, and states
+that end with its parameters, as the learner sees them.
 
 The reinforcement learning that follows starts with an untrained value network, and PPO's first
 advantages are then noise that moves the imitated mean away from the teacher's. `CriticWarmup`
@@ -40,23 +40,25 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+import torch
 from stable_baselines3.common.callbacks import BaseCallback
 
 from corner_env import GameConfig, Role, SingleAgentEnv, other_role
 from corner_env.geometry import reflect_across_bisector
 from policies import plan_pursuit
 from training.args import GameArgs, check_spiral_share
-from training.game_draw import (
+from training.layers.game_randomisation import (
     GAME_PARAMETERS,
     DrawnGames,
     GameDraw,
-    GameSeeingPlayer,
     game_parameters,
     observe_game,
 )
-from training.players import OpponentPool, PolicyPlayer, make_player
-from training.starts import WinnableRule, WinnableStarts, draw_winnable_start
-from training.wrappers import as_heading, to_canonical
+from training.layers.starts import WinnableRule, WinnableStarts, draw_winnable_start
+from training.layers.wrappers import as_heading, to_canonical
+from training.players.model_players import GameSeeingPlayer, PolicyPlayer
+from training.players.registry import OpponentPool, make_player
+from training.sb3.algorithms import algorithm_entry, algorithm_of
 
 FIT_BATCH = 512  # states per gradient step of the fit
 FIT_LEARNING_RATE = 1e-3  # Adam's step size for the fit (larger than PPO's: a plain regression)
@@ -194,8 +196,6 @@ def draw_spiral_start(
 
 def policy_means(model: Any, states: np.ndarray) -> np.ndarray:
     """The PPO policy's mean action (before clipping) in each state."""
-    import torch
-
     policy = model.policy
     with torch.no_grad():
         x = torch.as_tensor(states, dtype=torch.float32)
@@ -221,8 +221,6 @@ def mean_parameters(policy: Any) -> list[Any]:
 
 def fit(model: Any, states: np.ndarray, labels: np.ndarray, *, epochs: int, seed: int) -> float:
     """Fit the PPO policy's mean action to `labels` (least squares); the last epoch's mean loss."""
-    import torch
-
     policy = model.policy
     params = mean_parameters(policy)
     optimizer = torch.optim.Adam(params, lr=FIT_LEARNING_RATE)
@@ -263,8 +261,9 @@ def imitate(
     """Behaviour cloning then `rounds` DAgger rounds on `model` (a PPO model whose
     `corner_tracking` metadata says how it acts), on games drawn by `game_draw` if given;
     returns what each round did."""
-    if type(model).__name__ != "PPO":
-        raise ValueError(f"imitation fits a PPO policy's mean action, got {type(model).__name__}")
+    algorithm = algorithm_of(model)
+    if not algorithm_entry(algorithm).imitable:
+        raise ValueError(f"imitation fits a Gaussian policy's mean action (PPO's), got {algorithm}")
     meta = model.corner_tracking
     heading, canonical = bool(meta["heading_actions"]), bool(meta["canonical_frame"])
     base = seed + IMITATION_SEED_OFFSET
@@ -337,7 +336,5 @@ class CriticWarmup(BaseCallback):
 
 def set_action_noise(model: Any, log_std: float) -> None:
     """Set the PPO policy's action noise: every entry of its log standard deviation."""
-    import torch
-
     with torch.no_grad():
         model.policy.log_std.fill_(log_std)

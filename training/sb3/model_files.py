@@ -17,7 +17,7 @@ What a model loaded here lacks, next to SB3's own load: the episode statistics o
 rollouts (`ep_info_buffer` starts empty, so a resumed run's first `rollout/ep_rew_mean` values
 cover its new episodes only) and its last observations (SB3 resets the env before training on
 anyway). SAC's `train_freq` is taken as every step, which every model of this project uses; its
-replay buffer, a pickle in SB3's format, is never loaded (`training.loop`).
+replay buffer, a pickle in SB3's format, is never loaded (`training.sb3.loop`).
 """
 
 from __future__ import annotations
@@ -34,12 +34,16 @@ from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any
 
 import gymnasium
 import numpy as np
 
-Algorithm = Literal["ppo", "sac"]
+from corner_env import SingleAgentEnv
+from training.layers.game_randomisation import SEES_GAME, game_observation_space
+from training.layers.wrappers import CanonicalFrame, HeadingActions
+from training.sb3.algorithms import ALGORITHMS, algorithm_entry, algorithm_of_policy
+
 SERIALIZED = ":serialized:"  # SB3's mark of a cloudpickled entry in a zip's data JSON
 CONSTANT_SCHEDULE = re.compile(r"ConstantSchedule\(val=([^()]+)\)")  # how SB3 prints one
 
@@ -69,7 +73,7 @@ def _data_json(raw: bytes, path: str | Path) -> dict[str, Any]:
 
 
 def model_metadata(data: dict[str, Any]) -> dict[str, Any]:
-    """What `training.loop` saved about a model (its `corner_tracking` attribute), or {}."""
+    """What `training.sb3.loop` saved about a model (its `corner_tracking` attribute), or {}."""
     meta = data.get("corner_tracking")
     return meta if isinstance(meta, dict) else {}
 
@@ -82,8 +86,8 @@ MAX_HEADING_BOUND = 1e6
 
 def saved_heading_bound(meta: dict[str, Any]) -> float:
     """The half-width of the heading action space a model with this metadata was trained in
-    (`training.wrappers.heading_space`): its "heading_bound" entry, 1 (the env's box) where it
-    has none. A file is data: an entry that is no number in [1, 1e6] is refused (ValueError)."""
+    (`training.layers.wrappers.heading_space`): its "heading_bound" entry, 1 (the env's box) where
+    it has none. A file is data: an entry that is no number in [1, 1e6] is refused (ValueError)."""
     bound = meta.get(HEADING_BOUND_KEY, 1.0)
     number = isinstance(bound, int | float) and not isinstance(bound, bool)
     if not number or not 1.0 <= bound <= MAX_HEADING_BOUND:
@@ -91,33 +95,22 @@ def saved_heading_bound(meta: dict[str, Any]) -> float:
     return float(bound)
 
 
-def model_algorithm(path: str | Path) -> Algorithm:
+def model_algorithm(path: str | Path) -> str:
     """Which algorithm saved the model at `path` (ValueError if it is not an SB3 PPO/SAC zip)."""
     return _algorithm(read_model_data(path), path)
 
 
-def _algorithm(data: dict[str, Any], path: str | Path) -> Algorithm:
+def _algorithm(data: dict[str, Any], path: str | Path) -> str:
     algorithm = model_metadata(data).get("algorithm")
-    if algorithm in ("ppo", "sac"):
-        return algorithm
-    # A model saved elsewhere: SAC policies live in stable_baselines3.sac, PPO's in common.
+    if algorithm in ALGORITHMS:
+        return str(algorithm)
+    # A model saved elsewhere: known by the module its policy class lives in.
     policy_class = data.get("policy_class")
     module = str(policy_class.get("__module__", "")) if isinstance(policy_class, dict) else ""
-    if ".sac." in module:
-        return "sac"
-    if module.startswith("stable_baselines3.common") or ".ppo." in module:
-        return "ppo"
+    found = algorithm_of_policy(module)
+    if found is not None:
+        return found
     raise ValueError(f"{str(path)!r} holds a {module or 'unknown'} policy, not PPO or SAC")
-
-
-def algorithm_class(name: Algorithm) -> type:
-    """The stable-baselines3 class of `name` ('ppo' or 'sac')."""
-    from stable_baselines3 import PPO, SAC
-
-    classes = {"ppo": PPO, "sac": SAC}
-    if name not in classes:
-        raise ValueError(f"algorithm must be one of {sorted(classes)}, got {name!r}")
-    return classes[name]
 
 
 def load_model(path: str | Path, env: Any = None, *, for_training: bool = False) -> Any:
@@ -132,7 +125,7 @@ def load_model(path: str | Path, env: Any = None, *, for_training: bool = False)
     """
     raw = _read_zip(path)  # read once: what is checked is what loads
     data = _data_json(raw, path)
-    cls = algorithm_class(_algorithm(data, path))
+    cls = algorithm_entry(_algorithm(data, path)).sb3_class()
     saved = Saved(data, cls, str(path), training=for_training or env is not None)
     objects = {key: _safe_entry(key, value, saved) for key, value in data.items()}
     with warnings.catch_warnings(record=True) as caught:
@@ -206,7 +199,7 @@ def _policy_class(value: dict[str, Any], saved: Saved) -> type:
 def _policy_kwarg_classes() -> dict[str, type]:
     """The classes a saved `policy_kwargs` may name, by the `str(cls)` SB3 writes beside the
     pickle: the project's features extractor and torch's usual activations."""
-    from torch import nn
+    from torch import nn  # lazily: torch, only where a model loads
 
     from training.features import CornerFeatures
 
@@ -264,9 +257,7 @@ def _game_spaces(data: dict[str, Any]) -> tuple[gymnasium.spaces.Box, gymnasium.
     """New copies of the observation and action spaces of the game as the saved model played it:
     the single-agent env, in the canonical frame and followed by the game's parameters where
     its metadata says so (the spaces do not depend on the parameters' values), its heading
-    actions in the box it records (`training.wrappers.heading_space`)."""
-    from training.game_draw import SEES_GAME
-
+    actions in the box it records (`training.layers.wrappers.heading_space`)."""
     meta = model_metadata(data)
     role = meta.get("role") if meta.get("role") in ("pursuer", "evader") else "pursuer"
     observation, action = _played_spaces(
@@ -286,16 +277,13 @@ def _game_spaces(data: dict[str, Any]) -> tuple[gymnasium.spaces.Box, gymnasium.
 def _played_spaces(
     role: str, canonical: bool, sees_game: bool = False, heading_bound: float = 1.0
 ) -> tuple[gymnasium.spaces.Box, gymnasium.spaces.Box]:
-    from corner_env import SingleAgentEnv
-    from training.game_draw import game_observation_space
-    from training.wrappers import CanonicalFrame, HeadingActions  # training.players imports this
-
     env: gymnasium.Env = SingleAgentEnv(role, lambda observation: np.zeros(2, np.float32))
     if canonical:
         env = CanonicalFrame(env)
     if heading_bound != 1.0:
         env = HeadingActions(env, heading_bound)
-    if sees_game:  # the game's parameters after the observation (`training.game_draw`)
+    # The game's parameters after the observation (`training.layers.game_randomisation`).
+    if sees_game:
         return game_observation_space(env.observation_space), env.action_space
     return env.observation_space, env.action_space
 
@@ -344,7 +332,7 @@ def _constant(text: str) -> float | None:
 
 
 def _lr_schedule(value: dict[str, Any], saved: Saved) -> Any:
-    from stable_baselines3.common.utils import FloatSchedule
+    from stable_baselines3.common.utils import FloatSchedule  # lazily: torch
 
     # SB3's _setup_model rebuilds lr_schedule from learning_rate (rebuilt first if pickled).
     rate = saved.data.get("learning_rate")
@@ -369,7 +357,7 @@ def _buffer_class(attribute: str) -> Callable[[dict[str, Any], Saved], type]:
     """A rebuilder of a buffer class entry as SB3's own `buffers.<attribute>`."""
 
     def rebuild(value: dict[str, Any], saved: Saved) -> type:
-        from stable_baselines3.common import buffers
+        from stable_baselines3.common import buffers  # lazily: torch
 
         buffer = getattr(buffers, attribute)
         if value.get("__module__") != buffer.__module__:
@@ -383,7 +371,7 @@ def _buffer_class(attribute: str) -> Callable[[dict[str, Any], Saved], type]:
 
 
 def _train_freq(value: dict[str, Any], saved: Saved) -> Any:
-    from stable_baselines3.common.type_aliases import TrainFreq, TrainFrequencyUnit
+    from stable_baselines3.common.type_aliases import TrainFreq, TrainFrequencyUnit  # torch
 
     # The pickle alone holds the frequency. Every SAC model of this project trains every step
     # (SAC's default; AlgoArgs has no train_freq), so that is what a resumed one keeps doing.

@@ -1,7 +1,7 @@
 """RLlib-trained modules as players, loaded without RLlib and without unpickling anything.
 
 An RLlib checkpoint is a folder of pickles (the module's state, the algorithm's config, the
-connectors), so loading one would run code from the file. `training.rllib_self_play` therefore
+connectors), so loading one would run code from the file. `training.rllib.self_play` therefore
 also exports every module it trains in a form that is data only: `<name>.rllib.json`, what the
 network looks like (its role, the layers of its policy path and their activations), beside
 `<name>.pt`, the tensors of those layers, saved with `torch.save` and loaded here with
@@ -9,10 +9,9 @@ network looks like (its role, the layers of its policy path and their activation
 env runners do in inference: the action is the mean of the diagonal Gaussian the module outputs,
 clipped to the action space [-1, 1] (`NormalizeAndClipActions`, an identity rescale for that box).
 
-A spec naming such a file (`path/to/evader.rllib.json`) is a player like a scripted name or an
-SB3 `.zip` (`training.players.make_player`), so `training.evaluate` and `training.benchmark` score
-RLlib-trained players exactly as SB3 ones.
-"""
+A spec naming such a file (`path/to/evader.rllib.json`) is a player like a scripted name or an SB3
+`.zip` (`training.players.registry.make_player`), so `training.evaluation.evaluate` and
+`training.evaluation.score_cards` score RLlib-trained players exactly as SB3 ones."""
 
 from __future__ import annotations
 
@@ -26,7 +25,7 @@ import torch
 from numpy.typing import ArrayLike
 
 from corner_env.rules import OBSERVATION_SIZE
-from training.players import RLLIB_SUFFIX, is_rllib_spec
+from training.players.specs import RLLIB_SUFFIX, is_rllib_spec
 
 FORMAT = 1  # version of the exported layout, checked on load
 OBS_DIM = OBSERVATION_SIZE  # the game's observation (corner_env.rules' table)

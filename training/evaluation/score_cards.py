@@ -1,12 +1,14 @@
 """Score a pursuer or an evader on named, versioned suites of starts shipped with the library.
 
-    python -m training.benchmark --evader runs/<run>/model.zip --suite default angles speeds
-    python -m training.benchmark --pursuer runs/<run>/model.zip --markdown reports/card.md
-    python -m training.benchmark --pursuer analytic --json reports/analytic.json
+    python -m training.evaluation.score_cards --evader runs/<run>/model.zip \\
+        --suite default angles speeds
+    python -m training.evaluation.score_cards --pursuer runs/<run>/model.zip \\
+        --markdown reports/card.md
+    python -m training.evaluation.score_cards --pursuer analytic --json reports/analytic.json
 
-The suites (`training/suites/<name>.json`, data only: reading one never runs code from it) were
-drawn once by `write_suite` and are fixed since; a test pins their checksums, so that scores on a
-suite stay comparable across versions of the library. A new draw is a new `version`.
+The suites (`training/evaluation/suites/<name>.json`, data only: reading one never runs code from
+it) were drawn once by `write_suite` and are fixed since; a test pins their checksums, so that
+scores on a suite stay comparable across versions of the library. A new draw is a new `version`.
 
 | suite     | game of each start                                                    | starts |
 |-----------|-----------------------------------------------------------------------|--------|
@@ -14,11 +16,11 @@ suite stay comparable across versions of the library. A new draw is a new `versi
 | `angles`  | corner angle uniform in [0.5, 2.5] rad, speeds 1 and 0.6               | 300    |
 | `speeds`  | corner angle pi/2, evader speed uniform in [0.3, 1.3], pursuer speed 1 | 300    |
 
-Every start is a winnable one (`training.starts.WinnableRule`'s defaults: the evader wins by two
-of its steps, t_f* >= 1 s, at the bar or at the corner); each records its game's parameters and
+Every start is a winnable one (`training.layers.starts.WinnableRule`'s defaults: the evader wins by
+two of its steps, t_f* >= 1 s, at the bar or at the corner); each records its game's parameters and
 the planner's t_f*, word and terminal when it was drawn.
 
-The score card (the ratio T / t_f* is `training.evaluate`'s, and so are the measures):
+The score card (the ratio T / t_f* is `training.evaluation.evaluate`'s, and so are the measures):
 * an evader plays every start against the open-loop and the feedback analytic pursuer: escape
   rate, mean, median and 95th percentile of the ratio, share <= 1.05 (1 is the best attack);
 * a pursuer plays every start against the evader suite (plan-aware, shadow-seeking, corner-rush,
@@ -45,7 +47,7 @@ from corner_env import GameConfig, Role, raw_env
 from corner_env.config import PER_GAME_FIELDS
 from policies import plan_pursuit
 from training.cli import fail, parse
-from training.evaluate import (
+from training.evaluation.evaluate import (
     EVADER_NEAR,
     PURSUER_NEAR,
     EpisodeResult,
@@ -58,16 +60,21 @@ from training.evaluate import (
     summarize,
     write_json,
 )
-from training.game_draw import seeing_game
-from training.players import EVADER_SUITE, check_spec, is_model_spec, make_player
-from training.starts import WinnableRule, draw_winnable_start
+from training.layers.starts import WinnableRule, draw_winnable_start
+from training.players.model_players import seeing_game
+from training.players.registry import check_spec, make_player
+from training.players.specs import is_model_spec
 
 SUITES_DIR = Path(__file__).resolve().parent / "suites"
 SUITE_VERSION = 1  # of the suites drawn by `write_suite` as it is now
 SUITE_STARTS = 300
 # The game's parameters a start of a suite may set; the others are the suite's "game".
 START_PARAMETERS = PER_GAME_FIELDS
-EVADER_OPPONENTS = ("analytic", "analytic_feedback")  # the pursuers an evader is scored against
+# A suite's opponents, part of its definition (`SuiteRecipe`): the pursuers an evader is scored
+# against, and the scripted evaders a pursuer's worst ratio is taken over. Named here, so that a
+# new player of the registry changes no card.
+CARD_PURSUERS = ("analytic", "analytic_feedback")
+CARD_EVADERS = ("plan_aware", "shadow_seeking", "corner_rush", "random")
 
 
 def _default_game(rng: np.random.Generator) -> dict[str, float]:
@@ -84,11 +91,16 @@ def _speed_game(rng: np.random.Generator) -> dict[str, float]:
 
 @dataclass(frozen=True)
 class SuiteRecipe:
-    """How a suite was drawn: its description, seed, and the game of each start."""
+    """How a suite was drawn (its description, seed, and the game of each start) and who its
+    players meet."""
 
     description: str
     seed: int
     game: Callable[[np.random.Generator], dict[str, float]]
+    pursuers: tuple[str, ...] = CARD_PURSUERS
+    """The pursuers an evader plays every start against."""
+    evaders: tuple[str, ...] = CARD_EVADERS
+    """The scripted evaders a pursuer plays every start against (besides `--opponents`)."""
 
 
 RECIPES: dict[str, SuiteRecipe] = {
@@ -174,7 +186,7 @@ def draw_suite(name: str, starts: int = SUITE_STARTS) -> dict[str, Any]:
         "name": name,
         "version": SUITE_VERSION,
         "description": recipe.description,
-        "drawn_by": f"training.benchmark.write_suite({name!r})",
+        "drawn_by": f"training.evaluation.score_cards.write_suite({name!r})",
         "rule": asdict(rule),
         "game": game,
         "starts": records,
@@ -262,8 +274,8 @@ def score(
     role: Role, spec: str, suite: Suite, opponents: Sequence[str] = (), seed: int = 0
 ) -> dict[str, Any]:
     """The score card of the `role` player `spec` on `suite` (see the module docstring): the
-    summaries of `training.evaluate` per opponent, for a pursuer also of its per-start worst
-    ("worst"), and every episode."""
+    summaries of `training.evaluation.evaluate` per opponent, for a pursuer also of its per-start
+    worst ("worst"), and every episode."""
     horizon = max(s.config.horizon for s in suite.starts)
     card: dict[str, Any] = {
         "suite": suite.name,
@@ -273,12 +285,13 @@ def score(
         "player": spec,
     }
     if role == "evader":
-        per_pursuer = {p: play_suite(suite, p, [spec], seed)[spec] for p in EVADER_OPPONENTS}
-        card["opponents"] = list(EVADER_OPPONENTS)
+        pursuers = RECIPES[suite.name].pursuers
+        per_pursuer = {p: play_suite(suite, p, [spec], seed)[spec] for p in pursuers}
+        card["opponents"] = list(pursuers)
         card["against"] = {p: summarize(rs, horizon) for p, rs in per_pursuer.items()}
         card["episodes"] = per_pursuer
     else:
-        evaders = [*EVADER_SUITE, *opponents]
+        evaders = [*RECIPES[suite.name].evaders, *opponents]
         per_evader = play_suite(suite, spec, evaders, seed)
         card["opponents"] = evaders
         card["worst"] = summarize(suite_results(per_evader), horizon)
@@ -334,7 +347,8 @@ def markdown(card: dict[str, Any], label: str) -> str:
 
 
 def card_json(card: dict[str, Any]) -> dict[str, Any]:
-    """The card as strict JSON values (the episodes as `training.evaluate` writes them)."""
+    """The card as strict JSON values (the episodes as `training.evaluation.evaluate` writes
+    them)."""
     episodes = {n: [episode_json(e) for e in rs] for n, rs in card["episodes"].items()}
     return {**card, "episodes": episodes}
 
