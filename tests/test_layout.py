@@ -98,12 +98,7 @@ def test_the_graph_sees_imports_inside_functions_and_of_submodules() -> None:
 @pytest.mark.parametrize(
     "package",
     [
-        pytest.param(
-            "corner_env",
-            marks=pytest.mark.xfail(
-                strict=True, reason="corner_env.vector and corner_env.vector_sb3 import each other"
-            ),
-        ),
+        "corner_env",
         "policies",
         "training",
     ],
