@@ -10,14 +10,14 @@ STAMP := $(VENV)/.installed
 # Headless rendering: pygame draws into an off-screen surface.
 export SDL_VIDEODRIVER ?= dummy
 
-.PHONY: setup demo test test-fast lint format typecheck mutation figures
+.PHONY: setup demo test test-fast lint format typecheck mutation figures docs
 
 setup: $(STAMP)
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install -q --upgrade pip
-	$(BIN)/python -m pip install -q -e ".[train,render,dev,distributed]"
+	$(BIN)/python -m pip install -q -e ".[train,render,dev,distributed,docs]"
 	touch $(STAMP)
 
 demo: $(STAMP)
@@ -56,8 +56,7 @@ mutation: $(STAMP)
 	$(BIN)/python tools/mutation.py --json reports/mutation.json
 
 # The documentation site (mkdocs.yml) into site/, strictly: a broken link or a page missing from
-# the navigation fails. Its tool is the docs extra, installed here, not by `make setup`.
-.PHONY: docs
+# the navigation fails. `make test` builds it too (tests/test_docs.py), beside running every page's
+# code blocks.
 docs: $(STAMP)
-	$(BIN)/python -m pip install -q -e ".[docs]"
 	NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs build --strict
