@@ -10,6 +10,7 @@ from scipy.optimize import brentq, minimize_scalar
 
 from policies import plan_pursuit, tracking_time
 from policies.spirals import integrate_spiral, leave_time, spiral_family
+from policies.value import game_values
 
 
 def polar(r: float, angle_deg: float) -> tuple[float, float]:
@@ -56,7 +57,8 @@ def test_direct_st_matches_eq39_in_its_regime():
 
 
 def test_eq39_is_wrong_outside_its_regime():
-    """Regression for the notes' trap: with R_e = R_p and v_e = v_p eq. (39) gives cos(dphi0/2)."""
+    """Eq. (39) outside its regime (docs/planner.md, "Eq. (39): where it is and is not valid"):
+    with R_e = R_p and v_e = v_p it gives cos(dphi0 / 2), which is not the value."""
     p, e = polar(1.0, -30), polar(1.0, 120)
     value = tracking_time(p, e, pursuer_speed=1.0, evader_speed=1.0).tracking_time
     assert eq39(p, e, 1.0, 1.0) == pytest.approx(math.cos(math.radians(30) / 2))
@@ -312,3 +314,41 @@ def test_plans_stay_out_of_the_obstacle():
         _, pos = plan.sample_many(0.01)
         entered += bool(_in_wedge(pos, alpha).any())
     assert entered == 0
+
+
+# --- S* is closed ---------------------------------------------------------------------------
+
+
+def _sees_all_free_space(point: tuple[float, float], corner_angle: float) -> bool:
+    """Brute force: the segment from `point` to each of many free points misses the open
+    obstacle (polar angles strictly inside (pi, pi + corner_angle)), sampled along its length."""
+    rng = np.random.default_rng(0)
+    angle = rng.uniform(corner_angle - math.pi, math.pi, 4000)
+    radius = rng.uniform(0.01, 6.0, 4000)
+    targets = np.stack([radius * np.cos(angle), radius * np.sin(angle)], axis=1)
+    f = np.linspace(0.0, 1.0, 257)[None, :, None]
+    pts = np.asarray(point)[None, None, :] + f * (targets[:, None, :] - np.asarray(point))
+    into = np.mod(np.arctan2(pts[..., 1], pts[..., 0]) - math.pi, 2 * math.pi)
+    inside = (
+        (into > 1e-12) & (into < corner_angle - 1e-12) & (np.hypot(pts[..., 0], pts[..., 1]) > 1e-9)
+    )
+    return not inside.any()
+
+
+# Pursuers exactly on S*'s two boundary rays (polar angles 0 and corner_angle, exact in floats).
+ON_BOUNDARY = [(math.pi / 2, (2.0, 0.0)), (math.pi / 2, (0.0, 3.0)), (0.7, (1.5, 0.0))]
+
+
+@pytest.mark.parametrize(("corner_angle", "pursuer"), ON_BOUNDARY)
+def test_a_pursuer_on_s_stars_boundary_is_in_s_star(corner_angle, pursuer) -> None:
+    """S* is closed: from its boundary rays (the obstacle's edges produced) all of free space is
+    in view, so the pursuer has won at once and holds still (the open region would send it on a
+    needless leg inside)."""
+    assert _sees_all_free_space(pursuer, corner_angle)
+    evaders = [(-1.0, 1.0), (1.0, -1.0), (0.5, 3.0), (1.0, 1.0)]
+    for evader in evaders:
+        plan = plan_pursuit(pursuer, evader, corner_angle=corner_angle)
+        assert plan.word == "S*" and plan.duration == 0.0 and plan.tracking_time == math.inf
+        assert plan.position(1.0) == pytest.approx(pursuer, abs=0.0)
+    value = game_values([pursuer] * len(evaders), evaders, corner_angle=corner_angle)
+    assert value.pursuer_wins.all() and (value.terminal == "star").all()

@@ -1,11 +1,14 @@
-"""A straight leg's least lead over the bar (`line_margin`), checked against a brute force.
+"""The spiral module's pieces against brute force: a straight leg's least lead over the bar
+(`line_margin`), what the planner decides from it on starts that graze the bar, and the spiral
+table's riding estimate against an exact ride.
 
-Mutation testing (tools/mutation.py) found that a wrong parabola in `line_margin`'s refinement
-(`(f0 + f2) ** 2` for `(f0 - f2) ** 2`) went through every planner test: it made the planner
-reject the best straight leg on 194 of 128,596 random starts. The check here is independent of
-the product's sampling: legs built to graze the bar at a known interior point, their lead
-sampled densely with its own unwrapped polar angle, and the tolerance set by the dense grid's
-own error bound plus the refinement's stated third-order error, both from the leg's derivatives.
+`line_margin` refines its least sample with a parabola through three points; a wrong parabola
+(`(f0 + f2) ** 2` for `(f0 - f2) ** 2`) goes unnoticed by the planner's other tests, while it makes
+the planner reject the best straight leg on some 0.15 % of random starts. The check
+here is independent of the product's sampling: legs built to graze the bar at a known interior
+point, their lead sampled densely with its own unwrapped polar angle, and the tolerance set by
+the dense grid's own error bound plus the refinement's stated third-order error, both from the
+leg's derivatives.
 """
 
 from __future__ import annotations
@@ -198,8 +201,8 @@ def _best_straight_leg(
 
 
 # Starts (corner angle, v_e / v_p, pursuer, evader) whose best straight leg comes within 1e-2 rad
-# of the bar halfway: the wrong refinement parabola took it for crossing there and rode a spiral
-# instead, for a value lower by 1e-5 to 1e-3 of it (found over 400,000 random starts of
+# of the bar halfway: a wrong refinement parabola takes it for crossing there and rides a spiral
+# instead, for a value lower by 1e-5 to 1e-3 of it (found among random starts of
 # benchmarks/bench_planner.py's kinds). Several corner angles and speed ratios, pursuers below
 # and above the corner.
 GRAZING_STARTS = [
@@ -219,7 +222,7 @@ GRAZING_STARTS = [
 def test_a_straight_leg_that_grazes_the_bar_is_the_plan(corner_angle, ratio, pursuer, evader):
     """The value is at least the best straight leg's (a brute force over headings: some plan
     does that well), and where the plan is that straight leg, no more. 1e-8 is 1,000 times under
-    the smallest loss the wrong parabola caused on these starts, and far over the brute force's
+    the smallest loss a wrong parabola causes on these starts, and far over the brute force's
     own error (headings 1e-10 rad apart, the leg's end bisected to rounding)."""
     best = _best_straight_leg(pursuer, evader, corner_angle, ratio)
     plan = plan_pursuit(pursuer, evader, corner_angle=corner_angle, evader_speed=ratio)
