@@ -236,3 +236,30 @@ def test_feedback_pursuer_plays_an_evader_sliding_along_an_oblique_edge():
         seen = decode_observation(observations["pursuer"], env.config)
         pressed |= bool(in_obstacle(*seen.evader, env.config.corner_angle))
     assert pressed  # the decoded evader did fall inside: the case the fix is for
+
+
+# --- players never reset between episodes -----------------------------------------------------
+
+# Two winnable starts, t_f* about 4.0 s (ends at the bar) and 1.8 s (at the corner), the pursuer
+# in either component.
+FIRST = ((-4.69, 3.39), (2.63, -1.07))
+SECOND = ((-5.29, 2.56), (-1.0, 0.34))
+
+
+def test_players_never_reset_play_each_episode_from_its_own_start() -> None:
+    """A player never reset between episodes reads the new start from the observation: the
+    pursuer replans for the second start, and the evader acts as a fresh one would."""
+    env = parallel_env()
+    pursuer, evader = DominantPursuer(CONFIG), PlanAwareEvader(CONFIG)
+    observations, _ = env.reset(options={"pursuer": FIRST[0], "evader": FIRST[1]})
+    pursuer.act(observations["pursuer"])
+    evader.act(observations["evader"])
+    observations, _ = env.reset(options={"pursuer": SECOND[0], "evader": SECOND[1]})
+    action = evader.act(observations["evader"])  # no reset() in between
+    pursuer.act(observations["pursuer"])
+    first, second = plan_pursuit(*FIRST), plan_pursuit(*SECOND)
+    assert (first.terminal, second.terminal) == ("bar", "corner")  # two attacks: two headings
+    first, second = first.tracking_time, second.tracking_time
+    assert abs(first - second) > 0.1  # the two starts are told apart by their values
+    assert pursuer.plan.tracking_time == pytest.approx(second, rel=1e-6)
+    np.testing.assert_array_equal(action, PlanAwareEvader(CONFIG).act(observations["evader"]))
