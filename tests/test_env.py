@@ -807,17 +807,41 @@ def test_a_reset_with_no_random_start_to_be_found_changes_nothing(seed):
     assert _snapshot(game) == before
 
 
-def test_rgb_frame_of_a_blunt_corner_fills_the_arena_corners_of_obstacle_and_star():
-    # Past 3 pi / 4 the obstacle's wedge takes in the arena's lower right corner and S*, the
-    # obstacle turned by pi, the upper left one: both drawn to the corner, as geometry says.
-    colours, alpha = render._COLOURS, 2.9
-    game = parallel_env(corner_angle=alpha, render_mode="rgb_array")
-    game.reset(options={"pursuer": (-2.97, 0.42), "evader": (3.0, -0.3)})
-    frame = game.render()
-    geometry = corner_env.geometry
-    assert geometry.in_obstacle(9.0, -9.5, alpha) and geometry.in_star_region(-9.0, 9.5, alpha)
-    assert _pixel(frame, (9.0, -9.5), 10.0) == {colours["obstacle"]}
-    assert _pixel(frame, (-9.0, 9.5), 10.0) == {colours["star"]}
+@pytest.mark.parametrize("corner_angle", [0.3, 0.6 * math.pi, 0.78 * math.pi, 2.9])
+def test_the_render_fills_the_obstacle_and_s_star_to_the_arenas_corners(corner_angle):
+    """Pixels well inside the obstacle (polar angles in (pi, pi + corner_angle)) are drawn in its
+    colour and pixels well inside S* (polar angles in (0, corner_angle)) in S*'s, out to the
+    arena's corners: the clipped wedge keeps the arena corners it spans (a corner's angle taken
+    wrong drops one, and a triangle of the obstacle is drawn as free space). Past 3 pi / 4 the
+    obstacle's wedge takes in the arena's lower right corner and S*, the obstacle turned by pi,
+    the upper left one."""
+    palette = corner_env.colours
+    game = parallel_env(render_mode="rgb_array", corner_angle=corner_angle)
+    half = game.config.arena_half_width
+    # The agents and what is drawn about them (the reachable disc, the sight line) near the
+    # corner, either side of the obstacle's edge along the negative x-axis; the bar runs beside
+    # that edge, in neither region.
+    game.reset(options={"pursuer": (-0.6, 0.1), "evader": (0.6, -0.05)})
+    frame = render.render_frame(game)
+    view = render._arena_view(game.config)
+    side = np.linspace(-0.97 * half, 0.97 * half, 60)
+    x, y = (a.ravel() for a in np.meshgrid(side, side))
+    far = np.hypot(x, y) > 3.0  # clear of the agents, the disc and the legend's corner
+    angle = np.mod(np.arctan2(y, x), 2 * math.pi)
+    rows = ((view.top - y) * view.pixels_per_unit).astype(int)
+    cols = ((x - view.left) * view.pixels_per_unit).astype(int)
+    legend = (rows < render.LEGEND_HEIGHT) | (rows > render.WINDOW_SIZE - 60)
+    for inside, colour in (
+        ((angle > math.pi + 0.05) & (angle < math.pi + corner_angle - 0.05), palette.OBSTACLE),
+        ((angle > 0.05) & (angle < corner_angle - 0.05), palette.STAR),
+    ):
+        pick = inside & far & ~legend
+        assert pick.sum() > 20
+        drawn = np.all(frame[rows[pick], cols[pick]] == colour, axis=-1)
+        assert drawn.mean() >= 0.98, (colour, drawn.mean())
+    if corner_angle > 0.75 * math.pi:  # both arena corners, to the pixel
+        assert _pixel(frame, (9.0, -9.5), 10.0) == {palette.OBSTACLE}
+        assert _pixel(frame, (-9.0, 9.5), 10.0) == {palette.STAR}
 
 
 def test_env_takes_its_parameters_from_game_config():
@@ -877,3 +901,29 @@ def test_starts_respect_the_sensing_range():
         _, infos = game.reset(seed=seed)
         info = infos["pursuer"]
         assert math.dist(info["pursuer_position"], info["evader_position"]) <= 1.5
+
+
+def test_a_finite_sensing_range_is_drawn_around_the_pursuer():
+    """A ring of the range's radius about the pursuer, and a legend row, only where the range is
+    finite: the default game's frame has neither."""
+    starts = {"pursuer": (2.0, -3.0), "evader": (3.0, -2.0)}
+    frames = {}
+    for sensing_range in (2.0, math.inf):
+        game = parallel_env(render_mode="rgb_array", sensing_range=sensing_range)
+        game.reset(options=starts)
+        frames[sensing_range] = render.render_frame(game)
+    view = render._arena_view(GameConfig())
+    ring = corner_env.colours.PURSUER_TRAIL
+
+    def near(frame: np.ndarray, x: float, y: float) -> bool:
+        col = int((x - view.left) * view.pixels_per_unit)
+        row = int((view.top - y) * view.pixels_per_unit)
+        patch = frame[row - 2 : row + 3, col - 2 : col + 3].reshape(-1, 3)
+        return bool((patch == ring).all(axis=1).any())
+
+    for angle in (0.5, 2.0, 4.0):  # points on the ring, away from the evader and its start
+        x, y = 2.0 + 2.0 * math.cos(angle), -3.0 + 2.0 * math.sin(angle)
+        assert near(frames[2.0], x, y), angle
+        assert not near(frames[math.inf], x, y), angle
+    legend_rows = render.LEGEND_HEIGHT
+    assert (frames[2.0][:legend_rows] != frames[math.inf][:legend_rows]).any()

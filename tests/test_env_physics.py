@@ -403,3 +403,26 @@ def test_an_agent_pressing_into_a_wall_at_a_grazing_angle_slides_along_it():
     np.testing.assert_allclose(np.diff(positions[:, 0]), reach * heading[0], rtol=1e-9)
     assert np.all(positions[:, 1] < 10.0)
     np.testing.assert_allclose(positions[5:, 1], 10.0 - CONTACT_GAP, atol=1e-12)
+
+
+@pytest.mark.parametrize("corner", [(-1, 1), (1, 1), (-1, -1), (1, -1)])
+def test_agents_driven_into_the_arenas_corners_stay_in_the_arena(corner) -> None:
+    """The four walls close the arena at its corners: both agents, started half a unit and a
+    unit from a corner (all four are free space at corner angle 0.3) and driven out along
+    either wall or across the corner for three seconds (far enough for both), stay inside
+    [-half, half]^2 and end against the walls they are driven into, up to the observation's
+    float32 rounding. A wall box cut short by its thickness would leave a gap at the corner,
+    beyond the arena, where a move is refused: the agents would stick a step short of the wall."""
+    sx, sy = corner
+    for push in ((sx, 0.0), (0.0, sy), (sx, sy)):
+        game = parallel_env(corner_angle=0.3)
+        half = game.config.arena_half_width
+        near = (sx * (half - 0.5), sy * (half - 0.5))
+        game.reset(options={"pursuer": near, "evader": (sx * (half - 1.0), sy * (half - 1.0))})
+        for _ in range(60):
+            game.step({"pursuer": list(push), "evader": list(push)})
+            assert game.agents  # both see each other, close together in one corner
+            assert np.all(np.abs(game.state()[0:4]) <= 1.0), (push, game.state()[0:4] * half)
+        driven = np.array([push[0] != 0.0, push[1] != 0.0] * 2)
+        gap = half * (1.0 - np.abs(game.state()[0:4].astype(float)))
+        assert np.all(gap[driven] <= 1e-5 * half), (push, gap)

@@ -298,3 +298,58 @@ def test_trajectory_figure_explains_its_background_in_readable_text() -> None:
     shown = [t for t in fig.findobj(matplotlib.text.Text) if t.get_text() and t.get_visible()]
     assert min(t.get_fontsize() for t in shown) >= 10
     plt.close(fig)
+
+
+# --- the zoomed render: what it frames, its scale bar ------------------------------------------
+
+# (pursuer start, evader start, pursuer command, evader command): episodes off to one side of the
+# corner, so that a view centred anywhere but on them would cut them off.
+ZOOM_EPISODES = [
+    ((1.5, -1.5), (-1.0, 1.0), (0.0, 1.0), (1.0, 0.0)),
+    ((4.0, -3.0), (-2.5, 3.5), (0.3, 1.0), (-1.0, 0.2)),
+    ((-3.0, 2.5), (2.0, -0.5), (1.0, 0.3), (0.0, -1.0)),
+]
+
+
+@pytest.mark.parametrize(("pursuer", "evader", "push", "run"), ZOOM_EPISODES)
+def test_the_zoomed_view_frames_the_corner_the_start_and_both_trails(
+    pursuer, evader, push, run
+) -> None:
+    """Every place the zoomed view is meant to frame (the corner, the evader's start, each
+    agent's position at every step so far) lies in the window, below the legend, with
+    ZOOM_MARGIN to spare where the arena leaves room (positions read from the env's state)."""
+    game = parallel_env(render_mode="rgb_array")
+    game.reset(options={"pursuer": pursuer, "evader": evader})
+    half = game.config.arena_half_width
+    places = [(0.0, 0.0), evader, *(game.state()[0:4] * half).reshape(2, 2)]
+    for _ in range(12):
+        game.step({"pursuer": list(push), "evader": list(run)})
+        places.extend((game.state()[0:4] * half).reshape(2, 2))
+    view = zoom_view(game)
+    assert view != module._arena_view(game.config)  # zoomed in, not the whole arena
+    width = module.WINDOW_SIZE / view.pixels_per_unit
+    below_legend = (module.WINDOW_SIZE - module.LEGEND_HEIGHT) / view.pixels_per_unit
+    spare = 0.999 * module.ZOOM_MARGIN
+    for x, y in places:
+        assert view.left + spare <= x <= view.left + width - spare or abs(x) + spare > half
+        top = view.top - module.LEGEND_HEIGHT / view.pixels_per_unit
+        assert top - below_legend + spare <= y <= top - spare or abs(y) + spare > half
+
+
+def test_the_scale_bar_of_the_closest_zoom_is_a_round_length() -> None:
+    """At the closest zoom (ZOOM_MIN_WIDTH framed: 160 pixels a unit) SCALE_BAR_PIXELS is 0.75
+    units, between the round lengths 0.5 and 1 (1, 2 or 5 times a power of ten): the bar is one
+    of them to the pixel (the 3 % that the arena-wide scale bar's check allows would let a length
+    of 10.3 ** k pass for 10 ** k)."""
+    game = parallel_env(render_mode="rgb_array")
+    game.reset(options={"pursuer": (0.3, -0.3), "evader": (-0.3, 0.3)})
+    view = zoom_view(game)
+    assert view.pixels_per_unit == pytest.approx(
+        min(module.WINDOW_SIZE, module.WINDOW_SIZE - module.LEGEND_HEIGHT) / module.ZOOM_MIN_WIDTH
+    )
+    frame = render_frame(game, view)
+    # The bar's line, drawn in the text colour along the row 16 pixels from the bottom.
+    row = frame[module.WINDOW_SIZE - 16]
+    pixels = int(np.all(row == colours.TEXT, axis=-1).sum())
+    rounds = [m * 10.0**k * view.pixels_per_unit for m in (1, 2, 5) for k in (-2, -1, 0, 1)]
+    assert min(abs(pixels - r) for r in rounds) <= 2, pixels
