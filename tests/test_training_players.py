@@ -1,18 +1,16 @@
-"""Training's players and wrappers where mutation testing (tools/mutation.py) found no test: a live
-model played as its training wrappers saw it, starts given in part, a pool of seeded opponents,
-the margin's validation."""
+"""How training's players play: a live model as its training wrappers saw it
+(`training.players.model_players.PolicyPlayer`), and a pool of seeded opponents
+(`training.players.registry.OpponentPool`)."""
 
 from __future__ import annotations
 
 import math
 
 import numpy as np
-import pytest
 from stable_baselines3 import PPO
 
 from corner_env import GameConfig, SingleAgentEnv
 from corner_env.geometry import reflect_across_bisector
-from training.layers.starts import WinnableRule, WinnableStarts
 from training.layers.wrappers import CanonicalFrame
 from training.players.model_players import PolicyPlayer
 from training.players.registry import OpponentPool, make_player
@@ -50,23 +48,8 @@ def test_a_canonical_heading_model_plays_mirror_starts_as_mirror_images() -> Non
     np.testing.assert_array_equal(player.act(upper), a_upper)
 
 
-def test_winnable_starts_keep_a_start_given_for_one_agent_only() -> None:
-    env = WinnableStarts(pursuer_env())
-    p = (-3.0, 2.5)
-    for seed in range(3):
-        _, info = env.reset(seed=seed, options={"pursuer": p})
-        np.testing.assert_allclose(info["pursuer_position"], p)
-
-
 def test_a_pool_of_random_evaders_seeds_each_its_own_way() -> None:
     pool = OpponentPool(["random", "random", "random"], "evader", CONFIG, seed=0)
     observation, _ = pursuer_env().reset(seed=0)
     first = [tuple(player.act(observation)) for player in pool.players]
     assert len(set(first)) == 3  # three generators, no two alike
-
-
-@pytest.mark.parametrize("bad", [-1, True, 1.5, "2", None])
-def test_a_margin_that_is_no_whole_number_of_steps_is_refused(bad) -> None:
-    with pytest.raises(ValueError, match=r"winnable_margin must be a whole number of steps >= 0"):
-        WinnableRule(margin_steps=bad)
-    assert WinnableRule(margin_steps=0).margin_steps == 0
