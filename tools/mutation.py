@@ -51,7 +51,8 @@ TRAINING_TESTS = [
     "tests/test_evaluate.py",
     "tests/test_training.py::test_winnable_starts_are_won_by_the_evader_in_time",
     "tests/test_training.py::test_value_shaping_telescopes_to_minus_the_starting_value",
-    "tests/test_mutation_gaps_training.py",
+    "tests/test_training_players.py",
+    "tests/test_training_starts.py",
 ]
 MODULE_TESTS: dict[str, list[str]] = {
     "policies/planner.py": [
@@ -60,26 +61,23 @@ MODULE_TESTS: dict[str, list[str]] = {
         "tests/test_planner_winner.py",
         "tests/test_planner_vs_grid.py",
         "tests/test_planner_bulk.py",
-        "tests/test_mutation_gaps_spirals.py",
-        "tests/test_mutation_gaps_planner.py",
+        "tests/test_spirals.py",
     ],
     "policies/spirals.py": [
         "tests/test_planner.py",
         "tests/test_planner_paths.py",
         "tests/test_planner_cache.py",
         "tests/test_planner_vs_grid.py",
-        "tests/test_mutation_gaps_spirals.py",
+        "tests/test_spirals.py",
     ],
     "policies/paths.py": [
         "tests/test_planner_paths.py",
         "tests/test_planner.py",
-        "tests/test_mutation_gaps_paths.py",
     ],
     "policies/players.py": [
         "tests/test_players.py",
         "tests/test_evaluate.py",
         "tests/test_wrappers.py",
-        "tests/test_mutation_gaps_players.py",
     ],
     "corner_env/corner_tracking.py": [
         "tests/test_env.py",
@@ -89,7 +87,8 @@ MODULE_TESTS: dict[str, list[str]] = {
         # and the zoomed render's view is the env's too.
         "tests/test_batched.py::test_commands_are_the_envs_scaled_commands_bit_for_bit",
         "tests/test_figures.py::test_zoomed_render_frames_the_agents_with_a_round_scale_bar",
-        "tests/test_mutation_gaps_env.py",
+        "tests/test_figures.py::test_the_zoomed_view_frames_the_corner_the_start_and_both_trails",
+        "tests/test_figures.py::test_the_scale_bar_of_the_closest_zoom_is_a_round_length",
     ],
     "corner_env/geometry.py": [
         "tests/test_env_geometry.py",
@@ -100,7 +99,6 @@ MODULE_TESTS: dict[str, list[str]] = {
     "training/evaluation/evaluate.py": [
         "tests/test_evaluate.py",
         "tests/test_score_cards.py",
-        "tests/test_mutation_gaps_evaluate.py",
     ],
     "training/layers/starts.py": [*TRAINING_TESTS, "tests/test_batched_training.py"],
     "training/layers/wrappers.py": [
