@@ -1,5 +1,5 @@
 """The command-line tools end in a one-line error with exit status 2, and write nothing, on bad
-model files, unusable folders and a Ctrl-C during start-up (issue 9, item 9). Each case runs the
+model files, unusable folders and a Ctrl-C during start-up. Each case runs the
 real `main(argv)` on real files in tmp_path."""
 
 from __future__ import annotations

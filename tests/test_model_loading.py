@@ -1,6 +1,6 @@
 """Loading a model never runs code from it (`training.sb3.model_files`), at every entry point that
 takes a model path: real small SB3 models written by the project's own scripts into tmp_path, then
-tampered with the way an attacker would (issue 14)."""
+tampered with the way an attacker would: a pickled payload SB3's own loader runs."""
 
 from __future__ import annotations
 
@@ -134,7 +134,7 @@ def test_safe_load_is_the_model_sb3_loads(models, name, cls) -> None:
 
 
 def test_the_payload_is_live_under_sb3s_own_loader(models, tmp_path: Path) -> None:
-    # The reproduction of issue 14, so that the tests below test something: SB3 runs it.
+    # The attack reproduced, so that the tests below test something: SB3's own loader runs it.
     marker = tmp_path / "PWNED"
     evil = with_entry(models["ppo"], tmp_path / "evil.zip", "lr_schedule", serialized(marker))
     PPO.load(evil, device="cpu")
