@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 import numbers
 from collections.abc import Mapping
-from dataclasses import dataclass, fields
+from dataclasses import asdict, dataclass, fields
 from typing import Any, cast
 
 # Length units an agent keeps from a surface it runs into, and the least distance a start may have
@@ -167,6 +167,15 @@ class GameConfig:
         if unknown:
             raise TypeError(f"unknown game parameters {unknown}; the parameters are {names}")
         return cls(**arguments)
+
+    def to_record(self) -> dict[str, Any]:
+        """The fields as strict JSON values: all of them but `sensing_range` where it is infinite.
+        JSON has no infinity, and a record without the range is the unlimited game, as every file
+        written before the range existed is; `GameConfig(**record)` gives the config back."""
+        record = asdict(self)
+        if math.isinf(self.sensing_range):
+            del record["sensing_range"]
+        return record
 
     @property
     def horizon(self) -> float:

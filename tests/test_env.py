@@ -5,6 +5,7 @@ from __future__ import annotations
 import copy
 import doctest
 import functools
+import json
 import math
 import pickle
 import types
@@ -927,3 +928,11 @@ def test_a_finite_sensing_range_is_drawn_around_the_pursuer():
         assert not near(frames[math.inf], x, y), angle
     legend_rows = render.LEGEND_HEIGHT
     assert (frames[2.0][:legend_rows] != frames[math.inf][:legend_rows]).any()
+
+
+@pytest.mark.parametrize("sensing_range", [math.inf, 2.5])
+def test_a_config_record_is_strict_json_and_gives_the_config_back(sensing_range: float) -> None:
+    config = corner_env.GameConfig(corner_angle=2.0, sensing_range=sensing_range)
+    record = json.loads(json.dumps(config.to_record(), allow_nan=False))
+    assert ("sensing_range" in record) == math.isfinite(sensing_range)
+    assert corner_env.GameConfig(**record) == config

@@ -98,8 +98,9 @@ def test_a_new_draw_repeats_the_shipped_starts(name: str) -> None:
             k: v for k, v in old.items() if k != "tf_star"
         }
     assert len(again["starts"]) == 4
-    assert {k: v for k, v in again.items() if k != "starts"} == {
-        k: v for k, v in shipped.items() if k != "starts"
+    # `drawn_by` names the function that drew the file, which has moved since.
+    assert {k: v for k, v in again.items() if k not in ("starts", "drawn_by")} == {
+        k: v for k, v in shipped.items() if k not in ("starts", "drawn_by")
     }
 
 

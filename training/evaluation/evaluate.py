@@ -291,7 +291,7 @@ def evaluate(
     report: dict[str, Any] = {
         "pursuer": pursuer,
         "evaders": list(evaders),
-        "config": asdict(config),
+        "config": config.to_record(),
         "summary": {n: summarize(r, config.horizon) for n, r in per_evader.items()},
         "episodes": per_evader,
     }

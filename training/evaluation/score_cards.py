@@ -181,7 +181,7 @@ def draw_suite(name: str, starts: int = SUITE_STARTS) -> dict[str, Any]:
                 "terminal": plan.terminal,
             }
         )
-    game = {k: v for k, v in asdict(base).items() if k not in START_PARAMETERS}
+    game = {k: v for k, v in base.to_record().items() if k not in START_PARAMETERS}
     return {
         "name": name,
         "version": SUITE_VERSION,
