@@ -45,3 +45,7 @@ if _missing:
         f"training needs {', '.join(_missing)}, from the train extra: "
         'run `pip install "corner-tracking[train]"`'
     )
+
+from training.players.model_players import load_player  # noqa: E402  (after the extra's check)
+
+__all__ += ["load_player"]

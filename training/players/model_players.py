@@ -1,5 +1,6 @@
 """Learned players: SB3 models, live or saved, acting deterministically, for one game or many at
-once, and a model trained on the game's parameters fed them."""
+once, and a model trained on the game's parameters fed them. `load_player` plays any saved model
+in a game, its parameters included."""
 
 from __future__ import annotations
 
@@ -9,7 +10,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from corner_env import GameConfig, Role
+from corner_env import GameConfig, Role, check_role
 from corner_env.geometry import reflect_across_bisector
 from corner_env.rules import OBSERVATION_SIZE
 from training.layers.game_randomisation import game_parameters, observe_game, sees_game
@@ -31,6 +32,9 @@ class PolicyPlayer:
         self._corner_angle = corner_angle
         self._model = None
         self._heading = self._canonical = False
+        self.sees_game = False
+        """Whether the model was trained on the game's parameters (`GameSeeingPlayer` feeds
+        them)."""
         if model is not None:
             self._adopt(model)
 
@@ -44,6 +48,7 @@ class PolicyPlayer:
         self._model = model
         self._heading = bool(meta.get("heading_actions", False))
         self._canonical = canonical
+        self.sees_game = sees_game(meta)
 
     def _name(self) -> str:
         return "the model"
@@ -110,7 +115,9 @@ class ModelPlayer(PolicyPlayer):
         self.role = role
         super().__init__(None, corner_angle)
 
-    def _load(self) -> None:
+    def load(self) -> None:
+        """Load the model now (else at the first action), so that a file that cannot load fails
+        here."""
         self._adopt(load_model(self.path))
 
     def _name(self) -> str:
@@ -118,12 +125,24 @@ class ModelPlayer(PolicyPlayer):
 
     def act(self, observation: ArrayLike) -> np.ndarray:
         if self._model is None:
-            self._load()
+            self.load()
+        shape, expected = np.shape(observation), self._model.observation_space.shape
+        if shape != expected:
+            # Else SB3's "Unexpected observation shape", which does not say what is missing.
+            advice = (
+                ": it was trained on the game's parameters, which follow the env's observation; "
+                "play it with training.load_player(path, role, config)"
+                if self.sees_game
+                else ""
+            )
+            raise ValueError(
+                f"{self._name()} takes observations of shape {expected}, got {shape}{advice}"
+            )
         return super().act(observation)
 
     def actions(self, observations: ArrayLike) -> np.ndarray:
         if self._model is None:
-            self._load()
+            self.load()
         return super().actions(observations)
 
     def __getstate__(self) -> dict[str, Any]:
@@ -187,3 +206,23 @@ def seeing_game(player: Any, spec: str, config: GameConfig) -> Any:
     """The player of `spec` as it must play `config`'s game: wrapped in `GameSeeingPlayer` where
     `spec` is a model trained on the game's parameters, else `player` itself."""
     return GameSeeingPlayer(player, config) if spec_sees_game(spec) else player
+
+
+def load_player(path: str | Path, role: Role, config: GameConfig) -> ModelPlayer | GameSeeingPlayer:
+    """The saved SB3 model at `path` (a `models/` zip or one the training scripts saved) as the
+    `role` player of `config`'s game: `act(observation)` takes the parallel env's observation of
+    `role` and returns the model's deterministic action; `reset()` starts an episode.
+
+    The model loads here, through `training.sb3.model_files.load_model`, which unpickles nothing
+    from the file. How it was trained is read from its metadata: the game's corner angle brings
+    the observation to the canonical frame where it played there, and a model trained on drawn
+    games is handed the observation followed by `config`'s parameters (`GameSeeingPlayer`). The
+    player pickles as its path (a subprocess env loads its own copy).
+
+    ValueError for a `role` that is neither "pursuer" nor "evader", a file that is no model or
+    cannot load safely, and a model trained as the other role (naming both).
+    """
+    check_role(role)
+    player = ModelPlayer(path, role, config.corner_angle)
+    player.load()
+    return GameSeeingPlayer(player, config) if player.sees_game else player
