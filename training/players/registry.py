@@ -132,7 +132,9 @@ def check_spec(spec: str, role: Role) -> str:
 
 
 def make_player(spec: str, role: Role, config: GameConfig, seed: int = 0) -> Any:
-    """The player named by `spec` (see the module docstring) playing `role` in `config`'s game."""
+    """The player named by `spec` (see the module docstring) playing `role` in `config`'s game.
+    A saved model's player acts on the observation it is handed: one trained on the game's
+    parameters needs them after it (`seeing_game`; `load_player` does both)."""
     check_spec(spec, role)
     if is_model_spec(spec):
         return ModelPlayer(spec, role, config.corner_angle)
