@@ -1,4 +1,5 @@
-"""The game's parameters, validated once: `GameConfig`, and the limits it enforces."""
+"""The game's parameters, validated once: `GameConfig`, the limits it enforces, and `Scenario`,
+the kind of game a config describes."""
 
 from __future__ import annotations
 
@@ -67,12 +68,63 @@ def _sensing_range(value: object) -> float:
     return sensing_range
 
 
+# The obstacles and the agents' motion a `Scenario` names: the only ones the engines build.
+OBSTACLES = ("wedge",)
+DYNAMICS = "holonomic"
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """The kind of game a `GameConfig` describes: its obstacles, what the pursuer senses and how
+    the agents move, for code that solves some kinds of game and not others to say which.
+
+    `GameConfig.scenario` derives it from the config. Today's game, `Scenario()`, is one convex
+    wedge, unlimited sensing and holonomic agents (any heading, up to top speed); the paper's
+    analysis (the planner, the game's value, the players built on them) solves that kind, for every
+    corner angle and pair of speeds, and refuses the others by name. A sensing range is the one
+    variant so far.
+    """
+
+    obstacles: tuple[str, ...] = OBSTACLES
+    """The obstacles, by kind: the wedge at the corner (`GameConfig.corner_angle`)."""
+    sensing_range: float = math.inf
+    """How far the pursuer sees, as `GameConfig.sensing_range`; math.inf: no limit."""
+    dynamics: str = DYNAMICS
+    """How both agents move: holonomic, any direction at up to top speed."""
+
+    def __post_init__(self) -> None:
+        # A description of a game the engines do not build would name a game nothing plays.
+        if self.obstacles != OBSTACLES:
+            raise ValueError(f"obstacles must be {OBSTACLES}, got {self.obstacles!r}")
+        if self.dynamics != DYNAMICS:
+            raise ValueError(f"dynamics must be {DYNAMICS!r}, got {self.dynamics!r}")
+        object.__setattr__(self, "sensing_range", _sensing_range(self.sensing_range))
+
+    @property
+    def name(self) -> str:
+        """A short name: "corner" for today's game, "corner_sensing_range" with a finite range."""
+        return "corner" if math.isinf(self.sensing_range) else "corner_sensing_range"
+
+    def __str__(self) -> str:
+        if math.isinf(self.sensing_range):
+            return "the corner game with unlimited sensing (sensing_range = inf)"
+        return (
+            f"the corner game with sensing range {self.sensing_range:g} "
+            f"(sensing_range = {self.sensing_range!r})"
+        )
+
+
 @dataclass(frozen=True)
 class GameConfig:
     """Parameters of the corner tracking game (paper section III); lengths in arena units.
 
     Each field is checked against the limits named in its docstring; a value outside them raises
     `ValueError` naming the field and its allowed range.
+
+    `scenario` names the kind of game the config describes (`Scenario`): the defaults describe
+    today's game, "corner" (unlimited sensing); a finite `sensing_range` makes it
+    "corner_sensing_range", which the analytic players and the game's value refuse
+    (`policies.value.check_solved`).
     """
 
     corner_angle: float = math.pi / 2
@@ -167,6 +219,11 @@ class GameConfig:
         if unknown:
             raise TypeError(f"unknown game parameters {unknown}; the parameters are {names}")
         return cls(**arguments)
+
+    @property
+    def scenario(self) -> Scenario:
+        """The kind of game this config describes (`Scenario`)."""
+        return Scenario(sensing_range=self.sensing_range)
 
     @property
     def horizon(self) -> float:

@@ -16,7 +16,9 @@ action): the same decoding of the float32 observation, the same arithmetic, vect
 The planner plans one game at a time (about 0.3 ms), so the two plan-based players cost that per
 game start; between starts they only look up tables. A saved model plays all games with one predict
 per step (`training.players.model_players.BatchedPolicyPlayer`); any other player (the feedback
-pursuer, the shadow-seeking evader) plays through `corner_env.vector.PerGamePlayers`."""
+pursuer, the shadow-seeking evader) plays through `corner_env.vector.PerGamePlayers`. The two
+plan-based players refuse, as their twins do, a game the analysis does not solve
+(`policies.value.check_solved`: a finite sensing range), naming themselves."""
 
 from __future__ import annotations
 
@@ -35,6 +37,7 @@ from corner_env.rules import (
 )
 from corner_env.scripted import EDGE_OFFSET
 from policies.players import DominantPursuer, PlanAwareEvader
+from policies.value import check_solved
 
 __all__ = [
     "BatchedCornerRushEvader",
@@ -69,6 +72,7 @@ class BatchedDominantPursuer(_Batched):
 
     def __init__(self, config: GameConfig | None = None, n_games: int = 1) -> None:
         super().__init__(config, n_games)
+        check_solved(self.config, type(self).__name__)
         c = self.config
         self._planner = DominantPursuer(c)
         # Time the single player asks the plan for at step k: the observation's float32 time
@@ -205,6 +209,7 @@ class BatchedPlanAwareEvader(_Batched):
 
     def __init__(self, config: GameConfig | None = None, n_games: int = 1) -> None:
         super().__init__(config, n_games)
+        check_solved(self.config, type(self).__name__)
         self._planner = PlanAwareEvader(self.config)
         self._corner = BatchedCornerRushEvader(self.config, n_games)
         self._direction = np.zeros((n_games, 2), dtype=np.float32)

@@ -2,6 +2,11 @@
 
 Every player is built with the `GameConfig` of the game it plays, has `act(observation) -> action`
 (a velocity as a fraction of top speed) and `reset()`, and is callable. None reaches into the env.
+
+The dominant pursuer, the plan-aware evader and the shadow-seeking evader play the game the
+analysis solves (`policies.value.SOLVED`: unlimited sensing) and refuse a config of another kind
+with a ValueError naming them (`policies.value.check_solved`); `RandomEvader` and `StraightEvader`
+play any game.
 """
 
 from __future__ import annotations
@@ -21,6 +26,7 @@ from corner_env.geometry import (
 )
 from policies.paths import PursuitPlan
 from policies.planner import plan_pursuit
+from policies.value import check_solved
 
 # Length units past the shadow's boundary ray that the shadow-seeking evader aims, so that it
 # crosses the ray instead of stopping on it.
@@ -83,6 +89,7 @@ class DominantPursuer(_Player):
 
     def __init__(self, config: GameConfig | None = None, *, feedback: bool = False) -> None:
         super().__init__(config)
+        check_solved(self.config, type(self).__name__)
         self.feedback = bool(feedback)
         self._plan: PursuitPlan | None = None
         self._planned_from: tuple[float, ...] | None = None
@@ -180,7 +187,14 @@ def _shadow_target(alpha: float, pursuer: np.ndarray, evader: np.ndarray) -> np.
 
 
 class ShadowSeekingEvader(_Player):
-    """Heads, at full speed, for the nearest point of the pursuer's current shadow (greedy)."""
+    """Heads, at full speed, for the nearest point of the pursuer's current shadow (greedy).
+
+    The shadow is what the obstacle hides: all the pursuer cannot see only where sight has no
+    range, so this evader refuses a finite sensing range (`policies.value.check_solved`)."""
+
+    def __init__(self, config: GameConfig | None = None) -> None:
+        super().__init__(config)
+        check_solved(self.config, type(self).__name__)
 
     def act(self, observation: ArrayLike) -> np.ndarray:
         seen = decode_observation(observation, self.config)
@@ -201,6 +215,7 @@ class PlanAwareEvader(_Player):
 
     def __init__(self, config: GameConfig | None = None) -> None:
         super().__init__(config)
+        check_solved(self.config, type(self).__name__)
         self._corner = CornerRushEvader(self.config)
         self._target: np.ndarray | None = None
         self._key: tuple[float, ...] | None = None

@@ -1,7 +1,8 @@
 """The value of the game in bulk: t_f*, the winner and the terminal of N games at once.
 
 Each game is reduced and decided as `policies.planner.plan_pursuit` does it (`policies.solver`),
-without building its path, so the values are the plan's bit for bit.
+without building its path, so the values are the plan's bit for bit. The value is that of one kind
+of game, `SOLVED` (today's: unlimited sensing); `check_solved` refuses a `GameConfig` of another.
 """
 
 from __future__ import annotations
@@ -12,9 +13,22 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
+from corner_env.config import GameConfig, Scenario
 from policies.solver import CORNER_TOL, check_free, check_parameters, decide, reduce_games
 
 CHUNK = 1024  # games processed together by `game_values` and `tracking_time` (memory)
+# The kind of game the paper's analysis solves, and so the planner, this value and every player
+# built on them: one wedge, unlimited sensing, holonomic agents.
+SOLVED = Scenario()
+
+
+def check_solved(config: GameConfig, solver: str) -> None:
+    """ValueError naming `solver` (a player, a tool) unless `config` is a game of the kind the
+    game's value solves (`SOLVED`): e.g. "DominantPursuer solves the corner game with unlimited
+    sensing (sensing_range = inf), got the corner game with sensing range 3 (sensing_range =
+    3.0)". Call it where a config enters code that relies on the value."""
+    if config.scenario != SOLVED:
+        raise ValueError(f"{solver} solves {SOLVED}, got {config.scenario}")
 
 
 @dataclass(frozen=True)

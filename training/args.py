@@ -4,6 +4,7 @@ starts, the learner's hyperparameters, the run's bookkeeping."""
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Annotated, Any, Literal
@@ -11,9 +12,10 @@ from typing import Annotated, Any, Literal
 import tyro
 
 from corner_env import GameConfig, Role
+from policies.value import SOLVED
 from training.layers.game_randomisation import GameDraw, sees_game
 from training.layers.starts import MARGIN_STEPS, MIN_VALUE, Terminal, WinnableRule
-from training.players.registry import check_spec
+from training.players.registry import SCRIPTED_PLAYERS, check_spec, scripted_names
 from training.runs import check_creatable_dir, check_experiment
 from training.sb3.algorithms import AlgorithmName, PresetName, algorithm_entry, preset
 from training.sb3.model_files import (
@@ -38,7 +40,11 @@ ParameterRange = Annotated[tuple[float, float] | None, tyro.conf.arg(metavar="LO
 @dataclass(frozen=True)
 class GameArgs(GameConfig):
     """The game's parameters (`corner_env.GameConfig`'s own fields, validated the same way) and
-    the start distribution."""
+    the start distribution.
+
+    A finite --sensing-range is a game the analysis does not solve (`corner_env.Scenario`): it
+    needs --no-winnable-starts, and the scripts refuse the analytic players in it
+    (`check_players`)."""
 
     winnable_starts: bool = True
     """Draw only random starts the evader wins (t_f* of at least --winnable-min-value and below
@@ -61,10 +67,40 @@ class GameArgs(GameConfig):
     def config(self) -> GameConfig:
         """The game's `GameConfig` (the fields were validated when these arguments were made)."""
         config = GameConfig(**{f.name: getattr(self, f.name) for f in fields(GameConfig)})
+        if self.winnable_starts and config.scenario != SOLVED:
+            raise ValueError(
+                f"winnable_starts judges starts by t_f*, the value of {SOLVED}, got "
+                f"{config.scenario}: give --no-winnable-starts with a finite --sensing-range"
+            )
         rule = self._rule()  # its own fields are validated whether or not it is used
         if self.winnable_starts:  # the rule against this game only where it draws the starts
             rule.check_game(config)
         return config
+
+    def check_players(self, players: Mapping[str, Sequence[str]]) -> None:
+        """ValueError naming the option (a key of `players`, whose specs it maps to) of the first
+        scripted player that refuses this game: the analytic players and those built on the
+        game's value play only the game it solves (`policies.value.check_solved`). Saved models
+        and the other scripted players play any game."""
+        config = self.config()
+
+        def refusal(name: str) -> str | None:
+            try:
+                SCRIPTED_PLAYERS[name].build(config, 0)
+            except ValueError as error:
+                return str(error)
+            return None
+
+        for option, specs in players.items():
+            for spec in specs:
+                problem = refusal(spec) if spec in SCRIPTED_PLAYERS else None
+                if problem is not None:
+                    role = SCRIPTED_PLAYERS[spec].role
+                    usable = [n for n in scripted_names(role) if refusal(n) is None]
+                    raise ValueError(
+                        f"{option}: {spec}: {problem}; in this game the {role} may be one of "
+                        f"{usable} or a saved model"
+                    )
 
     def _rule(self) -> WinnableRule:
         return WinnableRule(self.winnable_terminals, self.winnable_margin, self.winnable_min_value)

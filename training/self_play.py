@@ -93,7 +93,14 @@ class SelfPlayArgs:
             check_spec(spec, "evader")
         if self.run.resume is not None:
             raise ValueError("resume is not supported by self_play; resume a round's script")
-        self.game.config()
+        self.game.check_players(
+            {
+                "scripted_pursuer": self.scripted_pursuer,
+                "scripted_evader": self.scripted_evader,
+                "imitate": [self.run.imitation.imitate],
+                "each round's closing evaluation": ["analytic", *DEFAULT_EVADERS],
+            }
+        )
         self.run.validate()
         check_heading_bound(self.evader_heading_bound, "evader_heading_bound")
         self.algo.validate()

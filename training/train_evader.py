@@ -48,7 +48,7 @@ class TrainEvaderArgs:
             raise ValueError("pursuer needs at least one pursuer")
         for spec in self.pursuer:
             check_spec(spec, "pursuer")
-        self.game.config()
+        self.game.check_players({"pursuer": self.pursuer, "imitate": [self.run.imitation.imitate]})
         self.run.validate("evader")
         self.algo.validate()
 

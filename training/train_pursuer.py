@@ -48,7 +48,13 @@ class TrainPursuerArgs:
                 raise ValueError(f"{name} needs at least one evader")
             for spec in specs:
                 check_spec(spec, "evader")
-        self.game.config()
+        self.game.check_players(
+            {
+                "evader": self.evader,
+                "eval_evader": self.eval_evader,
+                "imitate": [self.run.imitation.imitate],
+            }
+        )
         self.run.validate("pursuer")
         self.algo.validate()
 

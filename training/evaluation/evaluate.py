@@ -38,9 +38,19 @@ How to read it: each role its own measures
   5 % of their ratio) and split them by the planner's word and terminal (e.g. `ST/bar`).
   Percentiles are numpy's (linear interpolation).
 
+With a finite sensing range (`--sensing-range`, `corner_env.Scenario`)
+-----------------------------------------------------------------------
+t_f* stays the value of the game with unlimited sensing: a pursuer that sees less can guarantee no
+more, so t_f* bounds from above the tracking time any pursuer can guarantee in this game, and every
+ratio is to that upper bound (below 1 is no longer a miss, for either role; the report says so).
+The analytic players and the winnable starts solve only the unlimited game and refuse it, so such
+an evaluation plays `star_seeking`, `corner_rush`, `random` or saved models, from the env's starts
+(`--no-winnable-starts`).
+
 The JSON (`--json`) holds every measure above for every entry, and the episodes; it is strict
 JSON that pandas reads as it is: an infinite t_f* is written null beside the flag
-`pursuer_wins_by_value`, a ratio that does not exist is null, and no value is a string "inf".
+`pursuer_wins_by_value`, a ratio that does not exist is null, an unlimited sensing range is null,
+and no value is a string "inf".
 """
 
 from __future__ import annotations
@@ -58,6 +68,7 @@ import tyro
 
 from corner_env import GameConfig, raw_env
 from policies import plan_pursuit
+from policies.value import SOLVED, check_solved
 from training.args import GameArgs
 from training.cli import fail, parse
 from training.layers.starts import MIN_VALUE, WinnableRule, draw_winnable_start
@@ -108,6 +119,7 @@ def draw_starts(
     if episodes < 1:
         raise ValueError(f"episodes must be a whole number >= 1, got {episodes}")
     if rule is not None:
+        check_solved(config, "the winnable rule (starts judged by t_f*)")
         rng = np.random.default_rng(seed)
         return [draw_winnable_start(rng, config, rule)[:2] for _ in range(episodes)]
     game = raw_env(**asdict(config))
@@ -376,9 +388,24 @@ def pursuer_table(report: dict[str, Any], labels: dict[str, str]) -> list[str]:
     return lines
 
 
+def bound_note(config: GameConfig) -> str | None:
+    """What the ratios are to in a game the value does not solve (see the module docstring), or
+    None in the game it solves, where t_f* is the game's value."""
+    if config.scenario == SOLVED:
+        return None
+    return (
+        f"in {config.scenario}, t_f* is the value of {SOLVED}, an upper bound on the tracking "
+        f"time a pursuer can guarantee here: every ratio is to that bound"
+    )
+
+
 def print_report(report: dict[str, Any], per_episode: bool = False, file: Any = None) -> None:
-    """The report as text tables: per episode (optional), then each role's measures by word."""
+    """The report as text tables: per episode (optional), then each role's measures by word,
+    after `bound_note` where there is one."""
     file = file or sys.stdout
+    note = bound_note(GameConfig(**report["config"]))
+    if note is not None:
+        print(f"note: {note}", file=file)
     labels = player_labels([report["pursuer"], *report["evaders"]])
     if per_episode:
         width = max(len(labels[n]) for n in report["evaders"])
@@ -414,7 +441,10 @@ def to_json(report: dict[str, Any]) -> dict[str, Any]:
     the tables' name of every player under "labels"."""
     episodes = {n: [episode_json(e) for e in rs] for n, rs in report["episodes"].items()}
     labels = player_labels([report["pursuer"], *report["evaders"]])
-    return {**report, "labels": labels, "episodes": episodes}
+    config = dict(report["config"])
+    if math.isinf(config["sensing_range"]):
+        config["sensing_range"] = None  # unlimited: strict JSON has no infinity
+    return {**report, "config": config, "labels": labels, "episodes": episodes}
 
 
 def write_json(data: Any, path: Path) -> None:
@@ -451,6 +481,7 @@ class EvaluateArgs:
             raise ValueError("evader needs at least one evader")
         for spec in self.evader:
             check_spec(spec, "evader")
+        self.game.check_players({"pursuer": [self.pursuer], "evader": self.evader})
         if self.episodes < 1:
             raise ValueError(f"episodes must be a whole number >= 1, got {self.episodes}")
 

@@ -28,7 +28,9 @@ The score card (the ratio T / t_f* is `training.evaluation.evaluate`'s, and so a
   them, then the minimum, 5th percentile and shares >= 0.9 and >= 0.95 of that worst (the
   analytic pursuer's worst is >= 1);
 both overall and split by the planner's word and terminal. It is printed as Markdown, and written
-as Markdown (`--markdown`) and as strict JSON with every episode (`--json`).
+as Markdown (`--markdown`) and as strict JSON with every episode (`--json`). The suites are games
+of unlimited sensing, where t_f* is the value: a suite file of another game (`corner_env.Scenario`,
+a finite sensing range) is refused.
 """
 
 from __future__ import annotations
@@ -46,6 +48,7 @@ import tyro
 from corner_env import GameConfig, Role, raw_env
 from corner_env.config import PER_GAME_FIELDS
 from policies import plan_pursuit
+from policies.value import SOLVED
 from training.cli import fail, parse
 from training.evaluation.evaluate import (
     EVADER_NEAR,
@@ -226,6 +229,13 @@ def read_suite(name: str, directory: Path = SUITES_DIR, first: int | None = None
         raise ValueError(f"suite file {str(path)!r} cannot be read: {err}") from None
     if not starts:
         raise ValueError(f"suite file {str(path)!r} holds no starts")
+    # Its starts are winnable by t_f* and rated against it: they belong to the game t_f* solves.
+    scenario = starts[0].config.scenario
+    if scenario != SOLVED:
+        raise ValueError(
+            f"suite file {str(path)!r} is a game of {scenario}: a score card rates starts against "
+            f"t_f*, the value of {SOLVED}"
+        )
     return suite
 
 
