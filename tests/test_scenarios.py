@@ -33,8 +33,9 @@ from policies.value import SOLVED, check_solved
 from training.args import GameArgs
 from training.cli import parse
 from training.evaluation import evaluate
+from training.evaluation.plots import TrajectoryArgs
 from training.evaluation.score_cards import SUITES_DIR, read_suite
-from training.layers.starts import WinnableRule
+from training.self_play import SelfPlayArgs
 from training.train_evader import TrainEvaderArgs
 from training.train_pursuer import TrainPursuerArgs
 
@@ -111,7 +112,7 @@ def test_check_solved_names_the_solver() -> None:
 
 def test_winnable_starts_are_refused_in_a_finite_range_game() -> None:
     with pytest.raises(ValueError, match=r"the winnable rule \(starts judged by t_f\*\) solves"):
-        evaluate.draw_starts(SHORT, 2, 0, WinnableRule())
+        evaluate.draw_starts(SHORT, 2, 0, GameArgs().start_rule())
     with pytest.raises(ValueError, match="give --no-winnable-starts with a finite --sensing-range"):
         GameArgs(sensing_range=3.0).config()
     assert GameArgs(sensing_range=3.0, winnable_starts=False).config() == SHORT
@@ -144,6 +145,23 @@ def test_the_commands_refuse_analytic_players_in_a_finite_range_game(
     assert line.endswith("the evader may be one of ['corner_rush', 'random'] or a saved model")
     line = _refusal(capsys, evaluate.EvaluateArgs, free[:2] + free[-1:])
     assert line.startswith("pursuer: analytic: DominantPursuer")
+    scripted = ["--scripted-pursuer", "star_seeking", "--scripted-evader", "random"]
+    line = _refusal(capsys, SelfPlayArgs, [*free, *scripted])
+    assert line.startswith("each round's closing evaluation: analytic: DominantPursuer")
+    line = _refusal(capsys, TrajectoryArgs, [*free[:2], free[-1], "--pursuer", "star_seeking"])
+    assert line.startswith("evader: plan_aware: PlanAwareEvader")
+
+
+def test_rllib_self_play_refuses_analytic_fixed_players_in_a_finite_range_game(
+    capsys: pytest.CaptureFixture[str], tmp_path: Path
+) -> None:
+    pytest.importorskip("ray", reason="training.rllib needs the distributed extra")
+    from training.rllib.self_play import RLlibArgs
+
+    free = ["--sensing-range", "3", "--no-winnable-starts", "--runs-dir", str(tmp_path)]
+    line = _refusal(capsys, RLlibArgs, [*free, "--evader", "shadow_seeking"])
+    assert line.startswith("evader: shadow_seeking: ShadowSeekingEvader")
+    assert parse(RLlibArgs, [*free, "--evader", "corner_rush"], None).game.config() == SHORT
 
 
 def test_the_commands_take_a_finite_range_with_players_that_need_no_value(

@@ -365,6 +365,7 @@ class TrajectoryArgs:
         self.game.config()
         check_spec(self.pursuer, "pursuer")
         check_spec(self.evader, "evader")
+        self.game.check_players({"pursuer": [self.pursuer], "evader": [self.evader]})
         if not 1 <= self.episodes <= 12:
             raise ValueError(f"episodes must be a whole number in [1, 12], got {self.episodes}")
 

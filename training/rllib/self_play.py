@@ -218,7 +218,7 @@ class RLlibArgs:
             raise ValueError(f"sample_timeout_s must be positive, got {self.sample_timeout_s}")
         if self.num_cpus is not None and self.num_cpus < 1:
             raise ValueError(f"num_cpus must be a whole number >= 1, got {self.num_cpus}")
-        self.game.config()
+        self.game.check_players({role: [spec] for role, spec in self.fixed().items()})
         if self.resume is not None:
             done = resume_steps(self.resume, self.learning())
             if self.total_timesteps <= done:
