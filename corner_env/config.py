@@ -80,9 +80,9 @@ class Scenario:
 
     `GameConfig.scenario` derives it from the config. Today's game, `Scenario()`, is one convex
     wedge, unlimited sensing and holonomic agents (any heading, up to top speed); the paper's
-    analysis (the planner, the game's value, the players built on them) solves that kind, for every
-    corner angle and pair of speeds, and refuses the others by name. A sensing range is the one
-    variant so far.
+    analysis solves that kind, for every corner angle and pair of speeds, and the code built on it
+    (the analytic players, the winnable starts, the score cards) refuses the others by name
+    (`policies.value.check_solved`). A finite sensing range is the one variant so far.
     """
 
     obstacles: tuple[str, ...] = OBSTACLES
@@ -123,7 +123,7 @@ class GameConfig:
 
     `scenario` names the kind of game the config describes (`Scenario`): the defaults describe
     today's game, "corner" (unlimited sensing); a finite `sensing_range` makes it
-    "corner_sensing_range", which the analytic players and the game's value refuse
+    "corner_sensing_range", which the code built on the game's value refuses
     (`policies.value.check_solved`).
     """
 

@@ -196,7 +196,7 @@ def test_a_score_card_suite_of_a_finite_range_game_is_refused(tmp_path: Path) ->
     data["game"]["sensing_range"] = 3.0
     data["starts"] = data["starts"][:2]
     (tmp_path / "default.json").write_text(json.dumps(data))
-    with pytest.raises(ValueError, match=r"is a game of the corner game with sensing range 3 "):
+    with pytest.raises(ValueError, match=r"holds starts of the corner game with sensing range 3 "):
         read_suite("default", directory=tmp_path)
     assert len(read_suite("default", first=2).starts) == 2  # the shipped suite as before
 

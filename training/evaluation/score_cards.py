@@ -233,8 +233,8 @@ def read_suite(name: str, directory: Path = SUITES_DIR, first: int | None = None
     scenario = starts[0].config.scenario
     if scenario != SOLVED:
         raise ValueError(
-            f"suite file {str(path)!r} is a game of {scenario}: a score card rates starts against "
-            f"t_f*, the value of {SOLVED}"
+            f"suite file {str(path)!r} holds starts of {scenario}: a score card rates starts "
+            f"against t_f*, the value of {SOLVED}"
         )
     return suite
 
