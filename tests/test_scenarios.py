@@ -1,4 +1,4 @@
-"""The kind of game a config describes (`corner_env.Scenario`), and who refuses which kind.
+"""The kind of game a config describes (`corner_env.config.Scenario`), and who refuses which kind.
 
 The analytic players, their batched twins, the winnable starts, the score cards and the training
 and evaluation commands solve only the game with unlimited sensing; each refuses a finite sensing

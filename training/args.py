@@ -42,9 +42,9 @@ class GameArgs(GameConfig):
     """The game's parameters (`corner_env.GameConfig`'s own fields, validated the same way) and
     the start distribution.
 
-    A finite --sensing-range is a game the analysis does not solve (`corner_env.Scenario`): it
-    needs --no-winnable-starts, and the scripts refuse the analytic players in it
-    (`check_players`)."""
+    A finite --sensing-range is a game the analysis does not solve
+    (`corner_env.config.Scenario`): it needs --no-winnable-starts, and the scripts refuse the
+    analytic players in it (`check_players`)."""
 
     winnable_starts: bool = True
     """Draw only random starts the evader wins (t_f* of at least --winnable-min-value and below

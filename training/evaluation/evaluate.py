@@ -38,7 +38,7 @@ How to read it: each role its own measures
   5 % of their ratio) and split them by the planner's word and terminal (e.g. `ST/bar`).
   Percentiles are numpy's (linear interpolation).
 
-With a finite sensing range (`--sensing-range`, `corner_env.Scenario`)
+With a finite sensing range (`--sensing-range`, `corner_env.config.Scenario`)
 -----------------------------------------------------------------------
 t_f* stays the value of the game with unlimited sensing: a pursuer that sees less can guarantee no
 more, so t_f* bounds from above the tracking time any pursuer can guarantee in this game, and every

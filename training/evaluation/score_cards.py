@@ -29,8 +29,8 @@ The score card (the ratio T / t_f* is `training.evaluation.evaluate`'s, and so a
   analytic pursuer's worst is >= 1);
 both overall and split by the planner's word and terminal. It is printed as Markdown, and written
 as Markdown (`--markdown`) and as strict JSON with every episode (`--json`). The suites are games
-of unlimited sensing, where t_f* is the value: a suite file of another game (`corner_env.Scenario`,
-a finite sensing range) is refused.
+of unlimited sensing, where t_f* is the value: a suite file of another game
+(`corner_env.config.Scenario`, a finite sensing range) is refused.
 """
 
 from __future__ import annotations
