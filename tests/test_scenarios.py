@@ -187,7 +187,9 @@ def test_an_evaluation_of_today_s_game_writes_strict_json(tmp_path: Path) -> Non
     report = evaluate.evaluate("star_seeking", ["random"], GameConfig(), starts)
     out = tmp_path / "eval.json"
     evaluate.write_json(evaluate.to_json(report), out)  # an infinite range would not be strict
-    assert json.loads(out.read_text())["config"]["sensing_range"] is None
+    config = json.loads(out.read_text())["config"]
+    assert "sensing_range" not in config  # unlimited: left out, as before the range existed
+    assert GameConfig(**config) == GameConfig()
     assert evaluate.bound_note(GameConfig()) is None
 
 

@@ -49,8 +49,8 @@ an evaluation plays `star_seeking`, `corner_rush`, `random` or saved models, fro
 
 The JSON (`--json`) holds every measure above for every entry, and the episodes; it is strict
 JSON that pandas reads as it is: an infinite t_f* is written null beside the flag
-`pursuer_wins_by_value`, a ratio that does not exist is null, an unlimited sensing range is null,
-and no value is a string "inf".
+`pursuer_wins_by_value`, a ratio that does not exist is null, an unlimited sensing range is left
+out of the config (`GameConfig.to_record`), and no value is a string "inf".
 """
 
 from __future__ import annotations
@@ -441,10 +441,7 @@ def to_json(report: dict[str, Any]) -> dict[str, Any]:
     the tables' name of every player under "labels"."""
     episodes = {n: [episode_json(e) for e in rs] for n, rs in report["episodes"].items()}
     labels = player_labels([report["pursuer"], *report["evaders"]])
-    config = dict(report["config"])
-    if math.isinf(config["sensing_range"]):
-        config["sensing_range"] = None  # unlimited: strict JSON has no infinity
-    return {**report, "config": config, "labels": labels, "episodes": episodes}
+    return {**report, "labels": labels, "episodes": episodes}
 
 
 def write_json(data: Any, path: Path) -> None:
