@@ -4,10 +4,12 @@ Importing the package registers the game with PettingZoo's registry as
 ``corner_env/corner_tracking_v1`` (both ``"parallel"`` and ``"aec"``) and its single-agent views
 with Gymnasium's: ``corner_env/CornerTrackingPursuer-v1`` (the pursuer learns, against the
 scripted `CornerRushEvader`) and ``corner_env/CornerTrackingEvader-v1`` (the evader learns,
-against the scripted `StarSeekingPursuer`). `gymnasium.make(id, starts="winnable")` starts every
-episode where the learner can win (see `SingleAgentEnv`); `gymnasium.make_vec(id, num_envs=64)`
-builds the batched engine's `RoleVectorEnv` against the same scripted opponent, with the same
-`starts` option (`corner_env.vector.role_vector_env`).
+against the scripted `StarSeekingPursuer`). `gymnasium.make(id, starts=sampler)` starts every
+episode where a start sampler says (`corner_env.starts.StartSampler`; `policies.WinnableStarts`
+keeps the starts the learner can win: see `SingleAgentEnv`); `gymnasium.make_vec(id,
+num_envs=64)` builds the batched engine's `RoleVectorEnv` against the same scripted opponent,
+with a batched start sampler as its `starts` (`corner_env.vector.role_vector_env`;
+`policies.BatchedWinnableStarts`).
 
 The batched engine and its vector envs (`BatchedGame`, `RoleVectorEnv`, `TwoRoleVectorEnv`,
 `PerGamePlayers`) are exported too, loaded on first use.

@@ -16,20 +16,7 @@ from corner_env.config import GameConfig
 from corner_env.corner_tracking import raw_env
 from corner_env.rules import EVADER, PURSUER, Role, check_role, other_role
 from corner_env.scripted import CornerRushEvader, StarSeekingPursuer
-from corner_env.starts import draw_positions, start_problem
-
-Starts = Literal["env", "winnable"]
-STARTS: tuple[Starts, ...] = ("env", "winnable")
-
-# Pursuer starts planned at once against one evader start by `draw_winnable_start` (the game's
-# value is vectorised, so a batch costs little more than one start), and the batches tried before
-# it gives up.
-WINNABLE_BATCH = 64
-WINNABLE_BATCHES = 1000
-
-# Drawn starts the env may refuse in a row (a grazing sight line, on which the env's sight test
-# and the planner's can disagree) before the view gives up.
-START_REDRAWS = 100
+from corner_env.starts import START_REDRAWS, StartSampler
 
 
 @runtime_checkable
@@ -54,12 +41,12 @@ class SingleAgentEnv(gymnasium.Env, EzPickle):
 
     `starts` says where episodes start. "env" (the default): the env's start distribution, from
     most of which the pursuer wins whatever the evader does (a learning evader mostly sees -20).
-    "winnable": the same distribution kept to the starts the learning role wins with optimal
-    play, by the game's value (`policies.value.game_values`; the evader's win then rests on
-    playing it well, the pursuer's too): `gymnasium.make("corner_env/CornerTrackingEvader-v1",
-    starts="winnable")`, and `gymnasium.make_vec(id, num_envs, starts="winnable")` for the batched
-    engine's games (`corner_env.vector.role_vector_env`). Either way `reset(seed=s)` draws the
-    same starts again, and starts given in `reset`'s options are played as they are.
+    Or a start sampler (`corner_env.starts.StartSampler`: `draw_start(rng, config) -> (pursuer,
+    evader)`, drawn from the view's generator), such as `policies.WinnableStarts`, which keeps
+    the starts the learning role wins with optimal play: `gymnasium.make(
+    "corner_env/CornerTrackingEvader-v1", starts=WinnableStarts("evader"))`. A start the env
+    refuses (a grazing line of sight) is drawn again. Either way `reset(seed=s)` draws the same
+    starts again, and starts given in `reset`'s options are played as they are.
 
     Spaces, observations, rewards and `reset(seed, options)` are the parallel env's for `role`.
     A line of sight that breaks or a pursuer entering S* is `terminated`; the horizon is
@@ -76,7 +63,7 @@ class SingleAgentEnv(gymnasium.Env, EzPickle):
         *,
         config: GameConfig | None = None,
         render_mode: str | None = None,
-        starts: Starts = "env",
+        starts: Literal["env"] | StartSampler = "env",
         **game_kwargs: Any,
     ) -> None:
         EzPickle.__init__(
@@ -89,8 +76,15 @@ class SingleAgentEnv(gymnasium.Env, EzPickle):
             **game_kwargs,
         )
         check_role(role)
-        if starts not in STARTS:
-            raise ValueError(f"starts must be one of {STARTS}, got {starts!r}")
+        if not (isinstance(starts, str) and starts == "env") and not isinstance(
+            starts, StartSampler
+        ):
+            batched = callable(getattr(starts, "draw", None))
+            raise ValueError(
+                f"starts must be 'env' or a start sampler with draw_start(rng, config) -> "
+                f"(pursuer, evader), got {starts!r}"
+                + (" (a sampler of N games' starts, for the vector envs)" if batched else "")
+            )
         self.starts = starts
         if config is not None and game_kwargs:
             raise ValueError(
@@ -134,8 +128,8 @@ class SingleAgentEnv(gymnasium.Env, EzPickle):
         """Start an episode; `options` may fix start positions, as in the parallel env."""
         super().reset(seed=seed)
         given = options is not None and (PURSUER in options or EVADER in options)
-        if self.starts == "winnable" and not given:
-            observations, infos = self._reset_winnable(seed, options or {})
+        if not isinstance(self.starts, str) and not given:
+            observations, infos = self._reset_drawn(self.starts, seed, options or {})
         else:
             observations, infos = self.game.reset(seed=seed, options=options)
         reset_opponent = getattr(self.opponent, "reset", None)
@@ -144,12 +138,12 @@ class SingleAgentEnv(gymnasium.Env, EzPickle):
         self._opponent_observation = observations[self.opponent_role]
         return observations[self.role], infos[self.role]
 
-    def _reset_winnable(
-        self, seed: int | None, options: dict[str, Any]
+    def _reset_drawn(
+        self, sampler: StartSampler, seed: int | None, options: dict[str, Any]
     ) -> tuple[dict[str, np.ndarray], dict[str, dict[str, Any]]]:
-        """Reset the game at a start the learning role wins, drawn from the view's generator."""
+        """Reset the game at the sampler's start, drawn from the view's generator."""
         for _ in range(START_REDRAWS):
-            pursuer, evader = draw_winnable_start(self.np_random, self.config, self.role)
+            pursuer, evader = sampler.draw_start(self.np_random, self.config)
             try:
                 return self.game.reset(
                     seed=seed, options={**options, PURSUER: pursuer, EVADER: evader}
@@ -157,8 +151,8 @@ class SingleAgentEnv(gymnasium.Env, EzPickle):
             except ValueError as error:  # the env's sight test refused a grazing line of sight
                 refused = error
         raise ValueError(
-            f"starts='winnable': the env refused {START_REDRAWS} drawn starts in a row, the "
-            f"last: {refused}"
+            f"starts: the env refused {START_REDRAWS} starts of {sampler!r} in a row, the last: "
+            f"{refused}"
         ) from refused
 
     def step(self, action: ArrayLike) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
@@ -213,48 +207,6 @@ class SingleAgentEnv(gymnasium.Env, EzPickle):
     def close(self) -> None:
         """Close the game's render window, if any."""
         self.game.close()
-
-
-def draw_winnable_start(
-    rng: np.random.Generator, config: GameConfig, role: Role
-) -> tuple[tuple[float, float], tuple[float, float]]:
-    """A (pursuer, evader) start of the env's distribution that `role` wins with optimal play.
-
-    One evader start is drawn with a batch of pursuer starts, as the env draws them (starts the
-    env refuses left out); the game's value of every pair is computed at once, and one of the
-    pairs `role` wins is picked at random: the pursuer's win is reaching S*, the evader's is any
-    other end but "hidden" (a pair out of sight, which the env does not draw either).
-    """
-    # Imported here, not at the top: policies imports corner_env (a top-level import would be a
-    # cycle), and only the users of winnable starts pay for loading the planner.
-    from policies.value import game_values
-
-    alpha = config.corner_angle
-    for _ in range(WINNABLE_BATCHES):
-        evader = draw_positions(rng, alpha, config.evader_distance, 1, outside_star=False)
-        pursuers = draw_positions(rng, alpha, config.pursuer_distance, WINNABLE_BATCH, True)
-        if not len(evader) or start_problem(evader[0, 0], evader[0, 1], config) is not None:
-            continue
-        pursuers = pursuers[[start_problem(x, y, config) is None for x, y in pursuers.tolist()]]
-        if not len(pursuers):
-            continue
-        value = game_values(
-            pursuers,
-            np.broadcast_to(evader, pursuers.shape),
-            corner_angle=alpha,
-            pursuer_speed=config.pursuer_speed,
-            evader_speed=config.evader_speed,
-        )
-        wins = value.pursuer_wins if role == PURSUER else ~value.pursuer_wins
-        won = wins & (value.terminal != "hidden")
-        if won.any():
-            x, y = pursuers[int(rng.choice(np.flatnonzero(won)))].tolist()
-            ex, ey = evader[0].tolist()
-            return (x, y), (ex, ey)
-    raise ValueError(
-        f"starts='winnable': no start the {role} wins found in {WINNABLE_BATCHES * WINNABLE_BATCH} "
-        "draws; with these speeds and distances the other role may win from everywhere"
-    )
 
 
 def single_agent_env(role: Role, **kwargs: Any) -> SingleAgentEnv:

@@ -1,25 +1,79 @@
-"""Where a game of corner tracking starts: the random start distribution and the starts' rule.
+"""Where a game of corner tracking starts: the random start distribution, the starts' rule, and
+what a start sampler is.
 
-`draw_positions` draws candidate starts (the env's and the batched engine's draws, and training's
-batch samplers'); `start_problem` says why a position cannot be a start; `draw_start` is the
-env's whole draw, redrawn until the two agents see each other.
+`draw_positions` draws candidate starts (the env's and the batched engine's draws, and the
+winnable-start samplers'); `start_problem` says why a position cannot be a start; `draw_start` is
+the env's whole draw, redrawn until the two agents see each other.
+
+A *start sampler* puts the games somewhere else, for example where one role wins
+(`policies.starts`): the env's views take one as `starts`, in one of two forms.
+
+| protocol              | draws                                  | taken by                      |
+|-----------------------|----------------------------------------|-------------------------------|
+| `StartSampler`        | one game's start:                      | `SingleAgentEnv`,             |
+|                       | `draw_start(rng, config)`              | `gymnasium.make(id, starts=)` |
+| `BatchedStartSampler` | the starts of the games `games` of N:  | `corner_env.vector`'s envs,   |
+|                       | `draw(games, seed)`                    | `gymnasium.make_vec(id, ...)` |
+
+The one-game form draws from the view's generator, so `reset(seed=s)` draws the same starts
+again; the N-game form keeps its own generators and is reseeded by the `seed` the vector env's
+`reset(seed=s)` passes it. Either form's start may be refused by the env (a grazing line of
+sight, on which the env's sight test and a planner's can disagree): the env then draws again,
+up to START_REDRAWS times in a row.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from typing import Protocol, runtime_checkable
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from corner_env.config import CONTACT_GAP, GameConfig
 from corner_env.geometry import distance_to_obstacle, in_obstacle, in_star_region
 
-__all__ = ["MAX_START_DRAWS", "draw_positions", "draw_start", "start_problem"]
+__all__ = [
+    "MAX_START_DRAWS",
+    "START_REDRAWS",
+    "BatchedStartSampler",
+    "StartSampler",
+    "draw_positions",
+    "draw_start",
+    "start_problem",
+]
 
 MAX_START_DRAWS = 10_000  # random start candidates tried before giving up
 
+# A sampler's starts the env may refuse in a row before the sampler is taken to be broken.
+START_REDRAWS = 100
+
 Point = tuple[float, float]
+
+
+@runtime_checkable
+class StartSampler(Protocol):
+    """One game's start: `draw_start(rng, config)` returns the (pursuer, evader) world positions
+    of a start of `config`'s game, drawn from `rng` (the view's generator) alone, so that the
+    same generator state gives the same start. (Its method is not the batched form's `draw`, so
+    that neither form is taken for the other.)"""
+
+    def draw_start(self, rng: np.random.Generator, config: GameConfig) -> tuple[Point, Point]: ...
+
+
+@runtime_checkable
+class BatchedStartSampler(Protocol):
+    """Starts for the games of N that (re)start: `draw(games, seed)` returns the (k, 2) pursuer
+    and evader world positions of the k games `games` (indices). A `seed` (from
+    `reset(seed=...)`) reseeds the sampler first, also when `games` is empty (the reset's options
+    gave the starts). A sampler built for a number of games says so in `n_games`, which a vector
+    env then checks against its own. A sampler may also have `record(games, final_info)`, which
+    the vector envs call with the games that just ended and their last infos ("time",
+    "outcome", ...) before restarting them (a curriculum learns from it where the learner plays
+    worst)."""
+
+    def draw(self, games: np.ndarray, seed: int | None = None) -> tuple[ArrayLike, ArrayLike]: ...
 
 
 def draw_positions(

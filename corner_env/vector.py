@@ -22,9 +22,9 @@ evaders, a callable) into one, a player per game; `policies.batched_players` has
 builds a `RoleVectorEnv` through `role_vector_env`, the ids' vector entry point, against the
 single-agent view's scripted opponent.
 
-The games start from the env's start distribution, or from a *start sampler* given as `starts`
-(`StartSampler`: `draw(games, seed)` gives the starts of the games that (re)start), as the
-training scripts' winnable starts (`training.layers.starts.BatchedWinnableStarts`).
+The games start from the env's start distribution, or from a *batched start sampler* given as
+`starts` (`corner_env.starts.BatchedStartSampler`: `draw(games, seed)` gives the starts of the
+games that (re)start), such as the winnable starts of `policies.BatchedWinnableStarts`.
 
 >>> import numpy as np
 >>> from corner_env import CornerRushEvader, GameConfig
@@ -41,7 +41,7 @@ training scripts' winnable starts (`training.layers.starts.BatchedWinnableStarts
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import Any, Protocol, runtime_checkable
+from typing import Any, Literal, Protocol, runtime_checkable
 
 import gymnasium
 import numpy as np
@@ -53,19 +53,13 @@ from corner_env.config import GameConfig
 from corner_env.corner_tracking import raw_env
 from corner_env.rules import EVADER, OUTCOMES, PURSUER, Role, check_role, other_role
 from corner_env.scripted import CornerRushEvader, StarSeekingPursuer
-from corner_env.single_agent import STARTS, Starts, draw_winnable_start
-
-# Starts a game may have refused in a row before the start sampler is taken to be broken (a
-# refusal is a grazing sight line, rare: see `TwoRoleVectorEnv._restart`).
-START_REDRAWS = 100
+from corner_env.starts import START_REDRAWS, BatchedStartSampler
 
 __all__ = [
     "BatchedPlayer",
     "PerGamePlayers",
     "RoleVectorEnv",
-    "StartSampler",
     "TwoRoleVectorEnv",
-    "WinnableStartSampler",
     "role_vector_env",
 ]
 
@@ -76,50 +70,6 @@ class BatchedPlayer(Protocol):
     a number of games says so in `n_games`, which a vector env then checks against its own."""
 
     def act(self, observations: np.ndarray) -> ArrayLike: ...
-
-
-@runtime_checkable
-class StartSampler(Protocol):
-    """Starts for the games that (re)start: `draw(games, seed)` returns the (k, 2) pursuer and
-    evader world positions of the k games `games` (indices). A `seed` (from `reset(seed=...)`)
-    reseeds the sampler first, also when `games` is empty (the reset's options gave the starts).
-    A sampler may also have `record(games, final_info)`, which the vector envs call with the
-    games that just ended and their last infos ("time", "outcome", ...) before restarting them
-    (`training.layers.starts.HardStarts` learns from it where the learner plays worst)."""
-
-    def draw(self, games: np.ndarray, seed: int | None = None) -> tuple[ArrayLike, ArrayLike]: ...
-
-
-class WinnableStartSampler:
-    """Starts the learning `role` wins with optimal play, for the games of a vector env: the
-    single-agent view's `starts="winnable"` (`corner_env.single_agent.draw_winnable_start`).
-
-    Game g draws from a generator of its own, seeded seed + g (at construction, and again by
-    `draw(..., seed=s)` with s + g), so the same seed gives every game the same starts.
-    """
-
-    def __init__(
-        self, config: GameConfig, role: Role, n_games: int, *, seed: int | None = None
-    ) -> None:
-        self.config = config
-        self.role = check_role(role)
-        self.n_games = n_games
-        self._rngs = self._generators(seed)
-
-    def _generators(self, seed: int | None) -> list[np.random.Generator]:
-        return [
-            np.random.default_rng(None if seed is None else seed + g) for g in range(self.n_games)
-        ]
-
-    def draw(self, games: np.ndarray, seed: int | None = None) -> tuple[np.ndarray, np.ndarray]:
-        """(pursuers, evaders), (k, 2) each, for the k games `games`; `seed` first reseeds every
-        game's generator."""
-        if seed is not None:
-            self._rngs = self._generators(seed)
-        pursuers, evaders = np.empty((len(games), 2)), np.empty((len(games), 2))
-        for k, game in enumerate(np.asarray(games, dtype=np.int64).tolist()):
-            pursuers[k], evaders[k] = draw_winnable_start(self._rngs[game], self.config, self.role)
-        return pursuers, evaders
 
 
 class PerGamePlayers:
@@ -192,8 +142,8 @@ class TwoRoleVectorEnv:
     infos a dict of arrays: "los", "time", "outcome", "pursuer_position", "evader_position" after
     the step, and for the games that ended "final_obs" ((N, 10), rows of the other games are
     zero), the mask "_final_obs", and "final_info" (the same entries, of the ended episodes).
-    With `starts` (a `StartSampler`), every game that starts, by `reset` or once ended, starts
-    where the sampler says, unless `reset`'s options give the starts.
+    With `starts` (a `corner_env.starts.BatchedStartSampler`), every game that starts, by `reset`
+    or once ended, starts where the sampler says, unless `reset`'s options give the starts.
     """
 
     possible_agents = (PURSUER, EVADER)
@@ -204,13 +154,23 @@ class TwoRoleVectorEnv:
         config: GameConfig | None = None,
         *,
         seed: int | None = None,
-        starts: StartSampler | None = None,
+        starts: BatchedStartSampler | None = None,
     ) -> None:
-        if starts is not None and not callable(getattr(starts, "draw", None)):
-            raise ValueError(f"starts must have draw(games, seed) or be None, got {starts!r}")
-        self.starts = starts
+        if starts is not None and not isinstance(starts, BatchedStartSampler):
+            one_game = callable(getattr(starts, "draw_start", None))
+            raise ValueError(
+                f"starts must have draw(games, seed) or be None, got {starts!r}"
+                + (" (one game's sampler, for the single-agent view)" if one_game else "")
+            )
         self.games = BatchedGame(n_games, config, seed=seed)
         self.n_games = self.games.n_games
+        drawn_for = getattr(starts, "n_games", None)
+        if drawn_for is not None and drawn_for != self.n_games:
+            raise ValueError(
+                f"the start sampler draws for {drawn_for} games but n_games is {self.n_games}: "
+                f"build it for n_games games"
+            )
+        self.starts = starts
         game = raw_env(**_game_kwargs(self.games.config))
         self.single_observation_space = game.observation_space(PURSUER)
         self.single_action_space = game.action_space(PURSUER)
@@ -244,7 +204,7 @@ class TwoRoleVectorEnv:
             pass
         # The engine refused a start (nothing changed): its sight test, pymunk's with a tolerance,
         # can disagree with a sampler's (the planner's) on a grazing sight line. The refused games
-        # draw again until one passes, as `training.layers.starts.WinnableStarts` does.
+        # draw again until one passes, as the single-agent view does.
         pursuers, evaders = np.array(pursuers, dtype=np.float64), np.array(evaders, np.float64)
         for k, game in enumerate(index.tolist()):
             for _ in range(START_REDRAWS):
@@ -315,7 +275,7 @@ class RoleVectorEnv(gymnasium.vector.VectorEnv):
     for `role`, stacked; `infos` as `TwoRoleVectorEnv`'s, in Gymnasium's layout ("final_obs" an
     object array with None for games that did not end, "final_info" a dict of arrays with
     "_"-masks). The opponent acts on the same observation the learner sees, before the step.
-    `starts` is a `StartSampler`, as for `TwoRoleVectorEnv`.
+    `starts` is a `corner_env.starts.BatchedStartSampler`, as for `TwoRoleVectorEnv`.
     """
 
     metadata = {"autoreset_mode": AutoresetMode.SAME_STEP}  # noqa: RUF012 (Gymnasium's layout)
@@ -328,7 +288,7 @@ class RoleVectorEnv(gymnasium.vector.VectorEnv):
         n_games: int,
         config: GameConfig | None = None,
         seed: int | None = None,
-        starts: StartSampler | None = None,
+        starts: BatchedStartSampler | None = None,
     ) -> None:
         self.role = check_role(role)
         self.opponent_role: Role = other_role(role)
@@ -411,7 +371,7 @@ def role_vector_env(
     opponent: BatchedPlayer | None = None,
     config: GameConfig | None = None,
     seed: int | None = None,
-    starts: StartSampler | Starts | None = None,
+    starts: BatchedStartSampler | Literal["env"] | None = None,
     **game_kwargs: Any,
 ) -> RoleVectorEnv:
     """The vector entry point of the Gymnasium ids: `num_envs` games of the batched engine seen
@@ -422,8 +382,9 @@ def role_vector_env(
     pursuer), one per game through `PerGamePlayers`, so that game g plays as
     `gymnasium.make(id)` would from the same start with the same actions. The game's parameters
     come as keyword arguments (those of `GameConfig`) or as `config`, not both, as for the view.
-    `starts` is a `StartSampler`, or "env" (the env's start distribution, as None) or "winnable"
-    (`WinnableStartSampler`), as the view's `starts`.
+    `starts` is "env" (the env's start distribution, as None) or a batched start sampler
+    (`corner_env.starts.BatchedStartSampler`) for `num_envs` games, such as
+    `policies.BatchedWinnableStarts(config, num_envs, role=role)`.
     """
     if config is not None and game_kwargs:
         raise ValueError(
@@ -434,10 +395,12 @@ def role_vector_env(
         config = GameConfig(**game_kwargs)
     learner = check_role(role)
     if isinstance(starts, str):
-        if starts not in STARTS:
-            raise ValueError(f"starts must be a StartSampler or one of {STARTS}, got {starts!r}")
-        winnable = starts == "winnable"
-        starts = WinnableStartSampler(config, learner, num_envs, seed=seed) if winnable else None
+        if starts != "env":
+            raise ValueError(
+                f"starts must be 'env', None or a batched start sampler with draw(games, seed), "
+                f"got {starts!r}"
+            )
+        starts = None
     if opponent is None:
         scripted = StarSeekingPursuer if other_role(learner) == PURSUER else CornerRushEvader
         opponent = PerGamePlayers(scripted, num_envs, config)

@@ -17,7 +17,8 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnvIndices, VecEnvS
 from corner_env.batched import BatchedGame
 from corner_env.config import GameConfig
 from corner_env.rules import Role
-from corner_env.vector import BatchedPlayer, RoleVectorEnv, StartSampler
+from corner_env.starts import BatchedStartSampler
+from corner_env.vector import BatchedPlayer, RoleVectorEnv
 
 
 class RoleVecEnv(VecEnv):
@@ -29,7 +30,7 @@ class RoleVecEnv(VecEnv):
     the env's last "los", "time", "outcome" and positions. The infos of games that go on are
     empty. `seed(s)` seeds the next `reset()` (one
     generator for all games, seeded with s). Wrap it in SB3's `VecMonitor` for episode returns.
-    `starts` is a `corner_env.vector.StartSampler`, as for `TwoRoleVectorEnv`.
+    `starts` is a `corner_env.starts.BatchedStartSampler`, as for `TwoRoleVectorEnv`.
 
     After each step `games` is the engine (the games' state, ended ones already restarted) and
     `step_rewards` the step's rewards in float64, before SB3's float32: a wrapper that adds to
@@ -45,7 +46,7 @@ class RoleVecEnv(VecEnv):
         n_games: int,
         config: GameConfig | None = None,
         seed: int | None = None,
-        starts: StartSampler | None = None,
+        starts: BatchedStartSampler | None = None,
     ) -> None:
         self.vector = RoleVectorEnv(
             role, opponent, n_games=n_games, config=config, seed=seed, starts=starts

@@ -16,9 +16,11 @@ from policies.players import (
     ShadowSeekingEvader,
     StraightEvader,
 )
+from policies.starts import BatchedWinnableStarts, WinnableRule, WinnableStarts
 from policies.value import GameValue, game_values, tracking_time
 
 __all__ = [
+    "BatchedWinnableStarts",
     "DominantPursuer",
     "GameValue",
     "PlanAwareEvader",
@@ -28,6 +30,8 @@ __all__ = [
     "SpiralSegment",
     "StraightEvader",
     "StraightSegment",
+    "WinnableRule",
+    "WinnableStarts",
     "__version__",
     "game_values",
     "plan_pursuit",

@@ -23,19 +23,20 @@ from stable_baselines3.common.vec_env import DummyVecEnv, VecEnvWrapper, VecMoni
 
 from corner_env import GameConfig, SingleAgentEnv
 from corner_env.geometry import polar_angle, reflect_across_bisector
-from corner_env.vector import START_REDRAWS, RoleVectorEnv, TwoRoleVectorEnv
+from corner_env.starts import START_REDRAWS
+from corner_env.vector import RoleVectorEnv, TwoRoleVectorEnv
 from corner_env.vector_sb3 import RoleVecEnv
 from policies import plan_pursuit
-from training import train_evader, train_pursuer
-from training.args import GameArgs
-from training.layers import starts as starts_module
-from training.layers.starts import (
+from policies import starts as starts_module
+from policies.starts import (
     BatchedWinnableStarts,
     WinnableRule,
-    WinnableStarts,
     draw_winnable_start,
     draw_winnable_starts,
 )
+from training import train_evader, train_pursuer
+from training.args import GameArgs
+from training.layers.starts import WinnableStarts
 from training.layers.vec_envs import VecCanonicalFrame, VecValueShaping, make_vec_env
 from training.layers.wrappers import ValueShaping, to_canonical
 from training.players.registry import OpponentPool, batched_player

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import doctest
 import pickle
 
 import gymnasium
@@ -16,6 +17,10 @@ from corner_env import (
     StarSeekingPursuer,
     parallel_env,
 )
+from corner_env.starts import START_REDRAWS, StartSampler
+from policies import BatchedWinnableStarts, WinnableRule, WinnableStarts, game_values
+from policies import starts as starts_module
+from policies.starts import MIN_VALUE, draw_winnable_start
 
 SAFE_START = {"pursuer": (4.0, -1.0), "evader": (-1.0, 4.0)}
 
@@ -40,11 +45,14 @@ def stand_still(observation: np.ndarray) -> np.ndarray:
 
 
 @pytest.mark.parametrize("role", ["pursuer", "evader"])
-@pytest.mark.parametrize(
-    "kwargs", [{}, {"corner_angle": 2.6, "max_cycles": 60}, {"starts": "winnable"}]
-)
+@pytest.mark.parametrize("kwargs", [{}, {"corner_angle": 2.6, "max_cycles": 60}])
 def test_gymnasium_check_env(role, kwargs):
     check_env(SingleAgentEnv(role, **kwargs), skip_render_check=True)
+
+
+@pytest.mark.parametrize("role", ["pursuer", "evader"])
+def test_gymnasium_check_env_with_a_start_sampler(role):
+    check_env(SingleAgentEnv(role, starts=WinnableStarts(role)), skip_render_check=True)
 
 
 def test_gymnasium_check_env_through_make_with_render():
@@ -129,7 +137,13 @@ def test_default_opponent_is_built_for_the_game():
         (("pursuer",), {"config": GameConfig(), "corner_angle": 1.0}, "not both"),
         (("pursuer",), {"config": {"corner_angle": 1.0}}, "GameConfig"),
         (("pursuer",), {"evader_speed": 0.0}, "evader_speed"),
-        (("evader",), {"starts": "easy"}, r"starts must be one of \('env', 'winnable'\)"),
+        (("evader",), {"starts": "winnable"}, r"starts must be 'env' or a start sampler"),
+        (("evader",), {"starts": 3}, r"starts must be 'env' or a start sampler"),
+        (
+            ("evader",),
+            {"starts": BatchedWinnableStarts(GameConfig(), 2)},
+            r"a sampler of N games' starts, for the vector envs",
+        ),
     ],
 )
 def test_bad_arguments(args, kwargs, message):
@@ -212,7 +226,7 @@ def test_make_with_a_render_mode_that_is_no_string_names_the_allowed_ones():
         gymnasium.make("corner_env/CornerTrackingEvader-v1", render_mode=1)
 
 
-def drawn_starts(role: str, starts: str, seed: int, n: int) -> np.ndarray:
+def drawn_starts(role: str, starts: str | StartSampler, seed: int, n: int) -> np.ndarray:
     """The (pursuer, evader) starts of n episodes of the made view after reset(seed=seed)."""
     view = gymnasium.make(f"corner_env/CornerTracking{role.capitalize()}-v1", starts=starts)
     drawn = []
@@ -222,43 +236,95 @@ def drawn_starts(role: str, starts: str, seed: int, n: int) -> np.ndarray:
     return np.array(drawn)
 
 
+def values_of(starts: np.ndarray, config: GameConfig):
+    return game_values(
+        starts[:, 0],
+        starts[:, 1],
+        corner_angle=config.corner_angle,
+        pursuer_speed=config.pursuer_speed,
+        evader_speed=config.evader_speed,
+    )
+
+
 @pytest.mark.parametrize("role", ["pursuer", "evader"])
 def test_winnable_starts_are_won_by_the_learner_per_the_games_value(role):
-    from policies.value import game_values
-
     config = GameConfig()
-    values = {}
-    for starts in ("env", "winnable"):
-        drawn = drawn_starts(role, starts, seed=3, n=24)
-        values[starts] = game_values(
-            drawn[:, 0],
-            drawn[:, 1],
-            corner_angle=config.corner_angle,
-            pursuer_speed=config.pursuer_speed,
-            evader_speed=config.evader_speed,
-        )
-    won = values["winnable"].pursuer_wins if role == "pursuer" else ~values["winnable"].pursuer_wins
-    assert won.all()
-    assert not (values["winnable"].terminal == "hidden").any()
+    env_values = values_of(drawn_starts(role, "env", seed=3, n=24), config)
+    values = values_of(drawn_starts(role, WinnableStarts(role), seed=3, n=24), config)
+    if role == "pursuer":
+        assert (values.terminal == "star").all()
+    else:
+        # The evader's by the training scripts' rule: won at the bar or the corner, with t_f* of
+        # at least MIN_VALUE and below the horizon (its margin: `winnable`'s own tests).
+        assert np.isin(values.terminal, ["bar", "corner"]).all()
+        assert (values.tracking_time >= MIN_VALUE).all()
+        assert (values.tracking_time < config.horizon).all()
     # The default starts are not so chosen: the evader loses most of them, the pursuer some.
-    default = values["env"].pursuer_wins
+    default = env_values.pursuer_wins
     assert (~default if role == "pursuer" else default).any()
 
 
+def test_the_views_winnable_starts_are_the_training_scripts_draws_from_its_generator():
+    """One rule for both: the view's k-th start after reset(seed=s) is the k-th
+    `draw_winnable_start` of a generator seeded s, which training draws its starts with."""
+    config = GameConfig(corner_angle=1.3)
+    rule = WinnableRule(("bar",), 0, 0.5)
+    view = SingleAgentEnv("evader", config=config, starts=WinnableStarts("evader", rule))
+    rng = np.random.default_rng(11)
+    seen = set()
+    for episode in range(3):
+        _, info = view.reset(seed=11 if episode == 0 else None)
+        pursuer, evader, _ = draw_winnable_start(rng, config, rule)
+        assert (info["pursuer_position"], info["evader_position"]) == (pursuer, evader)
+        seen.add((pursuer, evader))
+    assert len(seen) == 3
+
+
 def test_winnable_starts_are_reproducible_and_given_starts_are_kept():
-    first = drawn_starts("evader", "winnable", seed=5, n=4)
-    assert np.array_equal(first, drawn_starts("evader", "winnable", seed=5, n=4))
-    assert not np.array_equal(first, drawn_starts("evader", "winnable", seed=6, n=4))
+    starts = WinnableStarts("evader")
+    first = drawn_starts("evader", starts, seed=5, n=4)
+    assert np.array_equal(first, drawn_starts("evader", starts, seed=5, n=4))
+    assert not np.array_equal(first, drawn_starts("evader", starts, seed=6, n=4))
     assert len({tuple(start.ravel()) for start in first}) == 4  # each episode a new start
-    view = gymnasium.make("corner_env/CornerTrackingEvader-v1", starts="winnable")
+    view = gymnasium.make("corner_env/CornerTrackingEvader-v1", starts=starts)
     _, info = view.reset(seed=0, options=SAFE_START)
     assert info["pursuer_position"] == SAFE_START["pursuer"]
     assert info["evader_position"] == SAFE_START["evader"]
 
 
-def test_winnable_option_survives_a_pickle():
-    view = SingleAgentEnv("evader", starts="winnable")
+def test_a_view_with_a_start_sampler_survives_a_pickle():
+    """Vector envs in subprocesses pickle their envs: the sampler travels with the view."""
+    view = SingleAgentEnv("pursuer", starts=WinnableStarts("pursuer"))
     view.reset(seed=2)
     copy = pickle.loads(pickle.dumps(view))
-    assert copy.starts == "winnable"
+    assert isinstance(copy.starts, WinnableStarts) and copy.starts.role == "pursuer"
     assert np.array_equal(copy.reset(seed=9)[0], view.reset(seed=9)[0])
+    # The copy goes on drawing from the generator it was pickled with, as the original does.
+    assert np.array_equal(copy.reset()[0], view.reset()[0])
+
+
+class Blocked:
+    """A start sampler whose every start is in the obstacle."""
+
+    def draw_start(self, rng: np.random.Generator, config: GameConfig) -> tuple:
+        return (-2.0, -2.0), (-1.0, 4.0)
+
+
+def test_a_sampler_whose_starts_the_env_refuses_is_named_in_the_error():
+    view = SingleAgentEnv("evader", starts=Blocked())
+    with pytest.raises(ValueError, match=f"refused {START_REDRAWS} starts of <.*Blocked"):
+        view.reset(seed=0)
+    _, info = view.reset(seed=0, options=SAFE_START)  # the view is still usable
+    assert info["evader_position"] == SAFE_START["evader"]
+
+
+def test_winnable_starts_take_the_evaders_rule_only():
+    with pytest.raises(ValueError, match="rule is the rule of the evader's wins"):
+        WinnableStarts("pursuer", WinnableRule())
+    with pytest.raises(ValueError, match="role"):
+        WinnableStarts("referee")  # type: ignore[arg-type]
+    assert WinnableStarts("evader").rule == WinnableRule()
+
+
+def test_the_start_samplers_module_example_runs():
+    assert doctest.testmod(starts_module).failed == 0

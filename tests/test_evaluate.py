@@ -12,6 +12,7 @@ import pytest
 
 from corner_env import GameConfig, raw_env
 from policies import plan_pursuit, tracking_time
+from policies.starts import WinnableRule, draw_winnable_start, winnable
 from training.args import GameArgs
 from training.evaluation import evaluate
 from training.evaluation.evaluate import (
@@ -21,7 +22,6 @@ from training.evaluation.evaluate import (
     suite_results,
     summarize,
 )
-from training.layers.starts import WinnableRule, draw_winnable_start, winnable
 from training.players.registry import DEFAULT_EVADERS, make_player
 
 CONFIG = GameConfig()

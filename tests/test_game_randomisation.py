@@ -16,13 +16,13 @@ from scipy import stats
 
 from corner_env import GameConfig, raw_env
 from policies import DominantPursuer, plan_pursuit
+from policies.starts import WinnableRule, winnable
 from training import train_evader
 from training.args import CurriculumArgs, GameArgs, RunArgs
 from training.evaluation import evaluate, score_cards
 from training.evaluation.evaluate import play_episode
 from training.evaluation.score_cards import read_suite
 from training.layers.game_randomisation import GameDraw
-from training.layers.starts import WinnableRule, winnable
 from training.layers.vec_envs import drawn_games_factory, make_vec_env
 from training.players.model_players import seeing_game
 from training.players.registry import make_player

@@ -16,8 +16,9 @@ import training.layers.starts as starts_module
 from corner_env import GameConfig
 from corner_env.vector import TwoRoleVectorEnv
 from policies import plan_pursuit
+from policies.starts import BatchedWinnableStarts
 from training.args import GameArgs
-from training.layers.starts import BatchedWinnableStarts, HardStarts
+from training.layers.starts import HardStarts
 from training.layers.vec_envs import make_vec_env
 
 REPO = Path(__file__).resolve().parents[1]

@@ -14,9 +14,10 @@ import torch
 
 from corner_env import CornerRushEvader, GameConfig, SingleAgentEnv
 from policies import DominantPursuer, plan_pursuit
+from policies.starts import winnable
 from training.args import AlgoArgs, GameArgs
 from training.layers.game_randomisation import GameDraw
-from training.layers.starts import WinnableStarts, winnable
+from training.layers.starts import WinnableStarts
 from training.layers.vec_envs import make_vec_env
 from training.layers.wrappers import CanonicalFrame, HeadingActions, as_heading
 from training.players.model_players import PolicyPlayer

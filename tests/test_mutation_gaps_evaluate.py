@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from corner_env import GameConfig, raw_env
+from policies.starts import WinnableRule, draw_winnable_start
 from training.evaluation import evaluate
 from training.evaluation.evaluate import (
     LONG_STARTS,
@@ -24,7 +25,6 @@ from training.evaluation.evaluate import (
     summarize,
     write_json,
 )
-from training.layers.starts import WinnableRule, draw_winnable_start
 
 CONFIG = GameConfig()
 

@@ -12,7 +12,8 @@ from stable_baselines3 import PPO
 
 from corner_env import GameConfig, SingleAgentEnv
 from corner_env.geometry import reflect_across_bisector
-from training.layers.starts import WinnableRule, WinnableStarts
+from policies.starts import WinnableRule
+from training.layers.starts import WinnableStarts
 from training.layers.wrappers import CanonicalFrame
 from training.players.model_players import PolicyPlayer
 from training.players.registry import OpponentPool, make_player

@@ -18,7 +18,7 @@ import pytest
 import torch
 
 from corner_env import GameConfig, parallel_env
-from training.layers.starts import draw_winnable_start
+from policies.starts import draw_winnable_start
 from training.players.registry import check_spec, make_player
 from training.rllib.players import RLlibPlayer, export_module, module_state, weights_path
 

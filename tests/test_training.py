@@ -17,11 +17,12 @@ import torch
 
 from corner_env import GameConfig, SingleAgentEnv, raw_env
 from policies import DominantPursuer, plan_pursuit, tracking_time
+from policies.starts import WinnableRule, draw_winnable_start
 from training import self_play, train_evader, train_pursuer
 from training.args import WIDE_HEADING_BOUND
 from training.evaluation import evaluate, plots
 from training.evaluation.evaluate import play_episode
-from training.layers.starts import WinnableRule, WinnableStarts, draw_winnable_start
+from training.layers.starts import WinnableStarts
 from training.layers.wrappers import ValueShaping
 from training.players.model_players import ModelPlayer
 from training.players.registry import make_player

@@ -321,10 +321,13 @@ def test_make_vec_takes_an_opponent_and_a_config_not_both_ways() -> None:
 
 @pytest.mark.parametrize("role", ["pursuer", "evader"])
 def test_make_vec_with_winnable_starts_starts_every_game_where_the_learner_wins(role: str) -> None:
-    from policies.value import game_values
+    from policies import BatchedWinnableStarts, game_values
+    from policies.starts import MIN_VALUE
 
     name = f"corner_env/CornerTracking{role.capitalize()}-v1"
-    envs = gymnasium.make_vec(name, num_envs=6, starts="winnable", max_cycles=30)
+    config = GameConfig(max_cycles=30)
+    starts = BatchedWinnableStarts(config, 6, role=role)
+    envs = gymnasium.make_vec(name, num_envs=6, starts=starts, config=config)
     games = envs.game.games
     envs.reset(seed=4)
     drawn = [(games.pursuer_start.copy(), games.evader_start.copy())]
@@ -333,10 +336,40 @@ def test_make_vec_with_winnable_starts_starts_every_game_where_the_learner_wins(
     drawn.append((games.pursuer_start.copy(), games.evader_start.copy()))
     pursuers, evaders = (np.concatenate(column) for column in zip(*drawn, strict=True))
     value = game_values(pursuers, evaders)  # the default game's speeds and corner
-    won = value.pursuer_wins if role == "pursuer" else ~value.pursuer_wins
-    assert won.all() and not (value.terminal == "hidden").any()
+    if role == "pursuer":
+        assert (value.terminal == "star").all()
+    else:  # the training scripts' rule (its margin: `winnable`'s own tests)
+        assert np.isin(value.terminal, ["bar", "corner"]).all()
+        assert (value.tracking_time >= MIN_VALUE).all()
     assert not np.array_equal(drawn[0][0], drawn[1][0])
     envs.reset(seed=4)
     assert np.array_equal(games.pursuer_start, drawn[0][0])  # the same seed, the same starts
-    with pytest.raises(ValueError, match="starts must be a StartSampler or one of"):
-        gymnasium.make_vec(name, num_envs=2, starts="easy")
+
+
+def test_batched_winnable_starts_are_the_views_of_game_gs_seed() -> None:
+    """Game g of the N-game sampler seeded s starts where the one-game sampler puts a view
+    seeded s + g: one rule and one draw in both forms."""
+    from policies import BatchedWinnableStarts, WinnableStarts
+
+    pursuers, evaders = BatchedWinnableStarts(CONFIG, 3, role="pursuer", seed=8).draw(np.arange(3))
+    for game in range(3):
+        view = SingleAgentEnv("pursuer", config=CONFIG, starts=WinnableStarts("pursuer"))
+        _, info = view.reset(seed=8 + game)
+        assert info["pursuer_position"] == tuple(pursuers[game])
+        assert info["evader_position"] == tuple(evaders[game])
+
+
+def test_make_vec_refuses_starts_it_cannot_draw_with() -> None:
+    from policies import BatchedWinnableStarts, WinnableRule, WinnableStarts
+
+    name = "corner_env/CornerTrackingEvader-v1"
+    with pytest.raises(ValueError, match="starts must be 'env', None or a batched start sampler"):
+        gymnasium.make_vec(name, num_envs=2, starts="winnable")
+    with pytest.raises(ValueError, match=r"one game's sampler, for the single-agent view"):
+        gymnasium.make_vec(name, num_envs=2, starts=WinnableStarts("evader"))
+    with pytest.raises(ValueError, match="draws for 4 games but n_games is 2"):
+        gymnasium.make_vec(name, num_envs=2, starts=BatchedWinnableStarts(GameConfig(), 4))
+    with pytest.raises(ValueError, match="rule is the rule of the evader's wins"):
+        BatchedWinnableStarts(GameConfig(), 2, WinnableRule(), role="pursuer")
+    envs = gymnasium.make_vec(name, num_envs=2, starts="env", seed=1)
+    assert envs.game.starts is None

@@ -102,6 +102,7 @@ MODULE_TESTS: dict[str, list[str]] = {
         "tests/test_score_cards.py",
         "tests/test_mutation_gaps_evaluate.py",
     ],
+    "policies/starts.py": [*TRAINING_TESTS, "tests/test_batched_training.py"],
     "training/layers/starts.py": [*TRAINING_TESTS, "tests/test_batched_training.py"],
     "training/layers/wrappers.py": [
         *TRAINING_TESTS,

@@ -11,8 +11,8 @@ from typing import Annotated, Any, Literal
 import tyro
 
 from corner_env import GameConfig, Role
+from policies.starts import MARGIN_STEPS, MIN_VALUE, Terminal, WinnableRule
 from training.layers.game_randomisation import GameDraw, sees_game
-from training.layers.starts import MARGIN_STEPS, MIN_VALUE, Terminal, WinnableRule
 from training.players.registry import check_spec
 from training.runs import check_creatable_dir, check_experiment
 from training.sb3.algorithms import AlgorithmName, PresetName, algorithm_entry, preset

@@ -58,9 +58,9 @@ import tyro
 
 from corner_env import GameConfig, raw_env
 from policies import plan_pursuit
+from policies.starts import MIN_VALUE, WinnableRule, draw_winnable_start
 from training.args import GameArgs
 from training.cli import fail, parse
-from training.layers.starts import MIN_VALUE, WinnableRule, draw_winnable_start
 from training.players.model_players import seeing_game
 from training.players.registry import DEFAULT_EVADERS, check_spec, make_player
 from training.players.specs import is_model_spec

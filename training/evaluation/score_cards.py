@@ -16,7 +16,7 @@ scores on a suite stay comparable across versions of the library. A new draw is 
 | `angles`  | corner angle uniform in [0.5, 2.5] rad, speeds 1 and 0.6               | 300    |
 | `speeds`  | corner angle pi/2, evader speed uniform in [0.3, 1.3], pursuer speed 1 | 300    |
 
-Every start is a winnable one (`training.layers.starts.WinnableRule`'s defaults: the evader wins by
+Every start is a winnable one (`policies.starts.WinnableRule`'s defaults: the evader wins by
 two of its steps, t_f* >= 1 s, at the bar or at the corner); each records its game's parameters and
 the planner's t_f*, word and terminal when it was drawn.
 
@@ -46,6 +46,7 @@ import tyro
 from corner_env import GameConfig, Role, raw_env
 from corner_env.config import PER_GAME_FIELDS
 from policies import plan_pursuit
+from policies.starts import WinnableRule, draw_winnable_start
 from training.cli import fail, parse
 from training.evaluation.evaluate import (
     EVADER_NEAR,
@@ -60,7 +61,6 @@ from training.evaluation.evaluate import (
     summarize,
     write_json,
 )
-from training.layers.starts import WinnableRule, draw_winnable_start
 from training.players.model_players import seeing_game
 from training.players.registry import check_spec, make_player
 from training.players.specs import is_model_spec

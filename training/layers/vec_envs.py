@@ -27,9 +27,10 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvStepRetu
 from corner_env import Role, SingleAgentEnv, check_role, other_role
 from corner_env.geometry import reflect_across_bisector
 from corner_env.vector_sb3 import RoleVecEnv
+from policies.starts import BatchedWinnableStarts
 from training.args import GameArgs, VecEnvKind
 from training.layers.game_randomisation import DrawnGames, GameDraw
-from training.layers.starts import BatchedWinnableStarts, HardStarts, WinnableStarts
+from training.layers.starts import HardStarts, WinnableStarts
 from training.layers.wrappers import (
     CanonicalFrame,
     HeadingActions,

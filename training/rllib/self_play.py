@@ -38,9 +38,9 @@ import numpy as np
 import tyro
 
 from corner_env import GameConfig, Role, parallel_env
+from policies.starts import draw_winnable_start
 from training.args import GameArgs
 from training.cli import fail, parse
-from training.layers.starts import draw_winnable_start
 from training.players.registry import check_spec, make_player
 from training.rllib.players import RLLIB_SUFFIX, export_module, module_state
 from training.runs import check_creatable_dir, check_experiment, new_run_dir, save_config

@@ -46,6 +46,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 from corner_env import GameConfig, Role, SingleAgentEnv, other_role
 from corner_env.geometry import reflect_across_bisector
 from policies import plan_pursuit
+from policies.starts import WinnableRule, draw_winnable_start
 from training.args import GameArgs, check_spiral_share
 from training.layers.game_randomisation import (
     GAME_PARAMETERS,
@@ -54,7 +55,7 @@ from training.layers.game_randomisation import (
     game_parameters,
     observe_game,
 )
-from training.layers.starts import WinnableRule, WinnableStarts, draw_winnable_start
+from training.layers.starts import WinnableStarts
 from training.layers.wrappers import as_heading, to_canonical
 from training.players.model_players import GameSeeingPlayer, PolicyPlayer
 from training.players.registry import OpponentPool, make_player
