@@ -143,7 +143,8 @@ class TwoRoleVectorEnv:
     the step, and for the games that ended "final_obs" ((N, 10), rows of the other games are
     zero), the mask "_final_obs", and "final_info" (the same entries, of the ended episodes).
     With `starts` (a `corner_env.starts.BatchedStartSampler`), every game that starts, by `reset`
-    or once ended, starts where the sampler says, unless `reset`'s options give the starts.
+    or once ended, starts where the sampler says, unless `reset`'s options give the starts; a
+    sampler that names its `n_games` or its game (`config`) must name these games'.
     """
 
     possible_agents = (PURSUER, EVADER)
@@ -169,6 +170,12 @@ class TwoRoleVectorEnv:
             raise ValueError(
                 f"the start sampler draws for {drawn_for} games but n_games is {self.n_games}: "
                 f"build it for n_games games"
+            )
+        drawn_game = getattr(starts, "config", None)
+        if drawn_game is not None and drawn_game != self.games.config:
+            raise ValueError(
+                f"the start sampler draws starts of another game ({drawn_game}) than these games' "
+                f"({self.games.config}): build it with their config"
             )
         self.starts = starts
         game = raw_env(**_game_kwargs(self.games.config))

@@ -369,6 +369,10 @@ def test_make_vec_refuses_starts_it_cannot_draw_with() -> None:
         gymnasium.make_vec(name, num_envs=2, starts=WinnableStarts("evader"))
     with pytest.raises(ValueError, match="draws for 4 games but n_games is 2"):
         gymnasium.make_vec(name, num_envs=2, starts=BatchedWinnableStarts(GameConfig(), 4))
+    with pytest.raises(ValueError, match="draws starts of another game"):
+        gymnasium.make_vec(
+            name, num_envs=2, corner_angle=1.2, starts=BatchedWinnableStarts(GameConfig(), 2)
+        )
     with pytest.raises(ValueError, match="rule is the rule of the evader's wins"):
         BatchedWinnableStarts(GameConfig(), 2, WinnableRule(), role="pursuer")
     envs = gymnasium.make_vec(name, num_envs=2, starts="env", seed=1)
