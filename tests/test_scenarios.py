@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -29,6 +30,7 @@ from policies.batched_players import (
     BatchedRandomEvader,
 )
 from policies.players import StraightEvader
+from policies.starts import draw_winnable_start
 from policies.value import SOLVED, check_solved
 from training.args import GameArgs
 from training.cli import parse
@@ -258,3 +260,9 @@ def test_a_finite_range_game_plays_alike_in_both_engines() -> None:
                 assert far or not sees(blocker, tuple(pursuer), tuple(evader))
                 by_range += far and sees(blocker, tuple(pursuer), tuple(evader))
     assert by_range > 0  # some escapes are the range's alone: the variant is played
+
+
+def test_winnable_starts_refuse_a_finite_sensing_range() -> None:
+    with pytest.raises(ValueError, match=re.escape(f"the winnable-start rule {UNLIMITED}, {GOT}")):
+        draw_winnable_start(np.random.default_rng(0), SHORT)
+    draw_winnable_start(np.random.default_rng(0), GameConfig())  # today's game: drawn as before

@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 
 from corner_env import GameConfig, SingleAgentEnv
-from training.layers.starts import WinnableRule, WinnableStarts
+from policies.starts import WinnableRule
+from training.layers.starts import WinnableStarts
 from training.players.registry import make_player
 
 CONFIG = GameConfig(corner_angle=1.2)  # a corner whose bisector is no axis of the arena's box

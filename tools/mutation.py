@@ -100,6 +100,7 @@ MODULE_TESTS: dict[str, list[str]] = {
         "tests/test_evaluate.py",
         "tests/test_score_cards.py",
     ],
+    "policies/starts.py": [*TRAINING_TESTS, "tests/test_batched_training.py"],
     "training/layers/starts.py": [*TRAINING_TESTS, "tests/test_batched_training.py"],
     "training/layers/wrappers.py": [
         *TRAINING_TESTS,
