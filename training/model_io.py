@@ -24,12 +24,12 @@ from __future__ import annotations
 
 import functools
 import io
-import json
 import math
 import pickle
 import re
 import warnings
 import zipfile
+import zlib
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -39,9 +39,16 @@ from typing import Any, Literal
 import gymnasium
 import numpy as np
 
+from training.files import parse_json
+
 Algorithm = Literal["ppo", "sac"]
 SERIALIZED = ":serialized:"  # SB3's mark of a cloudpickled entry in a zip's data JSON
 CONSTANT_SCHEDULE = re.compile(r"ConstantSchedule\(val=([^()]+)\)")  # how SB3 prints one
+# Bounds on a model zip, far above the project's models (a few hundred KB): what a file may
+# weigh on disk and inflate to, so that a small file cannot make a loader read gigabytes.
+MAX_MODEL_FILE_BYTES = 256 * 2**20
+MAX_MODEL_INFLATED_BYTES = 256 * 2**20
+READ_CHUNK = 2**20
 
 
 def read_model_data(path: str | Path) -> dict[str, Any]:
@@ -54,18 +61,59 @@ def _read_zip(path: str | Path) -> bytes:
     path = Path(path)
     if not path.is_file():
         raise ValueError(f"no saved model at {str(path)!r}")
+    size = path.stat().st_size
+    if size > MAX_MODEL_FILE_BYTES:
+        raise ValueError(
+            f"{str(path)!r} weighs {size} bytes, more than a model's "
+            f"{MAX_MODEL_FILE_BYTES}: refused"
+        )
     return path.read_bytes()
 
 
 def _data_json(raw: bytes, path: str | Path) -> dict[str, Any]:
+    check_zip_members(raw, path)
     try:
         with zipfile.ZipFile(io.BytesIO(raw)) as archive:
-            data = json.loads(archive.read("data"))
-        if not isinstance(data, dict):
-            raise TypeError("data is no JSON object")
-    except (zipfile.BadZipFile, KeyError, UnicodeDecodeError, json.JSONDecodeError, TypeError):
+            text = archive.read("data")
+    except (zipfile.BadZipFile, KeyError):
         raise ValueError(f"{str(path)!r} is not a stable-baselines3 model zip") from None
+    data = parse_json(text, f"{str(path)!r}'s data")
+    if not isinstance(data, dict):
+        raise ValueError(f"{str(path)!r} is not a stable-baselines3 model zip")
     return data
+
+
+def check_zip_members(raw: bytes, path: str | Path, limit: int = MAX_MODEL_INFLATED_BYTES) -> None:
+    """ValueError, in one line, unless every member of the zip `raw` (the file `path`) is stored
+    or deflated, not encrypted, inflates to the size its header states (CRC checked), and all of
+    them to at most `limit` bytes in all: read in chunks, so that a zip bomb is refused after
+    at most `limit` bytes of work and a chunk of memory, before anything else reads it."""
+    name = str(path)
+    try:
+        with zipfile.ZipFile(io.BytesIO(raw)) as archive:
+            members = archive.infolist()
+            stated = sum(info.file_size for info in members)
+            if stated > limit:
+                raise ValueError(
+                    f"{name!r} inflates to {stated} bytes, more than a model's {limit}: refused"
+                )
+            for info in members:
+                if info.flag_bits & 0x1:
+                    raise ValueError(
+                        f"{name!r}: its member {info.filename!r} is encrypted: refused"
+                    )
+                if info.compress_type not in (zipfile.ZIP_STORED, zipfile.ZIP_DEFLATED):
+                    raise ValueError(
+                        f"{name!r}: its member {info.filename!r} uses compression method "
+                        f"{info.compress_type}, not stored or deflated: refused"
+                    )
+                # zipfile stops at the stated size and checks the CRC at the end: a member that
+                # inflates to more than it states is an error here, after that many bytes.
+                with archive.open(info) as member:
+                    while member.read(READ_CHUNK):
+                        pass
+    except (zipfile.BadZipFile, zlib.error, EOFError, NotImplementedError, RuntimeError) as err:
+        raise ValueError(f"{name!r} is not a readable zip: {_one_line(err)}") from None
 
 
 def model_metadata(data: dict[str, Any]) -> dict[str, Any]:
@@ -133,6 +181,7 @@ def load_model(path: str | Path, env: Any = None, *, for_training: bool = False)
     raw = _read_zip(path)  # read once: what is checked is what loads
     data = _data_json(raw, path)
     cls = algorithm_class(_algorithm(data, path))
+    _check_numbers(data, path)
     saved = Saved(data, cls, str(path), training=for_training or env is not None)
     objects = {key: _safe_entry(key, value, saved) for key, value in data.items()}
     with warnings.catch_warnings(record=True) as caught:
@@ -152,7 +201,29 @@ def load_model(path: str | Path, env: Any = None, *, for_training: bool = False)
             raise ValueError(f"{str(path)!r} cannot be loaded: {_one_line(err)}") from None
     for warning in caught:  # the load went through: its warnings are the user's to see
         warnings.warn_explicit(warning.message, warning.category, warning.filename, warning.lineno)
+    _check_finite_parameters(model, path)
     return model
+
+
+def _check_numbers(data: dict[str, Any], path: str | Path) -> None:
+    """ValueError unless every number of the data's top level is finite and its gamma (which
+    SB3 never checks) a discount factor in (0, 1]: JSON from elsewhere may say NaN."""
+    for key, value in data.items():
+        if isinstance(value, float) and not math.isfinite(value):
+            raise ValueError(f"{str(path)!r}: its {key} is {value}: refused")
+    gamma = data.get("gamma", 1.0)
+    if isinstance(gamma, bool) or not isinstance(gamma, int | float) or not 0.0 < gamma <= 1.0:
+        raise ValueError(f"{str(path)!r}: its gamma must lie in (0, 1], got {gamma!r}: refused")
+
+
+def _check_finite_parameters(model: Any, path: str | Path) -> None:
+    """ValueError naming the first tensor of the policy's that is not finite everywhere (a
+    network with a NaN acts NaN, and trains on into NaN)."""
+    import torch
+
+    for name, tensor in model.policy.state_dict().items():
+        if tensor.is_floating_point() and not bool(torch.isfinite(tensor).all()):
+            raise ValueError(f"{str(path)!r}: its tensor {name!r} is not finite: refused")
 
 
 @dataclass(frozen=True)

@@ -16,7 +16,9 @@ RLlib-trained players exactly as SB3 ones.
 
 from __future__ import annotations
 
+import io
 import json
+import zipfile
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -25,6 +27,8 @@ import numpy as np
 import torch
 from numpy.typing import ArrayLike
 
+from training.files import read_json
+from training.model_io import MAX_MODEL_FILE_BYTES, check_zip_members
 from training.players import RLLIB_SUFFIX, is_rllib_spec
 
 FORMAT = 1  # version of the exported layout, checked on load
@@ -92,10 +96,7 @@ def read_export(path: str | Path) -> tuple[dict[str, Any], list[tuple[torch.Tens
     path = Path(path)
     if not path.is_file():
         raise ValueError(f"no exported RLlib module at {str(path)!r}")
-    try:
-        record = json.loads(path.read_text())
-    except (UnicodeDecodeError, json.JSONDecodeError):
-        raise ValueError(f"{str(path)!r} is not an exported RLlib module's JSON") from None
+    record = read_json(path, f"exported RLlib module {str(path)!r}")
     if not isinstance(record, dict) or record.get("format") != FORMAT:
         raise ValueError(f"{str(path)!r} is not an exported RLlib module (format {FORMAT})")
     activations = record.get("activations")
@@ -114,8 +115,9 @@ def read_export(path: str | Path) -> tuple[dict[str, Any], list[tuple[torch.Tens
 
 
 def _load_tensors(path: Path) -> dict[str, torch.Tensor]:
+    raw = _read_tensor_file(path)
     try:
-        tensors = torch.load(path, map_location="cpu", weights_only=True)
+        tensors = torch.load(io.BytesIO(raw), map_location="cpu", weights_only=True)
     except Exception as err:  # weights_only refuses anything but tensors: say so in one line
         message = str(err).splitlines()[0] if str(err) else type(err).__name__
         raise ValueError(f"{str(path)!r} cannot be loaded weights-only: {message}") from None
@@ -123,7 +125,44 @@ def _load_tensors(path: Path) -> dict[str, torch.Tensor]:
         isinstance(v, torch.Tensor) for v in tensors.values()
     ):
         raise ValueError(f"{str(path)!r} is not a dictionary of tensors")
+    for key, tensor in tensors.items():
+        _check_tensor(key, tensor, path)
     return tensors
+
+
+def _read_tensor_file(path: Path) -> bytes:
+    """The bytes of the tensor file `path`, bounded as a model zip is (`training.model_io`):
+    on disk, and inflated where it is a zip (torch's format since 1.6)."""
+    if not path.is_file():
+        raise ValueError(f"{str(path)!r} cannot be loaded weights-only: no such file")
+    size = path.stat().st_size
+    if size > MAX_MODEL_FILE_BYTES:
+        raise ValueError(
+            f"{str(path)!r} weighs {size} bytes, more than a model's {MAX_MODEL_FILE_BYTES}: "
+            f"refused"
+        )
+    raw = path.read_bytes()
+    if zipfile.is_zipfile(io.BytesIO(raw)):
+        check_zip_members(raw, path)
+    return raw
+
+
+def _check_tensor(key: str, tensor: torch.Tensor, path: Path) -> None:
+    """ValueError unless `tensor` is a float32 CPU tensor that owns the memory its shape says:
+    an expanded view (stride 0) of a small storage could claim a layer of any width, and the
+    player's matrix products would then take hours and gigabytes; another dtype would fail at
+    the first action rather than here."""
+    if tensor.is_meta or tensor.device.type != "cpu":
+        raise ValueError(f"{str(path)!r}: tensor {key!r} holds no data on the CPU: refused")
+    if tensor.dtype != torch.float32:
+        raise ValueError(f"{str(path)!r}: tensor {key!r} is {tensor.dtype}, not float32: refused")
+    needed = (tensor.storage_offset() + tensor.numel()) * tensor.element_size()
+    if not tensor.is_contiguous() or tensor.untyped_storage().nbytes() < needed:
+        raise ValueError(
+            f"{str(path)!r}: tensor {key!r} of shape {tuple(tensor.shape)} is a view of a "
+            f"smaller storage ({tensor.untyped_storage().nbytes()} bytes), not its own data: "
+            f"refused"
+        )
 
 
 def module_state(path: str | Path) -> dict[str, torch.Tensor]:
