@@ -409,11 +409,13 @@ def test_a_resumed_run_keeps_its_name_and_evaluation_unless_told_otherwise(tmp_p
     )  # fmt: skip
     given = inherit_run_settings(RunArgs(experiment="longer", eval_every=5_000), saved)
     assert (given.experiment, given.eval_every, given.eval_episodes) == ("longer", 5_000, 60)
-    # A config.json is data: values the command line would refuse are not taken.
-    bad = {"experiment": "../elsewhere", "eval_every": -1, "eval_episodes": "60"}
-    assert inherit_run_settings(RunArgs(), bad) == RunArgs()
+    # A config.json is data: values the command line would refuse are refused, not taken.
+    for bad in ({"experiment": "../elsewhere"}, {"eval_every": -1}, {"eval_episodes": "60"}):
+        with pytest.raises(ValueError, match=r"its config\.json: "):
+            inherit_run_settings(RunArgs(), bad)
     (run / "config.json").write_text("{not json")
-    assert resumed_run_settings(run / "model.zip") == {}
+    with pytest.raises(ValueError, match=r"config\.json .* is not JSON"):
+        resumed_run_settings(run / "model.zip")
     assert resumed_run_settings(tmp_path / "elsewhere" / "model.zip") == {}
 
 

@@ -34,6 +34,8 @@ PYMUNK_PPO = {"n_steps": 512, "batch_size": 256}
 # evader trained in this box beats one trained in the env's (<= 1.05 on 83 % of the default
 # suite's starts, against 66 %); the pursuer's default stays the env's box, 1.
 WIDE_HEADING_BOUND = 1000.0
+# Most episodes per periodic evaluation: each evaluation plays them all, between two rollouts.
+MAX_EVAL_EPISODES = 10_000
 # A range of one game parameter to draw from (`training.game_draw.GameDraw`), or None.
 ParameterRange = Annotated[tuple[float, float] | None, tyro.conf.arg(metavar="LOW HIGH")]
 
@@ -330,8 +332,7 @@ class RunArgs:
         for name in ("eval_every", "eval_episodes", "imitation_rounds"):
             if getattr(self, name) < 0:
                 raise ValueError(f"{name} must be a whole number >= 0, got {getattr(self, name)}")
-        if self.eval_every and not self.eval_episodes:
-            raise ValueError("eval_episodes must be >= 1 when eval_every > 0")
+        check_evaluation(self.eval_every, self.eval_episodes)
         if self.vec_env not in ("dummy", "subproc", "batched"):
             raise ValueError(
                 f"vec_env must be 'dummy', 'subproc' or 'batched', got {self.vec_env!r}"
@@ -346,6 +347,19 @@ class RunArgs:
         if self.experiment:
             check_experiment(self.experiment)
         check_creatable_dir(self.runs_dir, "runs_dir")
+
+
+def check_evaluation(eval_every: int, eval_episodes: int) -> None:
+    """ValueError naming the option unless the periodic evaluation's settings are in range (on
+    the command line and where a resumed run takes them from its `config.json`)."""
+    if eval_every < 0:
+        raise ValueError(f"eval_every must be a whole number >= 0, got {eval_every}")
+    if not 0 <= eval_episodes <= MAX_EVAL_EPISODES:
+        raise ValueError(
+            f"eval_episodes must be a whole number in [0, {MAX_EVAL_EPISODES}], got {eval_episodes}"
+        )
+    if eval_every and not eval_episodes:
+        raise ValueError("eval_episodes must be >= 1 when eval_every > 0")
 
 
 def check_spiral_share(share: float, game_draw: GameDraw | None) -> None:

@@ -13,20 +13,20 @@ replay buffer: SB3 stores buffers as pickles, and the project loads no pickle fr
 from __future__ import annotations
 
 import csv
-import json
 import re
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass, fields, replace
+from dataclasses import dataclass, fields, is_dataclass, replace
 from pathlib import Path
 from typing import Any
 
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList, CheckpointCallback
 
 from corner_env import Role
-from training.args import AlgoArgs, GameArgs, RunArgs
+from training.args import AlgoArgs, GameArgs, RunArgs, check_evaluation
 from training.cli import fail
 from training.evaluate import draw_starts, evaluate, suite_results, summarize
+from training.files import WriteError, read_json, write_atomically
 from training.game_draw import SEES_GAME, GameSeeingPlayer, sees_game
 from training.imitation import CriticWarmup, imitate, set_action_noise
 from training.model_io import (
@@ -156,7 +156,39 @@ class RatioEvalCallback(BaseCallback):
         with self.csv_path.open("a", newline="") as f:
             csv.writer(f).writerow([row[k] for k in EVAL_FIELDS])
         self.history.append(row)
+        print(evaluation_line(row), flush=True)
         return row
+
+
+def evaluation_line(row: dict[str, Any]) -> str:
+    """An evaluation's figures as the console shows them, one line."""
+
+    def number(value: float | None) -> str:
+        return "-" if value is None else f"{value:.3f}"
+
+    return (
+        f"eval at {row['timesteps']} steps: ratio mean {number(row['mean_ratio'])}, median "
+        f"{number(row['median_ratio'])}, min {number(row['min_ratio'])}, max "
+        f"{number(row['max_ratio'])}, escape rate {number(row['escape_rate'])} "
+        f"({row['rated']} rated)"
+    )
+
+
+class AtomicCheckpointCallback(CheckpointCallback):
+    """SB3's `CheckpointCallback` (models only) whose checkpoints are written whole or not at
+    all (`save_model`): a full disk leaves no truncated `<algo>_<steps>_steps.zip`."""
+
+    def _on_step(self) -> bool:
+        if self.n_calls % self.save_freq == 0:
+            save_model(self.model, Path(self._checkpoint_path(extension="zip")))
+        return True
+
+
+def save_model(model: Any, path: Path) -> None:
+    """`model.save(path)` through a temporary file renamed to `path` once complete
+    (`training.files.write_atomically`; WriteError, one line, where it cannot be written)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    write_atomically(path, lambda temporary: model.save(str(temporary)))
 
 
 @dataclass
@@ -197,7 +229,7 @@ def train(
     if run.imitate and algo.algorithm != "ppo":
         fail(f"imitate fits a PPO policy, not {algo.algorithm}: give --algorithm ppo")
     if run.resume is not None:
-        run = inherit_run_settings(run, resumed_run_settings(run.resume))
+        run = _resumed_run(run, run.resume)
     torch.set_num_threads(run.torch_threads)
     seed_everything(run.seed)
     heading_bound = run_heading_bound(run)
@@ -240,7 +272,7 @@ def train(
         run_dir = run_dir or new_run_dir(run.runs_dir, run.experiment or experiment, run.seed)
         save_config(
             run_dir,
-            args,
+            _with_run(args, run),
             role=role,
             opponents=list(opponents),
             resumed_from=str(run.resume) if run.resume else None,
@@ -274,7 +306,7 @@ def train(
                 flush=True,
             )
             callbacks: list[BaseCallback] = [
-                CheckpointCallback(
+                AtomicCheckpointCallback(
                     save_freq=max(run.checkpoint_every // run.n_envs, 1),
                     save_path=str(checkpoints),
                     name_prefix=prefix,
@@ -300,13 +332,15 @@ def train(
                 if getattr(env, "waiting", False):
                     env.waiting = False
                 path = checkpoints / f"{prefix}_{model.num_timesteps}_steps.zip"
-                model.save(str(path))
+                _save_or_fail(model, path)
                 print(f"\ninterrupted: saved {path}; continue with --resume {path}")
                 raise SystemExit(130) from None
+            except WriteError as error:  # a checkpoint the disk would not take
+                fail(str(error))
         else:
             print(f"imitation only (--total-timesteps 0): no reinforcement learning in {run_dir}")
         model_path = run_dir / "model.zip"
-        model.save(str(model_path))
+        _save_or_fail(model, model_path)
     finally:
         env.close()
     return TrainResult(
@@ -346,43 +380,74 @@ def _imitate(
     except KeyboardInterrupt:
         print("\ninterrupted during imitation: no model saved")
         raise SystemExit(130) from None
-    folder.mkdir(parents=True, exist_ok=True)
-    model.save(str(folder / "ppo_imitation.zip"))
+    _save_or_fail(model, folder / "ppo_imitation.zip")
+
+
+def _save_or_fail(model: Any, path: Path) -> None:
+    """`save_model`, or exit with status 2 and its one-line error."""
+    try:
+        save_model(model, path)
+    except WriteError as error:
+        fail(str(error))
+
+
+def _with_run(args: Any, run: RunArgs) -> Any:
+    """The script's arguments `args` with `run` (the resumed run's, inherited settings
+    included) in place of their run options, so that `config.json` records what the run used
+    and a resume of this run inherits it in turn."""
+    if isinstance(args, RunArgs):
+        return run
+    run_field = getattr(args, "run", None)
+    if is_dataclass(args) and not isinstance(args, type) and isinstance(run_field, RunArgs):
+        return replace(args, run=run)
+    return args
+
+
+def _resumed_run(run: RunArgs, checkpoint: Path) -> RunArgs:
+    """`run` with the settings it inherits from the run that wrote `checkpoint`, or exit with
+    status 2 where that run's config.json gives one out of range (before anything is written)."""
+    try:
+        return inherit_run_settings(run, resumed_run_settings(checkpoint))
+    except ValueError as error:
+        fail(f"resume {str(checkpoint)!r}: {error}")
 
 
 def resumed_run_settings(checkpoint: Path) -> dict[str, Any]:
     """The run options saved in the `config.json` of the run that wrote `checkpoint` (a final
-    `<run>/model.zip` or a `<run>/checkpoints/*.zip`), or {} where there is none to read."""
+    `<run>/model.zip` or a `<run>/checkpoints/*.zip`), or {} where there is none (or it records
+    no run options); ValueError, naming the file, where one is there but no JSON."""
     for folder in (checkpoint.parent, checkpoint.parent.parent):
         path = folder / "config.json"
         if path.is_file():
-            try:
-                saved = json.loads(path.read_text())["args"]["run"]
-            except (OSError, ValueError, KeyError, TypeError):
-                return {}
+            record = read_json(path, f"its config.json {str(path)!r}")
+            args = record.get("args") if isinstance(record, dict) else None
+            saved = args.get("run") if isinstance(args, dict) else None
             return saved if isinstance(saved, dict) else {}
     return {}
 
 
 def inherit_run_settings(run: RunArgs, saved: dict[str, Any]) -> RunArgs:
-    """`run` with the `INHERITED_ON_RESUME` options of `saved` wherever `run` has the default."""
+    """`run` with the `INHERITED_ON_RESUME` options of `saved` wherever `run` has the default.
+
+    A config.json is data: what it gives is checked as the command line's values are, and a
+    value the command line would refuse is refused (ValueError naming the option), not taken."""
     defaults = {f.name: f.default for f in fields(RunArgs)}
     taken = {}
     for name in INHERITED_ON_RESUME:
-        value = saved.get(name)
-        if getattr(run, name) == defaults[name] and type(value) is type(defaults[name]):
-            taken[name] = value
-    # A config.json is data: a value the command line would refuse is not taken.
-    if "experiment" in taken:
-        try:
-            check_experiment(taken["experiment"])
-        except ValueError:
-            del taken["experiment"]
-    if taken.get("eval_every", 0) < 0:
-        del taken["eval_every"]
-    if taken.get("eval_episodes", 1) < 1:
-        del taken["eval_episodes"]
-    return replace(run, **taken)
+        if name not in saved or getattr(run, name) != defaults[name]:
+            continue
+        value, kind = saved[name], type(defaults[name])
+        if type(value) is not kind:
+            raise ValueError(f"its config.json: {name} must be a {kind.__name__}, got {value!r}")
+        taken[name] = value
+    inherited = replace(run, **taken)
+    try:
+        if inherited.experiment:
+            check_experiment(inherited.experiment)
+        check_evaluation(inherited.eval_every, inherited.eval_episodes)
+    except ValueError as error:
+        raise ValueError(f"its config.json: {error}") from None
+    return inherited
 
 
 def _start_model(env: Any, algo: AlgoArgs, run: RunArgs) -> Any:

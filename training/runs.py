@@ -10,6 +10,8 @@ from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any
 
+from training.files import write_text_atomically
+
 
 def seed_everything(seed: int) -> None:
     """Seed Python's `random`, numpy's global generator and torch, once, at a run's start."""
@@ -41,6 +43,18 @@ def check_creatable_dir(path: str | Path, name: str) -> None:
         raise ValueError(f"{name}: cannot create {str(path)!r}: {str(nearest)!r} is not writable")
 
 
+def check_output_file(path: str | Path, name: str) -> None:
+    """ValueError (naming the argument `name`) unless a file can be written at `path`: no
+    folder, not a file one may not write, in a folder that is there or could be made (checked
+    without making anything, so that a tool refuses it before its work, not after)."""
+    path = Path(path)
+    if path.is_dir():
+        raise ValueError(f"{name}: {str(path)!r} is a folder, not a file to write")
+    if path.exists() and not os.access(path, os.W_OK):
+        raise ValueError(f"{name}: {str(path)!r} is not writable")
+    check_creatable_dir(path.parent, name)
+
+
 def new_run_dir(root: str | Path, experiment: str, seed: int) -> Path:
     """A fresh `root/<experiment>__<seed>__<UTC timestamp>/`; never one that exists already."""
     check_experiment(experiment)
@@ -60,5 +74,5 @@ def save_config(run_dir: Path, args: Any, **extra: Any) -> Path:
     """Write the run's arguments (a dataclass) and `extra` facts to `run_dir/config.json`."""
     record = {"args": asdict(args), **extra}
     path = run_dir / "config.json"
-    path.write_text(json.dumps(record, indent=1, default=str))
+    write_text_atomically(path, json.dumps(record, indent=1, default=str))
     return path
