@@ -5,8 +5,10 @@
     python -m training.benchmark --pursuer analytic --json reports/analytic.json
 
 The suites (`training/suites/<name>.json`, data only: reading one never runs code from it) were
-drawn once by `write_suite` and are fixed since; a test pins their checksums, so that scores on a
-suite stay comparable across versions of the library. A new draw is a new `version`.
+drawn once by `write_suite` and are fixed since: `read_suite` refuses a file whose SHA-256 is not
+the one `SUITE_SHA256` records, so that scores on a suite stay comparable across versions of the
+library and an edited file (a start's game, its t_f*) scores nothing. A new draw is a new
+`version` and a new checksum.
 
 | suite     | game of each start                                                    | starts |
 |-----------|-----------------------------------------------------------------------|--------|
@@ -32,7 +34,6 @@ as Markdown (`--markdown`) and as strict JSON with every episode (`--json`).
 from __future__ import annotations
 
 import hashlib
-import json
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -57,8 +58,10 @@ from training.evaluate import (
     summarize,
     write_json,
 )
+from training.files import parse_json, write_text_atomically
 from training.game_draw import seeing_game
 from training.players import EVADER_SUITE, check_spec, is_model_spec, make_player
+from training.runs import check_output_file
 from training.starts import WinnableRule, draw_winnable_start
 
 SUITES_DIR = Path(__file__).resolve().parent / "suites"
@@ -67,6 +70,12 @@ SUITE_STARTS = 300
 # The game's parameters a start of a suite may set; the others are the suite's "game".
 START_PARAMETERS = ("corner_angle", "pursuer_speed", "evader_speed")
 EVADER_OPPONENTS = ("analytic", "analytic_feedback")  # the pursuers an evader is scored against
+# The SHA-256 of each shipped suite file, as `write_suite` wrote it: what `read_suite` accepts.
+SUITE_SHA256 = {
+    "default": "9bf7bef33d094dc58adfbdbb32abba5a7c4f2827bca624531f0895d18bbfcd79",
+    "angles": "2d06d08f4e341511125ab96ab2e232b891b109a1aac4cc33488e93bf338626b3",
+    "speeds": "b3cfe8b2c3c47a9015e0cea15a5e37368854f8397255299731f2ceccc74178db",
+}
 
 
 def _default_game(rng: np.random.Generator) -> dict[str, float]:
@@ -188,13 +197,24 @@ def write_suite(name: str, starts: int = SUITE_STARTS) -> Path:
 
 
 def read_suite(name: str, directory: Path = SUITES_DIR, first: int | None = None) -> Suite:
-    """The suite `name` (shipped, or from `directory`), every start's game validated (ValueError
-    on a bad file); with `first`, only its first starts."""
+    """The suite `name` (shipped, or from `directory`), checked against its recorded SHA-256
+    and every start's game validated (ValueError, one line, on any other file); with `first`,
+    only its first starts."""
     if first is not None and first < 1:
         raise ValueError(f"first must be a whole number >= 1, got {first}")
     path = suite_path(name, directory)
     try:
-        data = json.loads(path.read_text())
+        raw = path.read_bytes()
+    except OSError as err:
+        raise ValueError(f"suite file {str(path)!r} cannot be read: {err.strerror}") from None
+    digest = hashlib.sha256(raw).hexdigest()
+    if digest != SUITE_SHA256[name]:
+        raise ValueError(
+            f"suite file {str(path)!r} cannot be read: its SHA-256 is {digest[:12]}..., not the "
+            f"{SUITE_SHA256[name][:12]}... of the shipped {name!r} suite (the file was edited)"
+        )
+    data = parse_json(raw, f"suite file {str(path)!r}")
+    try:
         game = dict(data["game"])
         records = data["starts"]
         starts = tuple(
@@ -209,7 +229,7 @@ def read_suite(name: str, directory: Path = SUITES_DIR, first: int | None = None
             for r in records[:first]
         )
         suite = Suite(str(data["name"]), int(data["version"]), str(data["description"]), starts)
-    except (OSError, json.JSONDecodeError, KeyError, IndexError, TypeError, ValueError) as err:
+    except (KeyError, IndexError, TypeError, ValueError) as err:
         raise ValueError(f"suite file {str(path)!r} cannot be read: {err}") from None
     if not starts:
         raise ValueError(f"suite file {str(path)!r} holds no starts")
@@ -221,11 +241,12 @@ def read_suite(name: str, directory: Path = SUITES_DIR, first: int | None = None
 
 
 def play_suite(
-    suite: Suite, pursuer: str, evaders: Sequence[str], seed: int = 0
+    suite: Suite, pursuer: str, evaders: Sequence[str], seed: int = 0, progress: bool = False
 ) -> dict[str, list[EpisodeResult]]:
     """Every start of `suite` played by the pursuer spec against each evader spec, in the start's
     own game. Scripted players are made per start (the random evader seeded `seed` + k); a saved
-    model is loaded once per game."""
+    model is loaded once per game. `progress` shows a progress bar on stderr where it is a
+    terminal."""
     models: dict[tuple[str, GameConfig], Any] = {}
 
     def player(spec: str, role: Role, config: GameConfig, k: int) -> Any:
@@ -238,7 +259,7 @@ def play_suite(
 
     games: dict[GameConfig, raw_env] = {}
     results: dict[str, list[EpisodeResult]] = {e: [] for e in evaders}
-    for k, start in enumerate(suite.starts):
+    for k, start in enumerate(_progress(suite.starts, f"{suite.name}, {pursuer}", progress)):
         config = start.config
         if config not in games:
             games[config] = raw_env(**asdict(config))
@@ -257,12 +278,27 @@ def play_suite(
     return results
 
 
+def _progress(starts: Sequence[SuiteStart], label: str, shown: bool) -> Any:
+    """`starts`, behind a tqdm progress bar on stderr if `shown` and stderr is a terminal."""
+    if not shown:
+        return starts
+    from tqdm import tqdm
+
+    # disable=None: no bar where stderr is no terminal (a log file, a test's capture).
+    return tqdm(starts, desc=label, unit="start", disable=None, leave=False)
+
+
 def score(
-    role: Role, spec: str, suite: Suite, opponents: Sequence[str] = (), seed: int = 0
+    role: Role,
+    spec: str,
+    suite: Suite,
+    opponents: Sequence[str] = (),
+    seed: int = 0,
+    progress: bool = False,
 ) -> dict[str, Any]:
     """The score card of the `role` player `spec` on `suite` (see the module docstring): the
     summaries of `training.evaluate` per opponent, for a pursuer also of its per-start worst
-    ("worst"), and every episode."""
+    ("worst"), and every episode. `progress`: a progress bar per opponent (`play_suite`)."""
     horizon = max(s.config.horizon for s in suite.starts)
     card: dict[str, Any] = {
         "suite": suite.name,
@@ -272,13 +308,15 @@ def score(
         "player": spec,
     }
     if role == "evader":
-        per_pursuer = {p: play_suite(suite, p, [spec], seed)[spec] for p in EVADER_OPPONENTS}
+        per_pursuer = {
+            p: play_suite(suite, p, [spec], seed, progress)[spec] for p in EVADER_OPPONENTS
+        }
         card["opponents"] = list(EVADER_OPPONENTS)
         card["against"] = {p: summarize(rs, horizon) for p, rs in per_pursuer.items()}
         card["episodes"] = per_pursuer
     else:
         evaders = [*EVADER_SUITE, *opponents]
-        per_evader = play_suite(suite, spec, evaders, seed)
+        per_evader = play_suite(suite, spec, evaders, seed, progress)
         card["opponents"] = evaders
         card["worst"] = summarize(suite_results(per_evader), horizon)
         card["against"] = {e: summarize(rs, horizon) for e, rs in per_evader.items()}
@@ -359,6 +397,8 @@ class BenchmarkArgs:
     """Where to write the score cards, with every episode, as JSON."""
     markdown: Annotated[Path | None, tyro.conf.arg(metavar="PATH")] = None
     """Where to write the score cards as Markdown."""
+    progress: bool = True
+    """Show a progress bar on stderr while the suites play (only where it is a terminal)."""
 
     def validate(self) -> None:
         """ValueError naming the first bad argument."""
@@ -378,6 +418,9 @@ class BenchmarkArgs:
             suite_path(name)
         if self.first is not None and self.first < 1:
             raise ValueError(f"first must be a whole number >= 1, got {self.first}")
+        for name in ("json", "markdown"):  # before the suites play, not after
+            if getattr(self, name) is not None:
+                check_output_file(getattr(self, name), name)
 
 
 def main(argv: Sequence[str] | None = None) -> list[dict[str, Any]]:
@@ -389,19 +432,22 @@ def main(argv: Sequence[str] | None = None) -> list[dict[str, Any]]:
     try:
         for name in args.suite:
             suite = read_suite(name, first=args.first)
-            card = score(role, spec, suite, args.opponents, args.seed)
+            card = score(role, spec, suite, args.opponents, args.seed, args.progress)
             cards.append(card)
             sections.append(markdown(card, label))
             print(sections[-1])
     except ValueError as err:
         fail(str(err))
-    if args.markdown is not None:
-        args.markdown.parent.mkdir(parents=True, exist_ok=True)
-        args.markdown.write_text("\n".join(sections))
-        print(f"wrote {args.markdown}")
-    if args.json is not None:
-        write_json([card_json(c) for c in cards], args.json)
-        print(f"wrote {args.json}")
+    try:
+        if args.markdown is not None:
+            args.markdown.parent.mkdir(parents=True, exist_ok=True)
+            write_text_atomically(args.markdown, "\n".join(sections))
+            print(f"wrote {args.markdown}")
+        if args.json is not None:
+            write_json([card_json(c) for c in cards], args.json)
+            print(f"wrote {args.json}")
+    except OSError as err:  # the disk filled (WriteError), or the folder went, meanwhile
+        fail(str(err))
     return cards
 
 

@@ -60,8 +60,10 @@ from corner_env import GameConfig, raw_env
 from policies import plan_pursuit
 from training.args import GameArgs
 from training.cli import fail, parse
+from training.files import WriteError, read_json, write_text_atomically
 from training.game_draw import seeing_game
 from training.players import EVADER_SUITE, check_spec, is_model_spec, make_player
+from training.runs import check_output_file
 from training.starts import MIN_VALUE, WinnableRule, draw_winnable_start
 
 Start = tuple[tuple[float, float], tuple[float, float]]
@@ -121,10 +123,7 @@ def draw_starts(
 def read_starts(path: Path) -> list[Start]:
     """Starts from a JSON file: a list of {"pursuer": [x, y], "evader": [x, y]} (an evaluation's
     JSON, whose "episodes" have "pursuer_start" / "evader_start", works too)."""
-    try:
-        data = json.loads(Path(path).read_text())
-    except (OSError, json.JSONDecodeError) as err:
-        raise ValueError(f"starts file {str(path)!r} cannot be read as JSON: {err}") from None
+    data = read_json(path, f"starts file {str(path)!r}")
     items = data.get("episodes", data.get("starts")) if isinstance(data, dict) else data
     starts = []
     try:
@@ -417,9 +416,14 @@ def to_json(report: dict[str, Any]) -> dict[str, Any]:
 
 
 def write_json(data: Any, path: Path) -> None:
-    """`data` to `path` as strict JSON (a NaN or infinity left in it is a bug: ValueError)."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(data, indent=1, allow_nan=False) + "\n")
+    """`data` to `path` as strict JSON (a NaN or infinity left in it is a bug: ValueError),
+    whole or not at all (`training.files.WriteError` where the disk refuses it)."""
+    text = json.dumps(data, indent=1, allow_nan=False) + "\n"
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise WriteError(f"cannot write {str(path)!r}: {err.strerror or err}") from None
+    write_text_atomically(path, text)
 
 
 @dataclass
@@ -452,6 +456,8 @@ class EvaluateArgs:
             check_spec(spec, "evader")
         if self.episodes < 1:
             raise ValueError(f"episodes must be a whole number >= 1, got {self.episodes}")
+        if self.json is not None:  # before the evaluation, not after it
+            check_output_file(self.json, "json")
 
 
 def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
@@ -468,7 +474,10 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
         fail(str(err))
     print_report(report, per_episode=args.per_episode)
     if args.json is not None:
-        write_json(to_json(report), args.json)
+        try:
+            write_json(to_json(report), args.json)
+        except WriteError as err:
+            fail(str(err))  # the folder went away or the disk filled during the evaluation
         print(f"wrote {args.json}")
     return report
 
