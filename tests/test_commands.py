@@ -164,7 +164,7 @@ def test_training_without_its_extra_names_the_train_extra(missing: str, tmp_path
     done = run(["-c", WITHOUT.format(module=missing, tool="training.train_evader")], tmp_path)
     assert done.returncode == 1
     assert f"training needs {missing}, from the train extra" in done.stderr
-    assert 'pip install "corner-tracking[train]"' in done.stderr
+    assert 'pip install -e ".[train]"' in done.stderr
 
 
 # Requirements of the train extra that training runs without, so the check leaves them out.

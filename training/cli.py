@@ -2,20 +2,25 @@
 
 from __future__ import annotations
 
+import contextlib
 import inspect
+import io
 import os
+import re
 import sys
 import textwrap
 from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import TypeVar
+from typing import NoReturn, TypeVar
 
 import tyro
 
 T = TypeVar("T")
+ANSI_ESCAPE = re.compile(r"\x1b\[[0-9;]*[A-Za-z]")
+BOX_EDGES = "│╭╮╰╯┃┏┓┗┛"
 
 
-def fail(message: str) -> None:
+def fail(message: str) -> NoReturn:
     """Exit with status 2 and `message` on stderr, as argparse does for bad arguments."""
     print(f"error: {message}", file=sys.stderr)
     raise SystemExit(2)
@@ -40,6 +45,23 @@ def help_description(docstring: str) -> str:
     letter (so that wrapped field docstrings flow), which runs an example's continuation lines
     and a docstring's paragraphs together; indenting every line keeps them as written."""
     return textwrap.indent(inspect.cleandoc(docstring), "  ")
+
+
+def boxed_message(text: str) -> str:
+    """The message of an error tyro drew as a box (title line, message, a rule, then help) on
+    one line: the message's lines joined, the box, colours and help left out; "" for none."""
+    words: list[str] = []
+    for line in ANSI_ESCAPE.sub("", text).splitlines():
+        stripped = line.strip()
+        if stripped[:1] in ("╭", "╰", "┏", "┗"):  # the box's top (its title) and bottom
+            continue
+        inner = stripped.strip(BOX_EDGES).strip()
+        if inner and set(inner) <= set("─━"):  # the rule before the help: the message is over
+            break
+        words.extend(inner.split())
+    message = " ".join(words).removeprefix("Error parsing ")
+    # "Unrecognized options: ..." as the tools' own errors read: "unrecognized options: ...".
+    return message[:1].lower() + message[1:] if message[1:2].islower() else message
 
 
 def _dedent_field_docstrings() -> None:
@@ -70,12 +92,23 @@ def parse(cls: Callable[..., T], argv: Sequence[str] | None, description: str | 
     # Headless: players and envs may import pygame; no window is ever needed here.
     os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
     _dedent_field_docstrings()
-    args = tyro.cli(
-        cls,
-        args=argv,
-        prog=program_name(cls),
-        description=None if description is None else help_description(description),
-    )
+    captured = io.StringIO()
+    try:
+        # tyro draws its errors in a box on stderr: caught here, to say them as every other
+        # error of the tools is said, one `error:` line.
+        with contextlib.redirect_stderr(captured):
+            args = tyro.cli(
+                cls,
+                args=argv,
+                prog=program_name(cls),
+                description=None if description is None else help_description(description),
+            )
+    except SystemExit as exit:
+        if exit.code not in (0, None):
+            fail(boxed_message(captured.getvalue()) or "bad arguments: see --help")
+        sys.stderr.write(captured.getvalue())
+        raise
+    sys.stderr.write(captured.getvalue())
     try:
         args.validate()
     except ValueError as err:
