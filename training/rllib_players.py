@@ -27,7 +27,7 @@ import numpy as np
 import torch
 from numpy.typing import ArrayLike
 
-from training.files import read_json
+from training.files import read_json, write_atomically, write_text_atomically
 from training.model_io import MAX_MODEL_FILE_BYTES, check_zip_members
 from training.players import RLLIB_SUFFIX, is_rllib_spec
 
@@ -79,14 +79,15 @@ def export_module(
     for key, value in module.state_dict().items():
         tensors[f"{MODULE_PREFIX}{key}"] = value.detach().cpu().clone()
     path.parent.mkdir(parents=True, exist_ok=True)
-    torch.save(tensors, weights_path(path))
+    # Whole files or none (a full disk, a Ctrl-C): the tensors first, then the JSON naming them.
+    write_atomically(weights_path(path), lambda temporary: torch.save(tensors, temporary))
     record = {
         "format": FORMAT,
         "role": role,
         "activations": [activation for _, activation in layers],
         **(extra or {}),
     }
-    path.write_text(json.dumps(record, indent=1))
+    write_text_atomically(path, json.dumps(record, indent=1))
     return path
 
 
