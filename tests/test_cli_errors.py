@@ -4,13 +4,18 @@ real `main(argv)` on real files in tmp_path."""
 
 from __future__ import annotations
 
+import csv
+import fcntl
 import io
 import json
 import multiprocessing
 import os
+import pty
 import signal
+import struct
 import subprocess
 import sys
+import termios
 import time
 import zipfile
 from pathlib import Path
@@ -19,7 +24,7 @@ import numpy as np
 import pytest
 import torch
 
-from training import evaluate, loop, self_play, train_evader, train_pursuer
+from training import benchmark, evaluate, loop, self_play, train_evader, train_pursuer
 from training.args import GameArgs
 from training.vec_envs import make_vec_env
 
@@ -224,3 +229,69 @@ def test_ctrl_c_to_the_whole_group_during_start_up(tmp_path: Path) -> None:
     assert proc.returncode == 2, err
     assert err.startswith("error: interrupted during start-up") and err.count("\n") == 1, err
     assert not (tmp_path / "runs").exists()
+
+
+@pytest.mark.parametrize(
+    ("module", "argv", "message"),
+    [
+        (evaluate, ["--bogus", "1"], "error: unrecognized options: --bogus, 1\n"),
+        (evaluate, ["--episodes", "x"], "error: --episodes: invalid literal for int()"),
+        (evaluate, ["--evader-speed", "0"], "error: game: evader_speed must be a positive number"),
+        (evaluate, ["--episodes", "0"], "error: episodes must be a whole number >= 1, got 0\n"),
+        (benchmark, ["--first"], "error: missing value for argument '--first'"),
+        (train_evader, ["--algorithm", "a2c"], "error: invalid choice 'a2c' for argument"),
+        (train_evader, ["--unknown"], "error: unrecognized options: --unknown\n"),
+    ],
+)
+def test_every_argument_error_is_one_error_line(capsys, module, argv, message) -> None:
+    # tyro's own errors (unknown options, values it cannot parse or construct) as the tools'.
+    assert one_line_error(capsys, module.main, argv).startswith(message)
+
+
+def test_help_still_goes_to_stdout(capsys) -> None:
+    with pytest.raises(SystemExit) as exited:
+        evaluate.main(["--help"])
+    assert exited.value.code == 0
+    captured = capsys.readouterr()
+    assert "usage: " in captured.out and "--episodes" in captured.out and captured.err == ""
+
+
+def test_each_periodic_evaluation_prints_its_line(tmp_path, capsys) -> None:
+    argv = [
+        *TINY, "--total-timesteps", "512", "--runs-dir", str(tmp_path),
+        "--eval-every", "256", "--eval-episodes", "2",
+    ]  # fmt: skip
+    result = train_evader.main(argv)
+    lines = [line for line in capsys.readouterr().out.splitlines() if line.startswith("eval at")]
+    with (result.run_dir / "eval.csv").open() as f:
+        rows = list(csv.DictReader(f))
+    assert len(lines) == len(rows) == 2
+    for line, row in zip(lines, rows, strict=True):
+        assert line.startswith(
+            f"eval at {row['timesteps']} steps: ratio mean {float(row['mean_ratio']):.3f}, "
+        ), line
+
+
+def test_the_benchmark_shows_progress_on_a_terminal() -> None:
+    # stderr a terminal, as where a user runs it; stdout (the cards) a pipe.
+    leader, follower = pty.openpty()
+    fcntl.ioctl(follower, termios.TIOCSWINSZ, struct.pack("HHHH", 24, 120, 0, 0))  # 120 columns
+    command = [sys.executable, "-m", "training.benchmark", "--pursuer", "analytic", "--first", "3"]
+    env = {**os.environ, "SDL_VIDEODRIVER": "dummy"}
+    done = subprocess.run(
+        command, cwd=REPO, env=env, stdout=subprocess.PIPE, stderr=follower, timeout=300
+    )
+    os.close(follower)
+    shown = b""
+    while True:
+        try:
+            chunk = os.read(leader, 4096)
+        except OSError:  # nothing more to read from the closed terminal
+            break
+        if not chunk:
+            break
+        shown += chunk
+    os.close(leader)
+    # The bar of the first suite and opponent, with its count of starts.
+    assert done.returncode == 0 and b"default, analytic" in shown and b"/3 [" in shown, shown
+    assert b"### analytic (pursuer)" in done.stdout

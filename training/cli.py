@@ -18,6 +18,7 @@ import tyro
 T = TypeVar("T")
 ANSI_ESCAPE = re.compile(r"\x1b\[[0-9;]*[A-Za-z]")
 BOX_EDGES = "│╭╮╰╯┃┏┓┗┛"
+BOX_TOPS, BOX_BOTTOMS, BOX_RULES = "╭┏", "╰┗", "─━-"
 
 
 def fail(message: str) -> NoReturn:
@@ -48,20 +49,29 @@ def help_description(docstring: str) -> str:
 
 
 def boxed_message(text: str) -> str:
-    """The message of an error tyro drew as a box (title line, message, a rule, then help) on
-    one line: the message's lines joined, the box, colours and help left out; "" for none."""
+    """The message of an error tyro drew as a box on one line: the message's lines joined, the
+    box, its title, the colours and the help after the message's rule left out; "" for none.
+
+    tyro draws the box in UTF-8 (the title in its top border) where stdout's encoding is
+    utf-8, else in ASCII (a title line over a rule of dashes)."""
+    lines = [line.strip() for line in ANSI_ESCAPE.sub("", text).splitlines() if line.strip()]
+    if lines and lines[0][:1] in BOX_TOPS:
+        lines = lines[1:]
+    elif len(lines) > 1 and _is_rule(lines[1]):
+        lines = lines[2:]
     words: list[str] = []
-    for line in ANSI_ESCAPE.sub("", text).splitlines():
-        stripped = line.strip()
-        if stripped[:1] in ("╭", "╰", "┏", "┗"):  # the box's top (its title) and bottom
-            continue
-        inner = stripped.strip(BOX_EDGES).strip()
-        if inner and set(inner) <= set("─━"):  # the rule before the help: the message is over
+    for line in lines:
+        if _is_rule(line) or line[:1] in BOX_BOTTOMS:  # the message is over
             break
-        words.extend(inner.split())
+        words.extend(line.strip(BOX_EDGES).split())
     message = " ".join(words).removeprefix("Error parsing ")
     # "Unrecognized options: ..." as the tools' own errors read: "unrecognized options: ...".
     return message[:1].lower() + message[1:] if message[1:2].islower() else message
+
+
+def _is_rule(line: str) -> bool:
+    inner = line.strip(BOX_EDGES).strip()
+    return bool(inner) and set(inner) <= set(BOX_RULES)
 
 
 def _dedent_field_docstrings() -> None:
