@@ -2,12 +2,13 @@
 
 A run folder (`runs/<experiment>__<seed>__<timestamp>/`) holds `config.json` (the arguments and
 what the run learned against), `tb/` (TensorBoard: SB3's `rollout/`, `train/` scalars and this
-module's `eval/`), `eval.csv` (the same evaluations as a table),
-`checkpoints/<algo>_<steps>_steps.zip`
-and, at the end, `model.zip`. Ctrl-C saves `checkpoints/<algo>_<steps>_steps.zip` first and exits
-with status 130; `--resume` that file to go on. A Ctrl-C before training began (workers starting,
-the model loading) exits with status 2 and writes nothing. A resumed SAC starts with an empty
-replay buffer: SB3 stores buffers as pickles, and the project loads no pickle from a file.
+module's `eval/`), `eval.csv` (the same evaluations as a table, each also printed as a line),
+`checkpoints/<algo>_<steps>_steps.zip` and, at the end, `model.zip`, each written whole or not at
+all (a temporary file renamed: a full disk leaves no truncated checkpoint, and the run ends with
+one line). Ctrl-C saves `checkpoints/<algo>_<steps>_steps.zip` first and exits with status 130;
+`--resume` that file to go on. A Ctrl-C before training began (workers starting, the model
+loading) exits with status 2 and writes nothing. A resumed SAC starts with an empty replay
+buffer: SB3 stores buffers as pickles, and the project loads no pickle from a file.
 """
 
 from __future__ import annotations

@@ -10,6 +10,10 @@ that cannot be rebuilt that way is refused with a one-line ValueError naming it.
 (`policy.pth`, the optimizers', `pytorch_variables.pth`) load with torch's `weights_only=True`
 (SB3 does so itself); a file that needs more is refused, never retried with `weights_only=False`.
 
+Before anything reads a zip, `check_zip_members` bounds it: its size on disk and inflated, its
+members' compression and CRCs; its JSON is read with a bounded depth (`training.files`), and a
+model whose numbers or tensors are not finite, or whose gamma is no discount factor, is refused.
+
 This module is the only place that opens a model zip; every loader of the project (evaluation,
 opponent pools, `--resume`, self-play rounds, plots, the benchmark) goes through `load_model`.
 
