@@ -271,7 +271,7 @@ def test_plots_draw_learning_curves_and_trajectories(evader_run, tmp_path: Path)
         (train_evader, ["--corner-angle", "4"], "corner_angle must lie in (0, pi)"),
         (train_evader, ["--resume", "nowhere.zip"], "no saved model at 'nowhere.zip'"),
         (train_evader, ["--gamma", "1.5"], "gamma must lie in (0, 1]"),
-        (train_evader, ["--winnable-starts", "--winnable-terminals", "star"], "Invalid choice"),
+        (train_evader, ["--winnable-starts", "--winnable-terminals", "star"], "invalid choice"),
         (evaluate, ["--winnable-margin", "-1"], "winnable_margin must be a whole number of steps"),
         (train_pursuer, ["--evader", "analytic"], "evader must be one of"),
         (train_pursuer, ["--n-envs", "0"], "n_envs must be a whole number >= 1"),
