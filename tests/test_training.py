@@ -274,7 +274,7 @@ def test_plots_draw_learning_curves_and_trajectories(evader_run, tmp_path: Path)
         (train_evader, ["--corner-angle", "4"], "corner_angle must lie in (0, pi)"),
         (train_evader, ["--resume", "nowhere.zip"], "no saved model at 'nowhere.zip'"),
         (train_evader, ["--gamma", "1.5"], "gamma must lie in (0, 1]"),
-        (train_evader, ["--winnable-starts", "--winnable-terminals", "star"], "Invalid choice"),
+        (train_evader, ["--winnable-starts", "--winnable-terminals", "star"], "invalid choice"),
         (evaluate, ["--winnable-margin", "-1"], "winnable_margin must be a whole number of steps"),
         (train_pursuer, ["--evader", "analytic"], "evader must be one of"),
         (train_pursuer, ["--n-envs", "0"], "n_envs must be a whole number >= 1"),
@@ -414,11 +414,13 @@ def test_a_resumed_run_keeps_its_name_and_evaluation_unless_told_otherwise(tmp_p
     )  # fmt: skip
     given = inherit_run_settings(RunArgs(experiment="longer", eval_every=5_000), saved)
     assert (given.experiment, given.eval_every, given.eval_episodes) == ("longer", 5_000, 60)
-    # A config.json is data: values the command line would refuse are not taken.
-    bad = {"experiment": "../elsewhere", "eval_every": -1, "eval_episodes": "60"}
-    assert inherit_run_settings(RunArgs(), bad) == RunArgs()
+    # A config.json is data: values the command line would refuse are refused, not taken.
+    for bad in ({"experiment": "../elsewhere"}, {"eval_every": -1}, {"eval_episodes": "60"}):
+        with pytest.raises(ValueError, match=r"its config\.json: "):
+            inherit_run_settings(RunArgs(), bad)
     (run / "config.json").write_text("{not json")
-    assert resumed_run_settings(run / "model.zip") == {}
+    with pytest.raises(ValueError, match=r"config\.json .* is not JSON"):
+        resumed_run_settings(run / "model.zip")
     assert resumed_run_settings(tmp_path / "elsewhere" / "model.zip") == {}
 
 

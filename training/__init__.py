@@ -1,6 +1,6 @@
 """Training learned players against the analytic pursuer and each other (stable-baselines3).
 
-Needs the train extra: `pip install "corner-tracking[train]"`.
+Needs the train extra: `pip install -e ".[train]"` from the clone.
 
 The modules, each importing only those listed before it (`tests/test_layout.py` checks that no
 import cycle exists):
@@ -21,6 +21,7 @@ import cycle exists):
 - the entry points: `train_evader`, `train_pursuer`, `self_play`, `demo`, `figures`.
 """
 
+import sys
 from importlib.util import find_spec
 
 from corner_env import __version__
@@ -41,10 +42,17 @@ TRAIN_EXTRA_MODULES = (
 )
 _missing = [name for name in TRAIN_EXTRA_MODULES if find_spec(name) is None]
 if _missing:
-    raise ModuleNotFoundError(
-        f"training needs {', '.join(_missing)}, from the train extra: "
-        'run `pip install "corner-tracking[train]"`'
+    _message = (
+        f"training needs {', '.join(_missing)}, from the train extra: from the clone, run "
+        '`pip install -e ".[train]"`'
     )
+    if sys.argv[:1] == ["-m"]:
+        # `python -m training.<tool>`: Python imports this package while it looks for the tool,
+        # with argv[0] "-m" until it has found it. Said as the tools say every error: one line,
+        # status 2, where a raise would print a traceback.
+        print(f"error: {_message}", file=sys.stderr)
+        raise SystemExit(2)
+    raise ModuleNotFoundError(_message)
 
 from training.players.model_players import load_player  # noqa: E402  (after the extra's check)
 

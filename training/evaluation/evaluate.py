@@ -72,9 +72,11 @@ from policies.starts import MIN_VALUE, WinnableRule, draw_winnable_start
 from policies.value import SOLVED, check_solved
 from training.args import GameArgs
 from training.cli import fail, parse
+from training.files import WriteError, read_json, write_text_atomically
 from training.players.model_players import seeing_game
 from training.players.registry import DEFAULT_EVADERS, check_spec, make_player
 from training.players.specs import is_model_spec
+from training.runs import check_output_file
 
 Start = tuple[tuple[float, float], tuple[float, float]]
 # Where a ratio counts as a near-optimal attack (evader) and as near the guarantee (pursuer).
@@ -134,10 +136,7 @@ def draw_starts(
 def read_starts(path: Path) -> list[Start]:
     """Starts from a JSON file: a list of {"pursuer": [x, y], "evader": [x, y]} (an evaluation's
     JSON, whose "episodes" have "pursuer_start" / "evader_start", works too)."""
-    try:
-        data = json.loads(Path(path).read_text())
-    except (OSError, json.JSONDecodeError) as err:
-        raise ValueError(f"starts file {str(path)!r} cannot be read as JSON: {err}") from None
+    data = read_json(path, f"starts file {str(path)!r}")
     items = data.get("episodes", data.get("starts")) if isinstance(data, dict) else data
     starts = []
     try:
@@ -445,9 +444,14 @@ def to_json(report: dict[str, Any]) -> dict[str, Any]:
 
 
 def write_json(data: Any, path: Path) -> None:
-    """`data` to `path` as strict JSON (a NaN or infinity left in it is a bug: ValueError)."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(data, indent=1, allow_nan=False) + "\n")
+    """`data` to `path` as strict JSON (a NaN or infinity left in it is a bug: ValueError),
+    whole or not at all (`training.files.WriteError` where the disk refuses it)."""
+    text = json.dumps(data, indent=1, allow_nan=False) + "\n"
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise WriteError(f"cannot write {str(path)!r}: {err.strerror or err}") from None
+    write_text_atomically(path, text)
 
 
 @dataclass
@@ -481,6 +485,8 @@ class EvaluateArgs:
         self.game.check_players({"pursuer": [self.pursuer], "evader": self.evader})
         if self.episodes < 1:
             raise ValueError(f"episodes must be a whole number >= 1, got {self.episodes}")
+        if self.json is not None:  # before the evaluation, not after it
+            check_output_file(self.json, "json")
 
 
 def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
@@ -497,7 +503,10 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
         fail(str(err))
     print_report(report, per_episode=args.per_episode)
     if args.json is not None:
-        write_json(to_json(report), args.json)
+        try:
+            write_json(to_json(report), args.json)
+        except WriteError as err:
+            fail(str(err))  # the folder went away or the disk filled during the evaluation
         print(f"wrote {args.json}")
     return report
 
