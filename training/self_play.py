@@ -33,7 +33,6 @@ from training.cli import parse
 from training.evaluation.evaluate import cell, draw_starts, evaluate, write_json
 from training.players.registry import DEFAULT_EVADERS, check_spec
 from training.runs import new_run_dir, save_config
-from training.sb3.loop import EVAL_SEED_OFFSET, train
 
 ROLES: tuple[Role, Role] = ("evader", "pursuer")  # the order of a round
 
@@ -120,6 +119,9 @@ def _round_eval(args: SelfPlayArgs, evader: Path, pursuer: Path, seed: int) -> d
 
 def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
     args = parse(SelfPlayArgs, argv, __doc__)
+    # SB3 and torch load only once the arguments are good, so a mistake is told at once.
+    from training.sb3.loop import EVAL_SEED_OFFSET, train
+
     root = new_run_dir(args.run.runs_dir, args.run.experiment or "selfplay", args.run.seed)
     save_config(root, args)
     models: dict[Role, list[Path]] = {"evader": [], "pursuer": []}

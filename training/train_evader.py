@@ -15,14 +15,16 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
 import tyro
 
 from training.args import WIDE_HEADING_BOUND, AlgoArgs, GameArgs, LayerArgs, RunArgs
 from training.cli import parse
 from training.players.registry import check_spec
-from training.sb3.loop import TrainResult, train
+
+if TYPE_CHECKING:
+    from training.sb3.loop import TrainResult
 
 
 @dataclass
@@ -55,6 +57,9 @@ class TrainEvaderArgs:
 
 def main(argv: Sequence[str] | None = None) -> TrainResult:
     args = parse(TrainEvaderArgs, argv, __doc__)
+    # SB3 and torch load only once the arguments are good, so a mistake is told at once.
+    from training.sb3.loop import train
+
     result = train(
         "evader", args.pursuer, args.game, args.algo, args.run, experiment="evader", args=args
     )

@@ -17,14 +17,16 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
 import tyro
 
 from training.args import AlgoArgs, GameArgs, RunArgs, pursuer_run_args
 from training.cli import parse
 from training.players.registry import DEFAULT_EVADERS, check_spec
-from training.sb3.loop import TrainResult, train
+
+if TYPE_CHECKING:
+    from training.sb3.loop import TrainResult
 
 
 @dataclass
@@ -61,6 +63,9 @@ class TrainPursuerArgs:
 
 def main(argv: Sequence[str] | None = None) -> TrainResult:
     args = parse(TrainPursuerArgs, argv, __doc__)
+    # SB3 and torch load only once the arguments are good, so a mistake is told at once.
+    from training.sb3.loop import train
+
     result = train(
         "pursuer",
         args.evader,
