@@ -47,7 +47,7 @@ typecheck: $(STAMP)
 	$(BIN)/mypy
 
 # Every figure in docs/, each by the command its README caption names; trains a 300k-step evader
-# for the last two (about 5 minutes), or draws EVADER_RUN=runs/<run> if given.
+# for the last two (minutes on two cores), or draws EVADER_RUN=runs/<run> if given.
 figures: $(STAMP)
 	$(BIN)/python -m training.figures --out docs $(if $(EVADER_RUN),--evader-run $(EVADER_RUN))
 

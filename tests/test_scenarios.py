@@ -36,7 +36,6 @@ from training.args import GameArgs
 from training.cli import parse
 from training.evaluation import evaluate
 from training.evaluation.plots import TrajectoryArgs
-from training.evaluation.score_cards import SUITES_DIR, read_suite
 from training.self_play import SelfPlayArgs
 from training.train_evader import TrainEvaderArgs
 from training.train_pursuer import TrainPursuerArgs
@@ -193,16 +192,6 @@ def test_an_evaluation_of_today_s_game_writes_strict_json(tmp_path: Path) -> Non
     assert "sensing_range" not in config  # unlimited: left out, as before the range existed
     assert GameConfig(**config) == GameConfig()
     assert evaluate.bound_note(GameConfig()) is None
-
-
-def test_a_score_card_suite_of_a_finite_range_game_is_refused(tmp_path: Path) -> None:
-    data = json.loads((SUITES_DIR / "default.json").read_text())
-    data["game"]["sensing_range"] = 3.0
-    data["starts"] = data["starts"][:2]
-    (tmp_path / "default.json").write_text(json.dumps(data))
-    with pytest.raises(ValueError, match=r"holds starts of the corner game with sensing range 3 "):
-        read_suite("default", directory=tmp_path)
-    assert len(read_suite("default", first=2).starts) == 2  # the shipped suite as before
 
 
 def _play_env(config: GameConfig, start: Any, evader: Any) -> tuple[str, int, Any]:

@@ -50,7 +50,6 @@ from corner_env import GameConfig, Role, raw_env
 from corner_env.config import PER_GAME_FIELDS
 from policies import plan_pursuit
 from policies.starts import WinnableRule, draw_winnable_start
-from policies.value import SOLVED
 from training.cli import fail, parse
 from training.evaluation.evaluate import (
     EVADER_NEAR,
@@ -249,13 +248,6 @@ def read_suite(name: str, directory: Path = SUITES_DIR, first: int | None = None
         raise ValueError(f"suite file {str(path)!r} cannot be read: {err}") from None
     if not starts:
         raise ValueError(f"suite file {str(path)!r} holds no starts")
-    # Its starts are winnable by t_f* and rated against it: they belong to the game t_f* solves.
-    scenario = starts[0].config.scenario
-    if scenario != SOLVED:
-        raise ValueError(
-            f"suite file {str(path)!r} holds starts of {scenario}: a score card rates starts "
-            f"against t_f*, the value of {SOLVED}"
-        )
     return suite
 
 
