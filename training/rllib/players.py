@@ -29,7 +29,7 @@ from numpy.typing import ArrayLike
 from corner_env.rules import OBSERVATION_SIZE
 from training.files import read_json, write_atomically, write_text_atomically
 from training.players.specs import RLLIB_SUFFIX, is_rllib_spec
-from training.sb3.model_files import MAX_MODEL_FILE_BYTES, check_zip_members
+from training.sb3.model_files import check_zip_members, read_model_file
 
 FORMAT = 1  # version of the exported layout, checked on load
 OBS_DIM = OBSERVATION_SIZE  # the game's observation (corner_env.rules' table)
@@ -134,15 +134,7 @@ def _load_tensors(path: Path) -> dict[str, torch.Tensor]:
 def _read_tensor_file(path: Path) -> bytes:
     """The bytes of the tensor file `path`, bounded as a model zip is (`training.sb3.model_files`):
     on disk, and inflated where it is a zip (torch's format since 1.6)."""
-    if not path.is_file():
-        raise ValueError(f"{str(path)!r} cannot be loaded weights-only: no such file")
-    size = path.stat().st_size
-    if size > MAX_MODEL_FILE_BYTES:
-        raise ValueError(
-            f"{str(path)!r} weighs {size} bytes, more than a model's {MAX_MODEL_FILE_BYTES}: "
-            f"refused"
-        )
-    raw = path.read_bytes()
+    raw = read_model_file(path, "{path} cannot be loaded weights-only: no such file")
     if zipfile.is_zipfile(io.BytesIO(raw)):
         check_zip_members(raw, path)
     return raw

@@ -61,13 +61,15 @@ READ_CHUNK = 2**20
 def read_model_data(path: str | Path) -> dict[str, Any]:
     """The `data` JSON of the SB3 model zip at `path`, as JSON (nothing in it is unpickled);
     ValueError if `path` is no such zip."""
-    return _data_json(_read_zip(path), path)
+    return _data_json(read_model_file(path), path)
 
 
-def _read_zip(path: str | Path) -> bytes:
+def read_model_file(path: str | Path, missing: str = "no saved model at {path}") -> bytes:
+    """The bytes of a model's file (a zip, or an RLlib module's tensors), refused in one line
+    where it is missing (`missing`, with `{path}`) or larger on disk than a model may be."""
     path = Path(path)
     if not path.is_file():
-        raise ValueError(f"no saved model at {str(path)!r}")
+        raise ValueError(missing.format(path=repr(str(path))))
     size = path.stat().st_size
     if size > MAX_MODEL_FILE_BYTES:
         raise ValueError(
@@ -174,7 +176,7 @@ def load_model(path: str | Path, env: Any = None, *, for_training: bool = False)
     fit the network. The episode statistics (`ep_info_buffer`) and the last observations start
     empty, as on any reset; SB3 resets the env before training on anyway.
     """
-    raw = _read_zip(path)  # read once: what is checked is what loads
+    raw = read_model_file(path)  # read once: what is checked is what loads
     data = _data_json(raw, path)
     cls = algorithm_entry(_algorithm(data, path)).sb3_class()
     _check_numbers(data, path)
