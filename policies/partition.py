@@ -47,7 +47,7 @@ MOTIONLESS = ("S*/star", "bar", "hidden")
 # An evader start this close to the obstacle (relative to its distance from the corner) is on its
 # edge: the closed obstacle's test alone lets one edge through, by the rounding of its direction.
 EDGE_TOL = 1e-12
-RENDER_INSTALL = 'pip install -e ".[render]"'  # the README's install command, from the clone
+RENDER_INSTALL = 'pip install -e ".[render]"'  # the install command the docs give, from the clone
 
 
 @dataclass(frozen=True)

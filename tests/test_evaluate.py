@@ -1,4 +1,4 @@
-"""What the README's tables rest on, with known answers: the ratio and its measures, the per-start
+"""What the results tables rest on, with known answers: the ratio and its measures, the per-start
 worst over the evader suite, the winnable rule, the scripted evaders, strict JSON, model names,
 and the report's edges (one episode, no rated start, the tables' columns)."""
 

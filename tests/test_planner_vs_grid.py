@@ -183,7 +183,7 @@ def test_planner_matches_grid_on_the_full_scan():
 
 
 def main() -> None:
-    """Print the scan's figures (for the README): python tests/test_planner_vs_grid.py [N]."""
+    """Print the scan's figures (for docs/planner.md): python tests/test_planner_vs_grid.py [N]."""
     import sys
     from collections import Counter
 

@@ -1,6 +1,6 @@
 """The models shipped in `models/`: each loads through the safe loader, its score card is what
 `training.evaluation.score_cards` computes from the card's own episodes on its suite's starts, and
-the model plays the first starts of the card as the card says, on any CPU, so that the README's
+the model plays the first starts of the card as the card says, on any CPU, so that the docs'
 rows, printed from those cards, are what the files do.
 
 What a card promises across CPUs. The network acts in float32, and another CPU's float32

@@ -1,10 +1,10 @@
-"""Regenerate every figure of the README (docs/*.png), each with the command its caption names.
+"""Regenerate every figure of the docs (docs/*.png), each with the command its caption names.
 
     python -m training.figures [--out docs] [--evader-run runs/<run>] [--train-steps 300000]
 
 - `environment_frame.png`: the mid-episode frame of `python -m corner_env.play`;
 - `episode.png`: the analytic pursuer from (1.66, -2.85) against the plan-aware evader from
-  (-1, 1.732), the README's planner example, its last frame zoomed to the episode;
+  (-1, 1.732), the planner page's example, its last frame zoomed to the episode;
 - `partition.png`: `python -m policies.partition --evader -1 1.732`;
 - `evader_learning_curve.png` and `evader_trajectories.png`: `python -m training.evaluation.plots
   curve` and `trajectories` for a PPO evader against the open-loop analytic pursuer. Without
@@ -28,7 +28,10 @@ from pathlib import Path
 
 import numpy as np
 
-PAPER_EXAMPLE = {"pursuer": (1.66, -2.85), "evader": (-1.0, 1.732)}  # the README's plan_pursuit
+PAPER_EXAMPLE = {
+    "pursuer": (1.66, -2.85),
+    "evader": (-1.0, 1.732),
+}  # docs/planner.md's plan_pursuit
 FIGURE_TRAIN_STEPS = 300_000  # the demo's evader
 # Starts of each of the figure evader's evaluations: with 20 a point of the curve moved by chance
 # as much as training moved it over the last evaluations.
@@ -37,7 +40,7 @@ SMALL_TRAIN_STEPS = 512
 # With --small: PPO rollouts and updates as small as they go, so that the check takes seconds.
 SMALL_PPO = ["--n-envs", "2", "--n-steps", "128", "--batch-size", "64", "--n-epochs", "2"]
 SMALL_GAME = ["--max-cycles", "100"]  # 5-s episodes: an untrained evader plays the horizon out
-EVAL_SEED = 20_000  # the README's evaluation starts: the trajectories are some of them
+EVAL_SEED = 20_000  # the training page's evaluation starts: the trajectories are some of them
 FIGURES = (
     "environment_frame.png",
     "episode.png",
@@ -58,7 +61,7 @@ def environment_frame(out: Path) -> Path:
 
 
 def episode(out: Path) -> Path:
-    """The open-loop analytic pursuer against the plan-aware evader from the README's example
+    """The open-loop analytic pursuer against the plan-aware evader from the planner page's example
     start, its last frame zoomed to the episode."""
     import pygame
 

@@ -14,7 +14,7 @@ of the library and an edited file (a start's game, its t_f*) scores nothing. A n
 
 | suite     | game of each start                                                    | starts |
 |-----------|-----------------------------------------------------------------------|--------|
-| `default` | the README's game: corner angle pi/2, speeds 1 and 0.6                 | 300    |
+| `default` | the default game: corner angle pi/2, speeds 1 and 0.6                  | 300    |
 | `angles`  | corner angle uniform in [0.5, 2.5] rad, speeds 1 and 0.6               | 300    |
 | `speeds`  | corner angle pi/2, evader speed uniform in [0.3, 1.3], pursuer speed 1 | 300    |
 
@@ -115,6 +115,7 @@ class SuiteRecipe:
 
 
 RECIPES: dict[str, SuiteRecipe] = {
+    # The description is the shipped suite's, whose checksum pins it (the game is the default).
     "default": SuiteRecipe(
         "the README's game (corner angle pi/2, speeds 1 and 0.6)", 1, _default_game
     ),
@@ -406,7 +407,7 @@ class BenchmarkArgs:
     seed: int = 0
     """Seed of the random evader (start k uses seed + k)."""
     first: Annotated[int | None, tyro.conf.arg(metavar="N")] = None
-    """Play only the first this many starts of each suite: a quick look (the README's scores are
+    """Play only the first this many starts of each suite: a quick look (the docs' scores are
     on whole suites)."""
     json: Annotated[Path | None, tyro.conf.arg(metavar="PATH")] = None
     """Where to write the score cards, with every episode, as JSON."""
