@@ -91,7 +91,7 @@ def value(info: dict, config: GameConfig) -> float:
     return min(tf, config.horizon - info["time"])
 
 
-# Two starts from the docs' examples: the evader wins (t_f* = 2.243 s), the pursuer reaches S* (inf).
+# Two starts of the docs' examples: the evader wins (t_f* = 2.243 s), the pursuer reaches S* (inf).
 EVADER_WINS = {"pursuer": (1.66, -2.85), "evader": (-1.0, math.sqrt(3.0))}
 PURSUER_WINS = {"pursuer": (4.0, -1.0), "evader": (-1.0, math.sqrt(3.0))}
 
