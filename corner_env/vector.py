@@ -51,6 +51,7 @@ from numpy.typing import ArrayLike
 from corner_env.batched import BatchedGame
 from corner_env.config import GameConfig
 from corner_env.corner_tracking import raw_env
+from corner_env.pymunk_games import GameBatch
 from corner_env.rules import EVADER, OUTCOMES, PURSUER, Role, check_role, other_role
 from corner_env.scripted import CornerRushEvader, StarSeekingPursuer
 from corner_env.single_agent import STARTS, Starts, draw_winnable_start
@@ -87,7 +88,9 @@ class StartSampler(Protocol):
     games that just ended and their last infos ("time", "outcome", ...) before restarting them
     (`training.layers.starts.HardStarts` learns from it where the learner plays worst)."""
 
-    def draw(self, games: np.ndarray, seed: int | None = None) -> tuple[ArrayLike, ArrayLike]: ...
+    def draw(
+        self, games: np.ndarray, seed: int | None = None
+    ) -> tuple[ArrayLike | None, ArrayLike | None]: ...
 
 
 class WinnableStartSampler:
@@ -169,7 +172,7 @@ def _reset_player(player: Any, games: np.ndarray, observations: np.ndarray) -> N
         reset(games, observations)
 
 
-def _step_infos(games: BatchedGame, indices: np.ndarray | None = None) -> dict[str, np.ndarray]:
+def _step_infos(games: GameBatch, indices: np.ndarray | None = None) -> dict[str, np.ndarray]:
     """The env's info entries as arrays, of all games or of `indices`."""
     pick = slice(None) if indices is None else indices
     return {
@@ -193,7 +196,11 @@ class TwoRoleVectorEnv:
     the step, and for the games that ended "final_obs" ((N, 10), rows of the other games are
     zero), the mask "_final_obs", and "final_info" (the same entries, of the ended episodes).
     With `starts` (a `StartSampler`), every game that starts, by `reset` or once ended, starts
-    where the sampler says, unless `reset`'s options give the starts.
+    where the sampler says, unless `reset`'s options give the starts; a sampler with
+    `configs(games)` also gives those games their game (`BatchedGame.reset`'s configs) with their
+    starts, and one whose `draw` gives None starts leaves them to the engine's draw in that game.
+    `engine` builds the games' batch, `engine(n_games, config, seed=seed)`: the batched engine
+    (`BatchedGame`) or a pymunk env per game (`corner_env.pymunk_games.PymunkGames`).
     """
 
     possible_agents = (PURSUER, EVADER)
@@ -205,11 +212,12 @@ class TwoRoleVectorEnv:
         *,
         seed: int | None = None,
         starts: StartSampler | None = None,
+        engine: Callable[..., GameBatch] = BatchedGame,
     ) -> None:
         if starts is not None and not callable(getattr(starts, "draw", None)):
             raise ValueError(f"starts must have draw(games, seed) or be None, got {starts!r}")
         self.starts = starts
-        self.games = BatchedGame(n_games, config, seed=seed)
+        self.games: GameBatch = engine(n_games, config, seed=seed)
         self.n_games = self.games.n_games
         game = raw_env(**_game_kwargs(self.games.config))
         self.single_observation_space = game.observation_space(PURSUER)
@@ -238,10 +246,15 @@ class TwoRoleVectorEnv:
         if self.starts is None:
             return self.games.reset(index, seed=seed)
         pursuers, evaders = self.starts.draw(index, seed)
+        drawn_configs = getattr(self.starts, "configs", None)
+        configs = list(drawn_configs(index)) if callable(drawn_configs) else None
         try:
-            return self.games.reset(index, seed=seed, pursuer=pursuers, evader=evaders)
+            return self.games.reset(
+                index, seed=seed, pursuer=pursuers, evader=evaders, configs=configs
+            )
         except ValueError:
-            pass
+            if pursuers is None or evaders is None:  # the engine's own draw found no start
+                raise
         # The engine refused a start (nothing changed): its sight test, pymunk's with a tolerance,
         # can disagree with a sampler's (the planner's) on a grazing sight line. The refused games
         # draw again until one passes, as `training.layers.starts.WinnableStarts` does.
@@ -254,12 +267,16 @@ class TwoRoleVectorEnv:
                         seed=seed if k == 0 else None,
                         pursuer=pursuers[k : k + 1],
                         evader=evaders[k : k + 1],
+                        configs=None if configs is None else configs[k : k + 1],
                     )
                     break
                 except ValueError as error:
                     refused = error
-                    again = self.starts.draw(np.array([game]))
-                    pursuers[k], evaders[k] = np.reshape(again[0], 2), np.reshape(again[1], 2)
+                    again_p, again_e = self.starts.draw(np.array([game]))
+                    pursuers[k] = np.reshape(np.asarray(again_p, dtype=np.float64), 2)
+                    evaders[k] = np.reshape(np.asarray(again_e, dtype=np.float64), 2)
+                    if configs is not None and callable(drawn_configs):
+                        configs[k] = drawn_configs(np.array([game]))[0]
             else:
                 raise ValueError(
                     f"starts: the engine refused {START_REDRAWS} starts in a row, the last: "
@@ -315,7 +332,7 @@ class RoleVectorEnv(gymnasium.vector.VectorEnv):
     for `role`, stacked; `infos` as `TwoRoleVectorEnv`'s, in Gymnasium's layout ("final_obs" an
     object array with None for games that did not end, "final_info" a dict of arrays with
     "_"-masks). The opponent acts on the same observation the learner sees, before the step.
-    `starts` is a `StartSampler`, as for `TwoRoleVectorEnv`.
+    `starts` is a `StartSampler` and `engine` the games' batch, as for `TwoRoleVectorEnv`.
     """
 
     metadata = {"autoreset_mode": AutoresetMode.SAME_STEP}  # noqa: RUF012 (Gymnasium's layout)
@@ -329,6 +346,7 @@ class RoleVectorEnv(gymnasium.vector.VectorEnv):
         config: GameConfig | None = None,
         seed: int | None = None,
         starts: StartSampler | None = None,
+        engine: Callable[..., GameBatch] = BatchedGame,
     ) -> None:
         self.role = check_role(role)
         self.opponent_role: Role = other_role(role)
@@ -341,7 +359,7 @@ class RoleVectorEnv(gymnasium.vector.VectorEnv):
                 f"n_games games"
             )
         self.opponent = opponent
-        self.game = TwoRoleVectorEnv(n_games, config, seed=seed, starts=starts)
+        self.game = TwoRoleVectorEnv(n_games, config, seed=seed, starts=starts, engine=engine)
         self.num_envs = self.game.n_games
         self.single_observation_space = self.game.single_observation_space
         self.single_action_space = self.game.single_action_space

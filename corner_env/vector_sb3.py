@@ -1,5 +1,6 @@
-"""`RoleVecEnv`: the batched engine as a stable-baselines3 `VecEnv`, for one role (the training
-scripts' wrappers of it are in `training.layers.vec_envs`).
+"""`RoleVecEnv`: a batch of games (the batched engine, or a pymunk env per game) as a
+stable-baselines3 `VecEnv`, for one role; the training scripts' layers over it are in
+`training.layers.vec_envs`.
 
 A module of its own because it needs stable-baselines3 (the `train` extra), which
 `corner_env.vector` does without: this module builds on that one, never the reverse.
@@ -7,6 +8,7 @@ A module of its own because it needs stable-baselines3 (the `train` extra), whic
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any
 
 import gymnasium
@@ -16,6 +18,7 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnvIndices, VecEnvS
 
 from corner_env.batched import BatchedGame
 from corner_env.config import GameConfig
+from corner_env.pymunk_games import GameBatch
 from corner_env.rules import Role
 from corner_env.vector import BatchedPlayer, RoleVectorEnv, StartSampler
 
@@ -29,9 +32,11 @@ class RoleVecEnv(VecEnv):
     the env's last "los", "time", "outcome" and positions. The infos of games that go on are
     empty. `seed(s)` seeds the next `reset()` (one
     generator for all games, seeded with s). Wrap it in SB3's `VecMonitor` for episode returns.
-    `starts` is a `corner_env.vector.StartSampler`, as for `TwoRoleVectorEnv`.
+    `starts` is a `corner_env.vector.StartSampler` and `engine` builds the games' batch
+    (`BatchedGame`, or `corner_env.pymunk_games.PymunkGames` for the pymunk env), as for
+    `TwoRoleVectorEnv`.
 
-    After each step `games` is the engine (the games' state, ended ones already restarted) and
+    After each step `games` is the batch (the games' state, ended ones already restarted) and
     `step_rewards` the step's rewards in float64, before SB3's float32: a wrapper that adds to
     them (`training.layers.vec_envs.VecValueShaping`) rounds the sum once, as a DummyVecEnv rounds
     a single env's shaped reward.
@@ -46,9 +51,10 @@ class RoleVecEnv(VecEnv):
         config: GameConfig | None = None,
         seed: int | None = None,
         starts: StartSampler | None = None,
+        engine: Callable[..., GameBatch] = BatchedGame,
     ) -> None:
         self.vector = RoleVectorEnv(
-            role, opponent, n_games=n_games, config=config, seed=seed, starts=starts
+            role, opponent, n_games=n_games, config=config, seed=seed, starts=starts, engine=engine
         )
         self.render_mode = None
         super().__init__(
@@ -64,8 +70,8 @@ class RoleVecEnv(VecEnv):
         return self.vector.config
 
     @property
-    def games(self) -> BatchedGame:
-        """The engine: every game's positions, steps and line of sight now."""
+    def games(self) -> GameBatch:
+        """The games' batch: every game's positions, steps, line of sight and game now."""
         return self.vector.game.games
 
     def reset(self) -> np.ndarray:

@@ -6,7 +6,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field, fields
 from pathlib import Path
-from typing import Annotated, Any, Literal
+from typing import Annotated, Any, Literal, get_args
 
 import tyro
 
@@ -25,7 +25,9 @@ from training.sb3.model_files import (
     saved_heading_bound,
 )
 
-VecEnvKind = Literal["dummy", "subproc", "batched"]
+# The vec envs training plays in (`training.layers.vec_envs.make_vec_env`); "dummy" is pymunk's
+# old name, which the shipped models' recorded commands give.
+VecEnvKind = Literal["pymunk", "batched", "subproc", "dummy"]
 # The evader's heading bound (`training.layers.wrappers.heading_space`): measured in the README, a
 # PPO evader trained in this box beats one trained in the env's (<= 1.05 on 83 % of the default
 # suite's starts, against 66 %); the pursuer's default stays the env's box, 1.
@@ -85,7 +87,7 @@ class AlgoArgs:
 
     preset: PresetName = "default"
     """Named hyperparameters to start from (`training/sb3/hyperparameters.json`): default,
-    pymunk_ppo (for --vec-env dummy or subproc with --n-envs 4) or sac; the other options
+    pymunk_ppo (for --vec-env pymunk or subproc with --n-envs 4) or sac; the other options
     override it."""
     algorithm: AlgorithmName = "ppo"
     """Learning algorithm: ppo or sac."""
@@ -195,7 +197,7 @@ class CurriculumArgs:
     corner_angle_range: ParameterRange = None
     """Draw each training episode's corner angle uniformly from [LOW, HIGH] radians (`angles`
     suite: 0.5 2.5) and show the learner the game's parameters (saved with the model, fed by
-    evaluation and the score cards; `training.layers.game_randomisation`). Needs --vec-env dummy
+    evaluation and the score cards; `training.layers.game_randomisation`). Needs --vec-env pymunk
     or subproc."""
     evader_speed_range: ParameterRange = None
     """Draw every training episode's evader speed uniformly from [LOW, HIGH] (the `speeds`
@@ -203,7 +205,8 @@ class CurriculumArgs:
     both are drawn."""
     hard_start_share: float = 0.0
     """Share of the episodes that replay a start where the learner did worst, a curriculum
-    that needs --vec-env batched and --winnable-starts (`training.layers.starts.HardStarts`)."""
+    that needs --vec-env batched or pymunk and --winnable-starts
+    (`training.layers.starts.HardStarts`)."""
 
     def game_draw(self) -> GameDraw | None:
         """The games training draws from (`training.layers.game_randomisation.GameDraw`), or None
@@ -298,13 +301,14 @@ class RunArgs:
     seed: int = 0
     """Seed of everything: networks, envs' starts, opponent pools."""
     n_envs: int = 256
-    """Games played at once: 256 in the batched engine (with --vec-env dummy or subproc, 4:
+    """Games played at once: 256 in the batched engine (with --vec-env pymunk or subproc, 4:
     the network acts on all copies in one batch; benchmarks/bench_training.py)."""
     vec_env: VecEnvKind = "batched"
-    """batched: n_envs games in the batched engine, each playing what its DummyVecEnv twin
-    would, every option included (15x DummyVecEnv x 4 in PPO steps per CPU second at 256
-    games, benchmarks/bench_batched_training.py); dummy (one process) or subproc (a process per
-    env) run the pymunk env, with --n-envs 4 --preset pymunk_ppo."""
+    """batched: n_envs games in the batched engine; pymunk: a pymunk env per game, in this
+    process, under the very same layers (so each game plays what its batched twin plays, every
+    option included; the batched engine is 15x the pymunk env x 4 in PPO steps per CPU second
+    at 256 games, benchmarks/bench_batched_training.py); dummy: pymunk's old name; subproc: a
+    process per pymunk env. For the pymunk env: --n-envs 4 --preset pymunk_ppo."""
     runs_dir: Path = Path("runs")
     """Folder under which each run gets its own folder."""
     experiment: str = ""
@@ -379,9 +383,9 @@ class RunArgs:
                 raise ValueError(f"{name} must be a whole number >= 0, got {getattr(self, name)}")
         if self.eval_every and not self.eval_episodes:
             raise ValueError("eval_episodes must be >= 1 when eval_every > 0")
-        if self.vec_env not in ("dummy", "subproc", "batched"):
+        if self.vec_env not in get_args(VecEnvKind):
             raise ValueError(
-                f"vec_env must be 'dummy', 'subproc' or 'batched', got {self.vec_env!r}"
+                f"vec_env must be one of {', '.join(get_args(VecEnvKind))}, got {self.vec_env!r}"
             )
         self.layers.validate()
         self.curriculum.validate()

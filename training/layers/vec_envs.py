@@ -25,7 +25,9 @@ from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnvW
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvStepReturn
 
 from corner_env import Role, SingleAgentEnv, check_role, other_role
+from corner_env.batched import BatchedGame
 from corner_env.geometry import reflect_across_bisector
+from corner_env.pymunk_games import GameBatch, PymunkGames
 from corner_env.vector_sb3 import RoleVecEnv
 from training.args import GameArgs, VecEnvKind
 from training.layers.game_randomisation import DrawnGames, GameDraw
@@ -41,6 +43,14 @@ from training.layers.wrappers import (
 )
 from training.players.model_players import spec_sees_game
 from training.players.registry import OpponentPool, batched_pool
+
+# The game batches `make_vec_env` plays in, by --vec-env ("dummy": the pymunk path's old name,
+# which the shipped models' recorded commands give).
+ENGINES: dict[str, Callable[..., GameBatch]] = {
+    "pymunk": PymunkGames,
+    "dummy": PymunkGames,
+    "batched": BatchedGame,
+}
 
 
 def make_env_factory(
@@ -107,7 +117,7 @@ def make_vec_env(
     *,
     n_envs: int,
     seed: int,
-    vec_env: VecEnvKind = "dummy",
+    vec_env: VecEnvKind = "pymunk",
     heading_actions: bool = False,
     canonical_frame: bool = False,
     shaping_gamma: float | None = None,
@@ -115,39 +125,45 @@ def make_vec_env(
     hard_start_share: float = 0.0,
     heading_bound: float = 1.0,
 ) -> Any:
-    """`n_envs` copies of the single-agent game for `role`, seeded seed, seed + 1, ...
+    """`n_envs` games of the single-agent game for `role`, as one SB3 VecEnv.
 
-    Each copy has its own opponent pool (seeded like the copy). `vec_env` is "dummy" (all in this
-    process) or "subproc" (one process each); see benchmarks/bench_training.py for which is faster.
-    "batched" plays the n_envs games in the batched engine instead (`make_batched_vec_env`).
-    With `game_draw`, each copy draws every episode's game
-    (`training.layers.game_randomisation.DrawnGames`). A `hard_start_share` (the curriculum
-    `training.layers.starts.HardStarts`) needs "batched".
+    "pymunk" (or its old name "dummy") plays them in a pymunk env each, "batched" in the batched
+    engine: the same layers over `RoleVecEnv` either way (`make_role_vec_env`), so the two give
+    the same games. "subproc" runs a pymunk env per process, each in the Gymnasium wrappers
+    (`make_env_factory`, with `game_draw` `DrawnGames`); see benchmarks/bench_training.py for
+    which is faster. A `hard_start_share` (the curriculum `training.layers.starts.HardStarts`)
+    needs "pymunk" or "batched".
     """
     if n_envs < 1:
         raise ValueError(f"n_envs must be a whole number >= 1, got {n_envs}")
-    if hard_start_share and vec_env != "batched":
+    if vec_env not in (*ENGINES, "subproc"):
         raise ValueError(
-            f"hard_start_share replays starts in the batched engine only: give --vec-env batched "
-            f"(or a share of 0), not {vec_env!r}"
+            f"vec_env must be 'pymunk', 'batched', 'subproc' or 'dummy' (pymunk's old name), "
+            f"got {vec_env!r}"
         )
-    if vec_env == "batched":
-        if game_draw is not None:
-            raise ValueError(
-                "vec_env 'batched' does not draw games yet: pass --vec-env dummy (with the pymunk "
-                "env's PPO settings: --n-envs 4 --preset pymunk_ppo)"
-            )
-        return make_batched_vec_env(
+    if game_draw is not None and vec_env == "batched":
+        raise ValueError(
+            "vec_env 'batched' does not draw games yet: pass --vec-env pymunk (with the pymunk "
+            "env's PPO settings: --n-envs 4 --preset pymunk_ppo)"
+        )
+    if vec_env in ENGINES and game_draw is None:
+        return make_role_vec_env(
             role,
             opponents,
             game,
             n_games=n_envs,
             seed=seed,
+            engine=ENGINES[vec_env],
             heading_actions=heading_actions,
             canonical_frame=canonical_frame,
             shaping_gamma=shaping_gamma,
             hard_start_share=hard_start_share,
             heading_bound=heading_bound,
+        )
+    if hard_start_share:
+        raise ValueError(
+            "hard_start_share replays starts in the vector envs over a game batch only: give "
+            "--vec-env pymunk or batched, and no game draw (or a share of 0)"
         )
     make_factory: Callable[..., Callable[[], gymnasium.Env]] = make_env_factory
     if game_draw is not None:
@@ -167,36 +183,35 @@ def make_vec_env(
     ]
     if vec_env == "subproc":
         _start_forkserver_deaf_to_ctrl_c()
-        venv = SubprocVecEnv(factories, start_method="forkserver")
-    elif vec_env == "dummy":
-        venv = DummyVecEnv(factories)
+        venv: Any = SubprocVecEnv(factories, start_method="forkserver")
     else:
-        raise ValueError(f"vec_env must be 'dummy', 'subproc' or 'batched', got {vec_env!r}")
+        venv = DummyVecEnv(factories)
     venv.seed(seed)
     return venv
 
 
-def make_batched_vec_env(
+def make_role_vec_env(
     role: Role,
     opponents: Sequence[str],
     game: GameArgs,
     *,
     n_games: int,
     seed: int,
+    engine: Callable[..., GameBatch] = BatchedGame,
     heading_actions: bool = False,
     canonical_frame: bool = False,
     shaping_gamma: float | None = None,
     hard_start_share: float = 0.0,
     heading_bound: float = 1.0,
 ) -> Any:
-    """`n_games` games for `role` in the batched engine, as one SB3 VecEnv: `make_vec_env`'s
-    DummyVecEnv of the same arguments, played in `RoleVecEnv`.
+    """`n_games` games for `role` in `engine`'s batch (`BatchedGame`, or `PymunkGames` for a
+    pymunk env per game), as one SB3 VecEnv: `RoleVecEnv` and the training layers over it.
 
-    Game g is env g there: its opponent pool (`batched_pool`), its winnable starts
-    (`BatchedWinnableStarts`) and their generators seeded seed + g, then the canonical frame,
-    heading actions, `VecMonitor` (unshaped returns) and value shaping in that order. A
-    `hard_start_share` replays that share of the starts from the hardest ones (`HardStarts`,
-    which needs winnable starts); the games are then no longer their DummyVecEnv twins.
+    Game g has its opponent pool (`batched_pool`), its winnable starts (`BatchedWinnableStarts`)
+    and their generators seeded seed + g, then the canonical frame, heading actions,
+    `VecMonitor` (unshaped returns) and value shaping in that order. A `hard_start_share`
+    replays that share of the starts from the hardest ones (`HardStarts`, which needs winnable
+    starts).
     """
     config = game.config()
     opponent = batched_pool(opponents, other_role(role), config, n_games, seed)
@@ -208,7 +223,9 @@ def make_batched_vec_env(
                 "hard_start_share replays winnable starts (rated by t_f*): give --winnable-starts"
             )
         starts = HardStarts(starts, role, hard_start_share, seed=seed)
-    venv: Any = RoleVecEnv(role, opponent, n_games=n_games, config=config, seed=seed, starts=starts)
+    venv: Any = RoleVecEnv(
+        role, opponent, n_games=n_games, config=config, seed=seed, starts=starts, engine=engine
+    )
     if canonical_frame:
         venv = VecCanonicalFrame(venv)
     if heading_actions:
