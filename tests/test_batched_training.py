@@ -1,11 +1,12 @@
-"""The training scripts' layers on the batched engine against their single-env twins.
+"""The training layers on their two paths: the pymunk env's game batch and the batched engine.
 
-Each batched piece (winnable starts for every game, the canonical frame, value shaping, the whole
-`make_vec_env(..., vec_env="batched")` stack) is played beside what the training scripts built
-before it: single pymunk envs in SB3's `DummyVecEnv` with `WinnableStarts`, `CanonicalFrame`,
-`HeadingActions`, `Monitor` and `ValueShaping`, seeded alike and given the same actions. Where
-the test can, it also checks against something neither side uses: the planner's `plan_pursuit`
-for the start rule and the shaping's potential, and a mirror-image game for the frame.
+The whole `make_vec_env` stack, every layer included (winnable and hard starts, drawn games, the
+canonical frame, heading actions, value shaping, opponent pools), is played over
+`corner_env.pymunk_games.PymunkGames` and over `BatchedGame` with the same seeds and actions, and
+must give the same games bit for bit. The layers' pieces are also played beside the Gymnasium
+wrappers that `--vec-env subproc` runs (`WinnableStarts`, `ValueShaping` in SB3's
+`DummyVecEnv`), and where the test can, against something neither side uses: the planner's
+`plan_pursuit` for the start rule and the shaping's potential, a mirror-image game for the frame.
 """
 
 from __future__ import annotations
@@ -29,6 +30,7 @@ from policies import plan_pursuit
 from training import train_evader, train_pursuer
 from training.args import GameArgs
 from training.layers import starts as starts_module
+from training.layers.game_randomisation import GameDraw
 from training.layers.starts import (
     BatchedWinnableStarts,
     WinnableRule,
@@ -42,6 +44,7 @@ from training.players.registry import OpponentPool, batched_player
 from training.sb3.model_files import load_model
 
 CONFIG = GameConfig(corner_angle=1.3, max_cycles=40)  # short games: ends and truncations
+DRAW = GameDraw(corner_angle=(0.5, 2.5), evader_speed=(0.3, 1.3))  # the suites' ranges
 RULES = [
     (GameConfig(), WinnableRule()),
     (GameConfig(corner_angle=1.2, evader_speed=0.7), WinnableRule(("bar",), 0, 0.0)),
@@ -196,26 +199,40 @@ def play(venv: Any, steps: int, seed: int = 1) -> tuple[list, int]:
     return results, upper
 
 
-@pytest.mark.parametrize(
-    ("role", "opponents"),
-    [("evader", ["analytic"]), ("pursuer", ["plan_aware", "corner_rush", "random"])],
-)
-def test_batched_factory_plays_the_dummy_vec_env_step_for_step(
-    role: str, opponents: list[str]
-) -> None:
-    """The training scripts' default stack (winnable starts, heading actions, value shaping, the
-    canonical frame for the pursuer) on both vec envs: the same games, bit for bit."""
+POOL = ["plan_aware", "corner_rush", "random"]
+# Every layer of the training stack, on each role: (role, opponents, make_vec_env's options).
+LAYERS = {
+    "evader_defaults": ("evader", ["analytic"], {}),
+    "pursuer_defaults": ("pursuer", POOL, {"canonical_frame": True}),
+    "hard_starts": ("pursuer", POOL, {"canonical_frame": True, "hard_start_share": 0.5}),
+    "drawn_games_evader": ("evader", ["analytic"], {"game_draw": DRAW}),
+    "drawn_games_pursuer": ("pursuer", POOL, {"canonical_frame": True, "game_draw": DRAW}),
+}  # fmt: skip
+
+
+def same_info(info: dict[str, Any], reference: dict[str, Any]) -> None:
+    """An ended game's info on both paths: every entry, the episode's return and length
+    (its "t" is the wall clock's)."""
+    assert info.keys() == reference.keys()
+    for key, ours in info.items():
+        theirs = reference[key]
+        if key == "episode":
+            ours, theirs = (ours["r"], ours["l"]), (theirs["r"], theirs["l"])
+        assert np.array_equal(ours, theirs), key
+
+
+@pytest.mark.parametrize("layers", sorted(LAYERS))
+def test_the_pymunk_env_and_the_engine_play_the_same_training_games(layers: str) -> None:
+    """The training stack (winnable starts, heading actions, value shaping, and per case the
+    canonical frame, a pool, hard starts, drawn games) over the pymunk env's game batch and over
+    the engine: the same games, bit for bit. (Every start is a start sampler's: the starts a
+    batch draws itself, without winnable starts, are each batch's own draws.)"""
+    role, opponents, extra = LAYERS[layers]
     game = GameArgs(max_cycles=40)
-    options = dict(
-        n_envs=4,
-        seed=5,
-        heading_actions=True,
-        canonical_frame=role == "pursuer",
-        shaping_gamma=0.99,
-    )
-    dummy = make_vec_env(role, opponents, game, vec_env="dummy", **options)
+    options = dict(n_envs=4, seed=5, heading_actions=True, shaping_gamma=0.99, **extra)
+    pymunk = make_vec_env(role, opponents, game, vec_env="pymunk", **options)
     batched = make_vec_env(role, opponents, game, vec_env="batched", **options)
-    (ours, upper), (theirs, _) = play(batched, 200), play(dummy, 200)
+    (ours, upper), (theirs, _) = play(batched, 200), play(pymunk, 200)
     assert np.array_equal(ours[0], theirs[0])
     ends = truncations = 0
     for (obs, rewards, dones, infos), (ref_obs, ref_rewards, ref_dones, ref_infos) in zip(
@@ -227,17 +244,12 @@ def test_batched_factory_plays_the_dummy_vec_env_step_for_step(
         for g in np.flatnonzero(dones):
             ends += 1
             truncations += ref_infos[g]["TimeLimit.truncated"]
-            assert infos[g]["TimeLimit.truncated"] == ref_infos[g]["TimeLimit.truncated"]
-            final, ref_final = (
-                infos[g]["terminal_observation"],
-                ref_infos[g]["terminal_observation"],
-            )
-            assert np.array_equal(final, ref_final)
-            # Monitor rounds its return to 6 digits, VecMonitor sums float32 rewards.
-            assert infos[g]["episode"]["r"] == pytest.approx(ref_infos[g]["episode"]["r"], abs=1e-4)
-            assert infos[g]["episode"]["l"] == ref_infos[g]["episode"]["l"]
+            same_info(infos[g], ref_infos[g])
+    assert pymunk.unwrapped.games.configs == batched.unwrapped.games.configs
     assert ends >= 8 and truncations >= 1
     assert upper >= 50 or role == "evader"  # the pursuer's canonical frame reflected games
+    if "game_draw" in extra:
+        assert len(set(batched.unwrapped.games.configs)) == 4  # a game per game
 
 
 # --- value shaping -----------------------------------------------------------------------------
@@ -345,7 +357,7 @@ def test_value_shaping_refuses_what_it_cannot_shape() -> None:
     with pytest.raises(ValueError, match="put reward wrappers outside VecValueShaping"):
         shaped.step(np.zeros((2, 2), np.float32))
     single = DummyVecEnv([lambda: SingleAgentEnv("evader", config=config)])
-    with pytest.raises(TypeError, match="needs the batched engine's RoleVecEnv"):
+    with pytest.raises(TypeError, match=r"VecValueShaping needs a RoleVecEnv \(a game batch\)"):
         VecValueShaping(single, "evader", 0.99)
 
 

@@ -23,7 +23,7 @@ from training.evaluation.evaluate import play_episode
 from training.evaluation.score_cards import read_suite
 from training.layers.game_randomisation import GameDraw
 from training.layers.starts import WinnableRule, winnable
-from training.layers.vec_envs import drawn_games_factory, make_vec_env
+from training.layers.vec_envs import make_vec_env
 from training.players.model_players import seeing_game
 from training.players.registry import make_player
 from training.sb3.model_files import load_model, model_metadata, read_model_data
@@ -41,57 +41,63 @@ def parameters_of(config: GameConfig) -> list[float]:
     ).tolist()
 
 
-def drawn_envs(seed: int, n_envs: int = 2, draw: GameDraw = BOTH):
+def drawn_envs(seed: int, n_envs: int = 2, draw: GameDraw = BOTH, vec_env: str = "pymunk"):
     return make_vec_env(
         "evader", ["analytic"], GameArgs(), n_envs=n_envs, seed=seed, heading_actions=True,
-        game_draw=draw,
+        game_draw=draw, vec_env=vec_env,
     )  # fmt: skip
 
 
-def play(venv, steps: int, seed: int) -> tuple[list[np.ndarray], list[list[GameConfig]]]:
+def play(venv, steps: int, seed: int) -> tuple[list[np.ndarray], list[tuple[GameConfig, ...]]]:
     """Headings for the corner, a little off at random (the games end by escapes, whose steps
-    vary), for `steps`; the observations, and each env's game after every step."""
+    vary), for `steps`; the observations, and each game's game after every step."""
     rng = np.random.default_rng(seed)
     observations = [venv.reset()]
-    games = [[env.game for env in venv.envs]]
+    games = [venv.unwrapped.games.configs]
     for _ in range(steps):
         noise = rng.uniform(-0.3, 0.3, (venv.num_envs, 2))
         actions = (noise - observations[-1][:, 2:4]).astype(np.float32)
         observation, _, _, _ = venv.step(actions)
         observations.append(observation)
-        games.append([env.game for env in venv.envs])
+        games.append(venv.unwrapped.games.configs)
     return observations, games
 
 
-def test_every_episode_plays_a_drawn_game_its_observation_names_and_its_rule_starts() -> None:
-    env = drawn_games_factory(BOTH, "evader", ["analytic"], GameArgs(), 5, heading_actions=True)()
-    env.reset(seed=5)
-    rng = np.random.default_rng(0)
+@pytest.mark.parametrize("vec_env", ["pymunk", "batched"])
+def test_every_episode_plays_a_drawn_game_its_observation_names_and_its_rule_starts(
+    vec_env: str,
+) -> None:
+    venv = drawn_envs(5, n_envs=2, vec_env=vec_env)
+    batch, opponents = venv.unwrapped.games, venv.unwrapped.vector.opponent
     rule = WinnableRule()
-    games = []
-    for _ in range(8):
-        observation, info = env.reset()
-        game = env.game
-        games.append(game)
-        assert ANGLES[0] <= game.corner_angle <= ANGLES[1]
-        assert SPEEDS[0] <= game.evader_speed <= SPEEDS[1]
-        assert asdict(game) == {**asdict(GameConfig()), **{
-            "corner_angle": game.corner_angle, "evader_speed": game.evader_speed,
-        }}  # fmt: skip
-        # The start is winnable in this episode's own game, by the default rule.
-        pursuer = np.array([info["pursuer_position"]])
-        assert winnable(pursuer, info["evader_position"], game, rule)[0][0], game
-        inner = env.env.unwrapped  # the SingleAgentEnv of this episode's game
-        assert inner.opponent.players[0].config == game  # the analytic pursuer plans in it
-        done = False
-        while not done:
+    rng = np.random.default_rng(0)
+    observations = venv.reset()
+    games: list[GameConfig] = []
+    started = [True, True]
+    while len(games) < 8:
+        for g in np.flatnonzero(started):
+            game = batch.configs[g]
+            games.append(game)
+            assert ANGLES[0] <= game.corner_angle <= ANGLES[1]
+            assert SPEEDS[0] <= game.evader_speed <= SPEEDS[1]
+            assert asdict(game) == {**asdict(GameConfig()), **{
+                "corner_angle": game.corner_angle, "evader_speed": game.evader_speed,
+            }}  # fmt: skip
+            # The start is winnable in this episode's own game, by the default rule.
+            pursuer = batch.pursuer_start[g : g + 1]
+            assert winnable(pursuer, tuple(batch.evader_start[g]), game, rule)[0][0], game
+            # The analytic pursuer plans in it.
+            assert opponents.pools[g].players[0].config == game
+        for g in range(2):
             # The observation: this game's own 10 numbers, then its parameters.
-            assert observation[:10].tolist() == inner.game.state().tolist()
-            assert observation[10:].tolist() == parameters_of(game)
-            action = rng.uniform(-1, 1, 2).astype(np.float32)
-            observation, _, terminated, truncated, _ = env.step(action)
-            done = terminated or truncated
-    assert len(set(games)) == 8
+            assert observations[g, :10].tolist() == batch.observations()[g].tolist()
+            assert observations[g, 10:].tolist() == parameters_of(batch.configs[g])
+        playing = batch.configs
+        actions = rng.uniform(-1, 1, (2, 2)).astype(np.float32)
+        observations, _, started, infos = venv.step(actions)
+        for g in np.flatnonzero(started):  # the last observation names the game it ended in
+            assert infos[g]["terminal_observation"][10:].tolist() == parameters_of(playing[g])
+    assert len(set(games)) == len(games)
     assert max(g.corner_angle for g in games) - min(g.corner_angle for g in games) > 0.5
 
 
@@ -134,25 +140,25 @@ def test_bad_ranges_are_refused_by_name(kwargs: dict, message: str) -> None:
         GameDraw(**kwargs)
 
 
-def test_run_args_validate_the_ranges_and_the_batched_engine_refuses_a_draw() -> None:
+def test_run_args_validate_the_ranges_and_subprocesses_refuse_a_draw() -> None:
     with pytest.raises(ValueError, match="corner_angle_range"):
         RunArgs(curriculum=CurriculumArgs(corner_angle_range=(1.0, 4.0))).validate("evader")
     assert CurriculumArgs().game_draw() is None
     assert CurriculumArgs(evader_speed_range=SPEEDS).game_draw() == GameDraw(evader_speed=SPEEDS)
-    with pytest.raises(ValueError, match="vec_env 'batched' does not draw games"):
+    with pytest.raises(ValueError, match="game draws: only the vector envs over a game batch"):
         make_vec_env(
             "evader", ["analytic"], GameArgs(winnable_starts=False), n_envs=2, seed=0,
-            vec_env="batched", game_draw=BOTH,
+            vec_env="subproc", game_draw=BOTH,
         )  # fmt: skip
 
 
 @pytest.fixture(scope="module")
 def drawn_model(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """An evader trained 256 steps on drawn angles and speeds, through the real CLI (on the
-    pymunk env: the batched engine's vector envs do not draw games)."""
+    """An evader trained 256 steps on drawn angles and speeds, through the real CLI, on the
+    batched engine."""
     tmp = tmp_path_factory.mktemp("drawn")
     result = train_evader.main([
-        "--vec-env", "dummy", "--n-envs", "2", "--n-steps", "128", "--batch-size", "64",
+        "--vec-env", "batched", "--n-envs", "2", "--n-steps", "128", "--batch-size", "64",
         "--n-epochs", "2",
         "--total-timesteps", "256", "--eval-every", "256", "--eval-episodes", "2",
         "--no-progress-bar", "--runs-dir", str(tmp / "runs"),
@@ -296,4 +302,4 @@ def test_resume_and_pools_refuse_what_they_cannot_feed(drawn_model, capsys) -> N
                            "--no-progress-bar"])  # fmt: skip
     assert "trained with the game's parameters" in capsys.readouterr().err
     with pytest.raises(ValueError, match="opponent pools do not feed it"):
-        drawn_games_factory(BOTH, "pursuer", [str(drawn_model)], GameArgs(), 0)
+        make_vec_env("pursuer", [str(drawn_model)], GameArgs(), n_envs=2, seed=0, game_draw=BOTH)

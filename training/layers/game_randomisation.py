@@ -47,6 +47,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from corner_env import GameConfig
+from training.layers.starts import WinnableRule, draw_winnable_starts
 
 SEES_GAME = "game_parameters"  # the key of a model's `corner_tracking` metadata
 GAME_PARAMETERS = 3  # entries the observation gains: cos, sin of the corner angle, v_e / v_p
@@ -132,6 +133,88 @@ class GameDraw:
             if bounds is not None:
                 drawn[name] = float(rng.uniform(*bounds))
         return replace(base, **drawn)
+
+
+class DrawnGameStarts:
+    """The start sampler of drawn games, for the vector envs of `corner_env.vector` (their
+    `starts`): each game that (re)starts draws its game from `draw` (`GameDraw.draw` of `base`),
+    then its start by `rule` in that game (`draw_winnable_starts`; None leaves the start to the
+    game batch's own draw in that game), and `configs(games)` tells the vector env the games
+    drawn. A drawn game in which the rule finds no start is drawn again.
+
+    Game g draws from a generator of its own, seeded seed + g (at construction, and again by
+    `draw(..., seed=s)` with s + g), so the same seed gives the same games and starts on the
+    pymunk env's game batch and on the engine. A draw that fails changes nothing.
+    """
+
+    def __init__(
+        self,
+        draw: GameDraw,
+        base: GameConfig,
+        n_games: int,
+        rule: WinnableRule | None,
+        *,
+        seed: int | None = None,
+    ) -> None:
+        if isinstance(n_games, bool) or not isinstance(n_games, int) or n_games < 1:
+            raise ValueError(f"n_games must be a whole number >= 1, got {n_games!r}")
+        self.game_draw = draw
+        self.base = base
+        self.rule = rule
+        self.n_games = n_games
+        self._rngs = self._generators(seed)
+        self._configs = [base] * n_games
+
+    def _generators(self, seed: int | None) -> list[np.random.Generator]:
+        return [
+            np.random.default_rng(None if seed is None else seed + g) for g in range(self.n_games)
+        ]
+
+    def draw(
+        self, games: np.ndarray, seed: int | None = None
+    ) -> tuple[np.ndarray | None, np.ndarray | None]:
+        """(pursuers, evaders), (k, 2) each, for the k games `games` in the games they now play
+        (`configs`), or (None, None) without a rule; `seed` first reseeds every game's
+        generator."""
+        games = np.asarray(games, dtype=np.int64)
+        rngs = self._rngs if seed is None else self._generators(seed)
+        states = [rng.bit_generator.state for rng in rngs]
+        pursuers, evaders = np.empty((games.size, 2)), np.empty((games.size, 2))
+        drawn = []
+        try:
+            for k, game in enumerate(games.tolist()):
+                config, start = self._draw_one(rngs[game])
+                drawn.append(config)
+                if start is not None:
+                    pursuers[k], evaders[k] = start
+        except ValueError:
+            for rng, state in zip(rngs, states, strict=True):
+                rng.bit_generator.state = state
+            raise
+        self._rngs = rngs
+        for game, config in zip(games.tolist(), drawn, strict=True):
+            self._configs[game] = config
+        return (None, None) if self.rule is None else (pursuers, evaders)
+
+    def _draw_one(
+        self, rng: np.random.Generator
+    ) -> tuple[GameConfig, tuple[np.ndarray, np.ndarray] | None]:
+        for _ in range(MAX_GAME_DRAWS):
+            config = self.game_draw.draw(rng, self.base)
+            if self.rule is None:
+                return config, None
+            try:
+                pursuers, evaders, _ = draw_winnable_starts([rng], config, self.rule)
+            except ValueError:
+                continue  # no start by the rule in this game (the pursuer wins everywhere)
+            return config, (pursuers[0], evaders[0])
+        raise ValueError(
+            f"no game of {self.game_draw} with a start by the start rule in {MAX_GAME_DRAWS} draws"
+        )
+
+    def configs(self, games: np.ndarray) -> list[GameConfig]:
+        """The game each of `games` plays since its last start."""
+        return [self._configs[game] for game in np.asarray(games, dtype=np.int64).tolist()]
 
 
 class DrawnGames(gymnasium.Env):

@@ -1,14 +1,18 @@
-"""Vectorised training envs: SB3's DummyVecEnv or SubprocVecEnv over the pymunk env, or the batched
-engine (`--vec-env`); and the VecEnv twins of `training.layers.wrappers` for the batched engine.
+"""The training env as one SB3 VecEnv (`make_vec_env`): the training layers over
+`corner_env.vector_sb3.RoleVecEnv`, whose games are a pymunk env each (`--vec-env pymunk`,
+`corner_env.pymunk_games.PymunkGames`) or the batched engine's (`--vec-env batched`).
 
-`make_batched_vec_env` stacks, around `corner_env.vector_sb3.RoleVecEnv`, the same layers in the
-same order as `make_env_factory` around each single env (starts, frame, heading, monitor,
-shaping), each tested to give what its single-env twin gives under a DummyVecEnv.
+Every layer is written once, over the game batch's interface, so a feature exists on both by
+construction and the two play the same games (tests/test_batched_training.py): the starts
+(`training.layers.starts.BatchedWinnableStarts`, `HardStarts`), drawn games (`DrawnGameStarts`,
+`DrawnGameOpponents`, `VecGameParameters`), the canonical frame (`VecCanonicalFrame`), heading
+actions (`VecHeadingActions`), `VecMonitor` and value shaping (`VecValueShaping`), in that order.
+`--vec-env subproc` alone runs a pymunk env per process in the Gymnasium wrappers of
+`training.layers.wrappers` and `WinnableStarts` (`make_env_factory`).
 """
 
 from __future__ import annotations
 
-import functools
 import math
 import os
 import signal
@@ -21,16 +25,22 @@ import gymnasium
 import numpy as np
 import torch
 from stable_baselines3.common.monitor import Monitor
-from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnvWrapper, VecMonitor
+from stable_baselines3.common.vec_env import SubprocVecEnv, VecEnvWrapper, VecMonitor
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvStepReturn
 
-from corner_env import Role, SingleAgentEnv, check_role, other_role
+from corner_env import GameConfig, Role, SingleAgentEnv, check_role, other_role
 from corner_env.batched import BatchedGame
 from corner_env.geometry import reflect_across_bisector
 from corner_env.pymunk_games import GameBatch, PymunkGames
 from corner_env.vector_sb3 import RoleVecEnv
 from training.args import GameArgs, VecEnvKind
-from training.layers.game_randomisation import DrawnGames, GameDraw
+from training.layers.game_randomisation import (
+    DrawnGameStarts,
+    GameDraw,
+    game_observation_space,
+    game_parameters,
+    observe_game,
+)
 from training.layers.starts import BatchedWinnableStarts, HardStarts, WinnableStarts
 from training.layers.wrappers import (
     CanonicalFrame,
@@ -141,12 +151,7 @@ def make_vec_env(
             f"vec_env must be 'pymunk', 'batched', 'subproc' or 'dummy' (pymunk's old name), "
             f"got {vec_env!r}"
         )
-    if game_draw is not None and vec_env == "batched":
-        raise ValueError(
-            "vec_env 'batched' does not draw games yet: pass --vec-env pymunk (with the pymunk "
-            "env's PPO settings: --n-envs 4 --preset pymunk_ppo)"
-        )
-    if vec_env in ENGINES and game_draw is None:
+    if vec_env in ENGINES:
         return make_role_vec_env(
             role,
             opponents,
@@ -157,19 +162,18 @@ def make_vec_env(
             heading_actions=heading_actions,
             canonical_frame=canonical_frame,
             shaping_gamma=shaping_gamma,
+            game_draw=game_draw,
             hard_start_share=hard_start_share,
             heading_bound=heading_bound,
         )
-    if hard_start_share:
-        raise ValueError(
-            "hard_start_share replays starts in the vector envs over a game batch only: give "
-            "--vec-env pymunk or batched, and no game draw (or a share of 0)"
-        )
-    make_factory: Callable[..., Callable[[], gymnasium.Env]] = make_env_factory
-    if game_draw is not None:
-        make_factory = functools.partial(drawn_games_factory, game_draw)
+    for name, given in (("hard_start_share", hard_start_share), ("game draws", game_draw)):
+        if given:
+            raise ValueError(
+                f"{name}: only the vector envs over a game batch have them: give --vec-env "
+                f"pymunk or batched, not 'subproc'"
+            )
     factories = [
-        make_factory(
+        make_env_factory(
             role,
             opponents,
             game,
@@ -181,11 +185,8 @@ def make_vec_env(
         )
         for rank in range(n_envs)
     ]
-    if vec_env == "subproc":
-        _start_forkserver_deaf_to_ctrl_c()
-        venv: Any = SubprocVecEnv(factories, start_method="forkserver")
-    else:
-        venv = DummyVecEnv(factories)
+    _start_forkserver_deaf_to_ctrl_c()
+    venv = SubprocVecEnv(factories, start_method="forkserver")
     venv.seed(seed)
     return venv
 
@@ -201,6 +202,7 @@ def make_role_vec_env(
     heading_actions: bool = False,
     canonical_frame: bool = False,
     shaping_gamma: float | None = None,
+    game_draw: GameDraw | None = None,
     hard_start_share: float = 0.0,
     heading_bound: float = 1.0,
 ) -> Any:
@@ -211,12 +213,25 @@ def make_role_vec_env(
     and their generators seeded seed + g, then the canonical frame, heading actions,
     `VecMonitor` (unshaped returns) and value shaping in that order. A `hard_start_share`
     replays that share of the starts from the hardest ones (`HardStarts`, which needs winnable
-    starts).
+    starts). With `game_draw`, every game draws its game at each start (`DrawnGameStarts`), its
+    opponents are made for that game (`DrawnGameOpponents`) and the learner sees the game's
+    parameters after the canonical frame (`VecGameParameters`).
     """
     config = game.config()
-    opponent = batched_pool(opponents, other_role(role), config, n_games, seed)
     rule = game.start_rule()
     starts: Any = None if rule is None else BatchedWinnableStarts(config, n_games, rule, seed=seed)
+    if game_draw is not None:
+        if hard_start_share:
+            raise ValueError(
+                "hard_start_share replays starts of one game: give no game draw with it (or a "
+                "share of 0)"
+            )
+        starts = DrawnGameStarts(game_draw, config, n_games, rule, seed=seed)
+        opponent: Any = DrawnGameOpponents(
+            opponents, other_role(role), starts.configs, n_games, seed
+        )
+    else:
+        opponent = batched_pool(opponents, other_role(role), config, n_games, seed)
     if hard_start_share:
         if starts is None:
             raise ValueError(
@@ -228,6 +243,8 @@ def make_role_vec_env(
     )
     if canonical_frame:
         venv = VecCanonicalFrame(venv)
+    if game_draw is not None:
+        venv = VecGameParameters(venv)
     if heading_actions:
         venv = VecHeadingActions(venv, heading_bound)
     venv = VecMonitor(venv)
@@ -257,18 +274,26 @@ class VecHeadingActions(VecEnvWrapper):
 class VecCanonicalFrame(VecEnvWrapper):
     """`CanonicalFrame` in every game of a VecEnv: a game whose pursuer is in the upper component
     is seen reflected across S*'s bisector (`to_canonical`, its terminal observation too) and
-    its action is reflected back, game by game; the observation space widened as there."""
+    its action is reflected back, game by game, each about its own game's corner (the game
+    batch's `configs`, which drawn games change at restarts); the observation space widened as
+    there."""
 
     def __init__(self, venv: VecEnv) -> None:
-        self.corner_angle = venv.unwrapped.config.corner_angle
         space = venv.observation_space
         low, high = space.low.copy(), space.high.copy()
         low[:8], high[:8] = -math.sqrt(2.0), math.sqrt(2.0)
         super().__init__(venv, gymnasium.spaces.Box(low, high, dtype=np.float32))
+        self.engine = _role_vec_env(venv, "VecCanonicalFrame")
         self._mirrored = np.zeros(self.num_envs, dtype=bool)
+        self._angles = self._corner_angles()
+
+    def _corner_angles(self) -> np.ndarray:
+        return np.array([config.corner_angle for config in self.engine.games.configs])
 
     def reset(self) -> np.ndarray:
-        observations, self._mirrored = to_canonical(self.venv.reset(), self.corner_angle)
+        observations = self.venv.reset()
+        self._angles = self._corner_angles()
+        observations, self._mirrored = _to_canonical(observations, self._angles)
         return observations
 
     def step_async(self, actions: np.ndarray) -> None:
@@ -276,23 +301,123 @@ class VecCanonicalFrame(VecEnvWrapper):
         if mirrored.any():
             # As CanonicalFrame: a reflected action is float32, the others go on as they came.
             actions = np.array(actions)
-            back = reflect_across_bisector(actions[mirrored], self.corner_angle)
-            actions[mirrored] = back.astype(np.float32)
+            for angle in np.unique(self._angles[mirrored]).tolist():
+                games = mirrored & (self._angles == angle)
+                actions[games] = reflect_across_bisector(actions[games], angle).astype(np.float32)
         self.venv.step_async(actions)
 
     def step_wait(self) -> VecEnvStepReturn:
         observations, rewards, dones, infos = self.venv.step_wait()
-        observations, self._mirrored = to_canonical(observations, self.corner_angle)
-        for game in np.flatnonzero(dones):
-            final, _ = to_canonical(infos[game]["terminal_observation"], self.corner_angle)
+        for game in np.flatnonzero(dones):  # in the game that ended
+            final, _ = to_canonical(infos[game]["terminal_observation"], self._angles[game])
             infos[game] = {**infos[game], "terminal_observation": final}
+        if dones.any():
+            self._angles = self._corner_angles()
+        observations, self._mirrored = _to_canonical(observations, self._angles)
         return observations, rewards, dones, infos
 
 
+def _to_canonical(observations: np.ndarray, angles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """`to_canonical` of each row about its own corner angle, (N,) `angles`."""
+    first = float(angles[0])
+    if (angles == first).all():  # one game for all: one call, as before drawn games
+        canonical, mirrored = to_canonical(observations, first)
+        return canonical, np.asarray(mirrored)
+    canonical, mirrored = np.array(observations, dtype=np.float32), np.zeros(len(angles), bool)
+    for angle in np.unique(angles).tolist():
+        games = angles == angle
+        canonical[games], mirrored[games] = to_canonical(observations[games], angle)
+    return canonical, mirrored
+
+
+def _role_vec_env(venv: VecEnv, layer: str) -> RoleVecEnv:
+    """The `RoleVecEnv` at the core of `venv`, whose game batch `layer` reads; TypeError if
+    there is none."""
+    engine = venv.unwrapped
+    if not isinstance(engine, RoleVecEnv):
+        raise TypeError(f"{layer} needs a RoleVecEnv (a game batch) inside, got {engine!r}")
+    return engine
+
+
+class VecGameParameters(VecEnvWrapper):
+    """Every game's observation followed by its game's parameters (`observe_game`, the
+    observation space `game_observation_space`), read from the game batch's `configs`: the
+    terminal observation of a game that ended with those of the game it ended in."""
+
+    def __init__(self, venv: VecEnv) -> None:
+        super().__init__(venv, game_observation_space(venv.observation_space))
+        self.engine = _role_vec_env(venv, "VecGameParameters")
+        self._parameters = self._now(np.arange(self.num_envs))
+
+    def _now(self, games: np.ndarray) -> np.ndarray:
+        configs = self.engine.games.configs
+        return np.array([game_parameters(configs[g]) for g in games.tolist()]).reshape(-1, 3)
+
+    def reset(self) -> np.ndarray:
+        observations = self.venv.reset()
+        self._parameters = self._now(np.arange(self.num_envs))
+        return observe_game(observations, self._parameters)
+
+    def step_wait(self) -> VecEnvStepReturn:
+        observations, rewards, dones, infos = self.venv.step_wait()
+        ended = np.flatnonzero(dones)
+        for game in ended:
+            final = observe_game(infos[game]["terminal_observation"], self._parameters[game])
+            infos[game] = {**infos[game], "terminal_observation": final}
+        self._parameters[ended] = self._now(ended)
+        return observe_game(observations, self._parameters), rewards, dones, infos
+
+
+class DrawnGameOpponents:
+    """The opponents of drawn games, a batched player (`corner_env.vector`'s opponents): each
+    game, at each of its starts, gets an `OpponentPool` of `specs` made for the game it now
+    plays (`configs(games)`, the `DrawnGameStarts` sampler's), seeded from a generator of the
+    game's own ((seed, 2, g)), so that the analytic players plan in that game. One Python call
+    per game and step, as `PerGamePlayers`. ValueError for an opponent that is a model trained
+    on the game's parameters: a pool feeds its players the env's 10 numbers."""
+
+    def __init__(
+        self,
+        specs: Sequence[str],
+        role: Role,
+        configs: Callable[[np.ndarray], Sequence[GameConfig]],
+        n_games: int,
+        seed: int,
+    ) -> None:
+        for spec in specs:
+            if spec_sees_game(spec):
+                raise ValueError(
+                    f"opponent {spec!r} was trained on the game's parameters, which training's "
+                    f"opponent pools do not feed it yet: give opponents trained without them"
+                )
+        self.specs = tuple(specs)
+        self.role = role
+        self.configs = configs
+        self.n_games = n_games
+        self._rngs = [np.random.default_rng((seed, 2, game)) for game in range(n_games)]
+        self.pools: list[OpponentPool | None] = [None] * n_games
+
+    def reset(self, games: np.ndarray, observations: np.ndarray) -> None:
+        games = np.asarray(games, dtype=np.int64)
+        for game, config in zip(games.tolist(), self.configs(games), strict=True):
+            seed = int(self._rngs[game].integers(2**32))
+            pool = OpponentPool(self.specs, self.role, config, seed)
+            pool.reset()
+            self.pools[game] = pool
+
+    def act(self, observations: np.ndarray) -> np.ndarray:
+        actions = np.empty((self.n_games, 2), dtype=np.float32)
+        for game, pool in enumerate(self.pools):
+            if pool is None:
+                raise ValueError(f"game {game} has not started: call reset(games, observations)")
+            actions[game] = pool.act(observations[game])
+        return actions
+
+
 class VecValueShaping(VecEnvWrapper):
-    """`ValueShaping` in every game of the batched engine's VecEnv (a `RoleVecEnv` at its core,
-    under layers that leave its rewards as they are): F = gamma V(s') - V(s) per game, added to
-    the pursuer's reward or taken from the evader's.
+    """`ValueShaping` in every game of a `RoleVecEnv` (at its core, under layers that leave its
+    rewards as they are): F = gamma V(s') - V(s) per game, in the game it plays, added to the
+    pursuer's reward or taken from the evader's.
 
     V (`value_potentials`) comes from one `game_values` call on every game per step, read from
     the engine's state; a game that ended has V = 0 (terminated, or at the horizon where the cap
@@ -303,22 +428,26 @@ class VecValueShaping(VecEnvWrapper):
 
     def __init__(self, venv: VecEnv, role: Role, gamma: float) -> None:
         super().__init__(venv)
-        engine = venv.unwrapped
-        if not isinstance(engine, RoleVecEnv):
-            raise TypeError(
-                f"VecValueShaping needs the batched engine's RoleVecEnv inside, got {engine!r}"
-            )
-        self.engine = engine
+        self.engine = _role_vec_env(venv, "VecValueShaping")
         self.sign = 1.0 if check_role(role) == "pursuer" else -1.0
         self.gamma = gamma
-        self.config = engine.config
+        self.config = self.engine.config
         self._potential = np.zeros(self.num_envs)
         self.shaping = np.zeros(self.num_envs)
 
     def _potentials_now(self) -> np.ndarray:
         games = self.engine.games
         times = games.steps * self.config.dt
-        return value_potentials(games.pursuer, games.evader, games.los, times, self.config)
+        configs = games.configs
+        if all(config == self.config for config in configs):  # one game: one plan for all
+            return value_potentials(games.pursuer, games.evader, games.los, times, self.config)
+        potentials = np.empty(self.num_envs)
+        for config in set(configs):  # drawn games: one plan per game played
+            k = np.array([c == config for c in configs])
+            potentials[k] = value_potentials(
+                games.pursuer[k], games.evader[k], games.los[k], times[k], config
+            )
+        return potentials
 
     def reset(self) -> np.ndarray:
         observations = self.venv.reset()
@@ -341,32 +470,3 @@ class VecValueShaping(VecEnvWrapper):
         self._potential = now
         shaped = (engine_rewards + self.shaping).astype(np.float32)
         return observations, shaped, dones, infos
-
-
-def drawn_games_factory(
-    game_draw: GameDraw,
-    role: Role,
-    opponents: Sequence[str],
-    game: GameArgs,
-    seed: int,
-    **stack: Any,
-) -> Callable[[], gymnasium.Env]:
-    """A picklable factory of `DrawnGames` around `training.layers.vec_envs.make_env_factory`'s
-    training env (`stack`: its keyword arguments), with `game` (a GameArgs: the base game and start
-    rule) and `seed`, the rank's seed, as make_env_factory takes them. ValueError for an opponent
-    that is a model trained on the game's parameters: pools feed their models the env's 10
-    numbers."""
-    for spec in opponents:
-        if spec_sees_game(spec):
-            raise ValueError(
-                f"opponent {spec!r} was trained on the game's parameters, which training's "
-                f"opponent pools do not feed it yet: give opponents trained without them"
-            )
-
-    def build(drawn: GameArgs, opponent_seed: int) -> gymnasium.Env:
-        return make_env_factory(role, opponents, drawn, opponent_seed, **stack)()
-
-    def factory() -> gymnasium.Env:
-        return DrawnGames(build, game, game_draw)
-
-    return factory
