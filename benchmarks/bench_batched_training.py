@@ -1,4 +1,4 @@
-"""PPO training speed with the training scripts' full defaults: DummyVecEnv against the batched
+"""PPO training speed with the training scripts' full defaults: the pymunk env against the batched
 engine, side by side.
 
     python -m benchmarks.bench_batched_training [--steps 16384] [--rounds 2] [--sizes 64 256]
@@ -6,8 +6,9 @@ engine, side by side.
 
 The evader learns against the open-loop analytic pursuer with everything `train_evader` turns on
 by default: winnable starts (t_f* >= 1 s, margin 2 steps), value shaping, heading actions and
-corner features. Cases: `make_vec_env`'s DummyVecEnv x 4 with the default PPO settings (today's
-default), the batched engine with 4 games and the same settings, and the batched engine with each
+corner features. Cases: `make_vec_env`'s pymunk env x 4 (`--vec-env pymunk`, the same layers as
+the engine's) with the pymunk env's PPO settings, the batched engine with 4 games and the same
+settings, and the batched engine with each
 of `--sizes` games, 32 steps per rollout and minibatches of 2048. Each case learns a rollout to
 warm up, then `--steps` steps (rounded up to whole rollouts) per round; the rounds interleave the
 cases, so that a change in the machine's load touches them alike. Then the vec envs alone, random
@@ -42,7 +43,7 @@ def default_vec_env(kind: str, n_envs: int, gamma: float) -> Any:
 
 def cases(sizes: list[int]) -> dict[str, tuple[str, int, AlgoArgs]]:
     table = {
-        "DummyVecEnv x 4, n_steps 512, batch 256": ("dummy", 4, AlgoArgs(preset="pymunk_ppo")),
+        "pymunk x 4, n_steps 512, batch 256": ("pymunk", 4, AlgoArgs(preset="pymunk_ppo")),
         "batched, 4 games, the same PPO settings": ("batched", 4, AlgoArgs(preset="pymunk_ppo")),
     }
     for n in sizes:
@@ -116,7 +117,7 @@ def main(argv: list[str] | None = None) -> None:
             rates[name].append(learn_rates(model, args.steps))
     print(f"load average after: {os.getloadavg()[0]:.2f}\n")
     print("| PPO, evader vs open-loop analytic pursuer, full defaults | steps/s | per CPU second "
-          "| x DummyVecEnv (CPU) |")  # fmt: skip
+          "| x pymunk x 4 (CPU) |")  # fmt: skip
     print("|---|---|---|---|")
     base = float(np.mean([cpu for _, cpu in rates[next(iter(rates))]]))
     for name, measured in rates.items():
@@ -124,7 +125,7 @@ def main(argv: list[str] | None = None) -> None:
         print(f"| {name} | {wall:,.0f} | {cpu:,.0f} | {cpu / base:.1f} |")
     if args.env_seconds:
         print("\n| env alone, random actions | game steps/s | per CPU second |\n|---|---|---|")
-        for kind, n in [("dummy", 4), *(("batched", size) for size in args.sizes)]:
+        for kind, n in [("pymunk", 4), *(("batched", size) for size in args.sizes)]:
             wall, cpu = env_rates(kind, n, args.env_seconds)
             print(f"| {kind}, {n} games | {wall:,.0f} | {cpu:,.0f} |", flush=True)
 

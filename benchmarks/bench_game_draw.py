@@ -3,11 +3,13 @@
     python -m benchmarks.bench_game_draw [--steps 20000] [--rounds 3] [--shaping off on]
 
 With a game draw (`--corner-angle-range 0.5 2.5 --evader-speed-range 0.3 1.3`, the `angles` and
-`speeds` suites' ranges) `training.layers.game_randomisation.DrawnGames` builds a new env per
-episode (the game, its analytic pursuer, its winnable start) and appends the game's parameters to
-every observation. This times train_evader's workload (PPO, DummyVecEnv x 4, heading actions,
-winnable starts, the open-loop analytic pursuer, evaluation off) both ways, alternating in one run
-so that the machine's load falls on both alike, and prints steps per CPU second and the ratio."""
+`speeds` suites' ranges) every game draws its game at each start, its winnable start in it
+(`training.layers.game_randomisation.DrawnGameStarts`) and an analytic pursuer made for it
+(`training.layers.vec_envs.DrawnGameOpponents`, one Python call per game and step where the one
+game has the batched analytic pursuer), and the game's parameters follow every observation. This
+times train_evader's workload (PPO, the pymunk env x 4, heading actions, winnable starts, the
+open-loop analytic pursuer, evaluation off) both ways, alternating in one run so that the
+machine's load falls on both alike, and prints steps per CPU second and the ratio."""
 
 from __future__ import annotations
 

@@ -5,9 +5,11 @@ The `angles` and `speeds` suites of `training.evaluation.score_cards` play corne
 nothing about which game is played, so a policy trained on one game plays every other one blind.
 With `--corner-angle-range LOW HIGH` and/or `--evader-speed-range LOW HIGH` (`RunArgs`), the
 training scripts draw each episode's game uniformly from those ranges (`GameDraw`), then its start
-by that game's own rule (winnable starts, if on), its opponents for that game, and the learner sees
-the env's observation followed by the game's parameters (`observe_game`). `--imitate` plays its
-episodes in games drawn the same way (`training.sb3.imitation.collect`):
+by that game's own rule (winnable starts, if on: `DrawnGameStarts`, the start sampler of the
+training's vector envs, on the batched engine and the pymunk env alike), its opponents for that
+game (`training.layers.vec_envs.DrawnGameOpponents`), and the learner sees the env's observation
+followed by the game's parameters (`observe_game`, `training.layers.vec_envs.VecGameParameters`).
+`--imitate` plays its episodes in games drawn the same way (`training.sb3.imitation.collect`):
 
 | Index | Observation                                            | Min | Max |
 |-------|--------------------------------------------------------|-----|-----|
@@ -30,9 +32,7 @@ the observation of the very game each start is played in (`GameSeeingPlayer` and
 of `training.players.model_players`). Models without the entry play the 10 numbers as before.
 Not yet: such a model as an opponent in a training pool or in self-play
 (`training.players.registry.OpponentPool` feeds its players the 10 numbers: refused by name where
-games are drawn, by SB3's shape check elsewhere), and drawn games on `--vec-env batched` (the
-engine plays a game per game, `BatchedGame.reset(configs=...)`, but its vector envs and batched
-opponents play one).
+games are drawn, by SB3's shape check elsewhere).
 """
 
 from __future__ import annotations
