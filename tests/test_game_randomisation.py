@@ -21,7 +21,9 @@ from training.args import CurriculumArgs, GameArgs, RunArgs
 from training.evaluation import evaluate, score_cards
 from training.evaluation.evaluate import play_episode
 from training.evaluation.score_cards import read_suite
-from training.layers.game_randomisation import GameDraw
+from training.layers import game_randomisation
+from training.layers import starts as starts_module
+from training.layers.game_randomisation import DrawnGameStarts, GameDraw
 from training.layers.starts import WinnableRule, winnable
 from training.layers.vec_envs import make_vec_env
 from training.players.model_players import seeing_game
@@ -303,3 +305,31 @@ def test_resume_and_pools_refuse_what_they_cannot_feed(drawn_model, capsys) -> N
     assert "trained with the game's parameters" in capsys.readouterr().err
     with pytest.raises(ValueError, match="opponent pools do not feed it"):
         make_vec_env("pursuer", [str(drawn_model)], GameArgs(), n_envs=2, seed=0, game_draw=BOTH)
+
+
+def test_the_drawn_games_sampler_reseeds_per_game_and_a_failed_draw_changes_nothing(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    base, rule = GameConfig(), WinnableRule()
+    sampler = DrawnGameStarts(BOTH, base, 3, rule, seed=4)
+    starts = sampler.draw(np.arange(3))
+    configs = sampler.configs(np.arange(3))
+    # Game g draws as a one-game sampler seeded 4 + g does, in the game it draws.
+    for g in range(3):
+        alone = DrawnGameStarts(BOTH, base, 1, rule, seed=4 + g)
+        pursuer, _ = alone.draw(np.array([0]))
+        assert alone.configs(np.array([0])) == [configs[g]]
+        assert np.array_equal(pursuer[0], starts[0][g])
+        assert winnable(pursuer, tuple(starts[1][g]), configs[g], rule)[0][0]
+    assert len(set(configs)) == 3
+    # No game with a start by the rule: refused by name, the sampler as it was.
+    monkeypatch.setattr(game_randomisation, "MAX_GAME_DRAWS", 2)
+    strict = DrawnGameStarts(BOTH, GameConfig(max_cycles=20), 2, WinnableRule(min_value=1.99))
+    monkeypatch.setattr(starts_module, "MAX_START_BATCHES", 1)
+    states = [rng.bit_generator.state for rng in strict._rngs]
+    with pytest.raises(ValueError, match="with a start by the start rule in 2 draws"):
+        strict.draw(np.arange(2))
+    assert [rng.bit_generator.state for rng in strict._rngs] == states
+    assert strict.configs(np.arange(2)) == [GameConfig(max_cycles=20)] * 2
+    # Without a rule the games are drawn and the starts left to the game batch.
+    assert DrawnGameStarts(BOTH, base, 2, None, seed=0).draw(np.arange(2)) == (None, None)

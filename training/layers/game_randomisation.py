@@ -38,7 +38,6 @@ games are drawn, by SB3's shape check elsewhere).
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
 from dataclasses import dataclass, replace
 from typing import Any, TypeVar
 
@@ -215,72 +214,3 @@ class DrawnGameStarts:
     def configs(self, games: np.ndarray) -> list[GameConfig]:
         """The game each of `games` plays since its last start."""
         return [self._configs[game] for game in np.asarray(games, dtype=np.int64).tolist()]
-
-
-class DrawnGames(gymnasium.Env):
-    """Every episode a new game: drawn by `draw` from `base`, built by `build(game, seed)` (the
-    env of that one game, its opponents seeded by `seed`), started by that env's own reset (so by
-    that game's start rule), its observations followed by the game's parameters.
-
-    The env of each game is built anew at each reset: the wrappers of the training stack (the
-    winnable starts, the canonical frame, value shaping) and the scripted opponents (the analytic
-    pursuer plans in its game) all take their game when they are made. All randomness comes from
-    this env's generator, seeded by `reset(seed=...)`: the game, then a seed for its opponents and
-    one for its starts. A drawn game in which the start rule finds no start is drawn again;
-    starts given in `reset(options=...)` are kept, in whatever game is drawn.
-    """
-
-    metadata = {"render_modes": []}  # noqa: RUF012 (Gymnasium's convention)
-
-    def __init__(
-        self, build: Callable[[Any, int], gymnasium.Env], base: GameConfig, draw: GameDraw
-    ) -> None:
-        self.build = build
-        self.base = base
-        self.draw = draw
-        # The spaces are every game's: the parameters change the game, not the spaces' shapes.
-        self._env = build(base, 0)
-        self.observation_space = game_observation_space(self._env.observation_space)
-        self.action_space = self._env.action_space
-        self._parameters = game_parameters(base)
-
-    @property
-    def game(self) -> GameConfig:
-        """The game of the current episode (the base game before the first reset)."""
-        return self._env.unwrapped.config
-
-    @property
-    def env(self) -> gymnasium.Env:
-        """The env of the current episode's game, as `build` made it."""
-        return self._env
-
-    def reset(
-        self, *, seed: int | None = None, options: dict[str, Any] | None = None
-    ) -> tuple[np.ndarray, dict[str, Any]]:
-        super().reset(seed=seed)
-        given = bool(options) and ("pursuer" in options or "evader" in options)
-        for _ in range(MAX_GAME_DRAWS):
-            game = self.draw.draw(self.np_random, self.base)
-            opponent_seed, start_seed = (int(s) for s in self.np_random.integers(2**32, size=2))
-            env = self.build(game, opponent_seed)
-            try:
-                observation, info = env.reset(seed=start_seed, options=options)
-            except ValueError:
-                env.close()
-                if given:  # a given start this game refuses: the caller's to fix
-                    raise
-                continue  # no start by the rule in this game (the pursuer wins everywhere)
-            self._env.close()
-            self._env = env
-            self._parameters = game_parameters(env.unwrapped.config)
-            return observe_game(observation, self._parameters), info
-        raise ValueError(
-            f"no game of {self.draw} with a start by the start rule in {MAX_GAME_DRAWS} draws"
-        )
-
-    def step(self, action: ArrayLike) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
-        observation, reward, terminated, truncated, info = self._env.step(action)
-        return observe_game(observation, self._parameters), reward, terminated, truncated, info
-
-    def close(self) -> None:
-        self._env.close()

@@ -140,9 +140,8 @@ def make_vec_env(
     "pymunk" (or its old name "dummy") plays them in a pymunk env each, "batched" in the batched
     engine: the same layers over `RoleVecEnv` either way (`make_role_vec_env`), so the two give
     the same games. "subproc" runs a pymunk env per process, each in the Gymnasium wrappers
-    (`make_env_factory`, with `game_draw` `DrawnGames`); see benchmarks/bench_training.py for
-    which is faster. A `hard_start_share` (the curriculum `training.layers.starts.HardStarts`)
-    needs "pymunk" or "batched".
+    (`make_env_factory`; see benchmarks/bench_training.py for which is faster), and refuses a
+    `game_draw` or a `hard_start_share` (the curriculum `training.layers.starts.HardStarts`).
     """
     if n_envs < 1:
         raise ValueError(f"n_envs must be a whole number >= 1, got {n_envs}")

@@ -19,10 +19,12 @@ States and labels are in the frame the learner plays in: with the canonical fram
 `to_canonical` of the observation and the teacher's action is reflected with it; with heading
 actions the label is the teacher's heading (`as_heading`). The learner acts through
 `training.players.model_players.PolicyPlayer`, the same code that plays it in evaluation. Only the
-actor's mean is fitted (PPO only: SAC's squashed actor is another fit). Where training draws its
-games (`--corner-angle-range`, `--evader-speed-range`), so does imitation: each episode a game drawn
-as `training.layers.game_randomisation.DrawnGames` draws it, a teacher for that game, and states
-that end with its parameters, as the learner sees them.
+actor's mean is fitted (PPO only: SAC's squashed actor is another fit). The episodes are played in
+one game of the training's own vector env (its start sampler and opponents, over a pymunk env).
+Where training draws its games (`--corner-angle-range`, `--evader-speed-range`), so does
+imitation: each episode a game drawn as `training.layers.game_randomisation.DrawnGameStarts`
+draws it, a teacher for that game, and states that end with its parameters, as the learner sees
+them.
 
 The reinforcement learning that follows starts with an untrained value network, and PPO's first
 advantages are then noise that moves the imitated mean away from the teacher's. `CriticWarmup`
@@ -43,21 +45,23 @@ import numpy as np
 import torch
 from stable_baselines3.common.callbacks import BaseCallback
 
-from corner_env import GameConfig, Role, SingleAgentEnv, other_role
+from corner_env import GameConfig, Role, other_role
 from corner_env.geometry import reflect_across_bisector
+from corner_env.pymunk_games import PymunkGames
+from corner_env.vector import RoleVectorEnv
 from policies import plan_pursuit
 from training.args import GameArgs, check_spiral_share
 from training.layers.game_randomisation import (
-    GAME_PARAMETERS,
-    DrawnGames,
+    DrawnGameStarts,
     GameDraw,
     game_parameters,
     observe_game,
 )
-from training.layers.starts import WinnableRule, WinnableStarts, draw_winnable_start
+from training.layers.starts import BatchedWinnableStarts, WinnableRule, draw_winnable_start
+from training.layers.vec_envs import DrawnGameOpponents
 from training.layers.wrappers import as_heading, to_canonical
 from training.players.model_players import GameSeeingPlayer, PolicyPlayer
-from training.players.registry import OpponentPool, make_player
+from training.players.registry import batched_pool, make_player
 from training.sb3.algorithms import algorithm_entry, algorithm_of
 
 FIT_BATCH = 512  # states per gradient step of the fit
@@ -96,15 +100,22 @@ def _labels(
 
 
 def _game_env(
-    role: Role, opponents: Sequence[str], game: GameArgs, seed: int
-) -> SingleAgentEnv | WinnableStarts:
-    """The env imitation plays one game of `game` in: the learner's role against a pool of
-    `opponents` seeded by `seed`, on the game's starts (winnable ones if its rule says so)."""
-    config = game.config()
-    pool = OpponentPool(opponents, other_role(role), config, seed)
-    env: SingleAgentEnv | WinnableStarts = SingleAgentEnv(role, pool, config=config)
-    rule = game.start_rule()
-    return env if rule is None else WinnableStarts(env, rule)
+    role: Role, opponents: Sequence[str], game: GameArgs, seed: int, game_draw: GameDraw | None
+) -> RoleVectorEnv:
+    """The env imitation plays its episodes in: one game of the training pipeline's vector env,
+    a pymunk env (`PymunkGames`), with the training's start sampler and opponents (its pool
+    seeded `seed`; with `game_draw`, drawn games and opponents made for each)."""
+    config, rule = game.config(), game.start_rule()
+    other = other_role(role)
+    starts: Any = None if rule is None else BatchedWinnableStarts(config, 1, rule)
+    if game_draw is None:
+        opponent = batched_pool(opponents, other, config, 1, seed)
+    else:
+        starts = DrawnGameStarts(game_draw, config, 1, rule)
+        opponent = DrawnGameOpponents(opponents, other, starts.configs, 1, seed)
+    return RoleVectorEnv(
+        role, opponent, n_games=1, config=config, starts=starts, engine=PymunkGames
+    )
 
 
 def collect(
@@ -123,19 +134,16 @@ def collect(
 ) -> tuple[np.ndarray, np.ndarray]:
     """Play `episodes` games against a pool of `opponents`, the teacher acting where `learner` (a
     PPO model) is None, else the learner's policy; every state seen, in the learner's frame, and
-    the teacher's label. With winnable starts, a `spiral_share` of the episodes (at random) start
-    where the optimal pursuit rides a spiral (`draw_spiral_start`).
+    the teacher's label. Episode k starts as training's game 0 would after a reset with seed
+    seed + k; with winnable starts, a `spiral_share` of the episodes (at random) start where the
+    optimal pursuit rides a spiral (`draw_spiral_start`).
 
-    With `game_draw`, every episode is a game drawn as training draws it (`DrawnGames`: the
-    game, then its opponents and its start), the teacher is made for that game, and the states
-    are followed by its parameters (`observe_game`), as the learner sees them."""
+    With `game_draw`, every episode is a game drawn as training draws it (`DrawnGameStarts`: the
+    game, then its start; its opponents made for it), the teacher is made for that game, and the
+    states are followed by its parameters (`observe_game`), as the learner sees them."""
     check_spiral_share(spiral_share, game_draw)
     config = game.config()
-    env: Any
-    if game_draw is None:
-        env = _game_env(role, opponents, game, seed)
-    else:
-        env = DrawnGames(lambda drawn, k: _game_env(role, opponents, drawn, k), game, game_draw)
+    env = _game_env(role, opponents, game, seed, game_draw)
     rule = game.start_rule()
     rng = np.random.default_rng(seed)
     teacher = make_player(teacher_spec, role, config, seed)
@@ -146,15 +154,15 @@ def collect(
         options = None
         if rule is not None and rng.random() < spiral_share:
             pursuer, evader = draw_spiral_start(rng, config, rule)
-            options = {"pursuer": pursuer, "evader": evader}
-        observation, _ = env.reset(seed=seed + episode, options=options)
+            options = {"pursuer": np.array([pursuer]), "evader": np.array([evader])}
+        observations, _ = env.reset(seed=seed + episode, options=options)
+        observation = observations[0]
         if game_draw is not None:  # this episode's game: its teacher, its learner's view
-            config = env.game
+            config = env.game.games.configs[0]
             teacher = make_player(teacher_spec, role, config, seed)
             if learner is not None:
                 player = GameSeeingPlayer(PolicyPlayer(learner, config.corner_angle), config)
             parameters = game_parameters(config)
-            observation = observation[:-GAME_PARAMETERS]
         teacher.reset()
         done = False
         while not done:
@@ -163,11 +171,11 @@ def collect(
             labels.append(label)
             if player is not None:
                 action = player.act(observation)
-            observation, _, terminated, truncated, _ = env.step(action)
-            if parameters is not None:
-                observation = observation[:-GAME_PARAMETERS]
-            done = terminated or truncated
-    env.close()
+            # The game that ends restarts at once (the vector env's autoreset): the next
+            # episode's reset starts it anew.
+            observations, _, terminated, truncated, _ = env.step(np.asarray(action)[None])
+            observation = observations[0]
+            done = bool(terminated[0] or truncated[0])
     return np.array(states), np.array(labels)
 
 
