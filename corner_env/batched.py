@@ -979,8 +979,8 @@ class BatchedGame:
         observations of all games, (N, 10).
         """
         _check_seed(seed)
-        index = self._game_index(games)
-        new_configs = self._new_configs(configs, index)
+        index = game_index(games, self._n)
+        new_configs = checked_configs(configs, index, self._config, self._configs)
         groups, geometries = self._group(index, new_configs)
         given_pursuer = self._given(PURSUER, pursuer, index, new_configs)
         given_evader = self._given(EVADER, evader, index, new_configs)
@@ -1097,7 +1097,7 @@ class BatchedGame:
 
     def infos(self, games: ArrayLike | None = None) -> list[dict[str, Any]]:
         """The env's info dict of each game in `games` (all if None), as plain Python values."""
-        index = self._game_index(games)
+        index = game_index(games, self._n)
         dt = self._config.dt
         return [
             {
@@ -1117,25 +1117,6 @@ class BatchedGame:
         ]
 
     # ----------------------------------------------------------------------------------------
-
-    def _game_index(self, games: ArrayLike | None) -> np.ndarray:
-        if games is None:
-            return np.arange(self._n)
-        index = np.asarray(games)
-        if index.dtype == bool:
-            if index.shape != (self._n,):
-                raise ValueError(
-                    f"games as a mask must have shape ({self._n},), got shape {index.shape}"
-                )
-            return np.flatnonzero(index)
-        if index.ndim != 1 or (index.size and not np.issubdtype(index.dtype, np.integer)):
-            raise ValueError(f"games must be game indices or a boolean mask, got {games!r}")
-        index = index.astype(np.int64)
-        if index.size and (index.min() < 0 or index.max() >= self._n):
-            raise ValueError(f"games must be indices in [0, {self._n - 1}], got {games!r}")
-        if np.unique(index).size != index.size:
-            raise ValueError(f"games must not repeat a game, got {games!r}")
-        return index
 
     def _group(
         self, index: np.ndarray, configs: list[GameConfig]
@@ -1169,40 +1150,6 @@ class BatchedGame:
             self._rows[games] = 1 + games
         for g in games.tolist():
             self._configs[g] = config
-
-    def _new_configs(
-        self, configs: Sequence[GameConfig] | None, index: np.ndarray
-    ) -> list[GameConfig]:
-        """The GameConfig of each reset game: its own, or the one `configs` gives it, checked
-        (a GameConfig, differing from the engine's only in PER_GAME_FIELDS) and made a plain one."""
-        if configs is None:
-            return [self._configs[g] for g in index.tolist()]
-        if isinstance(configs, GameConfig) or not isinstance(configs, Sequence):
-            raise ValueError(
-                f"configs must be a sequence of GameConfig, one per reset game, got {configs!r}"
-            )
-        if len(configs) != len(index):
-            raise ValueError(
-                f"configs must have one GameConfig per reset game ({len(index)}), got "
-                f"{len(configs)}"
-            )
-        shared = {f.name: getattr(self._config, f.name) for f in fields(GameConfig)}
-        checked = []
-        for k, config in enumerate(configs):
-            if not isinstance(config, GameConfig):
-                raise ValueError(
-                    f"game {int(index[k])}: configs[{k}] must be a GameConfig, got {config!r}"
-                )
-            values = {name: getattr(config, name) for name in shared}
-            for name, value in values.items():
-                if name not in PER_GAME_FIELDS and value != shared[name]:
-                    raise ValueError(
-                        f"game {int(index[k])}: configs may differ from the engine's config only "
-                        f"in {', '.join(PER_GAME_FIELDS)}; its {name} is {value!r}, the engine's "
-                        f"{shared[name]!r}"
-                    )
-            checked.append(GameConfig(**values))
-        return checked
 
     def _given(
         self,
@@ -1305,6 +1252,66 @@ class BatchedGame:
             f"{config.pursuer_distance} and evader_distance = {config.evader_distance}: no pair "
             "saw each other; widen them or give starts to reset"
         )
+
+
+def game_index(games: ArrayLike | None, n_games: int) -> np.ndarray:
+    """`games` (indices or a boolean mask of `n_games`; all if None) as game indices, checked:
+    ValueError for a mask of another shape, indices out of range or repeated."""
+    if games is None:
+        return np.arange(n_games)
+    index = np.asarray(games)
+    if index.dtype == bool:
+        if index.shape != (n_games,):
+            raise ValueError(
+                f"games as a mask must have shape ({n_games},), got shape {index.shape}"
+            )
+        return np.flatnonzero(index)
+    if index.ndim != 1 or (index.size and not np.issubdtype(index.dtype, np.integer)):
+        raise ValueError(f"games must be game indices or a boolean mask, got {games!r}")
+    index = index.astype(np.int64)
+    if index.size and (index.min() < 0 or index.max() >= n_games):
+        raise ValueError(f"games must be indices in [0, {n_games - 1}], got {games!r}")
+    if np.unique(index).size != index.size:
+        raise ValueError(f"games must not repeat a game, got {games!r}")
+    return index
+
+
+def checked_configs(
+    configs: Sequence[GameConfig] | None,
+    index: np.ndarray,
+    base: GameConfig,
+    current: Sequence[GameConfig],
+) -> list[GameConfig]:
+    """The GameConfig of each reset game `index`: its `current` one, or the one `configs` gives
+    it, checked (a GameConfig, differing from the batch's `base` only in PER_GAME_FIELDS) and
+    made a plain one; ValueError naming the game."""
+    if configs is None:
+        return [current[g] for g in index.tolist()]
+    if isinstance(configs, GameConfig) or not isinstance(configs, Sequence):
+        raise ValueError(
+            f"configs must be a sequence of GameConfig, one per reset game, got {configs!r}"
+        )
+    if len(configs) != len(index):
+        raise ValueError(
+            f"configs must have one GameConfig per reset game ({len(index)}), got {len(configs)}"
+        )
+    shared = {f.name: getattr(base, f.name) for f in fields(GameConfig)}
+    checked = []
+    for k, config in enumerate(configs):
+        if not isinstance(config, GameConfig):
+            raise ValueError(
+                f"game {int(index[k])}: configs[{k}] must be a GameConfig, got {config!r}"
+            )
+        values = {name: getattr(config, name) for name in shared}
+        for name, value in values.items():
+            if name not in PER_GAME_FIELDS and value != shared[name]:
+                raise ValueError(
+                    f"game {int(index[k])}: configs may differ from the engine's config only "
+                    f"in {', '.join(PER_GAME_FIELDS)}; its {name} is {value!r}, the engine's "
+                    f"{shared[name]!r}"
+                )
+        checked.append(GameConfig(**values))
+    return checked
 
 
 def _commands(agent: str, actions: ArrayLike, n_games: int) -> np.ndarray:

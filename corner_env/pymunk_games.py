@@ -33,8 +33,16 @@ from typing import Any, Protocol
 import numpy as np
 from numpy.typing import ArrayLike
 
-from corner_env.batched import MAX_GAMES, BatchedStep, _check_seed, _commands, _read_only
-from corner_env.config import PER_GAME_FIELDS, GameConfig
+from corner_env.batched import (
+    MAX_GAMES,
+    BatchedStep,
+    _check_seed,
+    _commands,
+    _read_only,
+    checked_configs,
+    game_index,
+)
+from corner_env.config import GameConfig
 from corner_env.corner_tracking import raw_env
 from corner_env.rules import EVADER, OUTCOMES, PURSUER, RUNNING
 
@@ -181,8 +189,8 @@ class PymunkGames:
         reset games' games from now on. A bad start or config raises ValueError naming the game,
         and nothing changes. Returns the observations of all games, (N, 10)."""
         _check_seed(seed)
-        index = self._index(games)
-        new_configs = self._new_configs(configs, index)
+        index = game_index(games, self._n)
+        new_configs = checked_configs(configs, index, self._config, self._configs)
         given = {
             agent: self._given(agent, value, len(index))
             for agent, value in ((PURSUER, pursuer), (EVADER, evader))
@@ -255,7 +263,7 @@ class PymunkGames:
                 "pursuer_position": tuple(self._positions[g, 0].tolist()),
                 "evader_position": tuple(self._positions[g, 1].tolist()),
             }
-            for g in self._index(games).tolist()
+            for g in game_index(games, self._n).tolist()
         ]
 
     # ----------------------------------------------------------------------------------------
@@ -265,59 +273,6 @@ class PymunkGames:
         self._positions[game] = (info["pursuer_position"], info["evader_position"])
         self._los[game] = info["los"]
         self._outcome[game] = OUTCOMES.index(info["outcome"])
-
-    def _index(self, games: ArrayLike | None) -> np.ndarray:
-        if games is None:
-            return np.arange(self._n)
-        index = np.asarray(games)
-        if index.dtype == bool:
-            if index.shape != (self._n,):
-                raise ValueError(
-                    f"games as a mask must have shape ({self._n},), got shape {index.shape}"
-                )
-            return np.flatnonzero(index)
-        if index.ndim != 1 or (index.size and not np.issubdtype(index.dtype, np.integer)):
-            raise ValueError(f"games must be game indices or a boolean mask, got {games!r}")
-        index = index.astype(np.int64)
-        if index.size and (index.min() < 0 or index.max() >= self._n):
-            raise ValueError(f"games must be indices in [0, {self._n - 1}], got {games!r}")
-        if np.unique(index).size != index.size:
-            raise ValueError(f"games must not repeat a game, got {games!r}")
-        return index
-
-    def _new_configs(
-        self, configs: Sequence[GameConfig] | None, index: np.ndarray
-    ) -> list[GameConfig]:
-        """Each reset game's GameConfig: its own, or the one `configs` gives it, checked as
-        `BatchedGame` checks it (differing from the base game in PER_GAME_FIELDS only)."""
-        if configs is None:
-            return [self._configs[g] for g in index.tolist()]
-        if isinstance(configs, GameConfig) or not isinstance(configs, Sequence):
-            raise ValueError(
-                f"configs must be a sequence of GameConfig, one per reset game, got {configs!r}"
-            )
-        if len(configs) != len(index):
-            raise ValueError(
-                f"configs must have one GameConfig per reset game ({len(index)}), got "
-                f"{len(configs)}"
-            )
-        shared = {f.name: getattr(self._config, f.name) for f in fields(GameConfig)}
-        checked = []
-        for k, config in enumerate(configs):
-            if not isinstance(config, GameConfig):
-                raise ValueError(
-                    f"game {int(index[k])}: configs[{k}] must be a GameConfig, got {config!r}"
-                )
-            values = {name: getattr(config, name) for name in shared}
-            for name, value in values.items():
-                if name not in PER_GAME_FIELDS and value != shared[name]:
-                    raise ValueError(
-                        f"game {int(index[k])}: configs may differ from the engine's config only "
-                        f"in {', '.join(PER_GAME_FIELDS)}; its {name} is {value!r}, the engine's "
-                        f"{shared[name]!r}"
-                    )
-            checked.append(GameConfig(**values))
-        return checked
 
     @staticmethod
     def _given(agent: str, value: ArrayLike | None, k: int) -> np.ndarray | None:

@@ -438,7 +438,9 @@ class VecValueShaping(VecEnvWrapper):
         games = self.engine.games
         times = games.steps * self.config.dt
         configs = games.configs
-        if all(config == self.config for config in configs):  # one game: one plan for all
+        # One game for all (the same object, as a batch without drawn games keeps it, or an
+        # equal one): one plan for all.
+        if all(config is self.config or config == self.config for config in configs):
             return value_potentials(games.pursuer, games.evader, games.los, times, self.config)
         potentials = np.empty(self.num_envs)
         for config in set(configs):  # drawn games: one plan per game played
