@@ -311,19 +311,30 @@ def test_value_shaping_adds_what_value_shaping_adds_under_dummy_vec_env(role: st
     assert ends >= 6 and truncations >= 1
 
 
-def test_value_shaping_telescopes_to_the_start_value_by_plan_pursuit() -> None:
+@pytest.mark.parametrize("drawn", [False, True])
+def test_value_shaping_telescopes_to_the_start_value_by_plan_pursuit(drawn: bool) -> None:
     """With gamma = 1 an episode's shaping terms sum to V(end) - V(start) = -V(start): V is 0
     after a termination, and min(t_f*, H - t) = 0 at the horizon. The pursuer's games start
-    where the env draws them, so t_f* = inf (V = H) happens too."""
+    where the env draws them, so t_f* = inf (V = H) happens too. With drawn games, V is each
+    game's own (its corner and speeds)."""
     config, n = GameConfig(max_cycles=30), 6
-    envs = batched_shaped("pursuer", config, 1.0, None, n)
+    if drawn:
+        game = GameArgs(max_cycles=30, winnable_starts=False)
+        envs = make_vec_env(
+            "pursuer", ["corner_rush"], game, n_envs=n, seed=5, vec_env="batched",
+            shaping_gamma=1.0, game_draw=DRAW,
+        )  # fmt: skip
+    else:
+        envs = batched_shaped("pursuer", config, 1.0, None, n)
     envs.reset()
     games = envs.engine.games
 
     def start_value(g: int) -> float:
+        c = games.configs[g]
         plan = plan_pursuit(
-            games.pursuer_start[g], games.evader_start[g], corner_angle=config.corner_angle
-        )
+            games.pursuer_start[g], games.evader_start[g], corner_angle=c.corner_angle,
+            pursuer_speed=c.pursuer_speed, evader_speed=c.evader_speed,
+        )  # fmt: skip
         return min(plan.tracking_time, config.horizon)
 
     starts = [start_value(g) for g in range(n)]
@@ -339,6 +350,7 @@ def test_value_shaping_telescopes_to_the_start_value_by_plan_pursuit() -> None:
             won_by_pursuer += starts[g] == config.horizon
             sums[g], starts[g] = 0.0, start_value(g)
     assert checked >= 10 and won_by_pursuer >= 1
+    assert len(set(games.configs)) == (n if drawn else 1)
 
 
 def test_value_shaping_refuses_what_it_cannot_shape() -> None:
@@ -442,3 +454,33 @@ def test_the_scripts_train_on_the_batched_engine_with_their_defaults(tmp_path: P
         [*BATCHED, "--total-timesteps", "256", "--eval-every", "0", "--runs-dir", str(tmp_path)]
     )
     assert load_model(pursuer.model_path).corner_tracking["canonical_frame"] is True
+
+
+def test_with_drawn_games_each_game_is_seen_in_the_canonical_frame_of_its_own_corner() -> None:
+    """Every observation (the terminal ones too) has its pursuer at a polar angle of at most its
+    own game's corner angle, and the games it reflected play mirror images of their moves."""
+    n = 6
+    envs = make_vec_env(
+        "pursuer", ["corner_rush"], GameArgs(max_cycles=30), n_envs=n, seed=3, vec_env="batched",
+        canonical_frame=True, game_draw=DRAW,
+    )  # fmt: skip
+    games = envs.unwrapped.games
+
+    def below_the_corner(observation: np.ndarray, config: GameConfig) -> bool:
+        alpha = config.corner_angle
+        return bool(polar_angle(observation[0], observation[1], alpha) <= alpha + 1e-6)
+
+    observations = envs.reset()
+    rng = np.random.default_rng(4)
+    reflected = ends = 0
+    for _ in range(100):
+        playing = games.configs
+        for g in range(n):
+            assert below_the_corner(observations[g], playing[g])
+            alpha = playing[g].corner_angle
+            reflected += bool(polar_angle(*games.pursuer[g], alpha) > alpha)
+        observations, _, dones, infos = envs.step(rng.uniform(-1, 1, (n, 2)).astype(np.float32))
+        for g in np.flatnonzero(dones):
+            ends += 1
+            assert below_the_corner(infos[g]["terminal_observation"], playing[g])
+    assert reflected >= 50 and ends >= n and len(set(games.configs)) == n
