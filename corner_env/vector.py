@@ -22,7 +22,9 @@ evaders, a callable) into one, a player per game; `policies.batched_players` has
 builds a `RoleVectorEnv` through `role_vector_env`, the ids' vector entry point, against the
 single-agent view's scripted opponent.
 
-The games start from the env's start distribution, or from a *start sampler* given as `starts`
+Each plays its games in the batched engine, or with `engine=PymunkGames` in a pymunk env per game
+(`corner_env.pymunk_games`, the same interface). The games start from the env's start
+distribution, or from a *start sampler* given as `starts`
 (`StartSampler`: `draw(games, seed)` gives the starts of the games that (re)start), as the
 training scripts' winnable starts (`training.layers.starts.BatchedWinnableStarts`).
 

@@ -305,7 +305,7 @@ class RunArgs:
     the network acts on all copies in one batch; benchmarks/bench_training.py)."""
     vec_env: VecEnvKind = "batched"
     """batched: n_envs games in the batched engine; pymunk: a pymunk env per game, in this
-    process, under the very same layers (so each game plays what its batched twin plays, every
+    process, under the very same layers (so each game plays what its engine twin plays, every
     option included; the batched engine is 15x the pymunk env x 4 in PPO steps per CPU second
     at 256 games, benchmarks/bench_batched_training.py); dummy: pymunk's old name; subproc: a
     process per pymunk env. For the pymunk env: --n-envs 4 --preset pymunk_ppo."""

@@ -230,7 +230,7 @@ class BatchedWinnableStarts:
 
     Game g draws from a generator of its own, seeded seed + g (at construction, and again by
     `draw(..., seed=s)` with s + g): the starts that `WinnableStarts` draws around env g of a
-    `DummyVecEnv` seeded seed, so the batched env and `make_vec_env`'s start the same games.
+    `DummyVecEnv` seeded seed, so every game batch under it starts the same games.
     """
 
     def __init__(

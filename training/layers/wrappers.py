@@ -1,8 +1,10 @@
-"""Wrappers of the single-agent env that the training scripts put around it: heading actions, the
-canonical frame and value shaping. Their twins for the batched engine's SB3 VecEnv are in
-`training.layers.vec_envs` (`VecHeadingActions`, `VecCanonicalFrame`, `VecValueShaping`: they need
-stable-baselines3 at import, which this module and the tools that import it do without); the
-arithmetic each pair shares is here (`as_heading`, `to_canonical`, `value_potentials`)."""
+"""Wrappers of the single-agent env: heading actions, the canonical frame and value shaping, and
+the arithmetic they share with the training layers (`as_heading`, `to_canonical`,
+`value_potentials`, `heading_space`). Training's layers are the VecEnv wrappers of
+`training.layers.vec_envs` (`VecHeadingActions`, `VecCanonicalFrame`, `VecValueShaping`: they
+need stable-baselines3 at import, which this module and the tools that import it do without);
+these single-env forms are what `--vec-env subproc` runs in each process and what a saved model's
+spaces are rebuilt from (`training.sb3.model_files`)."""
 
 from __future__ import annotations
 
