@@ -26,6 +26,7 @@ distribution.
 
 from __future__ import annotations
 
+import multiprocessing
 from collections.abc import Sequence
 from dataclasses import fields
 from typing import Any, Protocol
@@ -46,7 +47,7 @@ from corner_env.config import GameConfig
 from corner_env.corner_tracking import raw_env
 from corner_env.rules import EVADER, OUTCOMES, PURSUER, RUNNING
 
-__all__ = ["GameBatch", "PymunkGames"]
+__all__ = ["GameBatch", "ProcessPymunkGames", "PymunkGames"]
 
 
 class GameBatch(Protocol):
@@ -88,6 +89,15 @@ class GameBatch(Protocol):
     def step(self, pursuer_actions: ArrayLike, evader_actions: ArrayLike) -> BatchedStep: ...
 
     def observations(self) -> np.ndarray: ...
+
+
+class _RefusedStart(ValueError):
+    """A start a game's env refused: ValueError naming the game, which a worker of
+    `ProcessPymunkGames` hands on with the game's number in the whole batch."""
+
+    def __init__(self, game: int, message: str) -> None:
+        super().__init__(f"game {game}: {message}")
+        self.game, self.message = game, message
 
 
 def _env_of(config: GameConfig) -> raw_env:
@@ -210,7 +220,7 @@ class PymunkGames:
             try:
                 observations, infos = env.reset(seed=game_seed, options=options or None)
             except ValueError as error:
-                raise ValueError(f"game {game}: {error}") from None
+                raise _RefusedStart(game, str(error)) from None
             fresh.append((env, observations[PURSUER], infos[PURSUER]))
         for k, (game, (env, observation, info)) in enumerate(zip(index, fresh, strict=True)):
             self._envs[game].close()
@@ -295,3 +305,244 @@ def _copy(generator: np.random.Generator) -> np.random.Generator:
     twin = np.random.Generator(type(generator.bit_generator)())
     twin.bit_generator.state = generator.bit_generator.state
     return twin
+
+
+class ProcessPymunkGames:
+    """`PymunkGames` in worker processes: the N games split into `processes` shares of
+    consecutive games, each stepped by a `PymunkGames` of its own in its process, at once.
+    The same games as one `PymunkGames` of the same seed, game for game (game g's env seeded
+    seed + g), and the same interface and refusals: input is checked here before any worker
+    sees it, and a reset that a worker refuses is undone in the workers that took it. The
+    workers start from `context` (a `multiprocessing` context; its default one if None), so a
+    caller picks the start method and what signals they ignore; `close()` ends them.
+    """
+
+    def __init__(
+        self,
+        n_games: int,
+        config: GameConfig | None = None,
+        *,
+        seed: int | None = None,
+        processes: int = 2,
+        context: Any = None,
+    ) -> None:
+        if (
+            isinstance(n_games, bool)
+            or not isinstance(n_games, (int, np.integer))
+            or not 1 <= n_games <= MAX_GAMES
+        ):
+            raise ValueError(f"n_games must be a whole number in [1, {MAX_GAMES}], got {n_games!r}")
+        if isinstance(processes, bool) or not isinstance(processes, int) or processes < 1:
+            raise ValueError(f"processes must be a whole number >= 1, got {processes!r}")
+        _check_seed(seed)
+        if config is not None and not isinstance(config, GameConfig):
+            raise ValueError(f"config must be a GameConfig or None, got {config!r}")
+        self._config = config if config is not None else GameConfig()
+        self._n = int(n_games)
+        self._shares = [s for s in np.array_split(np.arange(self._n), processes) if s.size]
+        context = context if context is not None else multiprocessing.get_context()
+        self._pipes = []
+        self._workers = []
+        for share in self._shares:
+            first = int(share[0])
+            ours, theirs = context.Pipe()
+            worker = context.Process(
+                target=_serve,
+                args=(theirs, share.size, self._config, None if seed is None else seed + first),
+                daemon=True,
+            )
+            worker.start()
+            theirs.close()
+            self._pipes.append(ours)
+            self._workers.append(worker)
+        self._configs = [self._config] * self._n
+        self._state = _gather([self._ask(k, "state") for k in range(len(self._shares))])
+
+    # The state, as PymunkGames' (read-only views of the workers' last report).
+    config = PymunkGames.config
+    n_games = PymunkGames.n_games
+    configs = PymunkGames.configs
+
+    @property
+    def pursuer(self) -> np.ndarray:
+        return _read_only(self._state["positions"][:, 0])
+
+    @property
+    def evader(self) -> np.ndarray:
+        return _read_only(self._state["positions"][:, 1])
+
+    @property
+    def pursuer_start(self) -> np.ndarray:
+        return _read_only(self._state["starts"][:, 0])
+
+    @property
+    def evader_start(self) -> np.ndarray:
+        return _read_only(self._state["starts"][:, 1])
+
+    @property
+    def steps(self) -> np.ndarray:
+        return _read_only(self._state["steps"])
+
+    @property
+    def los(self) -> np.ndarray:
+        return _read_only(self._state["los"])
+
+    @property
+    def outcome(self) -> np.ndarray:
+        return _read_only(self._state["outcome"])
+
+    @property
+    def running(self) -> np.ndarray:
+        return self._state["was_reset"] & (self._state["outcome"] == RUNNING)
+
+    def reset(
+        self,
+        games: ArrayLike | None = None,
+        *,
+        seed: int | None = None,
+        pursuer: ArrayLike | None = None,
+        evader: ArrayLike | None = None,
+        configs: Sequence[GameConfig] | None = None,
+    ) -> np.ndarray:
+        """`PymunkGames.reset`, each share's games in its worker."""
+        _check_seed(seed)
+        index = game_index(games, self._n)
+        new_configs = checked_configs(configs, index, self._config, self._configs)
+        given = {
+            agent: PymunkGames._given(agent, value, len(index))
+            for agent, value in ((PURSUER, pursuer), (EVADER, evader))
+        }
+        taken = []
+        try:
+            for k, share in enumerate(self._shares):
+                rows = np.flatnonzero(np.isin(index, share))
+                if not rows.size:
+                    continue
+                first = int(share[0])
+                self._ask(
+                    k,
+                    "reset",
+                    dict(
+                        games=index[rows] - first,
+                        seed=None if seed is None else seed + first,
+                        configs=[new_configs[r] for r in rows.tolist()],
+                        **{a: None if xy is None else xy[rows] for a, xy in given.items()},
+                    ),
+                    first,
+                )
+                taken.append(k)
+        except ValueError:
+            for k in taken:  # the reset is all or nothing
+                self._ask(k, "undo")
+            raise
+        for k, game in enumerate(index.tolist()):
+            self._configs[game] = new_configs[k]
+        self._state = _gather([self._ask(k, "state") for k in range(len(self._shares))])
+        return self.observations()
+
+    def step(self, pursuer_actions: ArrayLike, evader_actions: ArrayLike) -> BatchedStep:
+        """`PymunkGames.step`, the shares stepped in their workers at once."""
+        not_running = np.flatnonzero(~self.running)
+        if not_running.size:
+            game = int(not_running[0])
+            state = "was never reset" if not self._state["was_reset"][game] else "is over"
+            raise ValueError(f"game {game} {state}; reset it before stepping")
+        _commands(PURSUER, pursuer_actions, self._n)
+        _commands(EVADER, evader_actions, self._n)
+        pursuers = np.asarray(pursuer_actions, dtype=np.float64)
+        evaders = np.asarray(evader_actions, dtype=np.float64)
+        for pipe, share in zip(self._pipes, self._shares, strict=True):
+            pipe.send(("step", (pursuers[share], evaders[share])))
+        replies = [self._reply(k) for k in range(len(self._shares))]
+        self._state = _gather([state for _, state in replies])
+        return BatchedStep(
+            self.observations(),
+            *(np.concatenate([getattr(step, name) for step, _ in replies]) for name in _FLAGS),
+        )
+
+    def observations(self) -> np.ndarray:
+        return self._state["observations"].copy()
+
+    def close(self) -> None:
+        """End the workers (idempotent)."""
+        for pipe, worker in zip(self._pipes, self._workers, strict=True):
+            try:
+                pipe.send(("close", None))
+            except OSError:
+                pass  # it has ended already
+            worker.join(timeout=5)
+            if worker.is_alive():
+                worker.terminate()
+            pipe.close()
+        self._pipes, self._workers, self._shares = [], [], []
+
+    def _ask(self, k: int, command: str, args: Any = None, first: int = 0) -> Any:
+        self._pipes[k].send((command, args))
+        return self._reply(k, first)
+
+    def _reply(self, k: int, first: int = 0) -> Any:
+        status, value = self._pipes[k].recv()
+        if status == "refused":  # the worker's game index, as this batch numbers it
+            local, message = value
+            raise ValueError(f"game {first + local}: {message}")
+        return value
+
+
+_FLAGS = ("rewards", "terminated", "truncated")
+
+
+def _serve(pipe: Any, n_games: int, config: GameConfig, seed: int | None) -> None:
+    """A `ProcessPymunkGames` worker: its share's `PymunkGames`, at the pipe's commands."""
+    games = PymunkGames(n_games, config, seed=seed)
+    saved = _snapshot(games)
+    while True:
+        try:
+            command, args = pipe.recv()
+        except EOFError:  # the batch is gone without a close (its process ended)
+            return
+        if command == "close":
+            return
+        if command == "state":
+            pipe.send(("ok", _report(games)))
+        elif command == "step":
+            step = games.step(*args)
+            pipe.send(("ok", (step, _report(games))))
+        elif command == "undo":
+            _restore(games, saved)
+            pipe.send(("ok", None))
+        elif command == "reset":
+            saved = _snapshot(games)
+            try:
+                games.reset(**args)
+            except _RefusedStart as refused:
+                pipe.send(("refused", (refused.game, refused.message)))
+            else:
+                pipe.send(("ok", None))
+
+
+def _report(games: PymunkGames) -> dict[str, np.ndarray]:
+    return {
+        "observations": games._observations.copy(),
+        "positions": games._positions.copy(),
+        "starts": games._starts.copy(),
+        "steps": games._steps.copy(),
+        "los": games._los.copy(),
+        "outcome": games._outcome.copy(),
+        "was_reset": games._was_reset.copy(),
+    }
+
+
+def _gather(reports: Sequence[dict[str, np.ndarray]]) -> dict[str, np.ndarray]:
+    return {name: np.concatenate([r[name] for r in reports]) for name in reports[0]}
+
+
+def _snapshot(games: PymunkGames) -> tuple[Any, ...]:
+    """What a reset changes: the envs (a reset puts new ones in), the configs, the state."""
+    return (list(games._envs), list(games._configs), _report(games))
+
+
+def _restore(games: PymunkGames, saved: tuple[Any, ...]) -> None:
+    envs, configs, state = saved
+    games._envs, games._configs = list(envs), list(configs)
+    for name, value in state.items():
+        getattr(games, f"_{name}")[...] = value

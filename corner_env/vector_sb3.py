@@ -109,7 +109,10 @@ class RoleVecEnv(VecEnv):
         return observations, rewards.astype(np.float32), dones, game_infos
 
     def close(self) -> None:
-        """Nothing to close."""
+        """Close the game batch where it has processes to end (`ProcessPymunkGames`)."""
+        close = getattr(self.games, "close", None)
+        if callable(close):
+            close()
 
     def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
         """The attribute of the vector env, once per game asked for (the games share it)."""

@@ -227,10 +227,21 @@ def test_the_pymunk_env_and_the_engine_play_the_same_training_games(layers: str)
     canonical frame, a pool, hard starts, drawn games) over the pymunk env's game batch and over
     the engine: the same games, bit for bit. (Every start is a start sampler's: the starts a
     batch draws itself, without winnable starts, are each batch's own draws.)"""
+    same_training_games(layers, "pymunk")
+
+
+@pytest.mark.parametrize("layers", ["drawn_games_pursuer", "hard_starts"])
+def test_the_pymunk_env_in_worker_processes_plays_the_same_training_games(layers: str) -> None:
+    """As above, the pymunk envs stepped in worker processes (`--vec-env subproc`)."""
+    same_training_games(layers, "subproc")
+
+
+def same_training_games(layers: str, kind: str) -> None:
+    """Play the `LAYERS` case `layers` on `kind` and on the engine; assert the same games."""
     role, opponents, extra = LAYERS[layers]
     game = GameArgs(max_cycles=40)
     options = dict(n_envs=4, seed=5, heading_actions=True, shaping_gamma=0.99, **extra)
-    pymunk = make_vec_env(role, opponents, game, vec_env="pymunk", **options)
+    pymunk = make_vec_env(role, opponents, game, vec_env=kind, **options)
     batched = make_vec_env(role, opponents, game, vec_env="batched", **options)
     (ours, upper), (theirs, _) = play(batched, 200), play(pymunk, 200)
     assert np.array_equal(ours[0], theirs[0])
@@ -250,6 +261,7 @@ def test_the_pymunk_env_and_the_engine_play_the_same_training_games(layers: str)
     assert upper >= 50 or role == "evader"  # the pursuer's canonical frame reflected games
     if "game_draw" in extra:
         assert len(set(batched.unwrapped.games.configs)) == 4  # a game per game
+    pymunk.close()
 
 
 # --- value shaping -----------------------------------------------------------------------------

@@ -142,16 +142,11 @@ def test_bad_ranges_are_refused_by_name(kwargs: dict, message: str) -> None:
         GameDraw(**kwargs)
 
 
-def test_run_args_validate_the_ranges_and_subprocesses_refuse_a_draw() -> None:
+def test_run_args_validate_the_ranges() -> None:
     with pytest.raises(ValueError, match="corner_angle_range"):
         RunArgs(curriculum=CurriculumArgs(corner_angle_range=(1.0, 4.0))).validate("evader")
     assert CurriculumArgs().game_draw() is None
     assert CurriculumArgs(evader_speed_range=SPEEDS).game_draw() == GameDraw(evader_speed=SPEEDS)
-    with pytest.raises(ValueError, match="game draws: only the vector envs over a game batch"):
-        make_vec_env(
-            "evader", ["analytic"], GameArgs(winnable_starts=False), n_envs=2, seed=0,
-            vec_env="subproc", game_draw=BOTH,
-        )  # fmt: skip
 
 
 @pytest.fixture(scope="module")

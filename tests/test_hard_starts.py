@@ -181,12 +181,8 @@ def test_the_vector_env_reports_each_ended_episode_before_its_game_restarts() ->
     assert {"escaped", "timeout"} <= outcomes
 
 
-def test_hard_starts_need_a_game_batch_and_winnable_starts() -> None:
+def test_hard_starts_need_winnable_starts() -> None:
     kwargs: dict[str, Any] = dict(n_envs=2, seed=0, hard_start_share=0.5)
-    with pytest.raises(
-        ValueError, match="hard_start_share: only the vector envs over a game batch"
-    ):
-        make_vec_env("pursuer", ("random",), GameArgs(), vec_env="subproc", **kwargs)
     with pytest.raises(ValueError, match="give --winnable-starts"):
         make_vec_env(
             "pursuer", ("random",), GameArgs(winnable_starts=False), vec_env="batched", **kwargs

@@ -12,7 +12,7 @@ import pytest
 
 from corner_env import GameConfig, parallel_env
 from corner_env.batched import BatchedGame
-from corner_env.pymunk_games import PymunkGames
+from corner_env.pymunk_games import ProcessPymunkGames, PymunkGames
 
 SEEN = [((3.0, -4.0), (2.0, 3.0)), ((4.0, -1.0), (3.0, 2.0)), ((2.0, -5.0), (4.0, 4.0))]
 BLOCKED = ((1.0, -3.0), (-3.0, 1.0))  # the obstacle (third quadrant at pi/2) between them
@@ -105,3 +105,37 @@ def test_a_refused_start_or_config_names_the_game_and_changes_nothing() -> None:
     for bad in (0, True, 2.5):
         with pytest.raises(ValueError, match="n_games must be a whole number"):
             PymunkGames(bad)  # type: ignore[arg-type]
+
+
+def test_in_worker_processes_the_games_are_one_batchs_and_refusals_change_nothing() -> None:
+    config, n = GameConfig(corner_angle=1.2, max_cycles=30), 5
+    ours = ProcessPymunkGames(n, config, seed=3, processes=2)
+    try:
+        one = PymunkGames(n, config, seed=3)
+        draws, rng = np.random.default_rng(1), np.random.default_rng(2)
+        assert np.array_equal(ours.reset(), one.reset())  # each env's own draws, seed + g
+        for _ in range(80):
+            index = np.flatnonzero(~one.running)
+            if index.size:
+                configs = [drawn_game(config, draws) for _ in index]
+                one.reset(index, configs=configs)
+                ours.reset(index, configs=configs)
+            actions = rng.uniform(-2.0, 2.0, (2, n, 2))
+            a, b = ours.step(*actions), one.step(*actions)
+            assert all(np.array_equal(x, y) for x, y in zip(a, b, strict=True))
+            assert ours.configs == one.configs
+            for name in ("pursuer", "evader_start", "steps", "los", "outcome"):
+                assert np.array_equal(getattr(ours, name), getattr(one, name)), name
+        before = (ours.observations(), ours.configs, ours.steps.copy())
+        # Game 4 (in the second worker) refuses its start: the first worker's reset is undone.
+        starts = [SEEN[0], SEEN[1], SEEN[2], SEEN[0], BLOCKED]
+        with pytest.raises(ValueError, match=r"^game 4: options: pursuer .* do not see"):
+            ours.reset(pursuer=[p for p, _ in starts], evader=[e for _, e in starts])
+        with pytest.raises(ValueError, match=r"action for 'pursuer' in game 3 must be finite"):
+            ours.step([[0.0, 0.0]] * 3 + [[np.inf, 0.0], [0.0, 0.0]], np.zeros((n, 2)))
+        after = (ours.observations(), ours.configs, ours.steps.copy())
+        assert np.array_equal(before[0], after[0]) and before[1:2] == after[1:2]
+        assert np.array_equal(before[2], after[2])
+        ours.step(np.zeros((n, 2)), np.zeros((n, 2)))  # the workers play on
+    finally:
+        ours.close()

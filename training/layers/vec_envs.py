@@ -1,20 +1,20 @@
 """The training env as one SB3 VecEnv (`make_vec_env`): the training layers over
 `corner_env.vector_sb3.RoleVecEnv`, whose games are a pymunk env each (`--vec-env pymunk`,
-`corner_env.pymunk_games.PymunkGames`) or the batched engine's (`--vec-env batched`).
+`corner_env.pymunk_games.PymunkGames`; `subproc`: the same in worker processes,
+`ProcessPymunkGames`) or the batched engine's (`--vec-env batched`).
 
 Every layer is written once, over the game batch's interface, so a feature exists on both by
 construction and the two play the same games (tests/test_batched_training.py): the starts
 (`training.layers.starts.BatchedWinnableStarts`, `HardStarts`), drawn games (`DrawnGameStarts`,
 `DrawnGameOpponents`, `VecGameParameters`), the canonical frame (`VecCanonicalFrame`), heading
 actions (`VecHeadingActions`), `VecMonitor` and value shaping (`VecValueShaping`), in that order.
-`--vec-env subproc` alone runs a pymunk env per process in the Gymnasium wrappers of
-`training.layers.wrappers` and `WinnableStarts` (`make_env_factory`).
 """
 
 from __future__ import annotations
 
+import functools
 import math
-import os
+import multiprocessing
 import signal
 import threading
 from collections.abc import Callable, Sequence
@@ -23,15 +23,13 @@ from typing import Any
 
 import gymnasium
 import numpy as np
-import torch
-from stable_baselines3.common.monitor import Monitor
-from stable_baselines3.common.vec_env import SubprocVecEnv, VecEnvWrapper, VecMonitor
+from stable_baselines3.common.vec_env import VecEnvWrapper, VecMonitor
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvStepReturn
 
-from corner_env import GameConfig, Role, SingleAgentEnv, check_role, other_role
+from corner_env import GameConfig, Role, check_role, other_role
 from corner_env.batched import BatchedGame
 from corner_env.geometry import reflect_across_bisector
-from corner_env.pymunk_games import GameBatch, PymunkGames
+from corner_env.pymunk_games import GameBatch, ProcessPymunkGames, PymunkGames
 from corner_env.vector_sb3 import RoleVecEnv
 from training.args import GameArgs, VecEnvKind
 from training.layers.game_randomisation import (
@@ -41,11 +39,8 @@ from training.layers.game_randomisation import (
     game_parameters,
     observe_game,
 )
-from training.layers.starts import BatchedWinnableStarts, HardStarts, WinnableStarts
+from training.layers.starts import BatchedWinnableStarts, HardStarts
 from training.layers.wrappers import (
-    CanonicalFrame,
-    HeadingActions,
-    ValueShaping,
     as_heading,
     heading_space,
     to_canonical,
@@ -61,46 +56,6 @@ ENGINES: dict[str, Callable[..., GameBatch]] = {
     "dummy": PymunkGames,
     "batched": BatchedGame,
 }
-
-
-def make_env_factory(
-    role: Role,
-    opponents: Sequence[str],
-    game: GameArgs,
-    seed: int,
-    *,
-    heading_actions: bool,
-    canonical_frame: bool = False,
-    shaping_gamma: float | None = None,
-    heading_bound: float = 1.0,
-) -> Callable[[], gymnasium.Env]:
-    """A picklable factory of one monitored training env (rank given by `seed`); with
-    `shaping_gamma`, its rewards are shaped by `ValueShaping` (Monitor records the unshaped);
-    heading actions come from `heading_space(heading_bound)`."""
-    parent = os.getpid()
-
-    def factory() -> gymnasium.Env:
-        if os.getpid() != parent:
-            # A SubprocVecEnv worker: Ctrl-C is for the trainer, which saves a checkpoint and
-            # then closes the workers; and one torch thread each, the machine has few cores.
-            signal.signal(signal.SIGINT, signal.SIG_IGN)
-            torch.set_num_threads(1)
-        config = game.config()
-        pool = OpponentPool(opponents, other_role(role), config, seed)
-        env: gymnasium.Env = SingleAgentEnv(role, pool, config=config)
-        rule = game.start_rule()
-        if rule is not None:
-            env = WinnableStarts(env, rule)
-        if canonical_frame:
-            env = CanonicalFrame(env)
-        if heading_actions:
-            env = HeadingActions(env, heading_bound)
-        env = Monitor(env)
-        if shaping_gamma is not None:
-            env = ValueShaping(env, role, shaping_gamma)
-        return env
-
-    return factory
 
 
 def _start_forkserver_deaf_to_ctrl_c() -> None:
@@ -135,59 +90,40 @@ def make_vec_env(
     hard_start_share: float = 0.0,
     heading_bound: float = 1.0,
 ) -> Any:
-    """`n_envs` games of the single-agent game for `role`, as one SB3 VecEnv.
-
-    "pymunk" (or its old name "dummy") plays them in a pymunk env each, "batched" in the batched
-    engine: the same layers over `RoleVecEnv` either way (`make_role_vec_env`), so the two give
-    the same games. "subproc" runs a pymunk env per process, each in the Gymnasium wrappers
-    (`make_env_factory`; see benchmarks/bench_training.py for which is faster), and refuses a
-    `game_draw` or a `hard_start_share` (the curriculum `training.layers.starts.HardStarts`).
+    """`n_envs` games of the single-agent game for `role`, as one SB3 VecEnv: the training
+    layers over `RoleVecEnv` (`make_role_vec_env`), whose games are a pymunk env each ("pymunk",
+    or its old name "dummy"), the same in a worker process each ("subproc",
+    `ProcessPymunkGames`; its workers ignore Ctrl-C, which is the trainer's) or the batched
+    engine's ("batched"). All give the same games; benchmarks/bench_training.py times them.
     """
     if n_envs < 1:
         raise ValueError(f"n_envs must be a whole number >= 1, got {n_envs}")
-    if vec_env not in (*ENGINES, "subproc"):
+    if vec_env == "subproc":
+        _start_forkserver_deaf_to_ctrl_c()
+        engine: Callable[..., GameBatch] = functools.partial(
+            ProcessPymunkGames, processes=n_envs, context=multiprocessing.get_context("forkserver")
+        )
+    elif vec_env in ENGINES:
+        engine = ENGINES[vec_env]
+    else:
         raise ValueError(
             f"vec_env must be 'pymunk', 'batched', 'subproc' or 'dummy' (pymunk's old name), "
             f"got {vec_env!r}"
         )
-    if vec_env in ENGINES:
-        return make_role_vec_env(
-            role,
-            opponents,
-            game,
-            n_games=n_envs,
-            seed=seed,
-            engine=ENGINES[vec_env],
-            heading_actions=heading_actions,
-            canonical_frame=canonical_frame,
-            shaping_gamma=shaping_gamma,
-            game_draw=game_draw,
-            hard_start_share=hard_start_share,
-            heading_bound=heading_bound,
-        )
-    for name, given in (("hard_start_share", hard_start_share), ("game draws", game_draw)):
-        if given:
-            raise ValueError(
-                f"{name}: only the vector envs over a game batch have them: give --vec-env "
-                f"pymunk or batched, not 'subproc'"
-            )
-    factories = [
-        make_env_factory(
-            role,
-            opponents,
-            game,
-            seed + rank,
-            heading_actions=heading_actions,
-            canonical_frame=canonical_frame,
-            shaping_gamma=shaping_gamma,
-            heading_bound=heading_bound,
-        )
-        for rank in range(n_envs)
-    ]
-    _start_forkserver_deaf_to_ctrl_c()
-    venv = SubprocVecEnv(factories, start_method="forkserver")
-    venv.seed(seed)
-    return venv
+    return make_role_vec_env(
+        role,
+        opponents,
+        game,
+        n_games=n_envs,
+        seed=seed,
+        engine=engine,
+        heading_actions=heading_actions,
+        canonical_frame=canonical_frame,
+        shaping_gamma=shaping_gamma,
+        game_draw=game_draw,
+        hard_start_share=hard_start_share,
+        heading_bound=heading_bound,
+    )
 
 
 def make_role_vec_env(

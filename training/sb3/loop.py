@@ -300,11 +300,8 @@ def train(
                     tb_log_name="run",
                 )
             except KeyboardInterrupt:
-                # Interrupted inside SubprocVecEnv.step_wait, some workers' replies may be read and
-                # others not; close() would then wait for replies that never come. Forget the
-                # pending step: unread replies stay in their pipes and the workers still obey close.
-                if getattr(env, "waiting", False):
-                    env.waiting = False
+                # Interrupted inside a step of subproc's workers, some replies may be unread:
+                # close() asks them to end without reading them (`ProcessPymunkGames.close`).
                 path = checkpoints / f"{prefix}_{model.num_timesteps}_steps.zip"
                 model.save(str(path))
                 print(f"\ninterrupted: saved {path}; continue with --resume {path}")
