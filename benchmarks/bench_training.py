@@ -21,7 +21,7 @@ from training.layers.vec_envs import make_vec_env
 
 
 def measure(vec_env: str, n_envs: int, steps: int, shaping: bool, seed: int = 0) -> float:
-    """PPO training steps per second with this vec env (`shaping`: with `ValueShaping`, which
+    """PPO training steps per second with this vec env (`shaping`: with `VecValueShaping`, which
     plans once per step in the env)."""
     import torch
 

@@ -3,10 +3,10 @@
 The whole `make_vec_env` stack, every layer included (winnable and hard starts, drawn games, the
 canonical frame, heading actions, value shaping, opponent pools), is played over
 `corner_env.pymunk_games.PymunkGames` and over `BatchedGame` with the same seeds and actions, and
-must give the same games bit for bit. The layers' pieces are also played beside the Gymnasium
-wrappers that `--vec-env subproc` runs (`WinnableStarts`, `ValueShaping` in SB3's
-`DummyVecEnv`), and where the test can, against something neither side uses: the planner's
-`plan_pursuit` for the start rule and the shaping's potential, a mirror-image game for the frame.
+must give the same games bit for bit (and in worker processes, `--vec-env subproc`). The bulk
+start draws are checked against the one-game `draw_winnable_start`, and where the test can, the
+layers against something neither path uses: the planner's `plan_pursuit` for the start rule and
+the shaping's potential, a mirror-image game for the frame.
 """
 
 from __future__ import annotations
@@ -15,11 +15,9 @@ import math
 from pathlib import Path
 from typing import Any
 
-import gymnasium
 import numpy as np
 import pytest
 import torch
-from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnvWrapper, VecMonitor
 
 from corner_env import GameConfig, SingleAgentEnv
@@ -34,13 +32,12 @@ from training.layers.game_randomisation import GameDraw
 from training.layers.starts import (
     BatchedWinnableStarts,
     WinnableRule,
-    WinnableStarts,
     draw_winnable_start,
     draw_winnable_starts,
 )
 from training.layers.vec_envs import VecCanonicalFrame, VecValueShaping, make_vec_env
-from training.layers.wrappers import ValueShaping, to_canonical
-from training.players.registry import OpponentPool, batched_player
+from training.layers.wrappers import to_canonical
+from training.players.registry import batched_player
 from training.sb3.model_files import load_model
 
 CONFIG = GameConfig(corner_angle=1.3, max_cycles=40)  # short games: ends and truncations
@@ -174,7 +171,7 @@ def test_starts_given_to_reset_win_over_the_sampler_which_is_reseeded() -> None:
     pursuers, evaders = np.array([s[0] for s in SEEN[:2]]), np.array([s[1] for s in SEEN[:2]])
     envs.reset(seed=5, options={"pursuer": pursuers, "evader": evaders})
     assert np.array_equal(envs.games.pursuer_start, pursuers)
-    # The sampler's generators are those of seed 5 now, as WinnableStarts' after reset(seed=5).
+    # The sampler's generators are those of seed 5 now: game 1's is seeded 6.
     drawn = sampler.draw(np.array([1]))
     assert tuple(drawn[0][0]) == draw_winnable_start(np.random.default_rng(6), GameConfig())[0]
 
@@ -269,58 +266,12 @@ def same_training_games(layers: str, kind: str) -> None:
 SCRIPTED = {"pursuer": "corner_rush", "evader": "analytic"}  # the opponent of each role
 
 
-class Rewards(gymnasium.Wrapper):
-    """Records every step's reward as the wrapped env gives it (a Python float)."""
-
-    def __init__(self, env: gymnasium.Env, log: list[float]) -> None:
-        super().__init__(env)
-        self.log = log
-
-    def step(self, action: Any) -> Any:
-        result = self.env.step(action)
-        self.log.append(float(result[1]))
-        return result
-
-
 def batched_shaped(role: str, config: GameConfig, gamma: float, rule: Any, n: int = 4) -> Any:
     other = "evader" if role == "pursuer" else "pursuer"
     opponent = batched_player(SCRIPTED[role], other, config, n, 5)
     starts = None if rule is None else BatchedWinnableStarts(config, n, rule, seed=5)
     venv = RoleVecEnv(role, opponent, n_games=n, config=config, seed=5, starts=starts)
     return VecValueShaping(VecMonitor(venv), role, gamma)
-
-
-@pytest.mark.parametrize("role", ["pursuer", "evader"])
-def test_value_shaping_adds_what_value_shaping_adds_under_dummy_vec_env(role: str) -> None:
-    config, gamma, n = GameConfig(max_cycles=30), 0.9, 4
-    other = "evader" if role == "pursuer" else "pursuer"
-    raw: list[list[float]] = [[] for _ in range(n)]
-    shaped: list[list[float]] = [[] for _ in range(n)]
-
-    def single(g: int) -> gymnasium.Env:
-        pool = OpponentPool([SCRIPTED[role]], other, config, 5 + g)
-        env = WinnableStarts(SingleAgentEnv(role, pool, config=config), WinnableRule())
-        env = ValueShaping(Rewards(Monitor(env), raw[g]), role, gamma)
-        return Rewards(env, shaped[g])
-
-    reference = DummyVecEnv([lambda g=g: single(g) for g in range(n)])
-    reference.seed(5)
-    ours = batched_shaped(role, config, gamma, WinnableRule(), n)
-    assert np.array_equal(ours.reset(), reference.reset())
-    rng = np.random.default_rng(1)
-    ends = truncations = 0
-    for _ in range(120):
-        actions = rng.uniform(-1.2, 1.2, (n, 2)).astype(np.float32)
-        _, rewards, dones, _ = ours.step(actions)
-        _, ref_rewards, ref_dones, ref_infos = reference.step(actions)
-        assert np.array_equal(dones, ref_dones)  # the same episode ends
-        assert np.array_equal(rewards, ref_rewards)  # shaped rewards, float32, bit for bit
-        terms = np.array([shaped[g][-1] - raw[g][-1] for g in range(n)])
-        np.testing.assert_allclose(ours.shaping, terms, rtol=0, atol=1e-12)
-        for g in np.flatnonzero(dones):
-            ends += 1
-            truncations += ref_infos[g]["TimeLimit.truncated"]
-    assert ends >= 6 and truncations >= 1
 
 
 @pytest.mark.parametrize("drawn", [False, True])

@@ -16,13 +16,12 @@ import pytest
 import torch
 
 from corner_env import GameConfig, SingleAgentEnv, raw_env
-from policies import DominantPursuer, plan_pursuit, tracking_time
+from policies import DominantPursuer, tracking_time
 from training import self_play, train_evader, train_pursuer
 from training.args import WIDE_HEADING_BOUND
 from training.evaluation import evaluate, plots
 from training.evaluation.evaluate import play_episode
 from training.layers.starts import WinnableRule, WinnableStarts, draw_winnable_start
-from training.layers.wrappers import ValueShaping
 from training.players.model_players import ModelPlayer
 from training.players.registry import make_player
 from training.runs import new_run_dir
@@ -221,28 +220,6 @@ def test_winnable_starts_are_won_by_the_evader_in_time() -> None:
 
     first = three()
     assert first == three() and first[0] != first[1]
-
-
-def test_value_shaping_telescopes_to_minus_the_starting_value() -> None:
-    # With gamma = 1 the shaping terms of an episode sum to V(end) - V(start) = -V(start) when
-    # the episode terminates: the evader's shaped return is its return plus V(start).
-    config = GameConfig()
-    base = SingleAgentEnv("evader", DominantPursuer(config), config=config)
-    env = ValueShaping(WinnableStarts(base, WinnableRule(("bar",))), "evader", gamma=1.0)
-    _, info = env.reset(seed=1)
-    start = plan_pursuit(info["pursuer_position"], info["evader_position"]).tracking_time
-    shaped = unshaped = 0.0
-    heading = -np.asarray(info["evader_position"]) / np.hypot(*info["evader_position"])
-    while True:
-        _, reward, terminated, truncated, info = env.step(heading)
-        shaped += reward
-        unshaped -= config.dt if info["los"] else 0.0
-        if terminated or truncated:
-            break
-    assert terminated
-    if info["outcome"] == "pursuer_in_star":
-        unshaped -= config.horizon - info["time"]
-    assert shaped == pytest.approx(unshaped + start, abs=1e-9)
 
 
 def test_run_folders_never_overwrite(tmp_path: Path) -> None:

@@ -1,5 +1,5 @@
 """The training wrappers, each against an independent reference: a mirrored game for the canonical
-frame, the planner's value for the shaping, the plain env for heading actions."""
+frame, the planner's value for the shaping layer, the plain env for heading actions."""
 
 from __future__ import annotations
 
@@ -10,8 +10,11 @@ import pytest
 
 from corner_env import GameConfig, SingleAgentEnv
 from corner_env.geometry import polar_angle, reflect_across_bisector
+from corner_env.vector import PerGamePlayers
+from corner_env.vector_sb3 import RoleVecEnv
 from policies import plan_pursuit
-from training.layers.wrappers import CanonicalFrame, HeadingActions, ValueShaping
+from training.layers.vec_envs import VecValueShaping
+from training.layers.wrappers import CanonicalFrame, HeadingActions
 from training.players.registry import make_player
 
 ALPHA = 1.2  # a corner whose bisector (0.6 rad) is no axis of the arena's box
@@ -96,36 +99,53 @@ EVADER_WINS = {"pursuer": (1.66, -2.85), "evader": (-1.0, math.sqrt(3.0))}
 PURSUER_WINS = {"pursuer": (4.0, -1.0), "evader": (-1.0, math.sqrt(3.0))}
 
 
-def twin_episode(
+class FixedStart:
+    """A start sampler that starts every game from `start`."""
+
+    def __init__(self, start: dict) -> None:
+        self.start = start
+
+    def draw(self, games: np.ndarray, seed: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+        rows = (len(games), 1)
+        return np.tile(self.start["pursuer"], rows), np.tile(self.start["evader"], rows)
+
+
+def shaped_episode(
     role: str, gamma: float, start: dict = EVADER_WINS
-) -> tuple[list[float], list[float], list[float], str]:
-    """An episode played twice, shaped and plain, with the same start and players: the shaped
-    and plain rewards, the potential before each step (the last is the end's), the outcome."""
+) -> tuple[list[float], list[float], str]:
+    """An episode in the shaping layer over one game, from `start`: each step's shaping term
+    as added, the potential before each step (the last is the end's), the outcome."""
     config = GameConfig()
     if role == "pursuer":
         opponent, learner = "plan_aware", make_player("analytic", "pursuer", config)
     else:
         opponent, learner = "analytic", make_player("plan_aware", "evader", config)
     other = "evader" if role == "pursuer" else "pursuer"
+    players = PerGamePlayers(lambda: make_player(opponent, other, config), 1)
+    engine = RoleVecEnv(role, players, n_games=1, config=config, starts=FixedStart(start))
+    env = VecValueShaping(engine, role, gamma)
+    games = engine.games
 
-    def env() -> SingleAgentEnv:
-        return SingleAgentEnv(role, make_player(opponent, other, config), config=config)
+    def now() -> dict:
+        return {
+            "los": bool(games.los[0]),
+            "time": int(games.steps[0]) * config.dt,
+            "pursuer_position": tuple(games.pursuer[0].tolist()),
+            "evader_position": tuple(games.evader[0].tolist()),
+        }
 
-    shaped_env, plain_env = ValueShaping(env(), role, gamma), env()
-    obs, info = shaped_env.reset(options=start)
-    plain_env.reset(options=start)
+    observations = env.reset()
     learner.reset()
-    shaped, plain, potentials = [], [], [value(info, config)]
+    terms, potentials = [], [value(now(), config)]
     while True:
-        action = learner.act(obs)
-        obs, reward, terminated, truncated, info = shaped_env.step(action)
-        _, base, *_ = plain_env.step(action)
-        shaped.append(reward)
-        plain.append(base)
-        potentials.append(0.0 if terminated else value(info, config))
-        if terminated or truncated:
-            assert terminated
-            return shaped, plain, potentials, info["outcome"]
+        action = np.asarray(learner.act(observations[0]), np.float32)
+        observations, _, dones, infos = env.step(action[None])
+        terms.append(float(env.shaping[0]))
+        if dones[0]:
+            assert not infos[0]["TimeLimit.truncated"]
+            potentials.append(0.0)
+            return terms, potentials, infos[0]["outcome"]
+        potentials.append(value(now(), config))
 
 
 @pytest.mark.parametrize(
@@ -140,15 +160,13 @@ def test_value_shaping_adds_gamma_v_next_minus_v_with_the_role_sign(
     role, sign, start, outcome, start_value
 ) -> None:
     gamma = 0.9
-    shaped, plain, v, ended = twin_episode(role, gamma, start)
-    assert ended == outcome and len(shaped) > 5
-    for k, (r, base) in enumerate(zip(shaped, plain, strict=True)):
-        assert r - base == pytest.approx(sign * (gamma * v[k + 1] - v[k]), abs=1e-9), k
+    terms, v, ended = shaped_episode(role, gamma, start)
+    assert ended == outcome and len(terms) > 5
+    for k, term in enumerate(terms):
+        assert term == pytest.approx(sign * (gamma * v[k + 1] - v[k]), abs=1e-9), k
     # Potential-based: the discounted shaping telescopes to gamma^T V(end) - V(start), with
     # V(end) = 0 at a termination, whatever happened in between.
-    total = sum(
-        gamma**k * (r - base) for k, (r, base) in enumerate(zip(shaped, plain, strict=True))
-    )
+    total = sum(gamma**k * term for k, term in enumerate(terms))
     assert total == pytest.approx(-sign * v[0], abs=1e-9)
     assert v[0] == pytest.approx(start_value, abs=1e-3)
 
@@ -156,7 +174,7 @@ def test_value_shaping_adds_gamma_v_next_minus_v_with_the_role_sign(
 def test_value_shaping_rewards_the_evader_for_cutting_the_guarantee() -> None:
     # With gamma = 1 each step's shaping is V(s) - V(s') for the evader: positive exactly when its
     # move cut the pursuer's guarantee by more than the step's own dt.
-    shaped, plain, v, _ = twin_episode("evader", 1.0)
-    gains = np.array(shaped) - np.array(plain)
+    terms, v, _ = shaped_episode("evader", 1.0)
+    gains = np.array(terms)
     np.testing.assert_allclose(gains, np.array(v[:-1]) - np.array(v[1:]), atol=1e-9)
     assert gains[-1] > 0.0  # the escape drops the potential to 0

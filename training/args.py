@@ -182,7 +182,7 @@ class LayerArgs:
     """The learner plays every game mirrored so that the pursuer is below the corner: the
     planner's reduction, done by `CanonicalFrame`; saved with the model."""
     value_shaping: bool = False
-    """Add potential-based shaping with the game's value to the rewards (`ValueShaping`)."""
+    """Add potential-based shaping with the game's value to the rewards (`VecValueShaping`)."""
 
     def validate(self) -> None:
         """ValueError naming the first option out of range."""

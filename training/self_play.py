@@ -77,7 +77,7 @@ class SelfPlayArgs:
     """Half-width of the evader's heading action box, as train_evader's --heading-bound (whose
     default this is, by measurement); the pursuer's is --heading-bound."""
     evader_value_shaping: bool = True
-    """The evader's rewards are shaped with the game's value (`ValueShaping`), as in
+    """The evader's rewards are shaped with the game's value (`VecValueShaping`), as in
     train_evader; the pursuer's are with the option --value-shaping."""
 
     def validate(self) -> None:

@@ -7,8 +7,8 @@ The evader's reward is minus the time it stays in sight, so the learner looks fo
 out of view. Against the open-loop analytic pursuer nothing beats t_f*: the run's `eval.csv` and
 TensorBoard's `eval/tracking_ratio_mean` say how close it gets (1.0 is the best possible; see
 `training.evaluation.evaluate`). By default the evader picks only a heading and always runs at top
-speed, as its optimal play does, and its reward is shaped with the game's value (`ValueShaping`: the
-optimal policies stay the same, but the signal is dense).
+speed, as its optimal play does, and its reward is shaped with the game's value
+(`VecValueShaping`: the optimal policies stay the same, but the signal is dense).
 """
 
 from __future__ import annotations

@@ -9,7 +9,7 @@ episode draws one evader of the pool. The evaluation plays the learner against e
 
 By default the pursuer picks a heading at top speed, plays every game in the canonical frame (its
 mirror image when it starts above the corner, `CanonicalFrame`) and gets its reward shaped by the
-game's value, the tracking time it can still guarantee (`ValueShaping`): the setup of the
+game's value, the tracking time it can still guarantee (`VecValueShaping`): the setup of the
 README's measured pursuer; `--no-heading-actions` and the like switch them off.
 """
 

@@ -234,7 +234,7 @@ class VecCanonicalFrame(VecEnvWrapper):
     def step_async(self, actions: np.ndarray) -> None:
         mirrored = self._mirrored
         if mirrored.any():
-            # As CanonicalFrame: a reflected action is float32, the others go on as they came.
+            # A reflected action is float32 (as CanonicalFrame's), the others go on as they came.
             actions = np.array(actions)
             for angle in np.unique(self._angles[mirrored]).tolist():
                 games = mirrored & (self._angles == angle)
@@ -350,9 +350,15 @@ class DrawnGameOpponents:
 
 
 class VecValueShaping(VecEnvWrapper):
-    """`ValueShaping` in every game of a `RoleVecEnv` (at its core, under layers that leave its
-    rewards as they are): F = gamma V(s') - V(s) per game, in the game it plays, added to the
-    pursuer's reward or taken from the evader's.
+    """Potential-based reward shaping (Ng, Harada & Russell, 1999) with the game's value, in
+    every game of a `RoleVecEnv` (at its core, under layers that leave its rewards as they are).
+
+    The potential is V(s) = min(t_f*(p, e), H - t): the tracking time the pursuer can still
+    guarantee from the current positions (the planner's value, capped by the time left), 0 once
+    sight is lost. Each step adds F = gamma V(s') - V(s) to the pursuer's reward, or takes it
+    from the evader's, in the game each plays. Shaping of this form leaves the optimal policies
+    unchanged; what it adds is a dense signal: without it an evader that has not yet found an
+    escape sees the same return (-H) in every episode, since the pursuer reaches S*.
 
     V (`value_potentials`) comes from one `game_values` call on every game per step, read from
     the engine's state; a game that ended has V = 0 (terminated, or at the horizon where the cap

@@ -1,10 +1,8 @@
-"""Wrappers of the single-agent env: heading actions, the canonical frame and value shaping, and
-the arithmetic they share with the training layers (`as_heading`, `to_canonical`,
-`value_potentials`, `heading_space`). Training's layers are the VecEnv wrappers of
-`training.layers.vec_envs` (`VecHeadingActions`, `VecCanonicalFrame`, `VecValueShaping`: they
-need stable-baselines3 at import, which this module and the tools that import it do without);
-these single-env forms are what `--vec-env subproc` runs in each process and what a saved model's
-spaces are rebuilt from (`training.sb3.model_files`)."""
+"""The arithmetic of the training layers, which needs no stable-baselines3 (the layers themselves,
+`VecHeadingActions`, `VecCanonicalFrame`, `VecValueShaping`, are VecEnv wrappers in
+`training.layers.vec_envs`): `as_heading`, `to_canonical`, `heading_space`, `value_potentials`;
+and the single-env wrappers a saved model's spaces are rebuilt from (`training.sb3.model_files`):
+`HeadingActions`, `CanonicalFrame`."""
 
 from __future__ import annotations
 
@@ -15,7 +13,7 @@ import gymnasium
 import numpy as np
 from numpy.typing import ArrayLike
 
-from corner_env import GameConfig, Role, check_role
+from corner_env import GameConfig
 from corner_env.geometry import polar_angle, reflect_across_bisector
 from policies.value import game_values
 
@@ -124,7 +122,8 @@ class CanonicalFrame(gymnasium.Wrapper):
 def value_potentials(
     pursuers: ArrayLike, evaders: ArrayLike, los: ArrayLike, times: ArrayLike, config: GameConfig
 ) -> np.ndarray:
-    """`ValueShaping`'s potential V(s) of N game states at once: min(t_f*, H - t) where the
+    """The shaping potential V(s) of N game states at once (`training.layers.vec_envs.
+    VecValueShaping`): min(t_f*, H - t) where the
     pursuer sees the evader, 0 where it does not; positions (N, 2), `los` and `times` (N,).
     One `game_values` call for the games in sight (t_f* bit for bit `plan_pursuit`'s)."""
     seen = np.asarray(los, dtype=bool)
@@ -140,47 +139,3 @@ def value_potentials(
         ).tracking_time
         potentials[seen] = np.minimum(t, c.horizon - np.asarray(times, dtype=float)[seen])
     return potentials
-
-
-class ValueShaping(gymnasium.Wrapper):
-    """Potential-based reward shaping (Ng, Harada & Russell, 1999) with the game's value.
-
-    The potential is V(s) = min(t_f*(p, e), H - t): the tracking time the pursuer can still
-    guarantee from the current positions (the planner's value, capped by the time left), 0 once
-    sight is lost. Each step adds F = gamma V(s') - V(s) to the pursuer's reward, or its negative
-    to the evader's, with V = 0 after a termination. Shaping of this form leaves the optimal
-    policies unchanged; what it adds is a dense signal: without it an evader that has not yet
-    found an escape sees the same return (-H) in every episode, since the pursuer reaches S*.
-    It costs one value of the game per step (about 1 ms; `value_potentials`).
-    """
-
-    def __init__(self, env: gymnasium.Env, role: Role, gamma: float) -> None:
-        super().__init__(env)
-        self.sign = 1.0 if check_role(role) == "pursuer" else -1.0
-        self.gamma = gamma
-        self.config: GameConfig = env.unwrapped.config
-        self._potential = 0.0
-
-    def value(self, info: dict[str, Any]) -> float:
-        """V(s) from an info dict of the game (positions, time, line of sight)."""
-        potential = value_potentials(
-            [info["pursuer_position"]],
-            [info["evader_position"]],
-            [info["los"]],
-            [info["time"]],
-            self.config,
-        )
-        return float(potential[0])
-
-    def reset(self, **kwargs: Any) -> tuple[np.ndarray, dict[str, Any]]:
-        observation, info = self.env.reset(**kwargs)
-        self._potential = self.value(info)
-        return observation, info
-
-    def step(self, action: ArrayLike) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
-        observation, reward, terminated, truncated, info = self.env.step(action)
-        # At the horizon (truncated) V = min(t_f*, H - t) = 0 as well: no plan needed.
-        potential = 0.0 if terminated or truncated else self.value(info)
-        shaping = self.gamma * potential - self._potential
-        self._potential = potential
-        return observation, float(reward) + self.sign * shaping, terminated, truncated, info
