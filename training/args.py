@@ -197,16 +197,14 @@ class CurriculumArgs:
     corner_angle_range: ParameterRange = None
     """Draw each training episode's corner angle uniformly from [LOW, HIGH] radians (`angles`
     suite: 0.5 2.5) and show the learner the game's parameters (saved with the model, fed by
-    evaluation and the score cards; `training.layers.game_randomisation`). Needs --vec-env pymunk
-    or subproc."""
+    evaluation and the score cards; `training.layers.game_randomisation`), on every --vec-env."""
     evader_speed_range: ParameterRange = None
     """Draw every training episode's evader speed uniformly from [LOW, HIGH] (the `speeds`
     suite's: 0.3 1.3, with --pursuer-speed 1), as --corner-angle-range does the angle; with both,
     both are drawn."""
     hard_start_share: float = 0.0
     """Share of the episodes that replay a start where the learner did worst, a curriculum
-    that needs --vec-env batched or pymunk and --winnable-starts
-    (`training.layers.starts.HardStarts`)."""
+    that needs --winnable-starts (`training.layers.starts.HardStarts`)."""
 
     def game_draw(self) -> GameDraw | None:
         """The games training draws from (`training.layers.game_randomisation.GameDraw`), or None
@@ -307,8 +305,9 @@ class RunArgs:
     """batched: n_envs games in the batched engine; pymunk: a pymunk env per game, in this
     process, under the very same layers (so each game plays what its engine twin plays, every
     option included; the batched engine is 15x the pymunk env x 4 in PPO steps per CPU second
-    at 256 games, benchmarks/bench_batched_training.py); dummy: pymunk's old name; subproc: a
-    process per pymunk env. For the pymunk env: --n-envs 4 --preset pymunk_ppo."""
+    at 256 games, benchmarks/bench_batched_training.py); dummy: pymunk's old name; subproc: the
+    pymunk envs in a process each, under the same layers. For the pymunk env: --n-envs 4
+    --preset pymunk_ppo."""
     runs_dir: Path = Path("runs")
     """Folder under which each run gets its own folder."""
     experiment: str = ""
