@@ -1,5 +1,5 @@
 """`PymunkGames`: N pymunk envs behind the batched engine's interface, a single game being a batch
-of one.
+of one (and `ProcessPymunkGames`, the same in worker processes).
 
 The vector envs of `corner_env.vector` and `corner_env.vector_sb3` play their games in a *game
 batch*: `BatchedGame` (the numba engine) or `PymunkGames` (one `corner_env.corner_tracking.raw_env`
@@ -13,7 +13,7 @@ They differ in one thing only: the starts each draws itself, where none are give
 draws all games' from one generator; here game g's env draws its own, with the env's own start
 rule, its generator seeded seed + g (by the constructor's seed at the game's first reset, or by
 `reset(seed=...)`), as env g of SB3's `DummyVecEnv` seeded seed. Both are the env's start
-distribution.
+distribution. `ProcessPymunkGames` is `PymunkGames` with its games stepped in worker processes.
 
 >>> import numpy as np
 >>> from corner_env.pymunk_games import PymunkGames
