@@ -71,9 +71,12 @@ class BatchedStartSampler(Protocol):
     env then checks against its own. A sampler may also have `record(games, final_info)`, which
     the vector envs call with the games that just ended and their last infos ("time",
     "outcome", ...) before restarting them (a curriculum learns from it where the learner plays
-    worst)."""
+    worst), and `configs(games)`, the game each of those games plays (drawn games); a `draw` that
+    gives None starts leaves them to the game batch's own draw, in each game's game."""
 
-    def draw(self, games: np.ndarray, seed: int | None = None) -> tuple[ArrayLike, ArrayLike]: ...
+    def draw(
+        self, games: np.ndarray, seed: int | None = None
+    ) -> tuple[ArrayLike | None, ArrayLike | None]: ...
 
 
 def draw_positions(

@@ -22,9 +22,11 @@ evaders, a callable) into one, a player per game; `policies.batched_players` has
 builds a `RoleVectorEnv` through `role_vector_env`, the ids' vector entry point, against the
 single-agent view's scripted opponent.
 
-The games start from the env's start distribution, or from a *batched start sampler* given as
-`starts` (`corner_env.starts.BatchedStartSampler`: `draw(games, seed)` gives the starts of the
-games that (re)start), such as the winnable starts of `policies.BatchedWinnableStarts`.
+Each plays its games in the batched engine, or with `engine=PymunkGames` in a pymunk env per game
+(`corner_env.pymunk_games`, the same interface). The games start from the env's start
+distribution, or from a *batched start sampler* given as `starts`
+(`corner_env.starts.BatchedStartSampler`: `draw(games, seed)` gives the starts of the games that
+(re)start), such as the winnable starts of `policies.BatchedWinnableStarts`.
 
 >>> import numpy as np
 >>> from corner_env import CornerRushEvader, GameConfig
@@ -51,6 +53,7 @@ from numpy.typing import ArrayLike
 from corner_env.batched import BatchedGame
 from corner_env.config import GameConfig
 from corner_env.corner_tracking import raw_env
+from corner_env.pymunk_games import GameBatch
 from corner_env.rules import EVADER, OUTCOMES, PURSUER, Role, check_role, other_role
 from corner_env.scripted import CornerRushEvader, StarSeekingPursuer
 from corner_env.starts import START_REDRAWS, BatchedStartSampler
@@ -119,7 +122,7 @@ def _reset_player(player: Any, games: np.ndarray, observations: np.ndarray) -> N
         reset(games, observations)
 
 
-def _step_infos(games: BatchedGame, indices: np.ndarray | None = None) -> dict[str, np.ndarray]:
+def _step_infos(games: GameBatch, indices: np.ndarray | None = None) -> dict[str, np.ndarray]:
     """The env's info entries as arrays, of all games or of `indices`."""
     pick = slice(None) if indices is None else indices
     return {
@@ -144,7 +147,11 @@ class TwoRoleVectorEnv:
     zero), the mask "_final_obs", and "final_info" (the same entries, of the ended episodes).
     With `starts` (a `corner_env.starts.BatchedStartSampler`), every game that starts, by `reset`
     or once ended, starts where the sampler says, unless `reset`'s options give the starts; a
-    sampler that names its `n_games` or its game (`config`) must name these games'.
+    sampler that names its `n_games` or its game (`config`) must name these games'. A sampler
+    with `configs(games)` also gives those games their game (`BatchedGame.reset`'s configs) with
+    their starts, and one whose `draw` gives None starts leaves them to the engine's draw in that
+    game. `engine` builds the games' batch, `engine(n_games, config, seed=seed)`: the batched
+    engine (`BatchedGame`) or a pymunk env per game (`corner_env.pymunk_games.PymunkGames`).
     """
 
     possible_agents = (PURSUER, EVADER)
@@ -156,6 +163,7 @@ class TwoRoleVectorEnv:
         *,
         seed: int | None = None,
         starts: BatchedStartSampler | None = None,
+        engine: Callable[..., GameBatch] = BatchedGame,
     ) -> None:
         if starts is not None and not isinstance(starts, BatchedStartSampler):
             one_game = callable(getattr(starts, "draw_start", None))
@@ -163,7 +171,7 @@ class TwoRoleVectorEnv:
                 f"starts must have draw(games, seed) or be None, got {starts!r}"
                 + (" (one game's sampler, for the single-agent view)" if one_game else "")
             )
-        self.games = BatchedGame(n_games, config, seed=seed)
+        self.games: GameBatch = engine(n_games, config, seed=seed)
         self.n_games = self.games.n_games
         drawn_for = getattr(starts, "n_games", None)
         if drawn_for is not None and drawn_for != self.n_games:
@@ -205,10 +213,15 @@ class TwoRoleVectorEnv:
         if self.starts is None:
             return self.games.reset(index, seed=seed)
         pursuers, evaders = self.starts.draw(index, seed)
+        drawn_configs = getattr(self.starts, "configs", None)
+        configs = list(drawn_configs(index)) if callable(drawn_configs) else None
         try:
-            return self.games.reset(index, seed=seed, pursuer=pursuers, evader=evaders)
+            return self.games.reset(
+                index, seed=seed, pursuer=pursuers, evader=evaders, configs=configs
+            )
         except ValueError:
-            pass
+            if pursuers is None or evaders is None:  # the engine's own draw found no start
+                raise
         # The engine refused a start (nothing changed): its sight test, pymunk's with a tolerance,
         # can disagree with a sampler's (the planner's) on a grazing sight line. The refused games
         # draw again until one passes, as the single-agent view does.
@@ -221,12 +234,16 @@ class TwoRoleVectorEnv:
                         seed=seed if k == 0 else None,
                         pursuer=pursuers[k : k + 1],
                         evader=evaders[k : k + 1],
+                        configs=None if configs is None else configs[k : k + 1],
                     )
                     break
                 except ValueError as error:
                     refused = error
-                    again = self.starts.draw(np.array([game]))
-                    pursuers[k], evaders[k] = np.reshape(again[0], 2), np.reshape(again[1], 2)
+                    again_p, again_e = self.starts.draw(np.array([game]))
+                    pursuers[k] = np.reshape(np.asarray(again_p, dtype=np.float64), 2)
+                    evaders[k] = np.reshape(np.asarray(again_e, dtype=np.float64), 2)
+                    if configs is not None and callable(drawn_configs):
+                        configs[k] = drawn_configs(np.array([game]))[0]
             else:
                 raise ValueError(
                     f"starts: the engine refused {START_REDRAWS} starts in a row, the last: "
@@ -282,7 +299,8 @@ class RoleVectorEnv(gymnasium.vector.VectorEnv):
     for `role`, stacked; `infos` as `TwoRoleVectorEnv`'s, in Gymnasium's layout ("final_obs" an
     object array with None for games that did not end, "final_info" a dict of arrays with
     "_"-masks). The opponent acts on the same observation the learner sees, before the step.
-    `starts` is a `corner_env.starts.BatchedStartSampler`, as for `TwoRoleVectorEnv`.
+    `starts` is a `corner_env.starts.BatchedStartSampler` and `engine` the games' batch, as for
+    `TwoRoleVectorEnv`.
     """
 
     metadata = {"autoreset_mode": AutoresetMode.SAME_STEP}  # noqa: RUF012 (Gymnasium's layout)
@@ -296,6 +314,7 @@ class RoleVectorEnv(gymnasium.vector.VectorEnv):
         config: GameConfig | None = None,
         seed: int | None = None,
         starts: BatchedStartSampler | None = None,
+        engine: Callable[..., GameBatch] = BatchedGame,
     ) -> None:
         self.role = check_role(role)
         self.opponent_role: Role = other_role(role)
@@ -308,7 +327,7 @@ class RoleVectorEnv(gymnasium.vector.VectorEnv):
                 f"n_games games"
             )
         self.opponent = opponent
-        self.game = TwoRoleVectorEnv(n_games, config, seed=seed, starts=starts)
+        self.game = TwoRoleVectorEnv(n_games, config, seed=seed, starts=starts, engine=engine)
         self.num_envs = self.game.n_games
         self.single_observation_space = self.game.single_observation_space
         self.single_action_space = self.game.single_action_space

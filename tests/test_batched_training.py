@@ -1,11 +1,12 @@
-"""The training scripts' layers on the batched engine against their single-env twins.
+"""The training layers on their two paths: the pymunk env's game batch and the batched engine.
 
-Each batched piece (winnable starts for every game, the canonical frame, value shaping, the whole
-`make_vec_env(..., vec_env="batched")` stack) is played beside what the training scripts built
-before it: single pymunk envs in SB3's `DummyVecEnv` with `WinnableStarts`, `CanonicalFrame`,
-`HeadingActions`, `Monitor` and `ValueShaping`, seeded alike and given the same actions. Where
-the test can, it also checks against something neither side uses: the planner's `plan_pursuit`
-for the start rule and the shaping's potential, and a mirror-image game for the frame.
+The whole `make_vec_env` stack, every layer included (winnable and hard starts, drawn games, the
+canonical frame, heading actions, value shaping, opponent pools), is played over
+`corner_env.pymunk_games.PymunkGames` and over `BatchedGame` with the same seeds and actions, and
+must give the same games bit for bit (and in worker processes, `--vec-env subproc`). The bulk
+start draws are checked against the one-game `draw_winnable_start`, and where the test can, the
+layers against something neither path uses: the planner's `plan_pursuit` for the start rule and
+the shaping's potential, a mirror-image game for the frame.
 """
 
 from __future__ import annotations
@@ -14,11 +15,9 @@ import math
 from pathlib import Path
 from typing import Any
 
-import gymnasium
 import numpy as np
 import pytest
 import torch
-from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnvWrapper, VecMonitor
 
 from corner_env import GameConfig, SingleAgentEnv
@@ -36,13 +35,14 @@ from policies.starts import (
 )
 from training import train_evader, train_pursuer
 from training.args import GameArgs
-from training.layers.starts import WinnableStarts
+from training.layers.game_randomisation import GameDraw
 from training.layers.vec_envs import VecCanonicalFrame, VecValueShaping, make_vec_env
-from training.layers.wrappers import ValueShaping, to_canonical
-from training.players.registry import OpponentPool, batched_player
+from training.layers.wrappers import to_canonical
+from training.players.registry import batched_player
 from training.sb3.model_files import load_model
 
 CONFIG = GameConfig(corner_angle=1.3, max_cycles=40)  # short games: ends and truncations
+DRAW = GameDraw(corner_angle=(0.5, 2.5), evader_speed=(0.3, 1.3))  # the suites' ranges
 RULES = [
     (GameConfig(), WinnableRule()),
     (GameConfig(corner_angle=1.2, evader_speed=0.7), WinnableRule(("bar",), 0, 0.0)),
@@ -172,7 +172,7 @@ def test_starts_given_to_reset_win_over_the_sampler_which_is_reseeded() -> None:
     pursuers, evaders = np.array([s[0] for s in SEEN[:2]]), np.array([s[1] for s in SEEN[:2]])
     envs.reset(seed=5, options={"pursuer": pursuers, "evader": evaders})
     assert np.array_equal(envs.games.pursuer_start, pursuers)
-    # The sampler's generators are those of seed 5 now, as WinnableStarts' after reset(seed=5).
+    # The sampler's generators are those of seed 5 now: game 1's is seeded 6.
     drawn = sampler.draw(np.array([1]))
     assert tuple(drawn[0][0]) == draw_winnable_start(np.random.default_rng(6), GameConfig())[0]
 
@@ -197,26 +197,51 @@ def play(venv: Any, steps: int, seed: int = 1) -> tuple[list, int]:
     return results, upper
 
 
-@pytest.mark.parametrize(
-    ("role", "opponents"),
-    [("evader", ["analytic"]), ("pursuer", ["plan_aware", "corner_rush", "random"])],
-)
-def test_batched_factory_plays_the_dummy_vec_env_step_for_step(
-    role: str, opponents: list[str]
-) -> None:
-    """The training scripts' default stack (winnable starts, heading actions, value shaping, the
-    canonical frame for the pursuer) on both vec envs: the same games, bit for bit."""
+POOL = ["plan_aware", "corner_rush", "random"]
+# Every layer of the training stack, on each role: (role, opponents, make_vec_env's options).
+LAYERS = {
+    "evader_defaults": ("evader", ["analytic"], {}),
+    "pursuer_defaults": ("pursuer", POOL, {"canonical_frame": True}),
+    "hard_starts": ("pursuer", POOL, {"canonical_frame": True, "hard_start_share": 0.5}),
+    "drawn_games_evader": ("evader", ["analytic"], {"game_draw": DRAW}),
+    "drawn_games_pursuer": ("pursuer", POOL, {"canonical_frame": True, "game_draw": DRAW}),
+}  # fmt: skip
+
+
+def same_info(info: dict[str, Any], reference: dict[str, Any]) -> None:
+    """An ended game's info on both paths: every entry, the episode's return and length
+    (its "t" is the wall clock's)."""
+    assert info.keys() == reference.keys()
+    for key, ours in info.items():
+        theirs = reference[key]
+        if key == "episode":
+            ours, theirs = (ours["r"], ours["l"]), (theirs["r"], theirs["l"])
+        assert np.array_equal(ours, theirs), key
+
+
+@pytest.mark.parametrize("layers", sorted(LAYERS))
+def test_the_pymunk_env_and_the_engine_play_the_same_training_games(layers: str) -> None:
+    """The training stack (winnable starts, heading actions, value shaping, and per case the
+    canonical frame, a pool, hard starts, drawn games) over the pymunk env's game batch and over
+    the engine: the same games, bit for bit. (Every start is a start sampler's: the starts a
+    batch draws itself, without winnable starts, are each batch's own draws.)"""
+    same_training_games(layers, "pymunk")
+
+
+@pytest.mark.parametrize("layers", ["drawn_games_pursuer", "hard_starts"])
+def test_the_pymunk_env_in_worker_processes_plays_the_same_training_games(layers: str) -> None:
+    """As above, the pymunk envs stepped in worker processes (`--vec-env subproc`)."""
+    same_training_games(layers, "subproc")
+
+
+def same_training_games(layers: str, kind: str) -> None:
+    """Play the `LAYERS` case `layers` on `kind` and on the engine; assert the same games."""
+    role, opponents, extra = LAYERS[layers]
     game = GameArgs(max_cycles=40)
-    options = dict(
-        n_envs=4,
-        seed=5,
-        heading_actions=True,
-        canonical_frame=role == "pursuer",
-        shaping_gamma=0.99,
-    )
-    dummy = make_vec_env(role, opponents, game, vec_env="dummy", **options)
+    options = dict(n_envs=4, seed=5, heading_actions=True, shaping_gamma=0.99, **extra)
+    pymunk = make_vec_env(role, opponents, game, vec_env=kind, **options)
     batched = make_vec_env(role, opponents, game, vec_env="batched", **options)
-    (ours, upper), (theirs, _) = play(batched, 200), play(dummy, 200)
+    (ours, upper), (theirs, _) = play(batched, 200), play(pymunk, 200)
     assert np.array_equal(ours[0], theirs[0])
     ends = truncations = 0
     for (obs, rewards, dones, infos), (ref_obs, ref_rewards, ref_dones, ref_infos) in zip(
@@ -228,35 +253,18 @@ def test_batched_factory_plays_the_dummy_vec_env_step_for_step(
         for g in np.flatnonzero(dones):
             ends += 1
             truncations += ref_infos[g]["TimeLimit.truncated"]
-            assert infos[g]["TimeLimit.truncated"] == ref_infos[g]["TimeLimit.truncated"]
-            final, ref_final = (
-                infos[g]["terminal_observation"],
-                ref_infos[g]["terminal_observation"],
-            )
-            assert np.array_equal(final, ref_final)
-            # Monitor rounds its return to 6 digits, VecMonitor sums float32 rewards.
-            assert infos[g]["episode"]["r"] == pytest.approx(ref_infos[g]["episode"]["r"], abs=1e-4)
-            assert infos[g]["episode"]["l"] == ref_infos[g]["episode"]["l"]
+            same_info(infos[g], ref_infos[g])
+    assert pymunk.unwrapped.games.configs == batched.unwrapped.games.configs
     assert ends >= 8 and truncations >= 1
     assert upper >= 50 or role == "evader"  # the pursuer's canonical frame reflected games
+    if "game_draw" in extra:
+        assert len(set(batched.unwrapped.games.configs)) == 4  # a game per game
+    pymunk.close()
 
 
 # --- value shaping -----------------------------------------------------------------------------
 
 SCRIPTED = {"pursuer": "corner_rush", "evader": "analytic"}  # the opponent of each role
-
-
-class Rewards(gymnasium.Wrapper):
-    """Records every step's reward as the wrapped env gives it (a Python float)."""
-
-    def __init__(self, env: gymnasium.Env, log: list[float]) -> None:
-        super().__init__(env)
-        self.log = log
-
-    def step(self, action: Any) -> Any:
-        result = self.env.step(action)
-        self.log.append(float(result[1]))
-        return result
 
 
 def batched_shaped(role: str, config: GameConfig, gamma: float, rule: Any, n: int = 4) -> Any:
@@ -267,52 +275,30 @@ def batched_shaped(role: str, config: GameConfig, gamma: float, rule: Any, n: in
     return VecValueShaping(VecMonitor(venv), role, gamma)
 
 
-@pytest.mark.parametrize("role", ["pursuer", "evader"])
-def test_value_shaping_adds_what_value_shaping_adds_under_dummy_vec_env(role: str) -> None:
-    config, gamma, n = GameConfig(max_cycles=30), 0.9, 4
-    other = "evader" if role == "pursuer" else "pursuer"
-    raw: list[list[float]] = [[] for _ in range(n)]
-    shaped: list[list[float]] = [[] for _ in range(n)]
-
-    def single(g: int) -> gymnasium.Env:
-        pool = OpponentPool([SCRIPTED[role]], other, config, 5 + g)
-        env = WinnableStarts(SingleAgentEnv(role, pool, config=config), WinnableRule())
-        env = ValueShaping(Rewards(Monitor(env), raw[g]), role, gamma)
-        return Rewards(env, shaped[g])
-
-    reference = DummyVecEnv([lambda g=g: single(g) for g in range(n)])
-    reference.seed(5)
-    ours = batched_shaped(role, config, gamma, WinnableRule(), n)
-    assert np.array_equal(ours.reset(), reference.reset())
-    rng = np.random.default_rng(1)
-    ends = truncations = 0
-    for _ in range(120):
-        actions = rng.uniform(-1.2, 1.2, (n, 2)).astype(np.float32)
-        _, rewards, dones, _ = ours.step(actions)
-        _, ref_rewards, ref_dones, ref_infos = reference.step(actions)
-        assert np.array_equal(dones, ref_dones)  # the same episode ends
-        assert np.array_equal(rewards, ref_rewards)  # shaped rewards, float32, bit for bit
-        terms = np.array([shaped[g][-1] - raw[g][-1] for g in range(n)])
-        np.testing.assert_allclose(ours.shaping, terms, rtol=0, atol=1e-12)
-        for g in np.flatnonzero(dones):
-            ends += 1
-            truncations += ref_infos[g]["TimeLimit.truncated"]
-    assert ends >= 6 and truncations >= 1
-
-
-def test_value_shaping_telescopes_to_the_start_value_by_plan_pursuit() -> None:
+@pytest.mark.parametrize("drawn", [False, True])
+def test_value_shaping_telescopes_to_the_start_value_by_plan_pursuit(drawn: bool) -> None:
     """With gamma = 1 an episode's shaping terms sum to V(end) - V(start) = -V(start): V is 0
     after a termination, and min(t_f*, H - t) = 0 at the horizon. The pursuer's games start
-    where the env draws them, so t_f* = inf (V = H) happens too."""
+    where the env draws them, so t_f* = inf (V = H) happens too. With drawn games, V is each
+    game's own (its corner and speeds)."""
     config, n = GameConfig(max_cycles=30), 6
-    envs = batched_shaped("pursuer", config, 1.0, None, n)
+    if drawn:
+        game = GameArgs(max_cycles=30, winnable_starts=False)
+        envs = make_vec_env(
+            "pursuer", ["corner_rush"], game, n_envs=n, seed=5, vec_env="batched",
+            shaping_gamma=1.0, game_draw=DRAW,
+        )  # fmt: skip
+    else:
+        envs = batched_shaped("pursuer", config, 1.0, None, n)
     envs.reset()
     games = envs.engine.games
 
     def start_value(g: int) -> float:
+        c = games.configs[g]
         plan = plan_pursuit(
-            games.pursuer_start[g], games.evader_start[g], corner_angle=config.corner_angle
-        )
+            games.pursuer_start[g], games.evader_start[g], corner_angle=c.corner_angle,
+            pursuer_speed=c.pursuer_speed, evader_speed=c.evader_speed,
+        )  # fmt: skip
         return min(plan.tracking_time, config.horizon)
 
     starts = [start_value(g) for g in range(n)]
@@ -328,6 +314,7 @@ def test_value_shaping_telescopes_to_the_start_value_by_plan_pursuit() -> None:
             won_by_pursuer += starts[g] == config.horizon
             sums[g], starts[g] = 0.0, start_value(g)
     assert checked >= 10 and won_by_pursuer >= 1
+    assert len(set(games.configs)) == (n if drawn else 1)
 
 
 def test_value_shaping_refuses_what_it_cannot_shape() -> None:
@@ -346,7 +333,7 @@ def test_value_shaping_refuses_what_it_cannot_shape() -> None:
     with pytest.raises(ValueError, match="put reward wrappers outside VecValueShaping"):
         shaped.step(np.zeros((2, 2), np.float32))
     single = DummyVecEnv([lambda: SingleAgentEnv("evader", config=config)])
-    with pytest.raises(TypeError, match="needs the batched engine's RoleVecEnv"):
+    with pytest.raises(TypeError, match=r"VecValueShaping needs a RoleVecEnv \(a game batch\)"):
         VecValueShaping(single, "evader", 0.99)
 
 
@@ -431,3 +418,33 @@ def test_the_scripts_train_on_the_batched_engine_with_their_defaults(tmp_path: P
         [*BATCHED, "--total-timesteps", "256", "--eval-every", "0", "--runs-dir", str(tmp_path)]
     )
     assert load_model(pursuer.model_path).corner_tracking["canonical_frame"] is True
+
+
+def test_with_drawn_games_each_game_is_seen_in_the_canonical_frame_of_its_own_corner() -> None:
+    """Every observation (the terminal ones too) has its pursuer at a polar angle of at most its
+    own game's corner angle, and the games it reflected play mirror images of their moves."""
+    n = 6
+    envs = make_vec_env(
+        "pursuer", ["corner_rush"], GameArgs(max_cycles=30), n_envs=n, seed=3, vec_env="batched",
+        canonical_frame=True, game_draw=DRAW,
+    )  # fmt: skip
+    games = envs.unwrapped.games
+
+    def below_the_corner(observation: np.ndarray, config: GameConfig) -> bool:
+        alpha = config.corner_angle
+        return bool(polar_angle(observation[0], observation[1], alpha) <= alpha + 1e-6)
+
+    observations = envs.reset()
+    rng = np.random.default_rng(4)
+    reflected = ends = 0
+    for _ in range(100):
+        playing = games.configs
+        for g in range(n):
+            assert below_the_corner(observations[g], playing[g])
+            alpha = playing[g].corner_angle
+            reflected += bool(polar_angle(*games.pursuer[g], alpha) > alpha)
+        observations, _, dones, infos = envs.step(rng.uniform(-1, 1, (n, 2)).astype(np.float32))
+        for g in np.flatnonzero(dones):
+            ends += 1
+            assert below_the_corner(infos[g]["terminal_observation"], playing[g])
+    assert reflected >= 50 and ends >= n and len(set(games.configs)) == n

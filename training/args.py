@@ -7,7 +7,7 @@ import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, fields
 from pathlib import Path
-from typing import Annotated, Any, Literal
+from typing import Annotated, Any, Literal, get_args
 
 import tyro
 
@@ -27,7 +27,9 @@ from training.sb3.model_files import (
     saved_heading_bound,
 )
 
-VecEnvKind = Literal["dummy", "subproc", "batched"]
+# The vec envs training plays in (`training.layers.vec_envs.make_vec_env`); "dummy" is pymunk's
+# old name, which the shipped models' recorded commands give.
+VecEnvKind = Literal["pymunk", "batched", "subproc", "dummy"]
 # The evader's heading bound (`training.layers.wrappers.heading_space`): measured in the README, a
 # PPO evader trained in this box beats one trained in the env's (<= 1.05 on 83 % of the default
 # suite's starts, against 66 %); the pursuer's default stays the env's box, 1.
@@ -123,7 +125,7 @@ class AlgoArgs:
 
     preset: PresetName = "default"
     """Named hyperparameters to start from (`training/sb3/hyperparameters.json`): default,
-    pymunk_ppo (for --vec-env dummy or subproc with --n-envs 4) or sac; the other options
+    pymunk_ppo (for --vec-env pymunk or subproc with --n-envs 4) or sac; the other options
     override it."""
     algorithm: AlgorithmName = "ppo"
     """Learning algorithm: ppo or sac."""
@@ -218,7 +220,7 @@ class LayerArgs:
     """The learner plays every game mirrored so that the pursuer is below the corner: the
     planner's reduction, done by `CanonicalFrame`; saved with the model."""
     value_shaping: bool = False
-    """Add potential-based shaping with the game's value to the rewards (`ValueShaping`)."""
+    """Add potential-based shaping with the game's value to the rewards (`VecValueShaping`)."""
 
     def validate(self) -> None:
         """ValueError naming the first option out of range."""
@@ -233,15 +235,14 @@ class CurriculumArgs:
     corner_angle_range: ParameterRange = None
     """Draw each training episode's corner angle uniformly from [LOW, HIGH] radians (`angles`
     suite: 0.5 2.5) and show the learner the game's parameters (saved with the model, fed by
-    evaluation and the score cards; `training.layers.game_randomisation`). Needs --vec-env dummy
-    or subproc."""
+    evaluation and the score cards; `training.layers.game_randomisation`), on every --vec-env."""
     evader_speed_range: ParameterRange = None
     """Draw every training episode's evader speed uniformly from [LOW, HIGH] (the `speeds`
     suite's: 0.3 1.3, with --pursuer-speed 1), as --corner-angle-range does the angle; with both,
     both are drawn."""
     hard_start_share: float = 0.0
     """Share of the episodes that replay a start where the learner did worst, a curriculum
-    that needs --vec-env batched and --winnable-starts (`training.layers.starts.HardStarts`)."""
+    that needs --winnable-starts (`training.layers.starts.HardStarts`)."""
 
     def game_draw(self) -> GameDraw | None:
         """The games training draws from (`training.layers.game_randomisation.GameDraw`), or None
@@ -336,13 +337,15 @@ class RunArgs:
     seed: int = 0
     """Seed of everything: networks, envs' starts, opponent pools."""
     n_envs: int = 256
-    """Games played at once: 256 in the batched engine (with --vec-env dummy or subproc, 4:
+    """Games played at once: 256 in the batched engine (with --vec-env pymunk or subproc, 4:
     the network acts on all copies in one batch; benchmarks/bench_training.py)."""
     vec_env: VecEnvKind = "batched"
-    """batched: n_envs games in the batched engine, each playing what its DummyVecEnv twin
-    would, every option included (15x DummyVecEnv x 4 in PPO steps per CPU second at 256
-    games, benchmarks/bench_batched_training.py); dummy (one process) or subproc (a process per
-    env) run the pymunk env, with --n-envs 4 --preset pymunk_ppo."""
+    """batched: n_envs games in the batched engine; pymunk: a pymunk env per game, in this
+    process, under the very same layers (so each game plays what its engine twin plays, every
+    option included; the batched engine is 15x the pymunk env x 4 in PPO steps per CPU second
+    at 256 games, benchmarks/bench_batched_training.py); dummy: pymunk's old name; subproc: the
+    pymunk envs in a process each, under the same layers. For the pymunk env: --n-envs 4
+    --preset pymunk_ppo."""
     runs_dir: Path = Path("runs")
     """Folder under which each run gets its own folder."""
     experiment: str = ""
@@ -416,9 +419,9 @@ class RunArgs:
             if getattr(self, name) < 0:
                 raise ValueError(f"{name} must be a whole number >= 0, got {getattr(self, name)}")
         check_evaluation(self.eval_every, self.eval_episodes)
-        if self.vec_env not in ("dummy", "subproc", "batched"):
+        if self.vec_env not in get_args(VecEnvKind):
             raise ValueError(
-                f"vec_env must be 'dummy', 'subproc' or 'batched', got {self.vec_env!r}"
+                f"vec_env must be one of {', '.join(get_args(VecEnvKind))}, got {self.vec_env!r}"
             )
         self.layers.validate()
         self.curriculum.validate()

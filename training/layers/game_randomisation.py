@@ -5,9 +5,11 @@ The `angles` and `speeds` suites of `training.evaluation.score_cards` play corne
 nothing about which game is played, so a policy trained on one game plays every other one blind.
 With `--corner-angle-range LOW HIGH` and/or `--evader-speed-range LOW HIGH` (`RunArgs`), the
 training scripts draw each episode's game uniformly from those ranges (`GameDraw`), then its start
-by that game's own rule (winnable starts, if on), its opponents for that game, and the learner sees
-the env's observation followed by the game's parameters (`observe_game`). `--imitate` plays its
-episodes in games drawn the same way (`training.sb3.imitation.collect`):
+by that game's own rule (winnable starts, if on: `DrawnGameStarts`, the start sampler of the
+training's vector envs, on the batched engine and the pymunk env alike), its opponents for that
+game (`training.layers.vec_envs.DrawnGameOpponents`), and the learner sees the env's observation
+followed by the game's parameters (`observe_game`, `training.layers.vec_envs.VecGameParameters`).
+`--imitate` plays its episodes in games drawn the same way (`training.sb3.imitation.collect`):
 
 | Index | Observation                                            | Min | Max |
 |-------|--------------------------------------------------------|-----|-----|
@@ -30,15 +32,12 @@ the observation of the very game each start is played in (`GameSeeingPlayer` and
 of `training.players.model_players`). Models without the entry play the 10 numbers as before.
 Not yet: such a model as an opponent in a training pool or in self-play
 (`training.players.registry.OpponentPool` feeds its players the 10 numbers: refused by name where
-games are drawn, by SB3's shape check elsewhere), and drawn games on `--vec-env batched` (the
-engine plays a game per game, `BatchedGame.reset(configs=...)`, but its vector envs and batched
-opponents play one).
+games are drawn, by SB3's shape check elsewhere).
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
 from dataclasses import dataclass, replace
 from typing import Any, TypeVar
 
@@ -47,6 +46,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from corner_env import GameConfig
+from training.layers.starts import WinnableRule, draw_winnable_starts
 
 SEES_GAME = "game_parameters"  # the key of a model's `corner_tracking` metadata
 GAME_PARAMETERS = 3  # entries the observation gains: cos, sin of the corner angle, v_e / v_p
@@ -134,70 +134,83 @@ class GameDraw:
         return replace(base, **drawn)
 
 
-class DrawnGames(gymnasium.Env):
-    """Every episode a new game: drawn by `draw` from `base`, built by `build(game, seed)` (the
-    env of that one game, its opponents seeded by `seed`), started by that env's own reset (so by
-    that game's start rule), its observations followed by the game's parameters.
+class DrawnGameStarts:
+    """The start sampler of drawn games, for the vector envs of `corner_env.vector` (their
+    `starts`): each game that (re)starts draws its game from `draw` (`GameDraw.draw` of `base`),
+    then its start by `rule` in that game (`draw_winnable_starts`; None leaves the start to the
+    game batch's own draw in that game), and `configs(games)` tells the vector env the games
+    drawn. A drawn game in which the rule finds no start is drawn again.
 
-    The env of each game is built anew at each reset: the wrappers of the training stack (the
-    winnable starts, the canonical frame, value shaping) and the scripted opponents (the analytic
-    pursuer plans in its game) all take their game when they are made. All randomness comes from
-    this env's generator, seeded by `reset(seed=...)`: the game, then a seed for its opponents and
-    one for its starts. A drawn game in which the start rule finds no start is drawn again;
-    starts given in `reset(options=...)` are kept, in whatever game is drawn.
+    Game g draws from a generator of its own, seeded seed + g (at construction, and again by
+    `draw(..., seed=s)` with s + g), so the same seed gives the same games and starts on the
+    pymunk env's game batch and on the engine. A draw that fails changes nothing.
     """
 
-    metadata = {"render_modes": []}  # noqa: RUF012 (Gymnasium's convention)
-
     def __init__(
-        self, build: Callable[[Any, int], gymnasium.Env], base: GameConfig, draw: GameDraw
+        self,
+        draw: GameDraw,
+        base: GameConfig,
+        n_games: int,
+        rule: WinnableRule | None,
+        *,
+        seed: int | None = None,
     ) -> None:
-        self.build = build
+        if isinstance(n_games, bool) or not isinstance(n_games, int) or n_games < 1:
+            raise ValueError(f"n_games must be a whole number >= 1, got {n_games!r}")
+        self.game_draw = draw
         self.base = base
-        self.draw = draw
-        # The spaces are every game's: the parameters change the game, not the spaces' shapes.
-        self._env = build(base, 0)
-        self.observation_space = game_observation_space(self._env.observation_space)
-        self.action_space = self._env.action_space
-        self._parameters = game_parameters(base)
+        self.rule = rule
+        self.n_games = n_games
+        self._rngs = self._generators(seed)
+        self._configs = [base] * n_games
 
-    @property
-    def game(self) -> GameConfig:
-        """The game of the current episode (the base game before the first reset)."""
-        return self._env.unwrapped.config
+    def _generators(self, seed: int | None) -> list[np.random.Generator]:
+        return [
+            np.random.default_rng(None if seed is None else seed + g) for g in range(self.n_games)
+        ]
 
-    @property
-    def env(self) -> gymnasium.Env:
-        """The env of the current episode's game, as `build` made it."""
-        return self._env
+    def draw(
+        self, games: np.ndarray, seed: int | None = None
+    ) -> tuple[np.ndarray | None, np.ndarray | None]:
+        """(pursuers, evaders), (k, 2) each, for the k games `games` in the games they now play
+        (`configs`), or (None, None) without a rule; `seed` first reseeds every game's
+        generator."""
+        games = np.asarray(games, dtype=np.int64)
+        rngs = self._rngs if seed is None else self._generators(seed)
+        states = [rng.bit_generator.state for rng in rngs]
+        pursuers, evaders = np.empty((games.size, 2)), np.empty((games.size, 2))
+        drawn = []
+        try:
+            for k, game in enumerate(games.tolist()):
+                config, start = self._draw_one(rngs[game])
+                drawn.append(config)
+                if start is not None:
+                    pursuers[k], evaders[k] = start
+        except ValueError:
+            for rng, state in zip(rngs, states, strict=True):
+                rng.bit_generator.state = state
+            raise
+        self._rngs = rngs
+        for game, config in zip(games.tolist(), drawn, strict=True):
+            self._configs[game] = config
+        return (None, None) if self.rule is None else (pursuers, evaders)
 
-    def reset(
-        self, *, seed: int | None = None, options: dict[str, Any] | None = None
-    ) -> tuple[np.ndarray, dict[str, Any]]:
-        super().reset(seed=seed)
-        given = bool(options) and ("pursuer" in options or "evader" in options)
+    def _draw_one(
+        self, rng: np.random.Generator
+    ) -> tuple[GameConfig, tuple[np.ndarray, np.ndarray] | None]:
         for _ in range(MAX_GAME_DRAWS):
-            game = self.draw.draw(self.np_random, self.base)
-            opponent_seed, start_seed = (int(s) for s in self.np_random.integers(2**32, size=2))
-            env = self.build(game, opponent_seed)
+            config = self.game_draw.draw(rng, self.base)
+            if self.rule is None:
+                return config, None
             try:
-                observation, info = env.reset(seed=start_seed, options=options)
+                pursuers, evaders, _ = draw_winnable_starts([rng], config, self.rule)
             except ValueError:
-                env.close()
-                if given:  # a given start this game refuses: the caller's to fix
-                    raise
                 continue  # no start by the rule in this game (the pursuer wins everywhere)
-            self._env.close()
-            self._env = env
-            self._parameters = game_parameters(env.unwrapped.config)
-            return observe_game(observation, self._parameters), info
+            return config, (pursuers[0], evaders[0])
         raise ValueError(
-            f"no game of {self.draw} with a start by the start rule in {MAX_GAME_DRAWS} draws"
+            f"no game of {self.game_draw} with a start by the start rule in {MAX_GAME_DRAWS} draws"
         )
 
-    def step(self, action: ArrayLike) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
-        observation, reward, terminated, truncated, info = self._env.step(action)
-        return observe_game(observation, self._parameters), reward, terminated, truncated, info
-
-    def close(self) -> None:
-        self._env.close()
+    def configs(self, games: np.ndarray) -> list[GameConfig]:
+        """The game each of `games` plays since its last start."""
+        return [self._configs[game] for game in np.asarray(games, dtype=np.int64).tolist()]

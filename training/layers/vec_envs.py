@@ -1,16 +1,20 @@
-"""Vectorised training envs: SB3's DummyVecEnv or SubprocVecEnv over the pymunk env, or the batched
-engine (`--vec-env`); and the VecEnv twins of `training.layers.wrappers` for the batched engine.
+"""The training env as one SB3 VecEnv (`make_vec_env`): the training layers over
+`corner_env.vector_sb3.RoleVecEnv`, whose games are a pymunk env each (`--vec-env pymunk`,
+`corner_env.pymunk_games.PymunkGames`; `subproc`: the same in worker processes,
+`ProcessPymunkGames`) or the batched engine's (`--vec-env batched`).
 
-`make_batched_vec_env` stacks, around `corner_env.vector_sb3.RoleVecEnv`, the same layers in the
-same order as `make_env_factory` around each single env (starts, frame, heading, monitor,
-shaping), each tested to give what its single-env twin gives under a DummyVecEnv.
+Every layer is written once, over the game batch's interface, so a feature exists on both by
+construction and the two play the same games (tests/test_batched_training.py): the starts
+(`training.layers.starts.BatchedWinnableStarts`, `HardStarts`), drawn games (`DrawnGameStarts`,
+`DrawnGameOpponents`, `VecGameParameters`), the canonical frame (`VecCanonicalFrame`), heading
+actions (`VecHeadingActions`), `VecMonitor` and value shaping (`VecValueShaping`), in that order.
 """
 
 from __future__ import annotations
 
 import functools
 import math
-import os
+import multiprocessing
 import signal
 import threading
 from collections.abc import Callable, Sequence
@@ -19,22 +23,25 @@ from typing import Any
 
 import gymnasium
 import numpy as np
-import torch
-from stable_baselines3.common.monitor import Monitor
-from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnvWrapper, VecMonitor
+from stable_baselines3.common.vec_env import VecEnvWrapper, VecMonitor
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvStepReturn
 
-from corner_env import Role, SingleAgentEnv, check_role, other_role
+from corner_env import GameConfig, Role, check_role, other_role
+from corner_env.batched import BatchedGame
 from corner_env.geometry import reflect_across_bisector
+from corner_env.pymunk_games import GameBatch, ProcessPymunkGames, PymunkGames
 from corner_env.vector_sb3 import RoleVecEnv
 from policies.starts import BatchedWinnableStarts
 from training.args import GameArgs, VecEnvKind
-from training.layers.game_randomisation import DrawnGames, GameDraw
-from training.layers.starts import HardStarts, WinnableStarts
+from training.layers.game_randomisation import (
+    DrawnGameStarts,
+    GameDraw,
+    game_observation_space,
+    game_parameters,
+    observe_game,
+)
+from training.layers.starts import HardStarts
 from training.layers.wrappers import (
-    CanonicalFrame,
-    HeadingActions,
-    ValueShaping,
     as_heading,
     heading_space,
     to_canonical,
@@ -43,45 +50,13 @@ from training.layers.wrappers import (
 from training.players.model_players import spec_sees_game
 from training.players.registry import OpponentPool, batched_pool
 
-
-def make_env_factory(
-    role: Role,
-    opponents: Sequence[str],
-    game: GameArgs,
-    seed: int,
-    *,
-    heading_actions: bool,
-    canonical_frame: bool = False,
-    shaping_gamma: float | None = None,
-    heading_bound: float = 1.0,
-) -> Callable[[], gymnasium.Env]:
-    """A picklable factory of one monitored training env (rank given by `seed`); with
-    `shaping_gamma`, its rewards are shaped by `ValueShaping` (Monitor records the unshaped);
-    heading actions come from `heading_space(heading_bound)`."""
-    parent = os.getpid()
-
-    def factory() -> gymnasium.Env:
-        if os.getpid() != parent:
-            # A SubprocVecEnv worker: Ctrl-C is for the trainer, which saves a checkpoint and
-            # then closes the workers; and one torch thread each, the machine has few cores.
-            signal.signal(signal.SIGINT, signal.SIG_IGN)
-            torch.set_num_threads(1)
-        config = game.config()
-        pool = OpponentPool(opponents, other_role(role), config, seed)
-        env: gymnasium.Env = SingleAgentEnv(role, pool, config=config)
-        rule = game.start_rule()
-        if rule is not None:
-            env = WinnableStarts(env, rule)
-        if canonical_frame:
-            env = CanonicalFrame(env)
-        if heading_actions:
-            env = HeadingActions(env, heading_bound)
-        env = Monitor(env)
-        if shaping_gamma is not None:
-            env = ValueShaping(env, role, shaping_gamma)
-        return env
-
-    return factory
+# The game batches `make_vec_env` plays in, by --vec-env ("dummy": the pymunk path's old name,
+# which the shipped models' recorded commands give).
+ENGINES: dict[str, Callable[..., GameBatch]] = {
+    "pymunk": PymunkGames,
+    "dummy": PymunkGames,
+    "batched": BatchedGame,
+}
 
 
 def _start_forkserver_deaf_to_ctrl_c() -> None:
@@ -108,7 +83,7 @@ def make_vec_env(
     *,
     n_envs: int,
     seed: int,
-    vec_env: VecEnvKind = "dummy",
+    vec_env: VecEnvKind = "pymunk",
     heading_actions: bool = False,
     canonical_frame: bool = False,
     shaping_gamma: float | None = None,
@@ -116,102 +91,96 @@ def make_vec_env(
     hard_start_share: float = 0.0,
     heading_bound: float = 1.0,
 ) -> Any:
-    """`n_envs` copies of the single-agent game for `role`, seeded seed, seed + 1, ...
-
-    Each copy has its own opponent pool (seeded like the copy). `vec_env` is "dummy" (all in this
-    process) or "subproc" (one process each); see benchmarks/bench_training.py for which is faster.
-    "batched" plays the n_envs games in the batched engine instead (`make_batched_vec_env`).
-    With `game_draw`, each copy draws every episode's game
-    (`training.layers.game_randomisation.DrawnGames`). A `hard_start_share` (the curriculum
-    `training.layers.starts.HardStarts`) needs "batched".
+    """`n_envs` games of the single-agent game for `role`, as one SB3 VecEnv: the training
+    layers over `RoleVecEnv` (`make_role_vec_env`), whose games are a pymunk env each ("pymunk",
+    or its old name "dummy"), the same in a worker process each ("subproc",
+    `ProcessPymunkGames`; its workers ignore Ctrl-C, which is the trainer's) or the batched
+    engine's ("batched"). All give the same games; benchmarks/bench_training.py times them.
     """
     if n_envs < 1:
         raise ValueError(f"n_envs must be a whole number >= 1, got {n_envs}")
-    if hard_start_share and vec_env != "batched":
-        raise ValueError(
-            f"hard_start_share replays starts in the batched engine only: give --vec-env batched "
-            f"(or a share of 0), not {vec_env!r}"
-        )
-    if vec_env == "batched":
-        if game_draw is not None:
-            raise ValueError(
-                "vec_env 'batched' does not draw games yet: pass --vec-env dummy (with the pymunk "
-                "env's PPO settings: --n-envs 4 --preset pymunk_ppo)"
-            )
-        return make_batched_vec_env(
-            role,
-            opponents,
-            game,
-            n_games=n_envs,
-            seed=seed,
-            heading_actions=heading_actions,
-            canonical_frame=canonical_frame,
-            shaping_gamma=shaping_gamma,
-            hard_start_share=hard_start_share,
-            heading_bound=heading_bound,
-        )
-    make_factory: Callable[..., Callable[[], gymnasium.Env]] = make_env_factory
-    if game_draw is not None:
-        make_factory = functools.partial(drawn_games_factory, game_draw)
-    factories = [
-        make_factory(
-            role,
-            opponents,
-            game,
-            seed + rank,
-            heading_actions=heading_actions,
-            canonical_frame=canonical_frame,
-            shaping_gamma=shaping_gamma,
-            heading_bound=heading_bound,
-        )
-        for rank in range(n_envs)
-    ]
     if vec_env == "subproc":
         _start_forkserver_deaf_to_ctrl_c()
-        venv = SubprocVecEnv(factories, start_method="forkserver")
-    elif vec_env == "dummy":
-        venv = DummyVecEnv(factories)
+        engine: Callable[..., GameBatch] = functools.partial(
+            ProcessPymunkGames, processes=n_envs, context=multiprocessing.get_context("forkserver")
+        )
+    elif vec_env in ENGINES:
+        engine = ENGINES[vec_env]
     else:
-        raise ValueError(f"vec_env must be 'dummy', 'subproc' or 'batched', got {vec_env!r}")
-    venv.seed(seed)
-    return venv
+        raise ValueError(
+            f"vec_env must be 'pymunk', 'batched', 'subproc' or 'dummy' (pymunk's old name), "
+            f"got {vec_env!r}"
+        )
+    return make_role_vec_env(
+        role,
+        opponents,
+        game,
+        n_games=n_envs,
+        seed=seed,
+        engine=engine,
+        heading_actions=heading_actions,
+        canonical_frame=canonical_frame,
+        shaping_gamma=shaping_gamma,
+        game_draw=game_draw,
+        hard_start_share=hard_start_share,
+        heading_bound=heading_bound,
+    )
 
 
-def make_batched_vec_env(
+def make_role_vec_env(
     role: Role,
     opponents: Sequence[str],
     game: GameArgs,
     *,
     n_games: int,
     seed: int,
+    engine: Callable[..., GameBatch] = BatchedGame,
     heading_actions: bool = False,
     canonical_frame: bool = False,
     shaping_gamma: float | None = None,
+    game_draw: GameDraw | None = None,
     hard_start_share: float = 0.0,
     heading_bound: float = 1.0,
 ) -> Any:
-    """`n_games` games for `role` in the batched engine, as one SB3 VecEnv: `make_vec_env`'s
-    DummyVecEnv of the same arguments, played in `RoleVecEnv`.
+    """`n_games` games for `role` in `engine`'s batch (`BatchedGame`, or `PymunkGames` for a
+    pymunk env per game), as one SB3 VecEnv: `RoleVecEnv` and the training layers over it.
 
-    Game g is env g there: its opponent pool (`batched_pool`), its winnable starts
-    (`BatchedWinnableStarts`) and their generators seeded seed + g, then the canonical frame,
-    heading actions, `VecMonitor` (unshaped returns) and value shaping in that order. A
-    `hard_start_share` replays that share of the starts from the hardest ones (`HardStarts`,
-    which needs winnable starts); the games are then no longer their DummyVecEnv twins.
+    Game g has its opponent pool (`batched_pool`), its winnable starts (`BatchedWinnableStarts`)
+    and their generators seeded seed + g, then the canonical frame, heading actions,
+    `VecMonitor` (unshaped returns) and value shaping in that order. A `hard_start_share`
+    replays that share of the starts from the hardest ones (`HardStarts`, which needs winnable
+    starts). With `game_draw`, every game draws its game at each start (`DrawnGameStarts`), its
+    opponents are made for that game (`DrawnGameOpponents`) and the learner sees the game's
+    parameters after the canonical frame (`VecGameParameters`).
     """
     config = game.config()
-    opponent = batched_pool(opponents, other_role(role), config, n_games, seed)
     rule = game.start_rule()
     starts: Any = None if rule is None else BatchedWinnableStarts(config, n_games, rule, seed=seed)
+    if game_draw is not None:
+        if hard_start_share:
+            raise ValueError(
+                "hard_start_share replays starts of one game: give no game draw with it (or a "
+                "share of 0)"
+            )
+        starts = DrawnGameStarts(game_draw, config, n_games, rule, seed=seed)
+        opponent: Any = DrawnGameOpponents(
+            opponents, other_role(role), starts.configs, n_games, seed
+        )
+    else:
+        opponent = batched_pool(opponents, other_role(role), config, n_games, seed)
     if hard_start_share:
         if starts is None:
             raise ValueError(
                 "hard_start_share replays winnable starts (rated by t_f*): give --winnable-starts"
             )
         starts = HardStarts(starts, role, hard_start_share, seed=seed)
-    venv: Any = RoleVecEnv(role, opponent, n_games=n_games, config=config, seed=seed, starts=starts)
+    venv: Any = RoleVecEnv(
+        role, opponent, n_games=n_games, config=config, seed=seed, starts=starts, engine=engine
+    )
     if canonical_frame:
         venv = VecCanonicalFrame(venv)
+    if game_draw is not None:
+        venv = VecGameParameters(venv)
     if heading_actions:
         venv = VecHeadingActions(venv, heading_bound)
     venv = VecMonitor(venv)
@@ -241,42 +210,156 @@ class VecHeadingActions(VecEnvWrapper):
 class VecCanonicalFrame(VecEnvWrapper):
     """`CanonicalFrame` in every game of a VecEnv: a game whose pursuer is in the upper component
     is seen reflected across S*'s bisector (`to_canonical`, its terminal observation too) and
-    its action is reflected back, game by game; the observation space widened as there."""
+    its action is reflected back, game by game, each about its own game's corner (the game
+    batch's `configs`, which drawn games change at restarts); the observation space widened as
+    there."""
 
     def __init__(self, venv: VecEnv) -> None:
-        self.corner_angle = venv.unwrapped.config.corner_angle
         space = venv.observation_space
         low, high = space.low.copy(), space.high.copy()
         low[:8], high[:8] = -math.sqrt(2.0), math.sqrt(2.0)
         super().__init__(venv, gymnasium.spaces.Box(low, high, dtype=np.float32))
+        self.engine = _role_vec_env(venv, "VecCanonicalFrame")
         self._mirrored = np.zeros(self.num_envs, dtype=bool)
+        self._angles = self._corner_angles()
+
+    def _corner_angles(self) -> np.ndarray:
+        return np.array([config.corner_angle for config in self.engine.games.configs])
 
     def reset(self) -> np.ndarray:
-        observations, self._mirrored = to_canonical(self.venv.reset(), self.corner_angle)
+        observations = self.venv.reset()
+        self._angles = self._corner_angles()
+        observations, self._mirrored = _to_canonical(observations, self._angles)
         return observations
 
     def step_async(self, actions: np.ndarray) -> None:
         mirrored = self._mirrored
         if mirrored.any():
-            # As CanonicalFrame: a reflected action is float32, the others go on as they came.
+            # A reflected action is float32 (as CanonicalFrame's), the others go on as they came.
             actions = np.array(actions)
-            back = reflect_across_bisector(actions[mirrored], self.corner_angle)
-            actions[mirrored] = back.astype(np.float32)
+            for angle in np.unique(self._angles[mirrored]).tolist():
+                games = mirrored & (self._angles == angle)
+                actions[games] = reflect_across_bisector(actions[games], angle).astype(np.float32)
         self.venv.step_async(actions)
 
     def step_wait(self) -> VecEnvStepReturn:
         observations, rewards, dones, infos = self.venv.step_wait()
-        observations, self._mirrored = to_canonical(observations, self.corner_angle)
-        for game in np.flatnonzero(dones):
-            final, _ = to_canonical(infos[game]["terminal_observation"], self.corner_angle)
+        for game in np.flatnonzero(dones):  # in the game that ended
+            final, _ = to_canonical(infos[game]["terminal_observation"], self._angles[game])
             infos[game] = {**infos[game], "terminal_observation": final}
+        if dones.any():
+            self._angles = self._corner_angles()
+        observations, self._mirrored = _to_canonical(observations, self._angles)
         return observations, rewards, dones, infos
 
 
+def _to_canonical(observations: np.ndarray, angles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """`to_canonical` of each row about its own corner angle, (N,) `angles`."""
+    first = float(angles[0])
+    if (angles == first).all():  # one game for all: one call, as before drawn games
+        canonical, mirrored = to_canonical(observations, first)
+        return canonical, np.asarray(mirrored)
+    canonical, mirrored = np.array(observations, dtype=np.float32), np.zeros(len(angles), bool)
+    for angle in np.unique(angles).tolist():
+        games = angles == angle
+        canonical[games], mirrored[games] = to_canonical(observations[games], angle)
+    return canonical, mirrored
+
+
+def _role_vec_env(venv: VecEnv, layer: str) -> RoleVecEnv:
+    """The `RoleVecEnv` at the core of `venv`, whose game batch `layer` reads; TypeError if
+    there is none."""
+    engine = venv.unwrapped
+    if not isinstance(engine, RoleVecEnv):
+        raise TypeError(f"{layer} needs a RoleVecEnv (a game batch) inside, got {engine!r}")
+    return engine
+
+
+class VecGameParameters(VecEnvWrapper):
+    """Every game's observation followed by its game's parameters (`observe_game`, the
+    observation space `game_observation_space`), read from the game batch's `configs`: the
+    terminal observation of a game that ended with those of the game it ended in."""
+
+    def __init__(self, venv: VecEnv) -> None:
+        super().__init__(venv, game_observation_space(venv.observation_space))
+        self.engine = _role_vec_env(venv, "VecGameParameters")
+        self._parameters = self._now(np.arange(self.num_envs))
+
+    def _now(self, games: np.ndarray) -> np.ndarray:
+        configs = self.engine.games.configs
+        return np.array([game_parameters(configs[g]) for g in games.tolist()]).reshape(-1, 3)
+
+    def reset(self) -> np.ndarray:
+        observations = self.venv.reset()
+        self._parameters = self._now(np.arange(self.num_envs))
+        return observe_game(observations, self._parameters)
+
+    def step_wait(self) -> VecEnvStepReturn:
+        observations, rewards, dones, infos = self.venv.step_wait()
+        ended = np.flatnonzero(dones)
+        for game in ended:
+            final = observe_game(infos[game]["terminal_observation"], self._parameters[game])
+            infos[game] = {**infos[game], "terminal_observation": final}
+        self._parameters[ended] = self._now(ended)
+        return observe_game(observations, self._parameters), rewards, dones, infos
+
+
+class DrawnGameOpponents:
+    """The opponents of drawn games, a batched player (`corner_env.vector`'s opponents): each
+    game, at each of its starts, gets an `OpponentPool` of `specs` made for the game it now
+    plays (`configs(games)`, the `DrawnGameStarts` sampler's), seeded from a generator of the
+    game's own ((seed, 2, g)), so that the analytic players plan in that game. One Python call
+    per game and step, as `PerGamePlayers`. ValueError for an opponent that is a model trained
+    on the game's parameters: a pool feeds its players the env's 10 numbers."""
+
+    def __init__(
+        self,
+        specs: Sequence[str],
+        role: Role,
+        configs: Callable[[np.ndarray], Sequence[GameConfig]],
+        n_games: int,
+        seed: int,
+    ) -> None:
+        for spec in specs:
+            if spec_sees_game(spec):
+                raise ValueError(
+                    f"opponent {spec!r} was trained on the game's parameters, which training's "
+                    f"opponent pools do not feed it yet: give opponents trained without them"
+                )
+        self.specs = tuple(specs)
+        self.role = role
+        self.configs = configs
+        self.n_games = n_games
+        self._rngs = [np.random.default_rng((seed, 2, game)) for game in range(n_games)]
+        self.pools: list[OpponentPool | None] = [None] * n_games
+
+    def reset(self, games: np.ndarray, observations: np.ndarray) -> None:
+        games = np.asarray(games, dtype=np.int64)
+        for game, config in zip(games.tolist(), self.configs(games), strict=True):
+            seed = int(self._rngs[game].integers(2**32))
+            pool = OpponentPool(self.specs, self.role, config, seed)
+            pool.reset()
+            self.pools[game] = pool
+
+    def act(self, observations: np.ndarray) -> np.ndarray:
+        actions = np.empty((self.n_games, 2), dtype=np.float32)
+        for game, pool in enumerate(self.pools):
+            if pool is None:
+                raise ValueError(f"game {game} has not started: call reset(games, observations)")
+            actions[game] = pool.act(observations[game])
+        return actions
+
+
 class VecValueShaping(VecEnvWrapper):
-    """`ValueShaping` in every game of the batched engine's VecEnv (a `RoleVecEnv` at its core,
-    under layers that leave its rewards as they are): F = gamma V(s') - V(s) per game, added to
-    the pursuer's reward or taken from the evader's.
+    """Potential-based reward shaping (Ng, Harada & Russell, 1999) with the game's value, in
+    every game of a `RoleVecEnv` (at its core, under layers that leave its rewards as they are).
+
+    The potential is V(s) = min(t_f*(p, e), H - t): the tracking time the pursuer can still
+    guarantee from the current positions (the planner's value, capped by the time left), 0 once
+    sight is lost. Each step adds F = gamma V(s') - V(s) to the pursuer's reward, or takes it
+    from the evader's, in the game each plays. Shaping of this form leaves the optimal policies
+    unchanged; what it adds is a dense signal: without it an evader that has not yet found an
+    escape sees the same return (-H) in every episode, since the pursuer reaches S*.
 
     V (`value_potentials`) comes from one `game_values` call on every game per step, read from
     the engine's state; a game that ended has V = 0 (terminated, or at the horizon where the cap
@@ -287,22 +370,28 @@ class VecValueShaping(VecEnvWrapper):
 
     def __init__(self, venv: VecEnv, role: Role, gamma: float) -> None:
         super().__init__(venv)
-        engine = venv.unwrapped
-        if not isinstance(engine, RoleVecEnv):
-            raise TypeError(
-                f"VecValueShaping needs the batched engine's RoleVecEnv inside, got {engine!r}"
-            )
-        self.engine = engine
+        self.engine = _role_vec_env(venv, "VecValueShaping")
         self.sign = 1.0 if check_role(role) == "pursuer" else -1.0
         self.gamma = gamma
-        self.config = engine.config
+        self.config = self.engine.config
         self._potential = np.zeros(self.num_envs)
         self.shaping = np.zeros(self.num_envs)
 
     def _potentials_now(self) -> np.ndarray:
         games = self.engine.games
         times = games.steps * self.config.dt
-        return value_potentials(games.pursuer, games.evader, games.los, times, self.config)
+        configs = games.configs
+        # One game for all (the same object, as a batch without drawn games keeps it, or an
+        # equal one): one plan for all.
+        if all(config is self.config or config == self.config for config in configs):
+            return value_potentials(games.pursuer, games.evader, games.los, times, self.config)
+        potentials = np.empty(self.num_envs)
+        for config in set(configs):  # drawn games: one plan per game played
+            k = np.array([c == config for c in configs])
+            potentials[k] = value_potentials(
+                games.pursuer[k], games.evader[k], games.los[k], times[k], config
+            )
+        return potentials
 
     def reset(self) -> np.ndarray:
         observations = self.venv.reset()
@@ -325,32 +414,3 @@ class VecValueShaping(VecEnvWrapper):
         self._potential = now
         shaped = (engine_rewards + self.shaping).astype(np.float32)
         return observations, shaped, dones, infos
-
-
-def drawn_games_factory(
-    game_draw: GameDraw,
-    role: Role,
-    opponents: Sequence[str],
-    game: GameArgs,
-    seed: int,
-    **stack: Any,
-) -> Callable[[], gymnasium.Env]:
-    """A picklable factory of `DrawnGames` around `training.layers.vec_envs.make_env_factory`'s
-    training env (`stack`: its keyword arguments), with `game` (a GameArgs: the base game and start
-    rule) and `seed`, the rank's seed, as make_env_factory takes them. ValueError for an opponent
-    that is a model trained on the game's parameters: pools feed their models the env's 10
-    numbers."""
-    for spec in opponents:
-        if spec_sees_game(spec):
-            raise ValueError(
-                f"opponent {spec!r} was trained on the game's parameters, which training's "
-                f"opponent pools do not feed it yet: give opponents trained without them"
-            )
-
-    def build(drawn: GameArgs, opponent_seed: int) -> gymnasium.Env:
-        return make_env_factory(role, opponents, drawn, opponent_seed, **stack)()
-
-    def factory() -> gymnasium.Env:
-        return DrawnGames(build, game, game_draw)
-
-    return factory
