@@ -46,7 +46,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from corner_env import GameConfig
-from training.layers.starts import WinnableRule, draw_winnable_starts
+from policies.starts import WinnableRule, draw_winnable_starts
 
 SEES_GAME = "game_parameters"  # the key of a model's `corner_tracking` metadata
 GAME_PARAMETERS = 3  # entries the observation gains: cos, sin of the corner angle, v_e / v_p

@@ -5,10 +5,10 @@
 
 Every layer is written once, over the game batch's interface, so a feature exists on both by
 construction and the two play the same games (tests/test_batched_training.py): the starts
-(`training.layers.starts.BatchedWinnableStarts`, `HardStarts`), drawn games (`DrawnGameStarts`,
-`DrawnGameOpponents`, `VecGameParameters`), the canonical frame (`VecCanonicalFrame`), heading
-actions (`VecHeadingActions`), `VecMonitor` and value shaping (`VecValueShaping`), in that order.
-"""
+(`policies.BatchedWinnableStarts`, `training.layers.starts.HardStarts`), drawn games
+(`DrawnGameStarts`, `DrawnGameOpponents`, `VecGameParameters`), the canonical frame
+(`VecCanonicalFrame`), heading actions (`VecHeadingActions`), `VecMonitor` and value shaping
+(`VecValueShaping`), in that order."""
 
 from __future__ import annotations
 
