@@ -14,10 +14,9 @@ import torch
 
 from corner_env import CornerRushEvader, GameConfig, SingleAgentEnv
 from policies import DominantPursuer, plan_pursuit
-from policies.starts import winnable
+from policies.starts import WinnableStarts, winnable
 from training.args import AlgoArgs, GameArgs
 from training.layers.game_randomisation import GameDraw
-from training.layers.starts import WinnableStarts
 from training.layers.vec_envs import make_vec_env
 from training.layers.wrappers import CanonicalFrame, HeadingActions, as_heading
 from training.players.model_players import PolicyPlayer
@@ -283,7 +282,9 @@ def test_spiral_starts_ride_a_spiral_and_only_their_share_replaces_the_envs_star
         assert accept[0]
     kwargs = dict(learner=None, heading=True, canonical=False, episodes=2, seed=7)
     states, _ = collect("pursuer", "analytic_feedback", ("plan_aware",), game, **kwargs)
-    env = WinnableStarts(SingleAgentEnv("pursuer", CornerRushEvader(CONFIG), config=CONFIG), rule)
+    env = SingleAgentEnv(
+        "pursuer", CornerRushEvader(CONFIG), config=CONFIG, starts=WinnableStarts("evader", rule)
+    )
     first, _ = env.reset(seed=7)
     np.testing.assert_array_equal(states[0], first)
 

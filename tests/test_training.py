@@ -17,12 +17,11 @@ import torch
 
 from corner_env import GameConfig, SingleAgentEnv, raw_env
 from policies import DominantPursuer, tracking_time
-from policies.starts import WinnableRule, draw_winnable_start
+from policies.starts import WinnableRule, WinnableStarts, draw_winnable_start
 from training import self_play, train_evader, train_pursuer
 from training.args import WIDE_HEADING_BOUND
 from training.evaluation import evaluate, plots
 from training.evaluation.evaluate import play_episode
-from training.layers.starts import WinnableStarts
 from training.players.model_players import ModelPlayer
 from training.players.registry import make_player
 from training.runs import new_run_dir
@@ -213,7 +212,9 @@ def test_winnable_starts_are_won_by_the_evader_in_time() -> None:
         value = tracking_time(p, e)
         assert float(value.tracking_time) == pytest.approx(t)
         assert 0.0 < t < config.horizon and value.terminal == "bar"
-    env = WinnableStarts(SingleAgentEnv("evader", DominantPursuer(config), config=config))
+    env = SingleAgentEnv(
+        "evader", DominantPursuer(config), config=config, starts=WinnableStarts("evader")
+    )
 
     def three() -> list[tuple[float, float]]:
         starts = [env.reset(seed=3)[1]["evader_position"]]

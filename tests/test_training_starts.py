@@ -1,5 +1,5 @@
-"""Training's winnable starts (`training.layers.starts`): the rule's margin is validated, and the
-wrapper keeps a start given for one agent only."""
+"""Winnable starts (`policies.starts`) as the training scripts draw them: the rule's margin is
+validated, and a view drawing them keeps a start given for one agent only."""
 
 from __future__ import annotations
 
@@ -7,8 +7,7 @@ import numpy as np
 import pytest
 
 from corner_env import GameConfig, SingleAgentEnv
-from policies.starts import WinnableRule
-from training.layers.starts import WinnableStarts
+from policies.starts import WinnableRule, WinnableStarts
 from training.players.registry import make_player
 
 CONFIG = GameConfig(corner_angle=1.2)  # a corner whose bisector is no axis of the arena's box
@@ -16,7 +15,7 @@ CONFIG = GameConfig(corner_angle=1.2)  # a corner whose bisector is no axis of t
 
 def test_winnable_starts_keep_a_start_given_for_one_agent_only() -> None:
     opponent = make_player("corner_rush", "evader", CONFIG)
-    env = WinnableStarts(SingleAgentEnv("pursuer", opponent, config=CONFIG))
+    env = SingleAgentEnv("pursuer", opponent, config=CONFIG, starts=WinnableStarts("evader"))
     p = (-3.0, 2.5)
     for seed in range(3):
         _, info = env.reset(seed=seed, options={"pursuer": p})

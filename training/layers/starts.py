@@ -1,4 +1,4 @@
-"""Starts the evader can win: the wrapper that draws them, and a curriculum of the hard ones.
+"""A curriculum of the hard starts among those the evader can win.
 
 From most of the env's random starts the pursuer reaches S* whatever happens, and there no
 ratio T / t_f* exists to learn or to measure; training and evaluation draw from the env's start
@@ -11,42 +11,10 @@ from __future__ import annotations
 
 from typing import Any
 
-import gymnasium
 import numpy as np
 
-from corner_env import SingleAgentEnv, check_role
-from policies.starts import BatchedWinnableStarts, WinnableRule, draw_winnable_start
-
-
-class WinnableStarts(gymnasium.Wrapper):
-    """Starts every episode from `draw_winnable_start`, drawn from the wrapper's own generator
-    (seeded by `reset(seed=...)`); starts given in `reset(options=...)` are used as they are."""
-
-    def __init__(self, env: SingleAgentEnv, rule: WinnableRule | None = None) -> None:
-        super().__init__(env)
-        self.rule = rule if rule is not None else WinnableRule()
-        self._rng = np.random.default_rng()
-
-    def reset(
-        self, *, seed: int | None = None, options: dict[str, Any] | None = None
-    ) -> tuple[np.ndarray, dict[str, Any]]:
-        if seed is not None:
-            self._rng = np.random.default_rng(seed)
-        if options and ("pursuer" in options or "evader" in options):
-            return self.env.reset(seed=seed, options=options)
-        while True:
-            pursuer, evader, _ = draw_winnable_start(
-                self._rng, self.env.unwrapped.config, self.rule
-            )
-            try:
-                return self.env.reset(
-                    seed=seed, options={**(options or {}), "pursuer": pursuer, "evader": evader}
-                )
-            except ValueError:
-                # The env's sight test, which allows a tolerance, disagreed with the planner's on
-                # a grazing line of sight: draw again.
-                continue
-
+from corner_env import check_role
+from policies.starts import BatchedWinnableStarts
 
 # Starts a `HardStarts` buffer keeps: about four rollouts' worth of episodes at the defaults.
 HARD_START_CAPACITY = 1024
