@@ -342,10 +342,9 @@ class RunArgs:
     vec_env: VecEnvKind = "batched"
     """batched: n_envs games in the batched engine; pymunk: a pymunk env per game, in this
     process, under the very same layers (so each game plays what its engine twin plays, every
-    option included; the batched engine is 15x the pymunk env x 4 in PPO steps per CPU second
-    at 256 games, benchmarks/bench_batched_training.py); dummy: pymunk's old name; subproc: the
-    pymunk envs in a process each, under the same layers. For the pymunk env: --n-envs 4
-    --preset pymunk_ppo."""
+    option included; benchmarks/bench_batched_training.py measures how much faster the engine
+    trains); dummy: pymunk's old name; subproc: the pymunk envs in a process each, under the same
+    layers. The pymunk env's settings are --n-envs 4 with the preset pymunk_ppo."""
     runs_dir: Path = Path("runs")
     """Folder under which each run gets its own folder."""
     experiment: str = ""
