@@ -340,11 +340,9 @@ class RunArgs:
     """Games played at once: 256 in the batched engine (with --vec-env pymunk or subproc, 4:
     the network acts on all copies in one batch; benchmarks/bench_training.py)."""
     vec_env: VecEnvKind = "batched"
-    """batched: n_envs games in the batched engine; pymunk: a pymunk env per game, in this
-    process, under the very same layers (so each game plays what its engine twin plays, every
-    option included; benchmarks/bench_batched_training.py measures how much faster the engine
-    trains); dummy: pymunk's old name; subproc: the pymunk envs in a process each, under the same
-    layers. The pymunk env's settings are --n-envs 4 with the preset pymunk_ppo."""
+    """batched: n_envs games in the batched engine; pymunk: a pymunk env per game under the same
+    layers (each game plays what its engine twin plays); dummy: pymunk's old name; subproc: the
+    pymunk envs in a process each. The pymunk env's settings: --n-envs 4 --preset pymunk_ppo."""
     runs_dir: Path = Path("runs")
     """Folder under which each run gets its own folder."""
     experiment: str = ""
