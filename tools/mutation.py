@@ -54,15 +54,53 @@ TRAINING_TESTS = [
     "tests/test_training_players.py",
     "tests/test_training_starts.py",
 ]
+# What the engines' results rest on: the pymunk env against closed forms, the batched engine
+# against the env bit for bit, the scenarios both engines play.
+ENGINE_TESTS = [
+    "tests/test_env.py",
+    "tests/test_env_physics.py",
+    "tests/test_env_properties.py",
+    "tests/test_batched.py",
+    "tests/test_scenarios.py",
+]
+# What the planner's results rest on: its values against closed forms and an independent grid
+# search, its plans' paths, the bulk values against the plans game by game.
+PLANNER_TESTS = [
+    "tests/test_planner.py",
+    "tests/test_planner_paths.py",
+    "tests/test_planner_winner.py",
+    "tests/test_planner_vs_grid.py",
+    "tests/test_planner_bulk.py",
+]
+RENDER_TESTS = [
+    "tests/test_env.py::test_render_test",
+    "tests/test_env.py::test_rgb_frame_shows_obstacle_star_sight_line_and_bar",
+    "tests/test_env.py::test_render_without_mode_warns_and_returns_none",
+    "tests/test_env.py::test_human_render_draws_each_step_headless",
+    "tests/test_env.py::test_the_render_fills_the_obstacle_and_s_star_to_the_arenas_corners",
+    "tests/test_env.py::test_a_finite_sensing_range_is_drawn_around_the_pursuer",
+    "tests/test_figures.py::test_zoomed_render_frames_the_agents_with_a_round_scale_bar",
+    "tests/test_figures.py::test_zoom_never_shows_the_arena_smaller_than_render",
+    "tests/test_figures.py::test_render_frame_rejects_bad_input",
+    "tests/test_figures.py::test_the_zoomed_view_frames_the_corner_the_start_and_both_trails",
+    "tests/test_figures.py::test_the_scale_bar_of_the_closest_zoom_is_a_round_length",
+]
 MODULE_TESTS: dict[str, list[str]] = {
-    "policies/planner.py": [
-        "tests/test_planner.py",
-        "tests/test_planner_paths.py",
-        "tests/test_planner_winner.py",
-        "tests/test_planner_vs_grid.py",
-        "tests/test_planner_bulk.py",
-        "tests/test_spirals.py",
+    "corner_env/rules.py": ENGINE_TESTS,
+    "corner_env/world.py": ENGINE_TESTS,
+    "corner_env/starts.py": ENGINE_TESTS,
+    "corner_env/config.py": ENGINE_TESTS,
+    "corner_env/corner_tracking.py": ENGINE_TESTS,
+    "corner_env/render.py": RENDER_TESTS,
+    "corner_env/geometry.py": [
+        "tests/test_env_geometry.py",
+        "tests/test_env.py",
+        "tests/test_players.py",
+        "tests/test_wrappers.py",
     ],
+    "policies/solver.py": PLANNER_TESTS,
+    "policies/value.py": [*PLANNER_TESTS, "tests/test_scenarios.py"],
+    "policies/planner.py": [*PLANNER_TESTS, "tests/test_spirals.py"],
     "policies/spirals.py": [
         "tests/test_planner.py",
         "tests/test_planner_paths.py",
@@ -77,23 +115,6 @@ MODULE_TESTS: dict[str, list[str]] = {
     "policies/players.py": [
         "tests/test_players.py",
         "tests/test_evaluate.py",
-        "tests/test_wrappers.py",
-    ],
-    "corner_env/corner_tracking.py": [
-        "tests/test_env.py",
-        "tests/test_env_physics.py",
-        "tests/test_env_properties.py",
-        # The batched kernel's copy of the command scaling must match the env's bit for bit,
-        # and the zoomed render's view is the env's too.
-        "tests/test_batched.py::test_commands_are_the_envs_scaled_commands_bit_for_bit",
-        "tests/test_figures.py::test_zoomed_render_frames_the_agents_with_a_round_scale_bar",
-        "tests/test_figures.py::test_the_zoomed_view_frames_the_corner_the_start_and_both_trails",
-        "tests/test_figures.py::test_the_scale_bar_of_the_closest_zoom_is_a_round_length",
-    ],
-    "corner_env/geometry.py": [
-        "tests/test_env_geometry.py",
-        "tests/test_env.py",
-        "tests/test_players.py",
         "tests/test_wrappers.py",
     ],
     "training/evaluation/evaluate.py": [
@@ -114,7 +135,9 @@ MODULE_TESTS: dict[str, list[str]] = {
     "training/players/model_players.py": [
         *TRAINING_TESTS,
         "tests/test_batched_model_players.py",
+        "tests/test_model_players.py",
     ],
+    "training/sb3/algorithms.py": ["tests/test_registries.py"],
     "training/layers/game_randomisation.py": ["tests/test_game_randomisation.py"],
     "training/sb3/imitation.py": ["tests/test_imitation.py"],
 }
@@ -249,11 +272,17 @@ def run_tests(workdir: Path, tests: list[str], timeout_s: float | None) -> tuple
     # (policies/spirals.py) would never run, and no mutant may write the user's cache.
     cache = workdir / ".spiral-cache"
     shutil.rmtree(cache, ignore_errors=True)
+    # A fresh numba cache per run too: numba keys a cached kernel on its own file alone, so the
+    # batched engine's kernel (corner_env/batched.py) would keep the unmutated rules and world
+    # constants it compiled in, and a mutant of those modules would never reach it.
+    numba_cache = workdir / ".numba-cache"
+    shutil.rmtree(numba_cache, ignore_errors=True)
     env = {
         **os.environ,
         "SDL_VIDEODRIVER": "dummy",
         "PYTHONDONTWRITEBYTECODE": "1",
         "CORNER_TRACKING_CACHE": str(cache),
+        "NUMBA_CACHE_DIR": str(numba_cache),
     }
     try:
         result = subprocess.run(
