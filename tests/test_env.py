@@ -936,3 +936,28 @@ def test_a_config_record_is_strict_json_and_gives_the_config_back(sensing_range:
     record = json.loads(json.dumps(config.to_record(), allow_nan=False))
     assert ("sensing_range" in record) == math.isfinite(sensing_range)
     assert corner_env.GameConfig(**record) == config
+
+
+def test_the_speed_ratio_is_the_evaders_speed_over_the_pursuers() -> None:
+    """a = v_e / v_p, the one speed parameter of the game: scaling both speeds leaves it."""
+    config = GameConfig(pursuer_speed=2.0, evader_speed=1.5)
+    assert config.speed_ratio == 0.75
+    assert GameConfig(pursuer_speed=4.0, evader_speed=3.0).speed_ratio == config.speed_ratio
+    assert GameConfig(pursuer_speed=0.5, evader_speed=2.0).speed_ratio == 4.0
+
+
+def test_a_distance_range_within_contact_gap_of_the_corner_is_refused() -> None:
+    """Every start keeps CONTACT_GAP from the obstacle, and a start's distance from the corner
+    bounds its distance from the obstacle: a range reaching no farther than CONTACT_GAP (drawn
+    uniformly, its top excluded) has no start, so the config refuses it; one a little farther has
+    starts."""
+    from corner_env.starts import draw_positions
+
+    gap = corner_env.CONTACT_GAP
+    rng = np.random.default_rng(0)
+    for name in ("pursuer_distance", "evader_distance"):
+        with pytest.raises(ValueError, match=f"{name} must be .*high > CONTACT_GAP"):
+            GameConfig(**{name: (gap / 2, gap)})
+    assert draw_positions(rng, 3.0, (gap / 2, gap), 1000, outside_star=False).size == 0
+    config = GameConfig(pursuer_distance=(gap / 2, 4 * gap))
+    assert draw_positions(rng, 3.0, config.pursuer_distance, 1000, outside_star=False).size > 0
