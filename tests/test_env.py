@@ -961,3 +961,55 @@ def test_a_distance_range_within_contact_gap_of_the_corner_is_refused() -> None:
     assert draw_positions(rng, 3.0, (gap / 2, gap), 1000, outside_star=False).size == 0
     config = GameConfig(pursuer_distance=(gap / 2, 4 * gap))
     assert draw_positions(rng, 3.0, config.pursuer_distance, 1000, outside_star=False).size > 0
+
+
+def test_pursuer_starts_are_uniform_in_polar_angle_over_free_space_outside_s_star() -> None:
+    """The pursuer's starting state: polar angle uniform over the two wedges of free space outside
+    S*, (alpha - pi, 0) and (alpha, pi), each pi - alpha wide; only candidates within CONTACT_GAP of
+    the obstacle's edges are dropped, so nearly every one is kept."""
+    from corner_env.starts import draw_positions
+
+    rng = np.random.default_rng(1)
+    alpha, n = 1.2, 20000
+    xy = draw_positions(rng, alpha, (1.0, 3.0), n, outside_star=True)
+    assert len(xy) >= n - 2
+    radius, angle = np.hypot(xy[:, 0], xy[:, 1]), np.arctan2(xy[:, 1], xy[:, 0])
+    assert radius.min() >= 1.0 and radius.max() <= 3.0
+    width = math.pi - alpha
+    lower, upper = (alpha - math.pi < angle) & (angle < 0.0), (alpha < angle) & (angle < math.pi)
+    assert (lower | upper).all()
+    # Laid end to end the wedges are one interval of length 2 (pi - alpha): ten equal bins, each
+    # within five standard deviations of n / 10.
+    offset = np.where(lower, angle - (alpha - math.pi), width + angle - alpha)
+    counts = np.histogram(offset, bins=10, range=(0.0, 2 * width))[0]
+    assert np.abs(counts - len(xy) / 10).max() < 5 * math.sqrt(len(xy) * 0.1 * 0.9), counts
+
+
+def test_a_start_exactly_contact_gap_from_the_obstacle_is_allowed_a_closer_one_refused() -> None:
+    """A start keeps CONTACT_GAP from the obstacle, the draws' rule (`draw_positions` keeps a
+    candidate at distance >= CONTACT_GAP): (gap, 0) of a right-angled corner lies exactly gap from
+    the corner, its nearest point of the obstacle."""
+    gap = corner_env.CONTACT_GAP
+    game = parallel_env()
+    game.reset(options={"pursuer": (4.0, -1.0), "evader": (gap, 0.0)})
+    evader = decode_observation(game.state(), GameConfig()).evader
+    assert evader == pytest.approx((gap, 0.0), rel=1e-6, abs=0.0)
+    with pytest.raises(ValueError, match=r"'evader'.*within CONTACT_GAP"):
+        game.reset(options={"pursuer": (4.0, -1.0), "evader": (0.99 * gap, 0.0)})
+
+
+@pytest.mark.parametrize("pursuer", [(3.0, 0.0), (2.0, 2.0)])
+def test_no_bar_is_drawn_for_a_pursuer_in_the_closed_s_star(pursuer) -> None:
+    """S* is closed (`rules.in_star`): a pursuer on its edge along the x-axis, as inside it, sees
+    the evader whatever it does, and no bar is drawn; outside S* the bar is."""
+    bar = np.array(render._COLOURS["bar"])
+    alpha = GameConfig().corner_angle
+    frames = {}
+    for where in (pursuer, (3.0, -0.5)):
+        assert rules.in_star(*where, math.sin(alpha), math.cos(alpha)) == (where == pursuer)
+        game = parallel_env(render_mode="rgb_array")
+        game.reset(options={"pursuer": where, "evader": (-2.0, 1.0)})
+        frames[where] = (game.render() == bar).all(axis=-1).sum()
+        game.close()
+    assert frames[pursuer] == 0
+    assert frames[(3.0, -0.5)] > 100

@@ -79,6 +79,7 @@ RENDER_TESTS = [
     "tests/test_env.py::test_human_render_draws_each_step_headless",
     "tests/test_env.py::test_the_render_fills_the_obstacle_and_s_star_to_the_arenas_corners",
     "tests/test_env.py::test_a_finite_sensing_range_is_drawn_around_the_pursuer",
+    "tests/test_env.py::test_no_bar_is_drawn_for_a_pursuer_in_the_closed_s_star",
     "tests/test_figures.py::test_zoomed_render_frames_the_agents_with_a_round_scale_bar",
     "tests/test_figures.py::test_zoom_never_shows_the_arena_smaller_than_render",
     "tests/test_figures.py::test_render_frame_rejects_bad_input",
