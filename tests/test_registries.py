@@ -100,3 +100,17 @@ def test_a_saved_policy_s_module_names_its_algorithm() -> None:
     assert algorithm_of_policy(SAC.policy_aliases["MlpPolicy"].__module__) == "sac"
     assert algorithm_of_policy("elsewhere.policies") is None
     assert set(ALGORITHMS) == {"ppo", "sac"}
+
+
+def test_an_off_policy_run_asks_sb3_for_a_step_of_every_env_per_rollout(tmp_path: Path) -> None:
+    """SAC (off policy) collects one step of every env per rollout, so 300 steps on 2 envs are
+    exactly 300; were it taken for on policy, the run would round up to whole 2 x n_steps
+    rollouts (512). The count is what SB3 ran."""
+    result = train_evader.main(
+        [
+            "--algorithm", "sac", "--learning-starts", "100", "--n-envs", "2", "--n-steps", "128",
+            "--total-timesteps", "300", "--eval-every", "0", "--no-progress-bar",
+            "--runs-dir", str(tmp_path / "runs"),
+        ]
+    )  # fmt: skip
+    assert result.timesteps == 300

@@ -138,7 +138,11 @@ MODULE_TESTS: dict[str, list[str]] = {
         "tests/test_batched_model_players.py",
         "tests/test_model_players.py",
     ],
-    "training/sb3/algorithms.py": ["tests/test_registries.py"],
+    "training/sb3/algorithms.py": [
+        "tests/test_registries.py",
+        # Which algorithms imitation fits: a refusal names them.
+        "tests/test_imitation.py::test_imitation_options_out_of_range_are_refused_in_one_line",
+    ],
     "training/layers/game_randomisation.py": ["tests/test_game_randomisation.py"],
     "training/sb3/imitation.py": ["tests/test_imitation.py"],
 }
