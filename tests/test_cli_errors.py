@@ -258,6 +258,24 @@ def test_help_still_goes_to_stdout(capsys) -> None:
     assert "usage: " in captured.out and "--episodes" in captured.out and captured.err == ""
 
 
+@pytest.mark.parametrize(
+    "module", ["training.train_evader", "training.evaluation.evaluate", "benchmarks.bench_env"]
+)
+def test_help_into_a_closed_pipe_ends_silently(module: str) -> None:
+    # `--help | head -1` where head has already gone: no BrokenPipeError traceback, status 0,
+    # as argparse's tools (bench_env here) end.
+    reader, writer = os.pipe()
+    os.close(reader)
+    try:
+        done = subprocess.run(
+            [sys.executable, "-m", module, "--help"],
+            cwd=REPO, stdout=writer, stderr=subprocess.PIPE, text=True, timeout=120,
+        )  # fmt: skip
+    finally:
+        os.close(writer)
+    assert (done.returncode, done.stderr) == (0, "")
+
+
 def test_each_periodic_evaluation_prints_its_line(tmp_path, capsys) -> None:
     argv = [
         *TINY, "--total-timesteps", "512", "--runs-dir", str(tmp_path),

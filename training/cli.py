@@ -118,6 +118,12 @@ def parse(cls: Callable[..., T], argv: Sequence[str] | None, description: str | 
             fail(boxed_message(captured.getvalue()) or "bad arguments: see --help")
         sys.stderr.write(captured.getvalue())
         raise
+    except BrokenPipeError:
+        # `--help | head -1`: the reader has gone, so the help ends there, silently and with
+        # status 0 as argparse's tools end; stdout to the null device, or the interpreter's last
+        # flush of what is left in its buffer would raise again.
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        raise SystemExit(0) from None
     sys.stderr.write(captured.getvalue())
     try:
         args.validate()
