@@ -215,11 +215,15 @@ def test_bad_arguments_exit_with_a_message(tmp_path: Path, capsys: pytest.Captur
     from training.rllib import self_play as rllib_self_play
 
     runs = tmp_path / "runs"
+    deep = tmp_path / "deep"
+    deep.mkdir()
+    (deep / "progress.json").write_text("[" * 100_000 + "]" * 100_000)  # past the recursion limit
     for argv, message in [
         (["--pursuer", "analytic", "--evader", "plan_aware"], "both fixed"),
         (["--pursuer", "plan_aware"], "pursuer must be one of"),
         (["--minibatch-size", "300", "--train-batch-size", "200"], "must not exceed"),
         (["--resume", str(tmp_path)], "no readable progress.json"),
+        (["--resume", str(deep)], "no readable progress.json"),
     ]:
         with pytest.raises(SystemExit) as exit_info:
             rllib_self_play.main([*argv, "--runs-dir", str(runs)])

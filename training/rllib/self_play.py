@@ -41,6 +41,7 @@ from corner_env import GameConfig, Role, parallel_env
 from policies.starts import draw_winnable_start
 from training.args import GameArgs
 from training.cli import fail, parse
+from training.files import read_json, write_text_atomically
 from training.players.registry import check_spec, make_player
 from training.rllib.players import RLLIB_SUFFIX, export_module, module_state
 from training.runs import check_creatable_dir, check_experiment, new_run_dir, save_config
@@ -236,9 +237,8 @@ def resume_steps(folder: Path, roles: Sequence[Role]) -> int:
     (and that their weights load weights-only); ValueError naming what is missing."""
     progress = Path(folder) / PROGRESS
     try:
-        record = json.loads(progress.read_text())
-        steps = int(record["env_steps"])
-    except (OSError, ValueError, KeyError, TypeError):
+        steps = int(read_json(progress, PROGRESS)["env_steps"])
+    except (ValueError, KeyError, TypeError):
         raise ValueError(f"resume: {str(folder)!r} holds no readable {PROGRESS}") from None
     for role in roles:
         module_state(Path(folder) / f"{role}{RLLIB_SUFFIX}")
@@ -313,7 +313,10 @@ def export_roles(algo: Any, roles: Sequence[Role], folder: Path, env_steps: int)
     for role in roles:
         path = folder / f"{role}{RLLIB_SUFFIX}"
         export_module(modules[role], path, role, {"env_steps": env_steps})
-    (folder / PROGRESS).write_text(json.dumps({"env_steps": env_steps, "roles": list(roles)}))
+    # Last, and whole or not at all: a checkpoint with its progress holds every role's module.
+    write_text_atomically(
+        folder / PROGRESS, json.dumps({"env_steps": env_steps, "roles": list(roles)})
+    )
 
 
 def restore_roles(algo: Any, roles: Sequence[Role], folder: Path) -> None:
