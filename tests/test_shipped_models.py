@@ -18,8 +18,10 @@ length or another outcome. So a card promises:
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import math
+import re
 from pathlib import Path
 from typing import Any
 
@@ -87,6 +89,20 @@ def test_every_shipped_model_has_its_card_and_training_record() -> None:
         for card in _cards(model):
             assert meta["role"] == card["role"] == record["role"], model
             assert card["player"] == f"models/{model.name}", model
+
+
+def test_a_training_record_names_modules_that_exist_and_no_duration() -> None:
+    """The record's commands start modules of today's tree and the modules its method names are
+    there: a user copies them. It says when and on what a model was trained, not how long that
+    took, which depends on the machine and its load."""
+    for model in MODELS:
+        record = json.loads(model.with_suffix(".json").read_text())
+        started = re.findall(r"python -m ([\w.]+)", f"{record['command']} {record['score']}")
+        named = re.findall(r"\btraining(?:\.\w+)+", record["method"])
+        assert started and record["score"].startswith("python -m "), model
+        for module in [*started, *named]:
+            assert importlib.util.find_spec(module) is not None, (model, module)
+        assert not re.search(r"\d\s*(s|min|minutes?|hours?)\b", record["trained"]), model
 
 
 CARDS = [(model, k) for model in MODELS for k in range(len(_cards(model)))]
