@@ -84,6 +84,23 @@ def test_help_names_the_command_typed_and_no_path_of_the_clone(module: str, tmp_
     assert done.returncode == 0, done.stderr
     assert done.stdout.startswith(f"usage: python -m {module} ")
     assert str(ROOT) not in done.stdout
+    assert durations(done.stdout) == []
+
+
+# A wall-clock time of work ("about 5 minutes on 2 cores"): it depends on the machine and its
+# load, so the help does not promise one; units of game time ("t_f* >= 1 s") are not matched.
+DURATION = re.compile(
+    r"\b\d[\d.,]*\s*(?:min|minutes?|hours?)\b|\b\d[\d.,]*\s*seconds? (?:on|of|to)\b"
+)
+
+
+def durations(text: str) -> list[str]:
+    return [match.group() for match in DURATION.finditer(text)]
+
+
+def test_durations_are_found() -> None:
+    text = "steps (about 5 minutes on 2 cores), 20 seconds on one, t_f* >= 1 s, --seconds 3"
+    assert durations(text) == ["5 minutes", "20 seconds on"]
 
 
 def test_an_example_keeps_its_line_continuation_in_the_help(tmp_path: Path) -> None:
@@ -322,3 +339,4 @@ def test_every_option_has_help(tool: list[str], tmp_path: Path) -> None:
     done = run([*tool, "--help"], tmp_path)
     assert done.returncode == 0, done.stderr
     assert options_without_help(done.stdout) == []
+    assert durations(done.stdout) == []
