@@ -236,6 +236,21 @@ def test_python_block_runs_and_prints_what_the_page_says(
         assert printed == expected
 
 
+def test_a_block_that_trains_sets_torch_to_one_thread_first() -> None:
+    """torch's threads fight the env for the cores (on two, SB3 ran many times slower), so
+    every example that trains sets one thread before it loads stable-baselines3."""
+    trains = [
+        (page, body)
+        for page, blocks in BLOCKS.items()
+        for lang, body, *_ in blocks
+        if lang == "python" and ".learn(" in body
+    ]
+    assert trains
+    for page, body in trains:
+        threads = body.find("torch.set_num_threads(1)")
+        assert 0 <= threads < body.find("stable_baselines3"), _name(page)
+
+
 def test_pages_have_blocks_of_each_kind_and_stated_outputs() -> None:
     assert len(PYTHON) >= 3 and len(SHELL) >= 3
     stated = [p for p in PYTHON + SHELL if _expected_output(*p.values) is not None]
