@@ -248,7 +248,7 @@ def main(argv: list[str] | None = None) -> None:
         import vmas  # noqa: F401  (the bench extra)
     except ImportError:
         vmas_rates = {}
-        print('VMAS: not installed, its rows skipped (pip install "corner-tracking[bench]")')
+        print('VMAS: not installed, its rows skipped (from the clone: pip install -e ".[bench]")')
     else:
         vmas_rates = {n: vmas_rate(n, args.seconds) for n in args.sizes}
     rows += [("VMAS simple_tag 1v1, no landmarks", n, vmas_rates[n]) for n in vmas_rates]

@@ -5,7 +5,7 @@
 By default both start from the paper's standard configuration (pursuer below the obstacle, evader
 on its far side, section IV); `--random-start` draws a seeded random start instead (`--seed`
 picks which). The scripted players are deterministic, so the same options give the same episode.
-Needs the render extra (`pip install "corner-tracking[render]"`).
+Needs the render extra (from the clone: `pip install -e ".[render]"`).
 """
 
 from __future__ import annotations
@@ -90,7 +90,8 @@ def _save_gif(path: Path, frames: list, seconds_per_frame: float) -> Path:
         from PIL import Image
     except ImportError as exc:
         raise SystemExit(
-            'writing a GIF needs Pillow; run `pip install "corner-tracking[render]"`'
+            "writing a GIF needs Pillow, from the render extra: from the clone, run "
+            '`pip install -e ".[render]"`'
         ) from exc
     images = [Image.fromarray(frame) for frame in frames]
     # The last frame holds a second, so that the outcome can be read before the loop restarts.

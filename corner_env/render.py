@@ -192,7 +192,8 @@ def _pygame() -> Any:
         import pygame
     except ImportError as exc:
         raise DependencyNotInstalled(
-            'pygame-ce is not installed; run `pip install "corner-tracking[render]"`'
+            "pygame-ce is not installed, from the render extra: from the clone, run "
+            '`pip install -e ".[render]"`'
         ) from exc
     return pygame
 

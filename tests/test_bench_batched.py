@@ -47,7 +47,8 @@ def bench(hide: str | None) -> tuple[str, dict[tuple[str, int], tuple[float, str
 
 def test_without_vmas_the_table_says_so_and_has_no_vmas_rows_or_ratios() -> None:
     out, rows = bench(hide="vmas")
-    assert 'VMAS: not installed, its rows skipped (pip install "corner-tracking[bench]")' in out
+    skipped = 'VMAS: not installed, its rows skipped (from the clone: pip install -e ".[bench]")'
+    assert skipped in out
     assert ("BatchedGame", 3) in rows
     assert not [name for name, _ in rows if name.startswith("VMAS")]
     assert {versus for _, versus in rows.values()} == {""}

@@ -172,7 +172,7 @@ WITHOUT = (
 def test_play_without_pygame_names_the_render_extra(tmp_path: Path) -> None:
     done = run(["-c", WITHOUT.format(module="pygame", tool="corner_env.play")], tmp_path)
     assert done.returncode == 1
-    assert 'pip install "corner-tracking[render]"' in done.stderr
+    assert 'from the clone, run `pip install -e ".[render]"`' in done.stderr
     assert "Traceback" not in done.stderr
 
 
@@ -182,6 +182,16 @@ def test_training_without_its_extra_names_the_train_extra(missing: str, tmp_path
     assert done.returncode == 1
     assert f"training needs {missing}, from the train extra" in done.stderr
     assert 'pip install -e ".[train]"' in done.stderr
+
+
+def test_rllib_self_play_without_ray_is_one_line_naming_the_extra(tmp_path: Path) -> None:
+    tool = "training.rllib.self_play"
+    done = run(["-c", WITHOUT.format(module="ray", tool=tool)], tmp_path)
+    assert (done.returncode, done.stdout) == (2, "")
+    assert done.stderr == (
+        f"error: {tool} needs Ray RLlib, from the distributed extra: from the clone, run "
+        '`pip install -e ".[train,distributed]"`\n'
+    )
 
 
 # Requirements of the train extra that training runs without, so the check leaves them out.

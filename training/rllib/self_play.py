@@ -9,8 +9,8 @@ one RLlib module per learning role (module id = agent id). `--pursuer learned --
 (the default) trains both against each other; naming a player instead (`--pursuer analytic`,
 any spec of `training.evaluation.evaluate`: a scripted name, an SB3 `.zip`, an exported
 `.rllib.json`) holds that side fixed: the env plays it from its own observation, as `SingleAgentEnv`
-does, and only the other side has a module. Needs the distributed extra (`pip install -e
-".[distributed]"`).
+does, and only the other side has a module. Needs the distributed extra (from the clone:
+`pip install -e ".[train,distributed]"`).
 
 Everything goes into one run folder, as for the SB3 scripts: `config.json`, `tb/` (TensorBoard:
 each module's mean episode return, episode length, env steps per second, seconds sampling and
@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import json
 import os
+import sys
 import time
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
@@ -49,10 +50,14 @@ from training.runs import check_creatable_dir, check_experiment, new_run_dir, sa
 try:
     from ray.rllib.env.multi_agent_env import MultiAgentEnv
 except ImportError as err:  # a clear word instead of a traceback deep in an import
-    raise ImportError(
-        'training.rllib.self_play needs Ray RLlib, from the distributed extra: pip install -e ".['
-        'distributed]"'
-    ) from err
+    message = (
+        "training.rllib.self_play needs Ray RLlib, from the distributed extra: from the clone, "
+        'run `pip install -e ".[train,distributed]"`'
+    )
+    if __name__ == "__main__":  # the tool itself: one line and status 2, as its other errors
+        print(f"error: {message}", file=sys.stderr)
+        raise SystemExit(2) from None
+    raise ImportError(message) from err
 
 LEARNED = "learned"  # the value of --pursuer / --evader that trains a module for the role
 ROLES: tuple[Role, Role] = ("pursuer", "evader")
