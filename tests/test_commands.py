@@ -184,6 +184,32 @@ def test_training_without_its_extra_names_the_train_extra(missing: str, tmp_path
     assert 'pip install -e ".[train]"' in done.stderr
 
 
+@pytest.mark.parametrize(
+    "tool",
+    [
+        "benchmarks.bench_game_draw",
+        "benchmarks.bench_training",
+        "benchmarks.bench_batched_training",
+    ],
+)
+def test_a_benchmark_without_the_train_extra_says_so_in_one_line(tool: str, tmp_path: Path) -> None:
+    done = run(["-c", WITHOUT.format(module="torch", tool=tool)], ROOT)
+    assert (done.returncode, done.stdout) == (2, "")
+    assert done.stderr == (
+        "error: training needs torch, from the train extra: from the clone, run `pip install "
+        '-e ".[train]"`\n'
+    )
+
+
+def test_a_module_importing_training_without_its_extra_can_catch_the_error(tmp_path) -> None:
+    program = (
+        "import sys\nsys.modules['torch'] = None\n"
+        "try:\n    import training\nexcept ModuleNotFoundError as err:\n    print('caught', err)\n"
+    )
+    done = run(["-c", program], ROOT)
+    assert done.returncode == 0 and done.stdout.startswith("caught training needs torch"), done
+
+
 def test_rllib_self_play_without_ray_is_one_line_naming_the_extra(tmp_path: Path) -> None:
     tool = "training.rllib.self_play"
     done = run(["-c", WITHOUT.format(module="ray", tool=tool)], tmp_path)

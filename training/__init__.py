@@ -23,6 +23,7 @@ import cycle exists):
 
 import sys
 from importlib.util import find_spec
+from pathlib import Path
 
 from corner_env import __version__
 
@@ -40,16 +41,31 @@ TRAIN_EXTRA_MODULES = (
     "tqdm",
     "tyro",
 )
+
+
+def _imported_by_a_program_of_the_clone() -> bool:
+    """Whether the code importing this package is the top level of a program of the clone itself
+    (a benchmark, run as `python -m benchmarks.<name>` or as a file), which says a missing extra
+    as it says its other errors; anywhere else the error is raised, for the caller to catch."""
+    frame = sys._getframe(2)  # past this function and the package's own top level
+    while frame is not None and frame.f_code.co_filename.startswith("<frozen importlib"):
+        frame = frame.f_back
+    if frame is None or frame.f_globals.get("__name__") != "__main__":
+        return False
+    program = Path(frame.f_code.co_filename)
+    return program.is_file() and Path(__file__).resolve().parents[1] in program.resolve().parents
+
+
 _missing = [name for name in TRAIN_EXTRA_MODULES if find_spec(name) is None]
 if _missing:
     _message = (
         f"training needs {', '.join(_missing)}, from the train extra: from the clone, run "
         '`pip install -e ".[train]"`'
     )
-    if sys.argv[:1] == ["-m"]:
-        # `python -m training.<tool>`: Python imports this package while it looks for the tool,
-        # with argv[0] "-m" until it has found it. Said as the tools say every error: one line,
-        # status 2, where a raise would print a traceback.
+    # `python -m training.<tool>`: Python imports this package while it looks for the tool, with
+    # argv[0] "-m" until it has found it. There and in a benchmark that imports training, said as
+    # the tools say every error: one line, status 2, where a raise would print a traceback.
+    if sys.argv[:1] == ["-m"] or _imported_by_a_program_of_the_clone():
         print(f"error: {_message}", file=sys.stderr)
         raise SystemExit(2)
     raise ModuleNotFoundError(_message)
