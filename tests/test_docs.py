@@ -251,6 +251,16 @@ def test_a_block_that_trains_sets_torch_to_one_thread_first() -> None:
         assert 0 <= threads < body.find("stable_baselines3"), _name(page)
 
 
+def test_the_layout_table_names_files_that_exist() -> None:
+    """contributing.md's table of where things go: every file a package's row names is in it."""
+    rows = re.findall(r"^\| `(\w+)/` \| (.*) \|$", TEXT[DOCS / "contributing.md"], flags=re.M)
+    assert {package for package, _ in rows} >= {"corner_env", "policies", "training", "tools"}
+    for package, holds in rows:
+        files = {path.name for path in (REPO / package).rglob("*")}
+        named = re.findall(r"`(\w+\.(?:py|json)|\w+/)`", holds)
+        assert [name for name in named if name.rstrip("/") not in files] == [], package
+
+
 def test_pages_have_blocks_of_each_kind_and_stated_outputs() -> None:
     assert len(PYTHON) >= 3 and len(SHELL) >= 3
     stated = [p for p in PYTHON + SHELL if _expected_output(*p.values) is not None]
