@@ -325,19 +325,21 @@ def test_the_benchmark_shows_progress_on_a_terminal() -> None:
     assert b"### analytic (pursuer)" in done.stdout
 
 
-@pytest.mark.parametrize("script", ["train_evader", "train_pursuer", "self_play"])
+@pytest.mark.parametrize(
+    "script", ["train_evader", "train_pursuer", "self_play", "rllib.self_play"]
+)
 def test_a_training_script_refuses_bad_arguments_before_loading_torch(script: str) -> None:
-    """An argument error is told before SB3 and torch are imported (seconds of start-up)."""
+    """An argument error is told before SB3, torch and Ray are imported (seconds of start-up)."""
     probe = (
         "import sys, importlib\n"
         f"module = importlib.import_module('training.{script}')\n"
         "try:\n"
         "    module.main(['--evader-speed', '0'])\n"
         "except SystemExit as stop:\n"
-        "    print(stop.code, 'torch' in sys.modules, 'stable_baselines3' in sys.modules)\n"
+        "    print(stop.code, *(m in sys.modules for m in ('torch', 'stable_baselines3', 'ray')))\n"
     )
     done = subprocess.run(
         [sys.executable, "-c", probe], capture_output=True, text=True, cwd=REPO, check=True
     )
-    assert done.stdout.split() == ["2", "False", "False"]
+    assert done.stdout.split() == ["2", "False", "False", "False"]
     assert done.stderr.startswith("error: ") and "evader_speed" in done.stderr

@@ -137,7 +137,7 @@ def test_exported_player_acts_as_rllib_module(tmp_path: Path) -> None:
 
 def _env(**env_config: object) -> object:
     pytest.importorskip("ray.rllib", reason=RAY_MISSING)
-    from training.rllib.self_play import CornerTrackingMultiAgentEnv
+    from training.rllib.env import CornerTrackingMultiAgentEnv
 
     return CornerTrackingMultiAgentEnv(env_config)
 

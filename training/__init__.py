@@ -17,7 +17,7 @@ import cycle exists):
 - `layers.vec_envs`: the training envs, every layer stacked over the pymunk env or the engine;
 - `evaluation`: episodes measured against the game's value, the score cards, their figures;
 - `sb3.imitation` and `sb3.loop`: imitation of a teacher, and training;
-- `rllib.self_play`: training on RLlib;
+- `rllib.env` and `rllib.self_play`: the game as an RLlib env, and training on it;
 - the entry points: `train_evader`, `train_pursuer`, `self_play`, `demo`, `figures`.
 """
 

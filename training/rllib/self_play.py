@@ -4,13 +4,13 @@
     python -m training.rllib.self_play --pursuer analytic --total-timesteps 200000
     python -m training.rllib.self_play --address auto --num-env-runners 16   # on a Ray cluster
 
-Multi-agent PPO (RLlib's new API stack) on `CornerTrackingMultiAgentEnv`, the parallel game with
-one RLlib module per learning role (module id = agent id). `--pursuer learned --evader learned`
-(the default) trains both against each other; naming a player instead (`--pursuer analytic`,
-any spec of `training.evaluation.evaluate`: a scripted name, an SB3 `.zip`, an exported
-`.rllib.json`) holds that side fixed: the env plays it from its own observation, as `SingleAgentEnv`
-does, and only the other side has a module. Needs the distributed extra (from the clone:
-`pip install -e ".[train,distributed]"`).
+Multi-agent PPO (RLlib's new API stack) on the parallel game as an RLlib env
+(`training.rllib.env`), with one RLlib module per learning role (module id = agent id).
+`--pursuer learned --evader learned` (the default) trains both against each other; naming a
+player instead (`--pursuer analytic`, any spec of `training.evaluation.evaluate`: a scripted name,
+an SB3 `.zip`, an exported `.rllib.json`) holds that side fixed: the env plays it from its own
+observation, as `SingleAgentEnv` does, and only the other side has a module. Needs the
+distributed extra (from the clone: `pip install -e ".[train,distributed]"`).
 
 Everything goes into one run folder, as for the SB3 scripts: `config.json`, `tb/` (TensorBoard:
 each module's mean episode return, episode length, env steps per second, seconds sampling and
@@ -32,106 +32,33 @@ import sys
 import time
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
+from importlib.util import find_spec
 from pathlib import Path
 from typing import Annotated, Any
 
-import numpy as np
 import tyro
 
-from corner_env import GameConfig, Role, parallel_env
-from policies.starts import draw_winnable_start
+from corner_env import Role
 from training.args import GameArgs
 from training.cli import fail, parse
 from training.files import read_json, write_text_atomically
-from training.players.registry import check_spec, make_player
-from training.rllib.players import RLLIB_SUFFIX, export_module, module_state
+from training.players.registry import check_spec
+from training.players.specs import RLLIB_SUFFIX
 from training.runs import check_creatable_dir, check_experiment, new_run_dir, save_config
 
-try:
-    from ray.rllib.env.multi_agent_env import MultiAgentEnv
-except ImportError as err:  # a clear word instead of a traceback deep in an import
+if find_spec("ray") is None:  # said before any work, not as a traceback deep in an import
     message = (
         "training.rllib.self_play needs Ray RLlib, from the distributed extra: from the clone, "
         'run `pip install -e ".[train,distributed]"`'
     )
     if __name__ == "__main__":  # the tool itself: one line and status 2, as its other errors
         print(f"error: {message}", file=sys.stderr)
-        raise SystemExit(2) from None
-    raise ImportError(message) from err
+        raise SystemExit(2)
+    raise ImportError(message)
 
 LEARNED = "learned"  # the value of --pursuer / --evader that trains a module for the role
 ROLES: tuple[Role, Role] = ("pursuer", "evader")
 PROGRESS = "progress.json"  # a checkpoint's step count and the roles it holds
-
-
-class CornerTrackingMultiAgentEnv(MultiAgentEnv):
-    """The parallel game as an RLlib `MultiAgentEnv`, with the roles not learned played inside.
-
-    `env_config`: "game", the fields of `GameArgs` (the game and its start rule), and "fixed",
-    {role: player spec} for each role held fixed (made by `training.players.registry.make_player`,
-    acting from its own observation). The learning roles are the env's agents. Each
-    `reset(seed=...)` reseeds the start generator, so the same seed gives the same start and, with
-    the same actions, the same episode bit for bit.
-    """
-
-    def __init__(self, env_config: dict[str, Any] | None = None) -> None:
-        super().__init__()
-        env_config = dict(env_config or {})
-        game = GameArgs(**env_config.get("game", {}))
-        self.config: GameConfig = game.config()
-        self._rule = game.start_rule()
-        self._game = parallel_env(**asdict(self.config))
-        self._fixed = {
-            role: make_player(spec, role, self.config, seed=0)
-            for role, spec in dict(env_config.get("fixed", {})).items()
-        }
-        learning = [role for role in ROLES if role not in self._fixed]
-        if not learning:
-            raise ValueError("at least one role must learn: both are fixed")
-        self.possible_agents = learning
-        self.agents = list(learning)
-        self.observation_spaces = {a: self._game.observation_space(a) for a in learning}
-        self.action_spaces = {a: self._game.action_space(a) for a in learning}
-        self._rng = np.random.default_rng()
-        self._observations: dict[str, np.ndarray] = {}
-
-    def reset(
-        self, *, seed: int | None = None, options: dict[str, Any] | None = None
-    ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
-        if seed is not None:
-            self._rng = np.random.default_rng(seed)
-        if options is None and self._rule is not None:
-            pursuer, evader, _ = draw_winnable_start(self._rng, self.config, self._rule)
-            options = {"pursuer": pursuer, "evader": evader}
-        # The env's own random start comes from its generator, seeded from ours.
-        env_seed = int(self._rng.integers(2**31)) if options is None else None
-        self._observations, infos = self._game.reset(seed=env_seed, options=options)
-        for player in self._fixed.values():
-            if hasattr(player, "reset"):
-                player.reset()
-        self.agents = list(self.possible_agents)
-        return self._learning(self._observations), self._learning(infos)
-
-    def step(self, action_dict: dict[str, Any]) -> tuple[dict[str, Any], ...]:
-        actions = {role: np.asarray(a, np.float32) for role, a in action_dict.items()}
-        for role, player in self._fixed.items():
-            actions[role] = player(self._observations[role])
-        self._observations, rewards, terminations, truncations, infos = self._game.step(actions)
-        terminated = {**self._learning(terminations), "__all__": any(terminations.values())}
-        truncated = {**self._learning(truncations), "__all__": any(truncations.values())}
-        # `agents` stays as it is on the last step: RLlib's env check (on every env runner's
-        # start, with random actions) refuses final observations of agents no longer listed,
-        # and a game may end on its first step; `__all__` is what ends the episode.
-        return (
-            self._learning(self._observations),
-            self._learning(rewards),
-            terminated,
-            truncated,
-            self._learning(infos),
-        )
-
-    def _learning(self, per_agent: dict[str, Any]) -> dict[str, Any]:
-        return {a: per_agent[a] for a in self.possible_agents if a in per_agent}
 
 
 @dataclass
@@ -240,6 +167,8 @@ class RLlibArgs:
 def resume_steps(folder: Path, roles: Sequence[Role]) -> int:
     """The steps of the checkpoint in `folder`, after checking it holds every role in `roles`
     (and that their weights load weights-only); ValueError naming what is missing."""
+    from training.rllib.players import module_state  # torch, once the other arguments are good
+
     progress = Path(folder) / PROGRESS
     try:
         steps = int(read_json(progress, PROGRESS)["env_steps"])
@@ -256,6 +185,8 @@ def build_config(args: RLlibArgs) -> Any:
     from ray.rllib.core.rl_module.default_model_config import DefaultModelConfig
     from ray.rllib.core.rl_module.multi_rl_module import MultiRLModuleSpec
     from ray.rllib.core.rl_module.rl_module import RLModuleSpec
+
+    from training.rllib.env import CornerTrackingMultiAgentEnv
 
     learning = args.learning()
     model = DefaultModelConfig(fcnet_hiddens=list(args.net_arch), fcnet_activation="tanh")
@@ -311,6 +242,8 @@ def init_ray(args: RLlibArgs) -> None:
 def export_roles(algo: Any, roles: Sequence[Role], folder: Path, env_steps: int) -> None:
     """Each learned role's module as `<role>.rllib.json` and `.pt` in `folder`, and the step
     count in `progress.json`."""
+    from training.rllib.players import export_module
+
     folder.mkdir(parents=True, exist_ok=True)
     # The learners' modules (value head included), not the env runners' inference-only copies.
     results = algo.learner_group.foreach_learner(lambda learner: learner.module)
@@ -327,6 +260,8 @@ def export_roles(algo: Any, roles: Sequence[Role], folder: Path, env_steps: int)
 def restore_roles(algo: Any, roles: Sequence[Role], folder: Path) -> None:
     """Load each role's weights from the export in `folder` into the learners, then the env
     runners."""
+    from training.rllib.players import module_state
+
     states = {role: module_state(folder / f"{role}{RLLIB_SUFFIX}") for role in roles}
     algo.set_state({"learner_group": {"learner": {"rl_module": states}}})
 
