@@ -84,6 +84,23 @@ def test_help_names_the_command_typed_and_no_path_of_the_clone(module: str, tmp_
     assert done.returncode == 0, done.stderr
     assert done.stdout.startswith(f"usage: python -m {module} ")
     assert str(ROOT) not in done.stdout
+    assert durations(done.stdout) == []
+
+
+# A wall-clock time of work ("about 5 minutes on 2 cores"): it depends on the machine and its
+# load, so the help does not promise one; units of game time ("t_f* >= 1 s") are not matched.
+DURATION = re.compile(
+    r"\b\d[\d.,]*\s*(?:min|minutes?|hours?)\b|\b\d[\d.,]*\s*seconds? (?:on|of|to)\b"
+)
+
+
+def durations(text: str) -> list[str]:
+    return [match.group() for match in DURATION.finditer(text)]
+
+
+def test_durations_are_found() -> None:
+    text = "steps (about 5 minutes on 2 cores), 20 seconds on one, t_f* >= 1 s, --seconds 3"
+    assert durations(text) == ["5 minutes", "20 seconds on"]
 
 
 def test_an_example_keeps_its_line_continuation_in_the_help(tmp_path: Path) -> None:
@@ -155,7 +172,7 @@ WITHOUT = (
 def test_play_without_pygame_names_the_render_extra(tmp_path: Path) -> None:
     done = run(["-c", WITHOUT.format(module="pygame", tool="corner_env.play")], tmp_path)
     assert done.returncode == 1
-    assert 'pip install "corner-tracking[render]"' in done.stderr
+    assert 'from the clone, run `pip install -e ".[render]"`' in done.stderr
     assert "Traceback" not in done.stderr
 
 
@@ -165,6 +182,42 @@ def test_training_without_its_extra_names_the_train_extra(missing: str, tmp_path
     assert done.returncode == 1
     assert f"training needs {missing}, from the train extra" in done.stderr
     assert 'pip install -e ".[train]"' in done.stderr
+
+
+@pytest.mark.parametrize(
+    "tool",
+    [
+        "benchmarks.bench_game_draw",
+        "benchmarks.bench_training",
+        "benchmarks.bench_batched_training",
+    ],
+)
+def test_a_benchmark_without_the_train_extra_says_so_in_one_line(tool: str, tmp_path: Path) -> None:
+    done = run(["-c", WITHOUT.format(module="torch", tool=tool)], ROOT)
+    assert (done.returncode, done.stdout) == (2, "")
+    assert done.stderr == (
+        "error: training needs torch, from the train extra: from the clone, run `pip install "
+        '-e ".[train]"`\n'
+    )
+
+
+def test_a_module_importing_training_without_its_extra_can_catch_the_error(tmp_path) -> None:
+    program = (
+        "import sys\nsys.modules['torch'] = None\n"
+        "try:\n    import training\nexcept ModuleNotFoundError as err:\n    print('caught', err)\n"
+    )
+    done = run(["-c", program], ROOT)
+    assert done.returncode == 0 and done.stdout.startswith("caught training needs torch"), done
+
+
+def test_rllib_self_play_without_ray_is_one_line_naming_the_extra(tmp_path: Path) -> None:
+    tool = "training.rllib.self_play"
+    done = run(["-c", WITHOUT.format(module="ray", tool=tool)], tmp_path)
+    assert (done.returncode, done.stdout) == (2, "")
+    assert done.stderr == (
+        f"error: {tool} needs Ray RLlib, from the distributed extra: from the clone, run "
+        '`pip install -e ".[train,distributed]"`\n'
+    )
 
 
 # Requirements of the train extra that training runs without, so the check leaves them out.
@@ -322,3 +375,4 @@ def test_every_option_has_help(tool: list[str], tmp_path: Path) -> None:
     done = run([*tool, "--help"], tmp_path)
     assert done.returncode == 0, done.stderr
     assert options_without_help(done.stdout) == []
+    assert durations(done.stdout) == []
