@@ -865,18 +865,12 @@ class _Table:
 # The engine
 
 
-class BatchedGame:
-    """N games of corner tracking in arrays, stepped at once; see the module docstring.
+class BatchState:
+    """What every batch of games keeps, one row per game, and shows as read-only views: the
+    state of `BatchedGame` and of `corner_env.pymunk_games.PymunkGames` alike. Its constructor
+    checks `n_games`, `config` and `seed` as both take them."""
 
-    State, one row per game (read-only views; change it through `reset` and `step`):
-    `pursuer`, `evader`, `pursuer_start`, `evader_start` ((N, 2) world positions), `steps`
-    (steps since the game's reset), `los` (line of sight after the last step) and `outcome`
-    (an index into `OUTCOMES`: 0 while the game runs).
-    """
-
-    def __init__(
-        self, n_games: int, config: GameConfig | None = None, *, seed: int | None = None
-    ) -> None:
+    def __init__(self, n_games: int, config: GameConfig | None, seed: int | None) -> None:
         if (
             isinstance(n_games, bool)
             or not isinstance(n_games, (int, np.integer))
@@ -887,25 +881,14 @@ class BatchedGame:
         if config is not None and not isinstance(config, GameConfig):
             raise ValueError(f"config must be a GameConfig or None, got {config!r}")
         self._config = config if config is not None else GameConfig()
-        self._n = int(n_games)
-        self._geometry = _geometry(self._config)
-        self._table = _Table(self._geometry, self._config)
-        self._rows = np.zeros(self._n, dtype=np.int64)  # each game's row of the table
-        self._configs = [self._config] * self._n  # each game's GameConfig
-        self._rng = np.random.default_rng(seed)
-        n = self._n
+        n = self._n = int(n_games)
+        self._configs = [self._config] * n  # each game's GameConfig
         self._positions = np.zeros((n, 2, 2))  # game, agent (pursuer, evader), x / y
         self._starts = np.zeros((n, 2, 2))
         self._steps = np.zeros(n, dtype=np.int64)
         self._los = np.ones(n, dtype=bool)
         self._outcome = np.zeros(n, dtype=np.int8)
         self._was_reset = np.zeros(n, dtype=bool)
-
-    @property
-    def config(self) -> GameConfig:
-        """The engine's game: every game's until a `reset(configs=...)` gives one another
-        corner angle or other speeds; the other parameters are every game's for good."""
-        return self._config
 
     @property
     def configs(self) -> tuple[GameConfig, ...]:
@@ -956,6 +939,31 @@ class BatchedGame:
     def running(self) -> np.ndarray:
         """(N,) whether each game has been reset and has not ended since."""
         return self._was_reset & (self._outcome == RUNNING)
+
+
+class BatchedGame(BatchState):
+    """N games of corner tracking in arrays, stepped at once; see the module docstring.
+
+    State, one row per game (read-only views; change it through `reset` and `step`):
+    `pursuer`, `evader`, `pursuer_start`, `evader_start` ((N, 2) world positions), `steps`
+    (steps since the game's reset), `los` (line of sight after the last step) and `outcome`
+    (an index into `OUTCOMES`: 0 while the game runs).
+    """
+
+    def __init__(
+        self, n_games: int, config: GameConfig | None = None, *, seed: int | None = None
+    ) -> None:
+        super().__init__(n_games, config, seed)
+        self._geometry = _geometry(self._config)
+        self._table = _Table(self._geometry, self._config)
+        self._rows = np.zeros(self._n, dtype=np.int64)  # each game's row of the table
+        self._rng = np.random.default_rng(seed)
+
+    @property
+    def config(self) -> GameConfig:
+        """The engine's game: every game's until a `reset(configs=...)` gives one another
+        corner angle or other speeds; the other parameters are every game's for good."""
+        return self._config
 
     def reset(
         self,

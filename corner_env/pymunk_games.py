@@ -37,6 +37,7 @@ from numpy.typing import ArrayLike
 from corner_env.batched import (
     MAX_GAMES,
     BatchedStep,
+    BatchState,
     _check_seed,
     _commands,
     _read_only,
@@ -45,7 +46,7 @@ from corner_env.batched import (
 )
 from corner_env.config import GameConfig
 from corner_env.corner_tracking import raw_env
-from corner_env.rules import EVADER, OUTCOMES, PURSUER, RUNNING
+from corner_env.rules import EVADER, OBSERVATION_SIZE, OUTCOMES, PURSUER, RUNNING
 
 __all__ = ["GameBatch", "ProcessPymunkGames", "PymunkGames"]
 
@@ -104,7 +105,7 @@ def _env_of(config: GameConfig) -> raw_env:
     return raw_env(**{f.name: getattr(config, f.name) for f in fields(GameConfig)})
 
 
-class PymunkGames:
+class PymunkGames(BatchState):
     """N games of corner tracking, each a pymunk env; `BatchedGame`'s interface and rules of
     input (see the module docstring for the one difference, the starts drawn where none are
     given). State, one row per game, as `BatchedGame`'s (read-only views)."""
@@ -112,73 +113,15 @@ class PymunkGames:
     def __init__(
         self, n_games: int, config: GameConfig | None = None, *, seed: int | None = None
     ) -> None:
-        if (
-            isinstance(n_games, bool)
-            or not isinstance(n_games, (int, np.integer))
-            or not 1 <= n_games <= MAX_GAMES
-        ):
-            raise ValueError(f"n_games must be a whole number in [1, {MAX_GAMES}], got {n_games!r}")
-        _check_seed(seed)
-        if config is not None and not isinstance(config, GameConfig):
-            raise ValueError(f"config must be a GameConfig or None, got {config!r}")
-        self._config = config if config is not None else GameConfig()
-        n = self._n = int(n_games)
+        super().__init__(n_games, config, seed)
         self._seed = seed
-        self._envs = [_env_of(self._config) for _ in range(n)]
-        self._configs = [self._config] * n
-        self._observations = np.zeros((n, 10), dtype=np.float32)
-        self._positions = np.zeros((n, 2, 2))
-        self._starts = np.zeros((n, 2, 2))
-        self._steps = np.zeros(n, dtype=np.int64)
-        self._los = np.ones(n, dtype=bool)
-        self._outcome = np.zeros(n, dtype=np.int8)
-        self._was_reset = np.zeros(n, dtype=bool)
+        self._envs = [_env_of(self._config) for _ in range(self._n)]
+        self._observations = np.zeros((self._n, OBSERVATION_SIZE), dtype=np.float32)
 
     @property
     def config(self) -> GameConfig:
         """The base game: every game's until a `reset(configs=...)` gives one another."""
         return self._config
-
-    @property
-    def configs(self) -> tuple[GameConfig, ...]:
-        """The `GameConfig` each game plays, one per game."""
-        return tuple(self._configs)
-
-    @property
-    def n_games(self) -> int:
-        return self._n
-
-    @property
-    def pursuer(self) -> np.ndarray:
-        return _read_only(self._positions[:, 0])
-
-    @property
-    def evader(self) -> np.ndarray:
-        return _read_only(self._positions[:, 1])
-
-    @property
-    def pursuer_start(self) -> np.ndarray:
-        return _read_only(self._starts[:, 0])
-
-    @property
-    def evader_start(self) -> np.ndarray:
-        return _read_only(self._starts[:, 1])
-
-    @property
-    def steps(self) -> np.ndarray:
-        return _read_only(self._steps)
-
-    @property
-    def los(self) -> np.ndarray:
-        return _read_only(self._los)
-
-    @property
-    def outcome(self) -> np.ndarray:
-        return _read_only(self._outcome)
-
-    @property
-    def running(self) -> np.ndarray:
-        return self._was_reset & (self._outcome == RUNNING)
 
     @property
     def envs(self) -> tuple[raw_env, ...]:
