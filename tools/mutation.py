@@ -50,7 +50,7 @@ TRAINING_TESTS = [
     "tests/test_wrappers.py",
     "tests/test_evaluate.py",
     "tests/test_training.py::test_winnable_starts_are_won_by_the_evader_in_time",
-    "tests/test_training.py::test_value_shaping_telescopes_to_minus_the_starting_value",
+    "tests/test_batched_training.py::test_value_shaping_telescopes_to_the_start_value_by_plan_pursuit",
     "tests/test_training_players.py",
     "tests/test_training_starts.py",
 ]
