@@ -42,9 +42,9 @@ from training.evaluation.evaluate import (
 )
 from training.players.registry import make_player
 
-# Steps of the demo's evader training: `make demo` from a fresh clone took 100 seconds on 2 cores,
-# install included, with training on the batched engine (5.8 to 6.6 minutes on the pymunk env's
-# DummyVecEnv before it).
+# Steps of the demo's evader training, on the batched engine: enough for an evader that escapes
+# from most starts, few enough for the main job to take a minute or two (the results page says
+# how long it took).
 DEMO_TRAIN_STEPS = 300_000
 DEMO_EVAL_EPISODES = 50  # starts the learned evader is evaluated on
 
