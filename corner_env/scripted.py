@@ -61,11 +61,15 @@ class CornerRushEvader:
     This is the second way the paper's evader wins (section III): reach the corner before the
     pursuer reaches S*, then move along the hidden edge. The hidden edge is E1 while the pursuer is
     on E2's side of S*'s bisector, E2 otherwise. The rule needs no memory: within EDGE_OFFSET of the
-    hidden edge's line (on either side of it), on the edge's side of the corner, run along it,
-    away from the corner; anywhere else run straight for the point EDGE_OFFSET off the corner on
-    the edge's free side, landing on it exactly. The straight line stays in free space: the line
-    from a point of free space to the corner does (the obstacle is a convex cone at the corner),
-    and this one ends next to it, on the free side.
+    hidden edge's line, on the edge's side of the corner (on either side of the line) or just
+    behind the corner (on the line's free side only), run along it, away from the corner; anywhere
+    else run straight for the point EDGE_OFFSET off the corner on the edge's free side, landing on
+    it exactly. Behind the corner the line's other side is free space beside the other edge: a run
+    along the hidden edge from there runs into the other edge and stops on it (or slides away
+    along it), so an evader whose last step ends there, just short of the corner, heads for the
+    point off the corner too. The straight line stays in free space: the line from a point of
+    free space to the corner does (the obstacle is a convex cone at the corner), and this one
+    ends next to it, on the free side.
     """
 
     def __init__(self, config: GameConfig | None = None) -> None:
@@ -85,7 +89,12 @@ class CornerRushEvader:
         ex, ey = seen.evader
         along = ex * along_x + ey * along_y
         off = ex * off_x + ey * off_y
-        if along > -EDGE_OFFSET and -EDGE_OFFSET < off < 2.0 * EDGE_OFFSET:
+        behind_beside_other_edge = along < 0.0 and off <= 0.0
+        if (
+            along > -EDGE_OFFSET
+            and -EDGE_OFFSET < off < 2.0 * EDGE_OFFSET
+            and not behind_beside_other_edge
+        ):
             return unit_vector((along_x, along_y))
         target = (EDGE_OFFSET * off_x, EDGE_OFFSET * off_y)
         return velocity_toward(seen.evader, target, self.config.evader_speed * self.config.dt)

@@ -163,7 +163,9 @@ class BatchedCornerRushEvader(_Batched):
         ex, ey = seen.evader[:, 0], seen.evader[:, 1]
         along = ex * along_dir[:, 0] + ey * along_dir[:, 1]
         off = ex * off_dir[:, 0] + ey * off_dir[:, 1]
+        behind_beside_other_edge = (along < 0.0) & (off <= 0.0)
         on_edge = (along > -EDGE_OFFSET) & (-EDGE_OFFSET < off) & (off < 2.0 * EDGE_OFFSET)
+        on_edge &= ~behind_beside_other_edge
         targets = EDGE_OFFSET * off_dir
         reach = self.config.evader_speed * self.config.dt
         actions = velocity_toward(seen.evader, targets, reach)

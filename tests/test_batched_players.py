@@ -18,9 +18,9 @@ from stable_baselines3.common.vec_env import DummyVecEnv
 
 from corner_env import CornerRushEvader, GameConfig, SingleAgentEnv
 from corner_env.batched import BatchedGame
-from corner_env.rules import OBSERVATION_SIZE
+from corner_env.rules import OBSERVATION_SIZE, OUTCOMES
 from corner_env.vector_sb3 import RoleVecEnv
-from policies import DominantPursuer, PlanAwareEvader, RandomEvader
+from policies import DominantPursuer, PlanAwareEvader, RandomEvader, plan_pursuit
 from policies.batched_players import (
     BatchedCornerRushEvader,
     BatchedDominantPursuer,
@@ -134,3 +134,114 @@ def test_players_refuse_unstarted_games_and_bad_observations() -> None:
         BatchedCornerRushEvader(GameConfig(), 2).act(np.zeros((2, 9)))
     with pytest.raises(ValueError, match="one seed per game"):
         BatchedRandomEvader(GameConfig(), 3, seeds=[1, 2])
+
+
+# --- the corner rush round the corner, in many games ------------------------------------------
+
+
+def play_out(
+    games: BatchedGame, pursuer: Any, evader: Any, observations: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Every game's first episode from the starts it has: (N,) outcomes and (N,) times. A game
+    that ends is restarted from its start (the engine steps only running games) and ignored."""
+    pursuer_starts, evader_starts = games.pursuer_start.copy(), games.evader_start.copy()
+    every = np.arange(games.n_games)
+    pursuer.reset(every, observations)
+    evader.reset(every, observations)
+    outcomes = np.full(games.n_games, None, dtype=object)
+    steps = np.zeros(games.n_games, dtype=np.int64)
+    while any(outcome is None for outcome in outcomes):
+        observations = games.step(pursuer.act(observations), evader.act(observations)).observations
+        ended = np.flatnonzero(~games.running)
+        first = [g for g in ended if outcomes[g] is None]
+        outcomes[first] = [OUTCOMES[code] for code in games.outcome[first]]
+        steps[first] = games.steps[first]
+        if ended.size:
+            observations = games.reset(
+                ended, pursuer=pursuer_starts[ended], evader=evader_starts[ended]
+            )
+            pursuer.reset(ended, observations)
+            evader.reset(ended, observations)
+    return outcomes, steps * games.config.dt
+
+
+def tracking_times(games: BatchedGame) -> np.ndarray:
+    c = games.config
+    return np.array(
+        [
+            plan_pursuit(
+                tuple(p),
+                tuple(e),
+                corner_angle=c.corner_angle,
+                pursuer_speed=c.pursuer_speed,
+                evader_speed=c.evader_speed,
+            ).tracking_time
+            for p, e in zip(games.pursuer_start, games.evader_start, strict=True)
+        ]
+    )
+
+
+CORNER_EVADERS = {"plan_aware": BatchedPlanAwareEvader, "corner_rush": BatchedCornerRushEvader}
+# A start the corner-rushing evaders win at the corner (t_f* about 2.1 s) whose run ends just
+# short of the corner, beside the edge the pursuer sees (tests/test_players.py plays it in the
+# pymunk env).
+SHORT_OF_THE_CORNER = (
+    (4.091435620167602, -3.200884369852606),
+    (0.058453353596715704, -1.2587072482859223),
+)
+
+
+@pytest.mark.parametrize("name", sorted(CORNER_EVADERS))
+def test_batched_corner_rushing_evaders_round_the_corner_from_a_run_that_ends_just_short(
+    name: str,
+) -> None:
+    config = GameConfig()
+    games = BatchedGame(1, config)
+    observations = games.reset(pursuer=[SHORT_OF_THE_CORNER[0]], evader=[SHORT_OF_THE_CORNER[1]])
+    evader = CORNER_EVADERS[name](config, 1)
+    outcomes, times = play_out(games, BatchedDominantPursuer(config, 1), evader, observations)
+    tf = tracking_times(games)[0]
+    assert outcomes[0] == "escaped"
+    assert tf - 1e-4 <= times[0] <= tf + 2 * config.dt
+
+
+def starts_near_the_edges(rng: np.random.Generator, corner_angle: float, n: int) -> np.ndarray:
+    """n evader starts within 0.3 of edge E1 or E2 (drawn evenly), on its free side, up to 3 from
+    the corner along it."""
+    edge = np.where(rng.random(n) < 0.5, math.pi, math.pi + corner_angle)
+    along, off = rng.uniform(0.0, 3.0, n), rng.uniform(1e-6, 0.3, n)
+    normal = np.where(edge == math.pi, math.pi / 2.0, edge + math.pi / 2.0)
+    return np.stack(
+        [
+            along * np.cos(edge) + off * np.cos(normal),
+            along * np.sin(edge) + off * np.sin(normal),
+        ],
+        axis=1,
+    )
+
+
+@pytest.mark.parametrize("corner_angle", [math.pi / 2, 1.0, 2.5])
+def test_corner_rushing_evaders_never_stall_where_the_value_says_they_win(
+    corner_angle: float,
+) -> None:
+    """Evaders started near the obstacle's edges, pursuers drawn as the env draws them: wherever
+    t_f* is finite and at least a second short of the horizon, the plan-aware and corner-rushing
+    evaders end the game before the horizon against the open-loop pursuer (none is left on an
+    edge or at the corner until the timeout); the plan-aware one within a few steps of t_f*."""
+    config = GameConfig(corner_angle=corner_angle)
+    n = 200
+    evaders = starts_near_the_edges(np.random.default_rng(7), corner_angle, n)
+    for name, make in CORNER_EVADERS.items():
+        games = BatchedGame(n, config, seed=3)
+        observations = games.reset(evader=evaders)
+        outcomes, times = play_out(
+            games, BatchedDominantPursuer(config, n), make(config, n), observations
+        )
+        tf = tracking_times(games)
+        wins = np.isfinite(tf) & (tf < config.horizon - 1.0)
+        assert wins.sum() > n // 10  # the scan holds starts the evader wins
+        assert not (wins & (outcomes == "timeout")).any(), name
+        if name == "plan_aware":
+            escaped = wins & (outcomes == "escaped")
+            assert escaped.sum() >= 0.95 * wins.sum()
+            assert (times[escaped] <= tf[escaped] + 3 * config.dt).all()

@@ -10,7 +10,13 @@ import pytest
 
 os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
 
-from corner_env import CONTACT_GAP, GameConfig, decode_observation, parallel_env
+from corner_env import (
+    CONTACT_GAP,
+    CornerRushEvader,
+    GameConfig,
+    decode_observation,
+    parallel_env,
+)
 from corner_env.geometry import distance_to_obstacle, in_obstacle, reflect_across_bisector
 from policies import (
     DominantPursuer,
@@ -80,11 +86,11 @@ def play(pursuer, evader, p0, e0, config=CONFIG):
     )
     obs, _ = env.reset(seed=0, options={"pursuer": p0, "evader": e0})
     pursuer.reset()
-    evader.reset()
+    getattr(evader, "reset", lambda: None)()  # corner_env's CornerRushEvader keeps no memory
     info = {}
     while env.agents:
         obs, _, _, _, info = env.step(
-            {"pursuer": pursuer(obs["pursuer"]), "evader": evader(obs["evader"])}
+            {"pursuer": pursuer.act(obs["pursuer"]), "evader": evader.act(obs["evader"])}
         )
     return info["pursuer"]["outcome"], info["pursuer"]["time"]
 
@@ -263,3 +269,50 @@ def test_players_never_reset_play_each_episode_from_its_own_start() -> None:
     assert abs(first - second) > 0.1  # the two starts are told apart by their values
     assert pursuer.plan.tracking_time == pytest.approx(second, rel=1e-6)
     np.testing.assert_array_equal(action, PlanAwareEvader(CONFIG).act(observations["evader"]))
+
+
+# --- the corner rush round the corner -----------------------------------------------------------
+
+# A start the corner-rushing evaders win at the corner (ST/corner, t_f* about 2.1 s): the evader
+# runs in beside edge E2, and its last full-speed step towards the point off the corner above E1
+# ends within EDGE_OFFSET of the corner, beside E2 still.
+SHORT_OF_THE_CORNER = (
+    (4.091435620167602, -3.200884369852606),
+    (0.058453353596715704, -1.2587072482859223),
+)
+
+
+def corner_players(config: GameConfig):
+    yield DominantPursuer(config), PlanAwareEvader(config)
+    yield DominantPursuer(config), CornerRushEvader(config)
+    yield DominantPursuer(config, feedback=True), PlanAwareEvader(config)
+    yield DominantPursuer(config, feedback=True), CornerRushEvader(config)
+
+
+def test_corner_rushing_evaders_round_the_corner_from_a_run_that_ends_just_short_of_it():
+    p0, e0 = SHORT_OF_THE_CORNER
+    plan = plan_for(p0, e0)
+    assert plan.terminal == "corner" and plan.tracking_time < CONFIG.horizon - 1.0
+    for pursuer, evader in corner_players(CONFIG):
+        outcome, t = play(pursuer, evader, p0, e0)
+        assert outcome == "escaped", (type(evader).__name__, pursuer.feedback)
+        assert plan.tracking_time - CLAIM_TOLERANCE <= t <= plan.tracking_time + 2 * CONFIG.dt
+
+
+@pytest.mark.parametrize("corner_angle", [math.pi / 2, 1.0, 2.5])
+def test_corner_rushing_evaders_leave_the_corner_from_beside_the_edge_the_pursuer_sees(
+    corner_angle,
+):
+    """An evader at the corner, beside the edge in the pursuer's view and behind the corner as
+    seen along the hidden edge, is not on the hidden edge: it steps round the corner first
+    instead of running along the hidden edge's direction into the other edge."""
+    config = GameConfig(corner_angle=corner_angle)
+    angle = (corner_angle - math.pi) / 2.0  # midway between E2 and the x-axis, outside S*
+    u = (math.cos(angle), math.sin(angle))
+    p0, e0 = (4.0 * u[0], 4.0 * u[1]), (5e-5 * u[0], 5e-5 * u[1])
+    plan = plan_for(p0, e0, config)
+    assert plan.terminal == "corner"
+    for pursuer, evader in corner_players(config):
+        outcome, t = play(pursuer, evader, p0, e0, config)
+        assert outcome == "escaped", (type(evader).__name__, pursuer.feedback)
+        assert t <= plan.tracking_time + 2 * config.dt
