@@ -137,7 +137,7 @@ from __future__ import annotations
 import math
 import numbers
 from collections.abc import Mapping
-from dataclasses import replace
+from dataclasses import fields, replace
 from typing import Any
 
 import numpy as np
@@ -242,6 +242,12 @@ class raw_env(ParallelEnv, EzPickle):
         self.np_random, _ = seeding.np_random()
         self._space: pymunk.Space | None = None
         self._window: Window | None = None
+
+    @classmethod
+    def from_config(cls, config: GameConfig, *, render_mode: str | None = None) -> raw_env:
+        """The env of `config`'s game (every field given by name, so that it pickles as one)."""
+        game = {f.name: getattr(config, f.name) for f in fields(GameConfig)}
+        return cls(**game, render_mode=render_mode)
 
     @property
     def config(self) -> GameConfig:

@@ -28,7 +28,6 @@ from __future__ import annotations
 
 import multiprocessing
 from collections.abc import Sequence
-from dataclasses import fields
 from typing import Any, Protocol
 
 import numpy as np
@@ -101,10 +100,6 @@ class _RefusedStart(ValueError):
         self.game, self.message = game, message
 
 
-def _env_of(config: GameConfig) -> raw_env:
-    return raw_env(**{f.name: getattr(config, f.name) for f in fields(GameConfig)})
-
-
 class PymunkGames(BatchState):
     """N games of corner tracking, each a pymunk env; `BatchedGame`'s interface and rules of
     input (see the module docstring for the one difference, the starts drawn where none are
@@ -115,7 +110,7 @@ class PymunkGames(BatchState):
     ) -> None:
         super().__init__(n_games, config, seed)
         self._seed = seed
-        self._envs = [_env_of(self._config) for _ in range(self._n)]
+        self._envs = [raw_env.from_config(self._config) for _ in range(self._n)]
         self._observations = np.zeros((self._n, OBSERVATION_SIZE), dtype=np.float32)
 
     @property
@@ -152,7 +147,7 @@ class PymunkGames(BatchState):
         # game's reset has passed: a refused start leaves every game as it was.
         fresh = []
         for k, game in enumerate(index.tolist()):
-            env = _env_of(new_configs[k])
+            env = raw_env.from_config(new_configs[k])
             first = not self._was_reset[game] and self._seed is not None
             game_seed = seed + game if seed is not None else self._seed + game if first else None
             if game_seed is None:

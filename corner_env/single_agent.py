@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import asdict
 from typing import Any, Literal, Protocol, runtime_checkable
 
 import cloudpickle
@@ -93,8 +92,11 @@ class SingleAgentEnv(gymnasium.Env, EzPickle):
             )
         if config is not None and not isinstance(config, GameConfig):
             raise ValueError(f"config must be a GameConfig, got {config!r}")
-        parameters = asdict(config) if config is not None else game_kwargs
-        self.game = raw_env(**parameters, render_mode=render_mode)
+        self.game = (
+            raw_env.from_config(config, render_mode=render_mode)
+            if config is not None
+            else raw_env(**game_kwargs, render_mode=render_mode)
+        )
         self.role = role
         self.opponent_role = other_role(role)
         if opponent is None:

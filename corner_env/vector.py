@@ -186,7 +186,7 @@ class TwoRoleVectorEnv:
                 f"({self.games.config}): build it with their config"
             )
         self.starts = starts
-        game = raw_env(**_game_kwargs(self.games.config))
+        game = raw_env.from_config(self.games.config)
         self.single_observation_space = game.observation_space(PURSUER)
         self.single_action_space = game.action_space(PURSUER)
 
@@ -285,10 +285,6 @@ class TwoRoleVectorEnv:
             result.truncated,
             infos,
         )
-
-
-def _game_kwargs(config: GameConfig) -> dict[str, Any]:
-    return {name: getattr(config, name) for name in config.__dataclass_fields__}
 
 
 class RoleVectorEnv(gymnasium.vector.VectorEnv):

@@ -124,7 +124,7 @@ def draw_starts(
         check_solved(config, "the winnable rule (starts judged by t_f*)")
         rng = np.random.default_rng(seed)
         return [draw_winnable_start(rng, config, rule)[:2] for _ in range(episodes)]
-    game = raw_env(**asdict(config))
+    game = raw_env.from_config(config)
     starts = []
     for k in range(episodes):
         _, infos = game.reset(seed=seed + k)
@@ -286,7 +286,7 @@ def evaluate(
     given in `players`); the report has per-evader episodes and summaries, and a `suite` summary
     when there are several evaders."""
     players = players or {}
-    game = raw_env(**asdict(config))
+    game = raw_env.from_config(config)
     pursuer_player = players.get(pursuer) or seeing_game(
         make_player(pursuer, "pursuer", config, seed), pursuer, config
     )

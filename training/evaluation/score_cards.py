@@ -179,7 +179,7 @@ def draw_suite(name: str, starts: int = SUITE_STARTS) -> dict[str, Any]:
         try:
             pursuer, evader, _ = draw_winnable_start(rng, config, rule)
             # The env's own sight test, which has a tolerance, must accept the start too.
-            raw_env(**asdict(config)).reset(options={"pursuer": pursuer, "evader": evader})
+            raw_env.from_config(config).reset(options={"pursuer": pursuer, "evader": evader})
         except ValueError:
             continue
         plan = plan_pursuit(pursuer, evader, **{k: getattr(config, k) for k in START_PARAMETERS})
@@ -278,7 +278,7 @@ def play_suite(
     for k, start in enumerate(_progress(suite.starts, f"{suite.name}, {pursuer}", progress)):
         config = start.config
         if config not in games:
-            games[config] = raw_env(**asdict(config))
+            games[config] = raw_env.from_config(config)
         game = games[config]
         chaser = player(pursuer, "pursuer", config, k)
         for name in evaders:

@@ -5,13 +5,12 @@ Its own module, so that the self-play tool loads Ray only once its arguments are
 
 from __future__ import annotations
 
-from dataclasses import asdict
 from typing import Any
 
 import numpy as np
 from ray.rllib.env.multi_agent_env import MultiAgentEnv
 
-from corner_env import GameConfig, parallel_env
+from corner_env import GameConfig, raw_env
 from corner_env.rules import EVADER, PURSUER
 from policies.starts import draw_winnable_start
 from training.args import GameArgs
@@ -34,7 +33,7 @@ class CornerTrackingMultiAgentEnv(MultiAgentEnv):
         game = GameArgs(**env_config.get("game", {}))
         self.config: GameConfig = game.config()
         self._rule = game.start_rule()
-        self._game = parallel_env(**asdict(self.config))
+        self._game = raw_env.from_config(self.config)
         self._fixed = {
             role: make_player(spec, role, self.config, seed=0)
             for role, spec in dict(env_config.get("fixed", {})).items()
